@@ -1,0 +1,120 @@
+"""The Python API: load a scene, render it, intersect rays with it. The CLI is built on this."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import __version__, config
+from .errors import RaytraceError
+from .layout import C_FAR
+from .render import kernels
+from .render.pipeline import RenderResult, render_arrays
+from .scene.build import SceneArrays, build_scene
+from .scene.model import Scene
+from .scene.parse import check_image_size
+from .scene.parse import load_scene as _load_scene
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Read and validate a TOML scene file (raises SceneError naming file, line and field)."""
+    return _load_scene(os.fspath(path))
+
+
+def _check_override(name: str, value: int | None, maximum: int) -> None:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise RaytraceError(f"{name} must be a whole number, not {value!r}")
+    if not 1 <= value <= maximum:
+        raise RaytraceError(f"{name} must be between 1 and {maximum}, not {value}")
+
+
+def prepare(scene: Scene | str | os.PathLike, width: int | None = None,
+            height: int | None = None, samples: int | None = None,
+            max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES) -> SceneArrays:
+    """Validate overrides and build the kernel arrays of ``scene``."""
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    _check_override("width", width, 1 << 20)
+    _check_override("height", height, 1 << 20)
+    _check_override("samples", samples, config.MAX_SAMPLES)
+    w = width or scene.image.width
+    h = height or scene.image.height
+    message = check_image_size(w, h, samples or scene.image.samples, max_memory)
+    if message:
+        raise RaytraceError(message)
+    return build_scene(scene, w, h, samples)
+
+
+def render(scene: Scene | str | os.PathLike, width: int | None = None,
+           height: int | None = None, samples: int | None = None, *,
+           threads: int | None = None, progress: bool = False,
+           max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES) -> RenderResult:
+    """Render ``scene``; returns ``{channel: (height, width) float32 array}``.
+
+    Channels: R G B A, Z (ray distance, inf on a miss), N.X N.Y N.Z (unit normal towards
+    f > 0), P.X P.Y P.Z (hit point), id.surface (-1 on a miss), diag.roots (distinct real
+    roots on the pixel-centre ray). ``width``/``height``/``samples`` override the scene's.
+    """
+    arrays = prepare(scene, width, height, samples, max_memory)
+    return render_arrays(arrays, threads=threads, progress=progress)
+
+
+@dataclass(frozen=True)
+class Hits:
+    """Closest hits of a batch of rays (n rays)."""
+
+    t: np.ndarray  # float64 (n,), inf on a miss
+    surface: np.ndarray  # int64 (n,), -1 on a miss
+    normal: np.ndarray  # float64 (n, 3), unit, pointing to the side where f > 0; 0 on a miss
+    roots: np.ndarray  # int64 (n,), distinct real roots on the ray in (tmin, tmax]
+    factor: np.ndarray  # int64 (n,), index of the traced factor hit within its surface, -1
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.surface >= 0
+
+
+def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, directions,
+              tmin: float | np.ndarray = 0.0, tmax: float | np.ndarray = np.inf) -> Hits:
+    """Closest hits of rays ``origins + t * directions`` for t in (tmin, tmax].
+
+    ``t`` is in units of the given direction (not normalized here). Surfaces without a clip
+    are searched up to ``tmax``; pass a finite ``tmax`` for them (default: the camera's far).
+    """
+    arrays = scene if isinstance(scene, SceneArrays) else prepare(scene)
+    o = np.ascontiguousarray(origins, dtype=np.float64)
+    d = np.ascontiguousarray(directions, dtype=np.float64)
+    if o.ndim == 1:
+        o = o[None, :]
+    if d.ndim == 1:
+        d = d[None, :]
+    if o.shape[-1] != 3 or d.shape[-1] != 3 or o.ndim != 2 or d.ndim != 2:
+        raise ValueError("origins and directions must be (n, 3) arrays")
+    o, d = np.broadcast_arrays(o, d)
+    o, d = np.ascontiguousarray(o), np.ascontiguousarray(d)
+    if not (np.all(np.isfinite(o)) and np.all(np.isfinite(d))):
+        raise ValueError("origins and directions must be finite")
+    if np.any(np.all(d == 0, axis=1)):
+        raise ValueError("a direction is the zero vector")
+    n = o.shape[0]
+    far = arrays.camera[C_FAR]
+    lo = np.broadcast_to(np.asarray(tmin, dtype=np.float64), (n,)).copy()
+    hi = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)).copy()
+    hi = np.where(np.isfinite(hi), hi, far / np.linalg.norm(d, axis=1))
+    t = np.empty(n)
+    poly = np.empty(n, dtype=np.int64)
+    normal = np.empty((n, 3))
+    roots = np.empty(n, dtype=np.int64)
+    kernels.intersect_rays(o, d, lo, hi, kernels.geometry_tuple(arrays), t, poly, normal, roots)
+    surface = np.where(poly >= 0, arrays.poly_surface[np.maximum(poly, 0)], -1)
+    first = arrays.surf_poly_start[np.maximum(surface, 0)]
+    factor_index = np.where(poly >= 0, poly - first, -1)
+    return Hits(t=t, surface=surface, normal=normal, roots=roots, factor=factor_index)
+
+
+__all__ = ["Hits", "RenderResult", "__version__", "intersect", "load_scene", "prepare",
+           "render"]

@@ -1,0 +1,267 @@
+"""Command line: ``raytrace render | info | compare``. Argument handling only; the work is
+done by the Python API. User errors print one line and exit 2, never a traceback."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import textwrap
+
+from . import __version__, config
+
+EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, like every other user error
+        self.print_usage(sys.stderr)
+        print(f"raytrace: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be a number >= 0, not {text!r}")
+    return value
+
+
+def _memory(text: str) -> int:
+    units = {"k": 2**10, "m": 2**20, "g": 2**30, "t": 2**40}
+    t = text.strip().lower().removesuffix("ib").removesuffix("b")
+    scale = units.get(t[-1:], 1)
+    number = t[:-1] if t[-1:] in units else t
+    try:
+        value = float(number) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a size such as 16G, not {text!r}") from None
+    if not value > 0 or not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a positive size, not {text!r}")
+    return int(value)
+
+
+def _pixel(text: str) -> tuple[int, int]:
+    try:
+        x, y = (int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y such as 80,60, not {text!r}") from None
+    return x, y
+
+
+def build_parser() -> argparse.ArgumentParser:
+    fmt = argparse.RawDescriptionHelpFormatter
+    parser = _Parser(
+        prog="raytrace", formatter_class=fmt,
+        description=textwrap.dedent("""\
+            Exact ray tracing of algebraic surfaces f(x, y, z) = 0 of any degree.
+
+            Each ray is reduced to a polynomial in t and its real roots are isolated with
+            Sturm sequences, so singular points, tangent rays and reducible surfaces come
+            out right. Scenes are TOML files; see the README for every key."""),
+        epilog=textwrap.dedent("""\
+            examples:
+              raytrace render scenes/reducible_cubic.toml -o cubic.exr --preview cubic.png
+              raytrace render scenes/torus.toml --width 160 --height 120 --samples 1
+              raytrace info scenes/kummer.toml
+              raytrace compare new.exr golden_images/torus.exr --diff diff.exr"""))
+    parser.add_argument("--version", action="version", version=f"raytrace {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                parser_class=_Parser)
+
+    r = sub.add_parser(
+        "render", help="render a scene file to a multi-channel EXR", formatter_class=fmt,
+        description=textwrap.dedent("""\
+            Render SCENE to an EXR with channels R G B A (A = coverage), Z (ray distance,
+            inf on a miss), N.X N.Y N.Z (unit normal towards f > 0), P.X P.Y P.Z (hit point),
+            id.surface (-1 on a miss) and diag.roots (real roots on the pixel-centre ray).
+            The file is written to a temporary name and renamed, so a failed render never
+            leaves a partial file or destroys an existing one."""),
+        epilog="example:\n  raytrace render scenes/torus.toml -o torus.exr --preview torus.png")
+    r.add_argument("scene", help="TOML scene file")
+    r.add_argument("-o", "--output", metavar="OUT.exr",
+                   help="EXR to write (default: the scene's name with .exr, in the current "
+                        "folder)")
+    r.add_argument("--width", type=_positive_int, help="override [image] width (pixels)")
+    r.add_argument("--height", type=_positive_int, help="override [image] height (pixels)")
+    r.add_argument("--samples", type=_positive_int, help="override [image] samples per pixel")
+    r.add_argument("--threads", type=_positive_int,
+                   help="worker threads (default: all cores); the image does not depend on it")
+    r.add_argument("--preview", metavar="PNG", help="also write an 8-bit sRGB PNG preview")
+    r.add_argument("--float", dest="full_float", action="store_true",
+                   help="store every channel as 32-bit float (default: colour and normals half)")
+    r.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
+    r.add_argument("--max-memory", type=_memory, default=config.DEFAULT_MAX_IMAGE_BYTES,
+                   metavar="SIZE", help="refuse images whose buffers exceed SIZE (default 8G)")
+    r.add_argument("--pixel", type=_pixel, metavar="X,Y",
+                   help="debug: trace only pixel X,Y (column, row from the top) and print "
+                        "what its centre ray hits; writes no file")
+
+    i = sub.add_parser("info", help="print each surface's degree, terms and factorization",
+                       description="Print the scene's camera, image and, for each surface, its "
+                                   "degree, number of terms, expanded and factored equation "
+                                   "and clip volume.")
+    i.add_argument("scene", help="TOML scene file")
+
+    c = sub.add_parser(
+        "compare", help="compare two images (OpenImageIO ImageBufAlgo.compare)",
+        formatter_class=fmt,
+        description=textwrap.dedent("""\
+            Compare A and B pixel by pixel, as OpenImageIO's idiff does. A pixel fails when a
+            channel differs by more than --fail; the images fail when more than --failpercent
+            of pixels fail or any pixel differs by more than --hardfail.
+            Exit status: 0 pass, 1 fail, 2 error."""))
+    c.add_argument("a", metavar="A.exr")
+    c.add_argument("b", metavar="B.exr")
+    c.add_argument("--fail", type=_nonnegative_float, default=0.004,
+                   help="per-pixel fail threshold (default 0.004)")
+    c.add_argument("--failpercent", type=_nonnegative_float, default=2.0,
+                   help="percent of pixels allowed to fail (default 2)")
+    c.add_argument("--hardfail", type=_nonnegative_float, default=math.inf,
+                   help="fail if any pixel differs by more (default: no limit)")
+    c.add_argument("--channels", help="comma-separated channels to compare (default: all)")
+    c.add_argument("--diff", metavar="D.exr", help="write |A - B| here")
+    return parser
+
+
+def _default_output(scene_path: str) -> str:
+    return os.path.splitext(os.path.basename(scene_path))[0] + ".exr"
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from . import api
+    from .io.exr import write_exr, write_png
+    from .io.paths import check_output_path
+
+    scene = api.load_scene(args.scene)
+    arrays = api.prepare(scene, args.width, args.height, args.samples, args.max_memory)
+    if args.pixel is not None:
+        return _debug_pixel(arrays, args.pixel)
+    output = args.output or _default_output(args.scene)
+    check_output_path(output, (".exr",), "output")
+    if args.preview:
+        check_output_path(args.preview, (".png",), "preview")
+    from .render.pipeline import render_arrays
+    result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)
+    settings = {"width": arrays.width, "height": arrays.height, "samples": arrays.samples,
+                "threads": result.threads}
+    metadata = {
+        "Software": f"raytrace {__version__}",
+        "raytrace:version": __version__,
+        "raytrace:scene": os.path.abspath(args.scene),
+        "raytrace:settings": json.dumps(settings, sort_keys=True),
+        "raytrace:compile_seconds": float(result.compile_seconds),
+        "raytrace:render_seconds": float(result.render_seconds),
+    }
+    write_exr(output, result, metadata, full_float=args.full_float)
+    if args.preview:
+        write_png(args.preview, result.rgb)
+    if not args.quiet:
+        extra = f" and {args.preview}" if args.preview else ""
+        print(f"wrote {output}{extra}: {arrays.width}x{arrays.height}, {arrays.samples} "
+              f"sample(s)/pixel, render {result.render_seconds:.2f} s, compile/load "
+              f"{result.compile_seconds:.2f} s, {result.threads} thread(s)", file=sys.stderr)
+    return EXIT_OK
+
+
+def _debug_pixel(arrays, pixel: tuple[int, int]) -> int:
+    from . import api
+    from .render import kernels
+    from .errors import RaytraceError
+    x, y = pixel
+    if not (0 <= x < arrays.width and 0 <= y < arrays.height):
+        raise RaytraceError(f"--pixel {x},{y} is outside the {arrays.width}x{arrays.height} "
+                            f"image")
+    ox, oy, oz, dx, dy, dz = kernels.camera_ray(arrays.camera, arrays.width, arrays.height,
+                                                x + 0.5, y + 0.5)
+    from .layout import C_FAR, C_NEAR
+    hits = api.intersect(arrays, [ox, oy, oz], [dx, dy, dz], arrays.camera[C_NEAR],
+                         arrays.camera[C_FAR])
+    print(f"pixel {x},{y}: ray origin ({ox:.9g}, {oy:.9g}, {oz:.9g}) direction "
+          f"({dx:.9g}, {dy:.9g}, {dz:.9g})")
+    print(f"  distinct real roots on the ray: {int(hits.roots[0])}")
+    if hits.surface[0] < 0:
+        print("  miss")
+    else:
+        t = hits.t[0]
+        print(f"  hit surface[{int(hits.surface[0])}] factor {int(hits.factor[0])} at "
+              f"t = {t:.17g}")
+        print(f"  point ({ox + t * dx:.17g}, {oy + t * dy:.17g}, {oz + t * dz:.17g})")
+        n = hits.normal[0]
+        print(f"  normal ({n[0]:.9g}, {n[1]:.9g}, {n[2]:.9g})")
+    return EXIT_OK
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    from . import api
+    from .scene.build import build_scene
+    scene = api.load_scene(args.scene)
+    arrays = build_scene(scene)
+    cam, img = scene.camera, scene.image
+    print(f"scene {args.scene}")
+    print(f"  camera {cam.projection} at {list(cam.position)} looking at {list(cam.look_at)}, "
+          f"fov {cam.fov:g}")
+    print(f"  image {img.width}x{img.height}, {img.samples} sample(s) per pixel")
+    print(f"  lights: {', '.join(light.kind for light in scene.lights)}")
+    for index, (surface, fz) in enumerate(zip(scene.surfaces, arrays.factorizations)):
+        poly = surface.polynomial
+        print(f"surface[{index}] {surface.name}")
+        print(f"  degree {poly.total_degree()}, {len(poly.monoms())} terms")
+        print(f"  expanded: {poly} = 0")
+        print(f"  factored: {fz.format()} = 0")
+        factors = ", ".join(f"degree {f.total_degree()}" + (f" (multiplicity {m})" if m > 1
+                                                            else "") for f, m in fz.factors)
+        print(f"  traced factors: {factors}")
+        clip = surface.clip
+        if clip.kind == "box":
+            print(f"  clip: box {list(clip.lo)} to {list(clip.hi)}")
+        elif clip.kind == "sphere":
+            print(f"  clip: sphere centre {list(clip.lo)} radius {clip.radius:g}")
+        else:
+            print("  clip: none (traced to the camera's far distance)")
+    return EXIT_OK
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .io.compare import compare_images
+    channels = tuple(c.strip() for c in args.channels.split(",")) if args.channels else None
+    report = compare_images(args.a, args.b, fail=args.fail, failpercent=args.failpercent,
+                            hardfail=args.hardfail, diff=args.diff, channels=channels)
+    print(report.summary())
+    return EXIT_OK if report.passed else EXIT_FAIL
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``raytrace`` command."""
+    from .errors import RaytraceError
+    args = build_parser().parse_args(argv)
+    try:
+        handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare}
+        return handler[args.command](args)
+    except RaytraceError as exc:
+        print(f"raytrace: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("raytrace: interrupted; no output was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return EXIT_FAIL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

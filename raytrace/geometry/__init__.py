@@ -1,0 +1,1 @@
+"""Surface families: one module per family; Numba kernels behind validating functions."""

@@ -1,0 +1,117 @@
+"""Algebraic (implicit polynomial) surfaces: exact restriction to a ray, value and gradient.
+
+A polynomial is stored as rows of a global term table: ``exps[t] = (i, j, k)`` and
+``coefs[t]``, its terms occupying rows ``start:end`` sorted by (i, j, k) descending.
+
+``compose`` computes g(s) = f(o + s d) *exactly* in the sense of POV-Ray's ``Poly::intersect``:
+no sampling or interpolation, only the binomial expansion of each monomial, organised as a
+nested Horner scheme (f = sum_i X^i sum_j Y^j sum_k c_ijk Z^k with X = ox + dx s, ...), which
+costs O(terms x degree) instead of O(terms x degree^2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .. import config
+
+MAXD = config.MAX_DEGREE
+
+
+@njit(cache=True)
+def new_compose_scratch():
+    """Three polynomial buffers for one thread (result, y-level and z-level accumulators)."""
+    return np.zeros(MAXD + 2), np.zeros(MAXD + 2), np.zeros(MAXD + 2)
+
+
+@njit(cache=True)
+def _times_linear(p, deg, a, b, times):
+    """p <- p * (a + b s)^times, in place; returns the new degree."""
+    for _ in range(times):
+        p[deg + 1] = b * p[deg]
+        for k in range(deg, 0, -1):
+            p[k] = a * p[k] + b * p[k - 1]
+        p[0] = a * p[0]
+        deg += 1
+    return deg
+
+
+@njit(cache=True)
+def compose(exps, coefs, start, end, o, d, out, gy, gz):
+    """Fill ``out`` with g(s) = f(o + s d); return deg g (coefficients above it are zero)."""
+    ox, oy, oz = o[0], o[1], o[2]
+    dx, dy, dz = d[0], d[1], d[2]
+    for q in range(out.shape[0]):
+        out[q] = 0.0
+    deg = 0
+    t = start
+    prev_i = -1
+    while t < end:
+        i = exps[t, 0]
+        for q in range(gy.shape[0]):
+            gy[q] = 0.0
+        gy_deg = 0
+        prev_j = -1
+        while t < end and exps[t, 0] == i:
+            j = exps[t, 1]
+            for q in range(gz.shape[0]):
+                gz[q] = 0.0
+            gz_deg = 0
+            prev_k = -1
+            while t < end and exps[t, 0] == i and exps[t, 1] == j:
+                k = exps[t, 2]
+                if prev_k >= 0:
+                    gz_deg = _times_linear(gz, gz_deg, oz, dz, prev_k - k)
+                gz[0] += coefs[t]
+                prev_k = k
+                t += 1
+            gz_deg = _times_linear(gz, gz_deg, oz, dz, prev_k)
+            if prev_j >= 0:
+                gy_deg = _times_linear(gy, gy_deg, oy, dy, prev_j - j)
+            for q in range(gz_deg + 1):
+                gy[q] += gz[q]
+            if gz_deg > gy_deg:
+                gy_deg = gz_deg
+            prev_j = j
+        gy_deg = _times_linear(gy, gy_deg, oy, dy, prev_j)
+        if prev_i >= 0:
+            deg = _times_linear(out, deg, ox, dx, prev_i - i)
+        for q in range(gy_deg + 1):
+            out[q] += gy[q]
+        if gy_deg > deg:
+            deg = gy_deg
+        prev_i = i
+    deg = _times_linear(out, deg, ox, dx, prev_i)
+    return deg
+
+
+@njit(cache=True)
+def evaluate(exps, coefs, start, end, p):
+    """f(p)."""
+    total = 0.0
+    for t in range(start, end):
+        total += coefs[t] * p[0] ** exps[t, 0] * p[1] ** exps[t, 1] * p[2] ** exps[t, 2]
+    return total
+
+
+@njit(cache=True)
+def gradient(exps, coefs, start, end, p):
+    """(df/dx, df/dy, df/dz) at p."""
+    gx = 0.0
+    gy = 0.0
+    gz = 0.0
+    x, y, z = p[0], p[1], p[2]
+    for t in range(start, end):
+        i, j, k = exps[t, 0], exps[t, 1], exps[t, 2]
+        c = coefs[t]
+        xi = x**i
+        yj = y**j
+        zk = z**k
+        if i > 0:
+            gx += c * i * x ** (i - 1) * yj * zk
+        if j > 0:
+            gy += c * j * xi * y ** (j - 1) * zk
+        if k > 0:
+            gz += c * k * xi * yj * z ** (k - 1)
+    return gx, gy, gz

@@ -1,0 +1,1 @@
+"""Image output: EXR (the only OpenImageIO user besides compare) and PNG previews."""

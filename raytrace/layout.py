@@ -1,0 +1,18 @@
+"""Row layouts of the flat arrays shared by scene/build.py (writer) and render/ (reader)."""
+
+# camera array
+C_ORIGIN, C_FORWARD, C_RIGHT, C_UP = 0, 3, 6, 9
+C_TAN_HALF, C_ASPECT, C_PROJECTION, C_ORTHO_HALF, C_NEAR, C_FAR = 12, 13, 14, 15, 16, 17
+CAMERA_WIDTH = 18
+
+# material row: colour, back colour, ambient, diffuse, specular, shininess, front sign
+M_COLOR, M_BACK, M_AMBIENT, M_DIFFUSE, M_SPECULAR, M_SHININESS, M_FRONT = 0, 3, 6, 7, 8, 9, 10
+MATERIAL_WIDTH = 11
+
+# light kinds; light row: vector (position or direction), rgb * intensity, shadows flag
+L_POINT, L_DIRECTIONAL, L_AMBIENT = 0, 1, 2
+LIGHT_WIDTH = 7
+
+# clip kinds; clip row: box (x0, y0, z0, x1, y1, z1) or sphere (cx, cy, cz, r, 0, 0)
+CLIP_NONE, CLIP_BOX, CLIP_SPHERE = 0, 1, 2
+CLIP_WIDTH = 6

@@ -1,0 +1,1 @@
+"""Camera, tracing, shading and the tiled render loop."""

@@ -1,0 +1,317 @@
+"""Numba kernels: camera rays, closest hit over all surfaces, shading, shadow rays.
+
+Two-phase intersection (pbrt's BasicIntersect -> InteractionFromIntersection): the hit search
+returns only (t, traced polynomial, root count); the normal and the shading are computed once,
+for the winning hit. Every pixel is a pure function of the scene arrays and its coordinates, so
+the image is the same bytes whatever the thread count or block size.
+
+``geo`` is the tuple made by :func:`geometry_tuple` from a SceneArrays (the order matters).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..geometry.clip import clip_interval
+from ..layout import (C_ASPECT, C_FAR, C_FORWARD, C_NEAR, C_ORIGIN, C_ORTHO_HALF, C_PROJECTION,
+                      C_RIGHT, C_TAN_HALF, C_UP, L_AMBIENT, L_POINT, M_AMBIENT, M_BACK, M_COLOR,
+                      M_DIFFUSE, M_FRONT, M_SHININESS, M_SPECULAR)
+from ..geometry.implicit import compose, evaluate, gradient, new_compose_scratch
+from ..solvers.sturm import first_root, has_root, new_scratch
+
+
+
+def geometry_tuple(a):
+    """The arrays of a SceneArrays in the order the kernels unpack them."""
+    return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
+            a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
+            a.light_kind, a.light_data)
+
+
+@njit(cache=True)
+def new_trace_scratch():
+    g, gy, gz = new_compose_scratch()
+    seq, degs = new_scratch()
+    return g, gy, gz, seq, degs, np.zeros(3), np.zeros(3)
+
+
+@njit(cache=True)
+def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
+    """Nearest root of any surface on the ray in (tmin, tmax].
+
+    Returns (t, traced polynomial index or -1, distinct real roots seen). With ``count_all``
+    every surface is searched over its whole interval (exact root counts for the diagnostic
+    channel); otherwise the interval shrinks to the best hit so far.
+    """
+    poly_start, exps, coefs, poly_degree = geo[0], geo[1], geo[2], geo[3]
+    surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
+    g, gy, gz, seq, degs, o2, d2 = scratch
+    best_t = np.inf
+    best_p = -1
+    nroots = 0
+    o2[0], o2[1], o2[2] = ox, oy, oz
+    d2[0], d2[1], d2[2] = dx, dy, dz
+    for s in range(clip_kind.shape[0]):
+        hi = tmax if count_all or best_t > tmax else best_t
+        t0, t1 = clip_interval(clip_kind[s], clip[s], o2, d2, tmin, hi)
+        if not t0 < t1:
+            continue
+        span = t1 - t0
+        o2[0], o2[1], o2[2] = ox + t0 * dx, oy + t0 * dy, oz + t0 * dz
+        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
+        for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
+            n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
+            root, count = first_root(g, n, seq, degs)
+            nroots += count
+            if root >= 0.0:
+                t = t0 + root * span
+                if t < best_t:
+                    best_t = t
+                    best_p = p
+        o2[0], o2[1], o2[2] = ox, oy, oz
+        d2[0], d2[1], d2[2] = dx, dy, dz
+    return best_t, best_p, nroots
+
+
+@njit(cache=True)
+def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
+    """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
+    poly_start, exps, coefs = geo[0], geo[1], geo[2]
+    surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
+    g, gy, gz, seq, degs, o2, d2 = scratch
+    for s in range(clip_kind.shape[0]):
+        o2[0], o2[1], o2[2] = ox, oy, oz
+        d2[0], d2[1], d2[2] = dx, dy, dz
+        t0, t1 = clip_interval(clip_kind[s], clip[s], o2, d2, tmin, tmax)
+        if not t0 < t1:
+            continue
+        span = t1 - t0
+        o2[0], o2[1], o2[2] = ox + t0 * dx, oy + t0 * dy, oz + t0 * dz
+        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
+        for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
+            n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
+            if has_root(g, n, seq, degs):
+                return True
+    return False
+
+
+@njit(cache=True)
+def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
+    """Unit normal at a hit on ``poly``, pointing to the side where the surface's f > 0.
+
+    The gradient of the factor that was hit (never of the product, which vanishes on a
+    factor of multiplicity > 1), times the sign of the other factors there.
+    """
+    poly_start, exps, coefs, poly_mult, poly_surface = geo[0], geo[1], geo[2], geo[4], geo[5]
+    surf_poly_start, surf_sign = geo[6], geo[9]
+    p = scratch[5]
+    p[0], p[1], p[2] = px, py, pz
+    gx, gy, gz = gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], p)
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if not (norm > 0.0 and norm < np.inf):  # the gradient vanishes only at a singular point
+        gx, gy, gz = -dx, -dy, -dz
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    s = poly_surface[poly]
+    sign = surf_sign[s]
+    for q in range(surf_poly_start[s], surf_poly_start[s + 1]):
+        if q != poly and poly_mult[q] % 2 == 1:
+            if evaluate(exps, coefs, poly_start[q], poly_start[q + 1], p) < 0.0:
+                sign = -sign
+    k = sign / norm
+    return gx * k, gy * k, gz * k
+
+
+@njit(cache=True)
+def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
+    """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays."""
+    poly_surface, material, light_kind, light_data = geo[5], geo[10], geo[11], geo[12]
+    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+    nx, ny, nz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
+    m = material[poly_surface[poly]]
+    facing = nx * dx + ny * dy + nz * dz < 0.0  # the eye is on the side where f > 0
+    front = facing if m[M_FRONT] > 0.0 else not facing
+    base = M_COLOR if front else M_BACK
+    if not facing:
+        nx, ny, nz = -nx, -ny, -nz  # shade the side the eye sees
+    r = 0.0
+    gr = 0.0
+    b = 0.0
+    for li in range(light_kind.shape[0]):
+        ld = light_data[li]
+        kind = light_kind[li]
+        if kind == L_AMBIENT:
+            r += m[M_AMBIENT] * m[base] * ld[3]
+            gr += m[M_AMBIENT] * m[base + 1] * ld[4]
+            b += m[M_AMBIENT] * m[base + 2] * ld[5]
+            continue
+        if kind == L_POINT:
+            lx, ly, lz = ld[0] - px, ld[1] - py, ld[2] - pz
+            dist = math.sqrt(lx * lx + ly * ly + lz * lz)
+            if dist == 0.0:
+                continue
+            lx, ly, lz = lx / dist, ly / dist, lz / dist
+        else:
+            lx, ly, lz = -ld[0], -ld[1], -ld[2]
+            dist = far
+        ndl = nx * lx + ny * ly + nz * lz
+        if ndl <= 0.0:
+            continue  # the light is behind the side we see
+        if ld[6] > 0.0:
+            sx = px + shadow_offset * nx
+            sy = py + shadow_offset * ny
+            sz = pz + shadow_offset * nz
+            if any_hit(sx, sy, sz, lx, ly, lz, 0.0, dist, geo, scratch):
+                continue
+        hx, hy, hz = lx - dx, ly - dy, lz - dz
+        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
+        spec = 0.0
+        if hn > 0.0:
+            ndh = (nx * hx + ny * hy + nz * hz) / hn
+            if ndh > 0.0:
+                spec = m[M_SPECULAR] * ndh ** m[M_SHININESS]
+        kd = m[M_DIFFUSE] * ndl
+        r += (kd * m[base] + spec) * ld[3]
+        gr += (kd * m[base + 1] + spec) * ld[4]
+        b += (kd * m[base + 2] + spec) * ld[5]
+    return r, gr, b, nx if facing else -nx, ny if facing else -ny, nz if facing else -nz
+
+
+@njit(cache=True)
+def camera_ray(cam, width, height, sx, sy):
+    """Ray through image position (sx, sy) in pixels (row 0 at the top); unit direction."""
+    u = 2.0 * sx / width - 1.0
+    v = 1.0 - 2.0 * sy / height
+    if cam[C_PROJECTION] == 0.0:
+        a = u * cam[C_TAN_HALF] * cam[C_ASPECT]
+        bb = v * cam[C_TAN_HALF]
+        dx = cam[C_FORWARD] + a * cam[C_RIGHT] + bb * cam[C_UP]
+        dy = cam[C_FORWARD + 1] + a * cam[C_RIGHT + 1] + bb * cam[C_UP + 1]
+        dz = cam[C_FORWARD + 2] + a * cam[C_RIGHT + 2] + bb * cam[C_UP + 2]
+        k = 1.0 / math.sqrt(dx * dx + dy * dy + dz * dz)
+        return cam[C_ORIGIN], cam[C_ORIGIN + 1], cam[C_ORIGIN + 2], dx * k, dy * k, dz * k
+    a = u * cam[C_ORTHO_HALF] * cam[C_ASPECT]
+    bb = v * cam[C_ORTHO_HALF]
+    ox = cam[C_ORIGIN] + a * cam[C_RIGHT] + bb * cam[C_UP]
+    oy = cam[C_ORIGIN + 1] + a * cam[C_RIGHT + 1] + bb * cam[C_UP + 1]
+    oz = cam[C_ORIGIN + 2] + a * cam[C_RIGHT + 2] + bb * cam[C_UP + 2]
+    return ox, oy, oz, cam[C_FORWARD], cam[C_FORWARD + 1], cam[C_FORWARD + 2]
+
+
+@njit(cache=True)
+def _hash01(a, b, c):
+    """A uniform number in [0, 1) from three integers (splitmix64 finalizer)."""
+    x = (np.uint64(a) * np.uint64(0x9E3779B97F4A7C15)) ^ (
+        np.uint64(b) * np.uint64(0xC2B2AE3D27D4EB4F)) ^ (
+        np.uint64(c) * np.uint64(0x165667B19E3779F9))
+    x ^= x >> np.uint64(30)
+    x *= np.uint64(0xBF58476D1CE4E5B9)
+    x ^= x >> np.uint64(27)
+    x *= np.uint64(0x94D049BB133111EB)
+    x ^= x >> np.uint64(31)
+    return float(x >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True)
+def sample_offset(i, j, k, samples):
+    """Stratified position of sample k of ``samples`` inside pixel (i, j), in [0, 1)^2.
+
+    A jittered m x m grid when samples is a square, else jittered N-rooks strata. With one
+    sample the ray goes through the pixel centre exactly.
+    """
+    if samples == 1:
+        return 0.5, 0.5
+    pixel = j * 65536 + i
+    ju = _hash01(pixel, k, 1)
+    jv = _hash01(pixel, k, 2)
+    m = int(math.sqrt(samples) + 0.5)
+    if m * m == samples:
+        return ((k % m) + ju) / m, ((k // m) + jv) / m
+    # N-rooks: row strata permuted by a multiplicative step coprime with `samples`
+    step = 1
+    for cand in range(int(0.618 * samples), samples):
+        if cand > 0 and math.gcd(cand, samples) == 1:
+            step = cand
+            break
+    return (k + ju) / samples, (((k * step) % samples) + jv) / samples
+
+
+@njit(parallel=True, cache=True)
+def render_rows(row0, nrows, width, height, samples, cam, background, geo, shadow_offset,
+                rgba, zbuf, nbuf, pbuf, sid, roots):
+    """Render rows row0 .. row0 + nrows - 1 into the (height, width, ...) channel buffers.
+
+    AOVs (Z, N, P, id, roots) come from the ray through the pixel centre; R, G, B average the
+    stratified samples (the centre ray itself when samples == 1) and A is their coverage.
+    """
+    near = cam[C_NEAR]
+    far = cam[C_FAR]
+    poly_surface = geo[5]
+    for r in prange(nrows):
+        j = row0 + r
+        scratch = new_trace_scratch()
+        for i in range(width):
+            ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + 0.5, j + 0.5)
+            t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo, scratch, True)
+            roots[j, i] = count
+            if poly >= 0:
+                cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
+                                               shadow_offset, far, scratch)
+                zbuf[j, i] = t
+                nbuf[j, i, 0], nbuf[j, i, 1], nbuf[j, i, 2] = nx, ny, nz
+                pbuf[j, i, 0], pbuf[j, i, 1], pbuf[j, i, 2] = ox + t * dx, oy + t * dy, oz + t * dz
+                sid[j, i] = poly_surface[poly]
+            else:
+                cr, cg, cb = background[0], background[1], background[2]
+                zbuf[j, i] = np.inf
+                nbuf[j, i, 0], nbuf[j, i, 1], nbuf[j, i, 2] = 0.0, 0.0, 0.0
+                pbuf[j, i, 0], pbuf[j, i, 1], pbuf[j, i, 2] = 0.0, 0.0, 0.0
+                sid[j, i] = -1
+            if samples == 1:
+                rgba[j, i, 0], rgba[j, i, 1], rgba[j, i, 2] = cr, cg, cb
+                rgba[j, i, 3] = 1.0 if poly >= 0 else 0.0
+                continue
+            ar = 0.0
+            ag = 0.0
+            ab = 0.0
+            hits = 0
+            for k in range(samples):
+                fu, fv = sample_offset(i, j, k, samples)
+                ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
+                t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo, scratch,
+                                             False)
+                if poly >= 0:
+                    cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
+                                                   shadow_offset, far, scratch)
+                    hits += 1
+                else:
+                    cr, cg, cb = background[0], background[1], background[2]
+                ar += cr
+                ag += cg
+                ab += cb
+            rgba[j, i, 0] = ar / samples
+            rgba[j, i, 1] = ag / samples
+            rgba[j, i, 2] = ab / samples
+            rgba[j, i, 3] = hits / samples
+
+
+@njit(parallel=True, cache=True)
+def intersect_rays(origins, directions, tmin, tmax, geo, t_out, poly_out, normal_out, roots_out):
+    """Closest hits of arbitrary rays (the ``raytrace.intersect`` API)."""
+    for r in prange(origins.shape[0]):
+        scratch = new_trace_scratch()
+        ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
+        dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
+        t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo, scratch,
+                                     True)
+        t_out[r] = t
+        poly_out[r] = poly
+        roots_out[r] = count
+        if poly >= 0:
+            nx, ny, nz = oriented_normal(ox + t * dx, oy + t * dy, oz + t * dz, dx, dy, dz,
+                                         poly, geo, scratch)
+            normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = nx, ny, nz
+        else:
+            normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = 0.0, 0.0, 0.0

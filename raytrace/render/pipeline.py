@@ -1,0 +1,87 @@
+"""The render loop: SceneArrays -> channel buffers, in blocks of rows with a progress bar."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numba
+import numpy as np
+
+from .. import config
+from ..errors import RaytraceError
+from ..scene.build import SceneArrays
+from . import kernels
+
+#: Channels in the order they are written; EXR layer.channel names.
+CHANNELS = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
+            "diag.roots")
+
+
+class RenderResult(dict):
+    """``{channel name: (height, width) float32 array}`` plus timings in seconds."""
+
+    compile_seconds: float = 0.0
+    render_seconds: float = 0.0
+    threads: int = 1
+
+    @property
+    def rgb(self) -> np.ndarray:
+        return np.stack([self["R"], self["G"], self["B"]], axis=-1)
+
+
+def set_threads(threads: int | None) -> int:
+    """Use ``threads`` Numba threads (None: all cores); returns the count in use."""
+    limit = numba.config.NUMBA_NUM_THREADS
+    if threads is None:
+        threads = limit
+    if not 1 <= threads <= limit:
+        raise RaytraceError(f"--threads must be between 1 and {limit} on this machine, "
+                            f"not {threads}")
+    numba.set_num_threads(threads)
+    return threads
+
+
+def render_arrays(arrays: SceneArrays, threads: int | None = None,
+                  progress: bool = False) -> RenderResult:
+    """Render every pixel of ``arrays``; the result does not depend on ``threads``."""
+    used = set_threads(threads)
+    w, h, samples = arrays.width, arrays.height, arrays.samples
+    rgba = np.zeros((h, w, 4), dtype=np.float32)
+    zbuf = np.zeros((h, w), dtype=np.float32)
+    nbuf = np.zeros((h, w, 3), dtype=np.float32)
+    pbuf = np.zeros((h, w, 3), dtype=np.float32)
+    sid = np.zeros((h, w), dtype=np.float32)
+    roots = np.zeros((h, w), dtype=np.float32)
+    geo = kernels.geometry_tuple(arrays)
+    args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
+            rgba, zbuf, nbuf, pbuf, sid, roots)
+
+    start = time.perf_counter()
+    kernels.render_rows(0, 0, *args)  # compiles (or loads from cache) without rendering
+    compiled = time.perf_counter()
+
+    bar = None
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=h, unit="row", desc="render", leave=False, file=sys.stderr)
+    try:
+        for row0 in range(0, h, config.ROWS_PER_BLOCK):
+            nrows = min(config.ROWS_PER_BLOCK, h - row0)
+            kernels.render_rows(row0, nrows, *args)
+            if bar is not None:
+                bar.update(nrows)
+    finally:
+        if bar is not None:
+            bar.close()
+    done = time.perf_counter()
+
+    result = RenderResult()
+    planes = [rgba[..., 0], rgba[..., 1], rgba[..., 2], rgba[..., 3], zbuf, nbuf[..., 0],
+              nbuf[..., 1], nbuf[..., 2], pbuf[..., 0], pbuf[..., 1], pbuf[..., 2], sid, roots]
+    for name, plane in zip(CHANNELS, planes):
+        result[name] = np.ascontiguousarray(plane)
+    result.compile_seconds = compiled - start
+    result.render_seconds = done - compiled
+    result.threads = used
+    return result

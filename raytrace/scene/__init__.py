@@ -1,0 +1,1 @@
+"""Scene files: TOML text -> validated dataclasses (parse) -> flat arrays (build)."""

@@ -1,0 +1,175 @@
+"""Scene description -> :class:`SceneArrays`: flat numpy arrays the kernels read.
+
+Each algebraic surface is factored exactly over Q; its distinct irreducible factors are traced
+separately (lower degree, better conditioning, and a square factor g^2 becomes the simple
+surface g = 0). Coefficients are rounded to float64 only here, after factoring.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import config
+from ..algebra import Factorization, factor, polynomial_to_arrays
+from ..errors import SceneError
+from ..layout import (CLIP_BOX, CLIP_NONE, CLIP_SPHERE, CLIP_WIDTH, L_AMBIENT, L_DIRECTIONAL,
+                      L_POINT, LIGHT_WIDTH, MATERIAL_WIDTH)
+from .model import Camera, Scene
+
+CLIP_KINDS = {"none": CLIP_NONE, "box": CLIP_BOX, "sphere": CLIP_SPHERE}
+LIGHT_KINDS = {"point": L_POINT, "directional": L_DIRECTIONAL, "ambient": L_AMBIENT}
+PROJECTIONS = {"perspective": 0, "orthographic": 1}
+
+
+@dataclass
+class SceneArrays:
+    """Everything a render kernel needs, as contiguous arrays (see README: data flow)."""
+
+    width: int
+    height: int
+    samples: int
+    camera: np.ndarray  # float64[18]: origin, forward, right, up, tan_half, aspect, proj, ...
+    background: np.ndarray  # float64[3]
+    # traced polynomials (irreducible factors), terms in rows poly_start[p]:poly_start[p+1]
+    poly_start: np.ndarray
+    exps: np.ndarray
+    coefs: np.ndarray
+    poly_degree: np.ndarray
+    poly_mult: np.ndarray
+    poly_surface: np.ndarray
+    # surfaces: their factors are polys surf_poly_start[s]:surf_poly_start[s+1]
+    surf_poly_start: np.ndarray
+    surf_clip_kind: np.ndarray
+    surf_clip: np.ndarray
+    surf_sign: np.ndarray
+    surf_material: np.ndarray
+    light_kind: np.ndarray
+    light_data: np.ndarray  # vec (3), rgb * intensity (3), shadows (1)
+    scale: float
+    shadow_offset: float
+    factorizations: list[Factorization] = field(default_factory=list)
+
+    @property
+    def max_degree(self) -> int:
+        return int(self.poly_degree.max()) if self.poly_degree.size else 0
+
+
+def _normalize(v) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def camera_array(camera: Camera, width: int, height: int, near: float, far: float) -> np.ndarray:
+    origin = np.asarray(camera.position, dtype=np.float64)
+    forward = _normalize(np.subtract(camera.look_at, camera.position))
+    right = _normalize(np.cross(forward, camera.up))
+    up = np.cross(right, forward)
+    tan_half = math.tan(math.radians(camera.fov) / 2)
+    return np.concatenate([origin, forward, right, up,
+                           [tan_half, width / height, PROJECTIONS[camera.projection],
+                            camera.height / 2, near, far]])
+
+
+def _scene_scale(scene: Scene) -> float:
+    cam = scene.camera
+    scale = math.dist(cam.position, cam.look_at)
+    for s in scene.surfaces:
+        c = s.clip
+        if c.kind == "box":
+            scale = max(scale, math.dist(c.lo, c.hi), *(abs(v) for v in c.lo + c.hi))
+        elif c.kind == "sphere":
+            scale = max(scale, 2 * c.radius, *(abs(v) + c.radius for v in c.lo))
+    return scale
+
+
+def build_scene(scene: Scene, width: int | None = None, height: int | None = None,
+                samples: int | None = None) -> SceneArrays:
+    """Factor, round and pack ``scene`` for the kernels; overrides replace [image] values."""
+    width = width or scene.image.width
+    height = height or scene.image.height
+    samples = samples or scene.image.samples
+    cam = scene.camera
+    scale = _scene_scale(scene)
+    dist = math.dist(cam.position, cam.look_at)
+    near = cam.near if cam.near is not None else config.DEFAULT_NEAR_RELATIVE * dist
+    far = cam.far if cam.far is not None else max(config.DEFAULT_FAR_RELATIVE * dist, 10 * scale)
+
+    poly_start = [0]
+    exps_parts, coef_parts = [], []
+    degree, mult, poly_surface = [], [], []
+    surf_poly_start = [0]
+    clip_kind, clip_params, sign, materials, factorizations = [], [], [], [], []
+    for index, surface in enumerate(scene.surfaces):
+        fz = factor(surface.polynomial)
+        factorizations.append(fz)
+        for f, m in fz.factors:
+            try:
+                exps, coefs = polynomial_to_arrays(f)
+            except OverflowError:
+                raise SceneError("a coefficient is too large for double precision (above "
+                                 "1.8e308); rescale the equation", surface.loc.path,
+                                 surface.loc.line, surface.loc.field) from None
+            norm = np.abs(coefs).max()
+            if norm == 0 or not np.isfinite(norm):
+                raise SceneError("coefficients vanish when rounded to double precision; "
+                                 "rescale the equation", surface.loc.path, surface.loc.line,
+                                 surface.loc.field)
+            exps_parts.append(exps)
+            coef_parts.append(coefs / norm)  # a positive scale keeps every sign
+            poly_start.append(poly_start[-1] + len(coefs))
+            degree.append(f.total_degree())
+            mult.append(m)
+            poly_surface.append(index)
+        surf_poly_start.append(len(degree))
+        c = surface.clip
+        clip_kind.append(CLIP_KINDS[c.kind])
+        if c.kind == "box":
+            clip_params.append(list(c.lo) + list(c.hi))
+        elif c.kind == "sphere":
+            clip_params.append(list(c.lo) + [c.radius, 0.0, 0.0])
+        else:
+            clip_params.append([0.0] * 6)
+        front = 1.0 if surface.front == "positive" else -1.0
+        sign.append(math.copysign(1.0, fz.content))
+        mat = surface.material
+        back = mat.back_color if mat.back_color is not None else tuple(
+            0.55 * v for v in mat.color)
+        materials.append(list(mat.color) + list(back) + [mat.ambient, mat.diffuse,
+                                                          mat.specular, mat.shininess, front])
+
+    light_kind, light_data = [], []
+    for light in scene.lights:
+        light_kind.append(LIGHT_KINDS[light.kind])
+        if light.kind == "point":
+            vec = light.position
+        elif light.kind == "directional":
+            vec = tuple(_normalize(light.direction))
+        else:
+            vec = (0.0, 0.0, 0.0)
+        rgb = [v * light.intensity for v in light.color]
+        light_data.append(list(vec) + rgb + [1.0 if light.shadows else 0.0])
+
+    return SceneArrays(
+        width=width, height=height, samples=samples,
+        camera=camera_array(cam, width, height, near, far),
+        background=np.asarray(scene.image.background, dtype=np.float64),
+        poly_start=np.asarray(poly_start, dtype=np.int64),
+        exps=np.ascontiguousarray(np.concatenate(exps_parts), dtype=np.int64),
+        coefs=np.ascontiguousarray(np.concatenate(coef_parts)),
+        poly_degree=np.asarray(degree, dtype=np.int64),
+        poly_mult=np.asarray(mult, dtype=np.int64),
+        poly_surface=np.asarray(poly_surface, dtype=np.int64),
+        surf_poly_start=np.asarray(surf_poly_start, dtype=np.int64),
+        surf_clip_kind=np.asarray(clip_kind, dtype=np.int64),
+        surf_clip=np.asarray(clip_params, dtype=np.float64).reshape(-1, CLIP_WIDTH),
+        surf_sign=np.asarray(sign, dtype=np.float64),
+        surf_material=np.asarray(materials, dtype=np.float64).reshape(-1, MATERIAL_WIDTH),
+        light_kind=np.asarray(light_kind, dtype=np.int64),
+        light_data=np.asarray(light_data, dtype=np.float64).reshape(-1, LIGHT_WIDTH),
+        scale=scale,
+        shadow_offset=config.SHADOW_OFFSET_RELATIVE * scale,
+        factorizations=factorizations,
+    )

@@ -1,0 +1,92 @@
+"""The scene description: plain dataclasses, each value checked, each with its file location."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..algebra import Polynomial
+
+
+@dataclass(frozen=True)
+class FileLoc:
+    """Where a value was written: ``path:line`` and the dotted field name."""
+
+    path: str
+    line: int | None
+    field: str
+
+    def __str__(self) -> str:
+        line = f":{self.line}" if self.line else ""
+        return f"{self.path}{line}: {self.field}"
+
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Camera:
+    position: Vec3 = (0.0, -10.0, 0.0)
+    look_at: Vec3 = (0.0, 0.0, 0.0)
+    up: Vec3 = (0.0, 0.0, 1.0)
+    fov: float = 40.0
+    projection: str = "perspective"  # or "orthographic"
+    height: float = 2.0  # orthographic view height in world units
+    near: float | None = None  # None: relative to the camera's distance (config)
+    far: float | None = None
+
+
+@dataclass(frozen=True)
+class ImageSettings:
+    width: int = 320
+    height: int = 240
+    samples: int = 1
+    background: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Light:
+    kind: str  # "point", "directional" or "ambient"
+    position: Vec3 = (0.0, 0.0, 0.0)  # point lights
+    direction: Vec3 = (0.0, 0.0, -1.0)  # directional lights: the way the light travels
+    color: Vec3 = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    shadows: bool = True
+
+
+@dataclass(frozen=True)
+class Material:
+    color: Vec3 = (0.8, 0.8, 0.8)
+    back_color: Vec3 | None = None  # None: a darker shade of color
+    ambient: float = 1.0  # multiplies the ambient light
+    diffuse: float = 0.8
+    specular: float = 0.3
+    shininess: float = 40.0
+
+
+@dataclass(frozen=True)
+class Clip:
+    kind: str  # "none", "box" or "sphere"
+    lo: Vec3 = (0.0, 0.0, 0.0)  # box corner / sphere centre
+    hi: Vec3 = (0.0, 0.0, 0.0)  # box corner
+    radius: float = 0.0
+
+
+@dataclass(frozen=True)
+class AlgebraicSurface:
+    polynomial: Polynomial
+    source: str  # the equation text, or "coefficients"
+    clip: Clip
+    material: Material
+    loc: FileLoc
+    name: str = ""
+    front: str = "positive"  # which side of f = 0 is the front: "positive" (f > 0) or "negative"
+
+
+@dataclass(frozen=True)
+class Scene:
+    path: str
+    camera: Camera
+    image: ImageSettings
+    lights: tuple[Light, ...]
+    surfaces: tuple[AlgebraicSurface, ...]
+    settings: dict = field(default_factory=dict)

@@ -1,0 +1,429 @@
+"""TOML scene file -> :class:`Scene`, validating every value and naming its file and line.
+
+This module never imports Numba or the render code: parsing is plain Python over ``tomllib``.
+Unknown keys are errors (with the nearest known key suggested), as pbrt's ``ReportUnused``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+from fractions import Fraction
+from typing import Any
+
+from .. import config
+from ..algebra import ExpressionError, from_terms, parse_polynomial
+from ..errors import SceneError
+from .model import (AlgebraicSurface, Camera, Clip, FileLoc, ImageSettings, Light, Material,
+                    Scene)
+from .toml_lines import Path, key_lines, line_of
+
+_MISSING = object()
+
+
+def _field_name(path: Path) -> str:
+    out = ""
+    for part in path:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + part
+    return out
+
+
+def _type_name(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    if isinstance(value, dict):
+        return "a table"
+    return type(value).__name__
+
+
+class _Context:
+    """The scene file being read: its path and the line of every key."""
+
+    def __init__(self, path: str, text: str) -> None:
+        self.path = path
+        self.lines = key_lines(text)
+
+    def loc(self, path: Path) -> FileLoc:
+        return FileLoc(self.path, line_of(self.lines, path), _field_name(path))
+
+    def error(self, path: Path, message: str) -> SceneError:
+        loc = self.loc(path)
+        return SceneError(message, self.path, loc.line, loc.field or None)
+
+
+class _Table:
+    """One TOML table: typed getters with defaults, and a check for unknown keys."""
+
+    def __init__(self, ctx: _Context, data: Any, path: Path, known: tuple[str, ...]) -> None:
+        if not isinstance(data, dict):
+            raise ctx.error(path, f"must be a table, not {_type_name(data)}")
+        self.ctx = ctx
+        self.data = data
+        self.path = path
+        self.known = known
+        unknown = [k for k in data if k not in known]
+        if unknown:
+            key = unknown[0]
+            close = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ctx.error(path + (key,), f"unknown key {key!r}{hint} "
+                            f"(known keys: {', '.join(known)})")
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def error(self, key: str | Path, message: str) -> SceneError:
+        sub = (key,) if isinstance(key, str) else key
+        return self.ctx.error(self.path + sub, message)
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        if key in self.data:
+            return self.data[key]
+        if default is _MISSING:
+            raise self.ctx.error(self.path, f"missing required key {key!r}")
+        return default
+
+    def number(self, key: str, default: Any = _MISSING, *, minimum: float | None = None,
+               maximum: float | None = None, exclusive_min: bool = False,
+               exclusive_max: bool = False) -> float:
+        value = self.raw(key, default)
+        if value is None:
+            return value
+        return _check_number(self, (key,), value, minimum, maximum, exclusive_min, exclusive_max)
+
+    def integer(self, key: str, default: Any = _MISSING, *, minimum: int, maximum: int) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                raise self.error(key, f"must be a whole number without a decimal point, "
+                                      f"e.g. {int(value)}")
+            raise self.error(key, f"must be a whole number, not {_type_name(value)}")
+        if not minimum <= value <= maximum:
+            raise self.error(key, f"must be between {minimum} and {maximum}, not {value}")
+        return value
+
+    def vec3(self, key: str, default: Any = _MISSING, *, nonzero: bool = False) -> tuple:
+        value = self.raw(key, default)
+        return _check_vec3(self, (key,), value, nonzero=nonzero)
+
+    def color(self, key: str, default: Any = _MISSING) -> tuple:
+        value = self.raw(key, default)
+        if value is None:
+            return None
+        vec = _check_vec3(self, (key,), value)
+        if min(vec) < 0:
+            raise self.error(key, f"colour components must be >= 0, not {list(vec)}")
+        return vec
+
+    def string(self, key: str, default: Any = _MISSING, *, choices: tuple[str, ...] = ()) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise self.error(key, f"must be a string, not {_type_name(value)}")
+        if choices and value not in choices:
+            close = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise self.error(key, f"unknown value {value!r}{hint} "
+                                  f"(choose one of: {', '.join(choices)})")
+        return value
+
+    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, not {_type_name(value)}")
+        return value
+
+
+def _check_number(table: _Table, sub: Path, value: Any, minimum=None, maximum=None,
+                  exclusive_min=False, exclusive_max=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise table.error(sub, f"must be a number, not {_type_name(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise table.error(sub, f"must be a finite number, not {value}")
+    if minimum is not None and (value < minimum or (exclusive_min and value == minimum)):
+        op = ">" if exclusive_min else ">="
+        raise table.error(sub, f"must be {op} {minimum:g}, not {value:g}")
+    if maximum is not None and (value > maximum or (exclusive_max and value == maximum)):
+        op = "<" if exclusive_max else "<="
+        raise table.error(sub, f"must be {op} {maximum:g}, not {value:g}")
+    return value
+
+
+def _check_vec3(table: _Table, sub: Path, value: Any, nonzero: bool = False) -> tuple:
+    if not isinstance(value, list) or len(value) != 3:
+        raise table.error(sub, f"must be a list of 3 numbers, e.g. [1.0, 0.0, 0.0], "
+                               f"not {_type_name(value)}")
+    vec = tuple(_check_number(table, sub + (i,), v) for i, v in enumerate(value))
+    if nonzero and not any(vec):
+        raise table.error(sub, "must not be the zero vector")
+    return vec
+
+
+# -- sections -----------------------------------------------------------------------------------
+
+def _camera(ctx: _Context, data: Any) -> Camera:
+    t = _Table(ctx, data, ("camera",), ("position", "look_at", "up", "fov", "projection",
+                                         "height", "near", "far"))
+    d = Camera()
+    cam = Camera(
+        position=t.vec3("position", list(d.position)),
+        look_at=t.vec3("look_at", list(d.look_at)),
+        up=t.vec3("up", list(d.up), nonzero=True),
+        fov=t.number("fov", d.fov, minimum=0, maximum=180, exclusive_min=True,
+                     exclusive_max=True),
+        projection=t.string("projection", d.projection, choices=("perspective", "orthographic")),
+        height=t.number("height", d.height, minimum=0, exclusive_min=True),
+        near=t.number("near", None, minimum=0, exclusive_min=True),
+        far=t.number("far", None, minimum=0, exclusive_min=True),
+    )
+    view = [b - a for a, b in zip(cam.position, cam.look_at)]
+    length = math.sqrt(sum(v * v for v in view))
+    if length == 0:
+        raise t.error("look_at", "is the same point as camera.position; the camera needs "
+                                 "a direction to look in")
+    up_len = math.sqrt(sum(u * u for u in cam.up))
+    cross = (view[1] * cam.up[2] - view[2] * cam.up[1], view[2] * cam.up[0] - view[0] *
+             cam.up[2], view[0] * cam.up[1] - view[1] * cam.up[0])
+    if math.sqrt(sum(c * c for c in cross)) <= 1e-9 * length * up_len:
+        raise t.error("up", f"{list(cam.up)} is parallel to the view direction "
+                            f"look_at - position; choose an up vector across it, e.g. "
+                            f"[0, 0, 1] or [0, 1, 0]")
+    if cam.near is not None and cam.far is not None and cam.near >= cam.far:
+        raise t.error("far", f"must be greater than camera.near ({cam.near:g})")
+    return cam
+
+
+def check_image_size(width: int, height: int, samples: int,
+                     max_bytes: int = config.DEFAULT_MAX_IMAGE_BYTES) -> str | None:
+    """A message if the image buffers would not fit in ``max_bytes``; None if they fit."""
+    need = width * height * config.IMAGE_BYTES_PER_PIXEL
+    if need > max_bytes:
+        return (f"a {width}x{height} image needs {need / 2**30:.1f} GiB of buffers, more than "
+                f"the limit of {max_bytes / 2**30:.1f} GiB; render smaller or raise the limit "
+                f"with --max-memory")
+    return None
+
+
+def _image(ctx: _Context, data: Any) -> ImageSettings:
+    t = _Table(ctx, data, ("image",), ("width", "height", "samples", "background"))
+    d = ImageSettings()
+    image = ImageSettings(
+        width=t.integer("width", d.width, minimum=1, maximum=1 << 20),
+        height=t.integer("height", d.height, minimum=1, maximum=1 << 20),
+        samples=t.integer("samples", d.samples, minimum=1, maximum=config.MAX_SAMPLES),
+        background=t.color("background", list(d.background)),
+    )
+    message = check_image_size(image.width, image.height, image.samples)
+    if message:
+        raise t.error("width", message)
+    return image
+
+
+def _light(ctx: _Context, data: Any, index: int) -> Light:
+    path = ("light", index)
+    if not isinstance(data, dict):
+        raise ctx.error(path, f"must be a table, not {_type_name(data)}")
+    kinds = ("point", "directional", "ambient")
+    kind_table = _Table(ctx, {"type": data.get("type", "point")}, path, ("type",))
+    kind = kind_table.string("type", choices=kinds)
+    keys = {"point": ("type", "position", "color", "intensity", "shadows"),
+            "directional": ("type", "direction", "color", "intensity", "shadows"),
+            "ambient": ("type", "color", "intensity")}[kind]
+    t = _Table(ctx, data, path, keys)
+    d = Light(kind)
+    return Light(
+        kind=kind,
+        position=t.vec3("position") if kind == "point" else d.position,
+        direction=t.vec3("direction", nonzero=True) if kind == "directional" else d.direction,
+        color=t.color("color", list(d.color)),
+        intensity=t.number("intensity", d.intensity, minimum=0),
+        shadows=t.boolean("shadows", True) if kind != "ambient" else False,
+    )
+
+
+def _clip(ctx: _Context, t: _Table) -> Clip:
+    if not t.has("clip"):
+        return Clip("none")
+    c = _Table(ctx, t.raw("clip"), t.path + ("clip",), ("box", "sphere"))
+    if len(c.data) != 1:
+        raise c.error((), "give exactly one of box = [[x0, y0, z0], [x1, y1, z1]] or "
+                          "sphere = { center = [x, y, z], radius = r }")
+    if c.has("box"):
+        box = c.raw("box")
+        if not isinstance(box, list) or len(box) != 2:
+            raise c.error("box", "must be two corners, e.g. [[-1, -1, -1], [1, 1, 1]]")
+        lo = _check_vec3(c, ("box", 0), box[0])
+        hi = _check_vec3(c, ("box", 1), box[1])
+        if any(a >= b for a, b in zip(lo, hi)):
+            raise c.error("box", f"is empty: the first corner {list(lo)} must be below the "
+                                 f"second {list(hi)} in x, y and z")
+        return Clip("box", lo=lo, hi=hi)
+    s = _Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
+    return Clip("sphere", lo=s.vec3("center"),
+                radius=s.number("radius", minimum=0, exclusive_min=True))
+
+
+_RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*")
+
+
+def _coefficients(ctx: _Context, t: _Table):
+    rows = t.raw("coefficients")
+    if not isinstance(rows, list) or not rows:
+        raise t.error("coefficients", "must be a non-empty list of [c, i, j, k] rows meaning "
+                                      "c x^i y^j z^k")
+    terms: dict[tuple[int, int, int], Fraction] = {}
+    for n, row in enumerate(rows):
+        sub = ("coefficients", n)
+        if not isinstance(row, list) or len(row) != 4:
+            raise t.error(sub, f"must be a row [c, i, j, k], not {_type_name(row)}")
+        c = row[0]
+        if isinstance(c, str):
+            if not _RATIONAL.fullmatch(c) or len(c) > config.MAX_NUMBER_DIGITS:
+                raise t.error(sub + (0,), f"{c!r} is not a number such as 3, -0.25 or '1/3'")
+            num, _, den = c.partition("/")
+            if den and Fraction(den.strip()) == 0:
+                raise t.error(sub + (0,), "division by zero")
+            c = Fraction(num.strip()) / (Fraction(den.strip()) if den else 1)
+        else:
+            c = Fraction(_check_number(t, sub + (0,), c)) if not isinstance(c, int) or \
+                isinstance(c, bool) else Fraction(c)
+        exps = []
+        for k in (1, 2, 3):
+            e = row[k]
+            if isinstance(e, bool) or not isinstance(e, int) or e < 0:
+                raise t.error(sub + (k,), f"exponents must be whole numbers >= 0, not {e!r}")
+            if e > config.MAX_DEGREE:
+                raise t.error(sub + (k,), f"exponent {e} exceeds the supported maximum degree "
+                                          f"{config.MAX_DEGREE}")
+            exps.append(e)
+        if sum(exps) > config.MAX_DEGREE:
+            raise t.error(sub, f"term degree {sum(exps)} exceeds the supported maximum "
+                               f"{config.MAX_DEGREE}")
+        key = tuple(exps)
+        terms[key] = terms.get(key, Fraction(0)) + c
+    return from_terms(terms)
+
+
+_SURFACE_KEYS = ("type", "name", "equation", "coefficients", "clip", "color", "back_color",
+                 "ambient", "diffuse", "specular", "shininess", "front")
+
+
+def _surface(ctx: _Context, data: Any, index: int) -> AlgebraicSurface:
+    path = ("surface", index)
+    t = _Table(ctx, data, path, _SURFACE_KEYS)
+    t.string("type", "algebraic", choices=("algebraic",))
+    if t.has("equation") == t.has("coefficients"):
+        raise ctx.error(path, "give exactly one of equation = \"...\" or coefficients = "
+                              "[[c, i, j, k], ...]")
+    if t.has("equation"):
+        text = t.string("equation")
+        try:
+            poly = parse_polynomial(text)
+        except ExpressionError as exc:
+            raise t.error("equation", str(exc)) from None
+        source, field = text, "equation"
+    else:
+        poly = _coefficients(ctx, t)
+        source, field = "coefficients", "coefficients"
+    if poly.is_zero():
+        raise t.error(field, "is the zero polynomial, which holds everywhere; it defines "
+                             "no surface")
+    if poly.is_constant():
+        raise t.error(field, "is a non-zero constant, which holds nowhere; it defines "
+                             "no surface")
+    if poly.total_degree() > config.MAX_DEGREE:
+        raise t.error(field, f"degree {poly.total_degree()} exceeds the supported maximum "
+                             f"{config.MAX_DEGREE}")
+    d = Material()
+    material = Material(
+        color=t.color("color", list(d.color)),
+        back_color=t.color("back_color", None),
+        ambient=t.number("ambient", d.ambient, minimum=0),
+        diffuse=t.number("diffuse", d.diffuse, minimum=0),
+        specular=t.number("specular", d.specular, minimum=0),
+        shininess=t.number("shininess", d.shininess, minimum=0, maximum=1e4),
+    )
+    return AlgebraicSurface(
+        polynomial=poly, source=source, clip=_clip(ctx, t), material=material,
+        loc=ctx.loc(path + (field,)), name=t.string("name", f"surface[{index}]"),
+        front=t.string("front", "positive", choices=("positive", "negative")))
+
+
+def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
+    value = top.get(key, [])
+    if isinstance(value, dict):
+        raise ctx.error((key,), f"write [[{key}]] (an array of tables), not [{key}]")
+    if not isinstance(value, list):
+        raise ctx.error((key,), f"must be a list of [[{key}]] tables, not {_type_name(value)}")
+    return value
+
+
+def parse_scene_text(text: str, path: str = "<string>") -> Scene:
+    """Parse scene TOML ``text``; ``path`` is used in error messages."""
+    try:
+        top = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = str(exc)
+        m = re.search(r"\(at line (\d+), column (\d+)\)", message)
+        line = int(m.group(1)) if m else None
+        if m:
+            message = message[:m.start()].rstrip() + f" (column {m.group(2)})"
+        raise SceneError(f"TOML syntax error: {message}", path, line) from None
+    ctx = _Context(path, text)
+    _Table(ctx, top, (), ("camera", "image", "light", "surface"))
+    camera = _camera(ctx, top.get("camera", {}))
+    image = _image(ctx, top.get("image", {}))
+    lights = tuple(_light(ctx, d, i) for i, d in enumerate(_array_of_tables(ctx, top, "light")))
+    surfaces = tuple(_surface(ctx, d, i)
+                     for i, d in enumerate(_array_of_tables(ctx, top, "surface")))
+    if not surfaces:
+        raise SceneError("the scene has no [[surface]]; add one, e.g. [[surface]] "
+                         "equation = \"x^2 + y^2 + z^2 - 1\"", path)
+    if not lights:  # a sensible default: a light over the camera's shoulder
+        lights = (Light("point", position=_over_shoulder(camera)),)
+    if not any(light.kind == "ambient" for light in lights):
+        lights = lights + (Light("ambient", intensity=0.1),)
+    return Scene(path=path, camera=camera, image=image, lights=lights, surfaces=surfaces,
+                 settings={"source": text})
+
+
+def _over_shoulder(camera: Camera) -> tuple:
+    view = [b - a for a, b in zip(camera.position, camera.look_at)]
+    dist = math.sqrt(sum(v * v for v in view))
+    up_len = math.sqrt(sum(u * u for u in camera.up))
+    return tuple(p + 0.5 * dist * u / up_len for p, u in zip(camera.position, camera.up))
+
+
+def load_scene(path: str) -> Scene:
+    """Read and validate the scene file at ``path``.
+
+    Raises :class:`raytrace.errors.SceneError` with file, line and field on any problem.
+    """
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read(64 * 1024 * 1024 + 1)
+    except FileNotFoundError:
+        raise SceneError("no such scene file; check the path", path) from None
+    except IsADirectoryError:
+        raise SceneError("is a folder, not a scene file", path) from None
+    except OSError as exc:
+        raise SceneError(f"cannot read the scene file: {exc.strerror}", path) from None
+    if len(raw) > 64 * 1024 * 1024:
+        raise SceneError("scene file is larger than 64 MiB", path)
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise SceneError("scene file is not UTF-8 text", path, line) from None
+    return parse_scene_text(text, path)

@@ -1,0 +1,298 @@
+"""Real roots of a univariate polynomial on (0, 1] by Sturm sequences, in fixed-size arrays.
+
+A polynomial is an ascending coefficient array ``p[0] + p[1] s + ... + p[n] s^n``. The kernels
+assume the caller reparameterized the interval of interest to [0, 1] (better conditioned than
+[t0, t1] for large t) and work in scratch arrays the caller owns, so they allocate nothing.
+
+* The Sturm sequence p0 = g, p1 = g', p_{k+1} = -rem(p_{k-1}, p_k) is built with every member
+  scaled to unit max-norm (a positive factor keeps the signs). A remainder whose coefficients
+  are all within a few ulps (``STURM_ZERO_ULPS`` times the degree) of the magnitudes that produced them is zero: the
+  sequence then ends at gcd(g, g') and still counts *distinct* roots (multiple roots included).
+* The smallest root is isolated by bisection on sign-change counts, then refined by
+  bracketed Newton when g changes sign across the isolating interval (odd multiplicity), or by
+  continued Sturm bisection when it does not (even multiplicity: tangent rays, f = g^2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .. import config
+
+MAXD = config.MAX_DEGREE
+_TRIM = config.TRIM_RELATIVE
+_ZERO = config.STURM_ZERO_ULPS * np.finfo(np.float64).eps
+_EPS = np.finfo(np.float64).eps
+
+
+@njit(cache=True)
+def new_scratch():
+    """Scratch arrays for one thread: Sturm sequence rows and their degrees."""
+    return np.zeros((MAXD + 2, MAXD + 2)), np.zeros(MAXD + 2, dtype=np.int64)
+
+
+@njit(cache=True)
+def _horner(p, n, s):
+    v = p[n]
+    for i in range(n - 1, -1, -1):
+        v = v * s + p[i]
+    return v
+
+
+@njit(cache=True)
+def _horner_d(p, n, s):
+    v = p[n]
+    dv = 0.0
+    for i in range(n - 1, -1, -1):
+        dv = dv * s + v
+        v = v * s + p[i]
+    return v, dv
+
+
+@njit(cache=True)
+def trim_degree(p, n):
+    """Degree of ``p`` after dropping leading coefficients negligible on [0, 1]; -1 if p ~ 0."""
+    norm = 0.0
+    for i in range(n + 1):
+        a = abs(p[i])
+        if a > norm:
+            norm = a
+    if norm == 0.0:
+        return -1
+    while n > 0 and abs(p[n]) <= _TRIM * norm:
+        n -= 1
+    return n
+
+
+@njit(cache=True)
+def _normalize(row, n):
+    norm = 0.0
+    for i in range(n + 1):
+        a = abs(row[i])
+        if a > norm:
+            norm = a
+    if norm > 0.0:
+        inv = 1.0 / norm
+        for i in range(n + 1):
+            row[i] *= inv
+
+
+@njit(cache=True)
+def build_sturm(g, n, seq, degs):
+    """Fill ``seq`` with the Sturm sequence of ``g`` (degree n >= 1); return its length."""
+    for i in range(n + 1):
+        seq[0, i] = g[i]
+    degs[0] = n
+    _normalize(seq[0], n)
+    for i in range(n):
+        seq[1, i] = (i + 1) * seq[0, i + 1]
+    degs[1] = n - 1
+    _normalize(seq[1], n - 1)
+    m = 2
+    while degs[m - 1] > 0:
+        a = seq[m - 2]
+        da = degs[m - 2]
+        b = seq[m - 1]
+        db = degs[m - 1]
+        r = seq[m]
+        for i in range(da + 1):
+            r[i] = a[i]
+        qmax = 0.0
+        bmax = 0.0
+        for j in range(db + 1):
+            if abs(b[j]) > bmax:
+                bmax = abs(b[j])
+        for i in range(da, db - 1, -1):
+            q = r[i] / b[db]
+            if abs(q) > qmax:
+                qmax = abs(q)
+            for j in range(db):
+                r[i - db + j] -= q * b[j]
+            r[i] = 0.0
+        # size of the terms that produced the remainder: its rounding error is ~eps of this
+        tol = _ZERO * n * (1.0 + qmax * bmax)
+        dr = db - 1
+        while dr >= 0 and abs(r[dr]) <= tol:
+            r[dr] = 0.0
+            dr -= 1
+        if dr < 0:
+            break  # zero remainder: seq[m-1] is gcd(g, g'), g has multiple roots
+        for i in range(dr + 1):
+            r[i] = -r[i]
+        degs[m] = dr
+        _normalize(r, dr)
+        m += 1
+    return m
+
+
+@njit(cache=True)
+def sign_changes(seq, degs, m, s):
+    """Number of sign changes of the Sturm sequence at ``s`` (zeros skipped)."""
+    count = 0
+    last = 0.0
+    for k in range(m):
+        v = _horner(seq[k], degs[k], s)
+        if v != 0.0:
+            if last != 0.0 and (v > 0.0) != (last > 0.0):
+                count += 1
+            last = v
+    return count
+
+
+@njit(cache=True)
+def _refine_bracketed(g, n, a, b, ga):
+    """Root of g in [a, b] where g(a) and g(b) differ in sign: Newton kept inside the bracket."""
+    x = 0.5 * (a + b)
+    for _ in range(200):
+        fx, dfx = _horner_d(g, n, x)
+        if fx == 0.0:
+            return x
+        if (fx > 0.0) == (ga > 0.0):
+            a = x
+        else:
+            b = x
+        if b - a <= 2.0 * _EPS * max(abs(a), abs(b)) or b - a <= 1e-300:
+            return 0.5 * (a + b) if fx != 0.0 else x
+        step_ok = dfx != 0.0
+        if step_ok:
+            xn = x - fx / dfx
+            step_ok = a < xn < b and abs(xn - x) < 0.5 * (b - a)
+        if step_ok:
+            if xn == x:
+                return x
+            x = xn
+        else:
+            x = 0.5 * (a + b)
+    return x
+
+
+@njit(cache=True)
+def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
+    """Smallest root in (lo, hi] given the sign-change counts there.
+
+    Returns (root or -1.0, b, vb): b is the right end of the root's isolating interval and vb
+    its count, where a search for the next root starts.
+    """
+    while vlo - vhi > 0:
+        a, va, b, vb = lo, vlo, hi, vhi
+        # isolate the smallest root: bisect until (a, b] holds exactly one
+        while va - vb > 1 and b - a > 4.0 * _EPS * b:
+            mid = 0.5 * (a + b)
+            vm = sign_changes(seq, degs, m, mid)
+            if va - vm >= 1:
+                b, vb = mid, vm
+            else:
+                a, va = mid, vm
+        ga = _horner(g, n, a)
+        gb = _horner(g, n, b)
+        if gb == 0.0:
+            return b, b, vb
+        if ga != 0.0 and (ga > 0.0) != (gb > 0.0):
+            return _refine_bracketed(g, n, a, b, ga), b, vb
+        # no sign change: an even-multiplicity root (or a cluster); bisect on the counts
+        while b - a > 4.0 * _EPS * b:
+            mid = 0.5 * (a + b)
+            vm = sign_changes(seq, degs, m, mid)
+            if va - vm >= 1:
+                b, vb = mid, vm
+            elif vm - vb >= 1:
+                a, va = mid, vm
+            else:
+                break  # the count vanished: the root was rounding noise
+        else:
+            return 0.5 * (a + b), b, vb
+        lo, vlo = b, vb  # look past the spurious root
+    return -1.0, hi, vhi
+
+
+@njit(cache=True)
+def first_root(g, n, seq, degs):
+    """(smallest root in (0, 1] or -1.0, number of distinct real roots in (0, 1])."""
+    n = trim_degree(g, n)
+    if n <= 0:
+        return -1.0, 0
+    m = build_sturm(g, n, seq, degs)
+    v0 = sign_changes(seq, degs, m, 0.0)
+    v1 = sign_changes(seq, degs, m, 1.0)
+    if v0 - v1 <= 0:
+        return -1.0, 0
+    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1)[0], v0 - v1
+
+
+@njit(cache=True)
+def has_root(g, n, seq, degs):
+    """Whether g has a real root in (0, 1] (shadow rays need no refinement)."""
+    n = trim_degree(g, n)
+    if n <= 0:
+        return False
+    if g[0] != 0.0:  # a sign change between the ends settles it without a sequence
+        s1 = 0.0
+        for i in range(n + 1):
+            s1 += g[i]
+        if s1 == 0.0 or (s1 > 0.0) != (g[0] > 0.0):
+            return True
+    m = build_sturm(g, n, seq, degs)
+    return sign_changes(seq, degs, m, 0.0) - sign_changes(seq, degs, m, 1.0) > 0
+
+
+@njit(cache=True)
+def _all_roots(g, n, seq, degs, out):
+    n = trim_degree(g, n)
+    if n <= 0:
+        return 0
+    m = build_sturm(g, n, seq, degs)
+    lo, vlo = 0.0, sign_changes(seq, degs, m, 0.0)
+    v1 = sign_changes(seq, degs, m, 1.0)
+    count = 0
+    while count < out.shape[0]:
+        r, lo, vlo = _next_root(g, n, seq, degs, m, lo, vlo, 1.0, v1)
+        if r < 0.0:
+            break
+        out[count] = r
+        count += 1
+    return count
+
+
+def _as_coefficients(coefficients) -> np.ndarray:
+    g = np.ascontiguousarray(coefficients, dtype=np.float64)
+    if g.ndim != 1 or g.size == 0:
+        raise ValueError("coefficients must be a non-empty 1-D array, constant term first")
+    if g.size - 1 > MAXD:
+        raise ValueError(f"degree {g.size - 1} exceeds the supported maximum {MAXD}")
+    if not np.all(np.isfinite(g)):
+        raise ValueError("coefficients must be finite")
+    return g
+
+
+def _to_unit_interval(g: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Coefficients of g(lo + s (hi - lo)) by the exact Taylor shift (Horner, O(n^2))."""
+    n = g.size - 1
+    out = g.copy()
+    for k in range(n):  # Taylor shift by lo
+        for i in range(n - 1, k - 1, -1):
+            out[i] += lo * out[i + 1]
+    return out * (hi - lo) ** np.arange(n + 1)
+
+
+def real_roots(coefficients, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
+    """Distinct real roots of ``sum c[i] t^i`` in (lo, hi], ascending.
+
+    The interval is mapped to (0, 1] first, as the renderer does. Multiple roots appear once.
+    """
+    if not hi > lo:
+        raise ValueError("need lo < hi")
+    g = _to_unit_interval(_as_coefficients(coefficients), float(lo), float(hi))
+    seq, degs = new_scratch()
+    out = np.empty(MAXD + 1)
+    count = _all_roots(g, g.size - 1, seq, degs, out)
+    return lo + out[:count] * (hi - lo)
+
+
+def count_real_roots(coefficients, lo: float = 0.0, hi: float = 1.0) -> int:
+    """Number of distinct real roots of ``sum c[i] t^i`` in (lo, hi] (Sturm's theorem)."""
+    if not hi > lo:
+        raise ValueError("need lo < hi")
+    g = _to_unit_interval(_as_coefficients(coefficients), float(lo), float(hi))
+    seq, degs = new_scratch()
+    return int(first_root(g, g.size - 1, seq, degs)[1])
