@@ -32,9 +32,9 @@ MAX_SAMPLES = 4096
 #: (a coefficient this small changes the polynomial on [0, 1] by less than its rounding error).
 TRIM_RELATIVE = 1e-14
 
-#: A Sturm remainder whose coefficients are all below this many ulps (times the degree) of the
-#: terms that produced them is zero: the sequence ends there (g has a multiple root).
-STURM_ZERO_ULPS = 8.0
+#: A Sturm remainder whose coefficients are all below this many ulps (times the degree) of
+#: the terms that produced it is zero: the sequence ends there (g has a multiple root).
+STURM_ZERO_ULPS = 32.0
 
 #: Shadow rays leave the surface at this distance, relative to the scene's size.
 SHADOW_OFFSET_RELATIVE = 1e-7

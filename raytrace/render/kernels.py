@@ -34,8 +34,8 @@ def geometry_tuple(a):
 @njit(cache=True)
 def new_trace_scratch():
     g, gy, gz = new_compose_scratch()
-    seq, degs = new_scratch()
-    return g, gy, gz, seq, degs, np.zeros(3), np.zeros(3)
+    seq, degs, errs = new_scratch()
+    return g, gy, gz, seq, degs, errs, np.zeros(3), np.zeros(3)
 
 
 @njit(cache=True)
@@ -48,7 +48,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     """
     poly_start, exps, coefs, poly_degree = geo[0], geo[1], geo[2], geo[3]
     surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    g, gy, gz, seq, degs, o2, d2 = scratch
+    g, gy, gz, seq, degs, errs, o2, d2 = scratch
     best_t = np.inf
     best_p = -1
     nroots = 0
@@ -64,7 +64,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
             n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
-            root, count = first_root(g, n, seq, degs)
+            root, count = first_root(g, n, seq, degs, errs)
             nroots += count
             if root >= 0.0:
                 t = t0 + root * span
@@ -81,7 +81,7 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
     poly_start, exps, coefs = geo[0], geo[1], geo[2]
     surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    g, gy, gz, seq, degs, o2, d2 = scratch
+    g, gy, gz, seq, degs, errs, o2, d2 = scratch
     for s in range(clip_kind.shape[0]):
         o2[0], o2[1], o2[2] = ox, oy, oz
         d2[0], d2[1], d2[2] = dx, dy, dz
@@ -93,7 +93,7 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
             n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
-            if has_root(g, n, seq, degs):
+            if has_root(g, n, seq, degs, errs):
                 return True
     return False
 
@@ -107,7 +107,7 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     """
     poly_start, exps, coefs, poly_mult, poly_surface = geo[0], geo[1], geo[2], geo[4], geo[5]
     surf_poly_start, surf_sign = geo[6], geo[9]
-    p = scratch[5]
+    p = scratch[6]
     p[0], p[1], p[2] = px, py, pz
     gx, gy, gz = gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], p)
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)

@@ -5,8 +5,8 @@ assume the caller reparameterized the interval of interest to [0, 1] (better con
 [t0, t1] for large t) and work in scratch arrays the caller owns, so they allocate nothing.
 
 * The Sturm sequence p0 = g, p1 = g', p_{k+1} = -rem(p_{k-1}, p_k) is built with every member
-  scaled to unit max-norm (a positive factor keeps the signs). A remainder whose coefficients
-  are all within a few ulps (``STURM_ZERO_ULPS`` times the degree) of the magnitudes that produced them is zero: the
+  scaled to max-norm about 1 by a power of two (exact, and positive, so signs are kept). A
+  remainder within ``STURM_ZERO_ULPS`` times its running error estimate is zero: the
   sequence then ends at gcd(g, g') and still counts *distinct* roots (multiple roots included).
 * The smallest root is isolated by bisection on sign-change counts, then refined by
   bracketed Newton when g changes sign across the isolating interval (odd multiplicity), or by
@@ -15,6 +15,8 @@ assume the caller reparameterized the interval of interest to [0, 1] (better con
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -22,14 +24,14 @@ from .. import config
 
 MAXD = config.MAX_DEGREE
 _TRIM = config.TRIM_RELATIVE
-_ZERO = config.STURM_ZERO_ULPS * np.finfo(np.float64).eps
+_ZERO = config.STURM_ZERO_ULPS
 _EPS = np.finfo(np.float64).eps
 
 
 @njit(cache=True)
 def new_scratch():
-    """Scratch arrays for one thread: Sturm sequence rows and their degrees."""
-    return np.zeros((MAXD + 2, MAXD + 2)), np.zeros(MAXD + 2, dtype=np.int64)
+    """Scratch arrays for one thread: Sturm sequence rows, their degrees and error bounds."""
+    return np.zeros((MAXD + 2, MAXD + 2)), np.zeros(MAXD + 2, dtype=np.int64), np.zeros(MAXD + 2)
 
 
 @njit(cache=True)
@@ -67,28 +69,42 @@ def trim_degree(p, n):
 
 @njit(cache=True)
 def _normalize(row, n):
+    """Scale to max-norm in [0.5, 1) by a power of two and return the factor: exact, so every
+    sign is kept and seq[0] vanishes exactly where g does."""
     norm = 0.0
     for i in range(n + 1):
         a = abs(row[i])
         if a > norm:
             norm = a
-    if norm > 0.0:
-        inv = 1.0 / norm
-        for i in range(n + 1):
-            row[i] *= inv
+    if norm == 0.0:
+        return 1.0
+    _, e = math.frexp(norm)
+    scale = math.ldexp(1.0, -e)
+    for i in range(n + 1):
+        row[i] *= scale
+    return scale
 
 
 @njit(cache=True)
-def build_sturm(g, n, seq, degs):
-    """Fill ``seq`` with the Sturm sequence of ``g`` (degree n >= 1); return its length."""
+def build_sturm(g, n, seq, degs, errs):
+    """Fill ``seq`` with the Sturm sequence of ``g`` (degree n >= 1); return its length.
+
+    A remainder is zero when every coefficient is within ``STURM_ZERO_ULPS`` x degree ulps of
+    the size of the terms that produced it. This local test was measured against a running
+    error bound carried through the sequence (kept in ``errs`` for diagnostics): the running
+    bound declares false common factors, hence spurious roots (speckles), far more often; the
+    local test can miss an exact double root next to other roots (a grazing ray), which costs
+    at most a silhouette pixel."""
     for i in range(n + 1):
         seq[0, i] = g[i]
     degs[0] = n
     _normalize(seq[0], n)
+    errs[0] = (n + 1) * _EPS  # g carries the rounding of its composition
     for i in range(n):
         seq[1, i] = (i + 1) * seq[0, i + 1]
     degs[1] = n - 1
     _normalize(seq[1], n - 1)
+    errs[1] = errs[0]
     m = 2
     while degs[m - 1] > 0:
         a = seq[m - 2]
@@ -101,17 +117,16 @@ def build_sturm(g, n, seq, degs):
         qmax = 0.0
         bmax = 0.0
         for j in range(db + 1):
-            if abs(b[j]) > bmax:
-                bmax = abs(b[j])
+            bmax = max(bmax, abs(b[j]))
         for i in range(da, db - 1, -1):
             q = r[i] / b[db]
-            if abs(q) > qmax:
-                qmax = abs(q)
+            qmax = max(qmax, abs(q))
             for j in range(db):
                 r[i - db + j] -= q * b[j]
             r[i] = 0.0
-        # size of the terms that produced the remainder: its rounding error is ~eps of this
-        tol = _ZERO * n * (1.0 + qmax * bmax)
+        size = 1.0 + qmax * bmax
+        err = n * _EPS * size
+        tol = _ZERO * err
         dr = db - 1
         while dr >= 0 and abs(r[dr]) <= tol:
             r[dr] = 0.0
@@ -121,18 +136,58 @@ def build_sturm(g, n, seq, degs):
         for i in range(dr + 1):
             r[i] = -r[i]
         degs[m] = dr
-        _normalize(r, dr)
+        errs[m] = err * _normalize(r, dr)
         m += 1
     return m
 
 
 @njit(cache=True)
+def _taylor(p, n, s, k):
+    """Coefficient of (x - s)^k in p (k-th derivative at s over k!), by repeated deflation."""
+    # b holds the running synthetic-division quotient; at most MAXD + 2 coefficients
+    b = np.empty(n + 1)
+    for i in range(n + 1):
+        b[i] = p[i]
+    deg = n
+    for _ in range(k):
+        # divide by (x - s): quotient into b[1..deg] shifted down
+        acc = b[deg]
+        for i in range(deg - 1, -1, -1):
+            acc, b[i] = acc * s + b[i], acc
+        deg -= 1
+        if deg < 0:
+            return 0.0
+    return _horner(b, deg, s)
+
+
+@njit(cache=True)
 def sign_changes(seq, degs, m, s):
-    """Number of sign changes of the Sturm sequence at ``s`` (zeros skipped)."""
+    """Sign changes of the Sturm sequence just right of ``s`` (zeros skipped).
+
+    When g has multiple roots the sequence ends at D = gcd(g, g') and every member vanishes
+    at a root of D. There each member p_i = D q_i is counted by its k-th Taylor coefficient
+    (k = the root's multiplicity in D), which has the sign of q_i times a common factor, and
+    p_0 is dropped: exactly the count of the square-free sequence q_i, so V(a) - V(b) counts
+    the distinct roots in (a, b] even when a bisection point lands on a multiple root.
+    """
+    last_deg = degs[m - 1]
+    if last_deg > 0 and _horner(seq[m - 1], last_deg, s) == 0.0:
+        k = 1
+        while k < last_deg and _taylor(seq[m - 1], last_deg, s, k) == 0.0:
+            k += 1
+        count = 0
+        last = 0.0
+        for i in range(1, m):
+            v = _taylor(seq[i], degs[i], s, k)
+            if v != 0.0:
+                if last != 0.0 and (v > 0.0) != (last > 0.0):
+                    count += 1
+                last = v
+        return count
     count = 0
     last = 0.0
-    for k in range(m):
-        v = _horner(seq[k], degs[k], s)
+    for i in range(m):
+        v = _horner(seq[i], degs[i], s)
         if v != 0.0:
             if last != 0.0 and (v > 0.0) != (last > 0.0):
                 count += 1
@@ -168,51 +223,68 @@ def _refine_bracketed(g, n, a, b, ga):
 
 
 @njit(cache=True)
-def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
-    """Smallest root in (lo, hi] given the sign-change counts there.
-
-    Returns (root or -1.0, b, vb): b is the right end of the root's isolating interval and vb
-    its count, where a search for the next root starts.
-    """
-    while vlo - vhi > 0:
-        a, va, b, vb = lo, vlo, hi, vhi
-        # isolate the smallest root: bisect until (a, b] holds exactly one
-        while va - vb > 1 and b - a > 4.0 * _EPS * b:
-            mid = 0.5 * (a + b)
-            vm = sign_changes(seq, degs, m, mid)
-            if va - vm >= 1:
-                b, vb = mid, vm
-            else:
-                a, va = mid, vm
-        ga = _horner(g, n, a)
-        gb = _horner(g, n, b)
-        if gb == 0.0:
-            return b, b, vb
-        if ga != 0.0 and (ga > 0.0) != (gb > 0.0):
-            return _refine_bracketed(g, n, a, b, ga), b, vb
-        # no sign change: an even-multiplicity root (or a cluster); bisect on the counts
-        while b - a > 4.0 * _EPS * b:
-            mid = 0.5 * (a + b)
-            vm = sign_changes(seq, degs, m, mid)
-            if va - vm >= 1:
-                b, vb = mid, vm
-            elif vm - vb >= 1:
-                a, va = mid, vm
-            else:
-                break  # the count vanished: the root was rounding noise
-        else:
-            return 0.5 * (a + b), b, vb
-        lo, vlo = b, vb  # look past the spurious root
-    return -1.0, hi, vhi
+def _noise(g, n, s):
+    """A bound on the rounding error of evaluating g at s by Horner."""
+    size = 0.0
+    for i in range(n, -1, -1):
+        size = size * abs(s) + abs(g[i])
+    return 16.0 * (n + 1) * _EPS * size
 
 
 @njit(cache=True)
-def first_root(g, n, seq, degs):
+def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
+    """Smallest root in (lo, hi] given the sign-change counts there.
+
+    Returns (root or -1.0, next_lo, v_next_lo): where a search for the next root starts.
+    """
+    if vlo - vhi <= 0:
+        return -1.0, hi, vhi
+    a, va, b, vb = lo, vlo, hi, vhi
+    # isolate the smallest root: bisect until (a, b] holds exactly one
+    while va - vb > 1 and b - a > 4.0 * _EPS * b:
+        mid = 0.5 * (a + b)
+        vm = sign_changes(seq, degs, m, mid)
+        if va - vm >= 1:
+            b, vb = mid, vm
+        else:
+            a, va = mid, vm
+    ga = _horner(g, n, a)
+    gb = _horner(g, n, b)
+    if gb == 0.0:
+        return b, b, vb
+    if ga != 0.0 and (ga > 0.0) != (gb > 0.0):
+        return _refine_bracketed(g, n, a, b, ga), b, vb
+    # No sign change: a root of even multiplicity (a tangent ray), or roots closer than
+    # double precision resolves. Bisect on the counts while they stay consistent; they stop
+    # being consistent only inside the root's rounding-noise zone, which is then the answer.
+    while b - a > 4.0 * _EPS * b:
+        mid = 0.5 * (a + b)
+        vm = sign_changes(seq, degs, m, mid)
+        if va - vm >= 1:
+            b, vb = mid, vm
+        elif vm - vb >= 1:
+            a, va = mid, vm
+        else:
+            break
+    root = 0.5 * (a + b)
+    # the next search starts where g is clearly non-zero again, past the noise zone
+    step = max(b - a, 4.0 * _EPS * max(root, 1e-290))
+    x = b
+    while x < hi and abs(_horner(g, n, x)) <= _noise(g, n, x):
+        step *= 2.0
+        x = root + step
+    if x >= hi:
+        return root, hi, vhi
+    return root, x, sign_changes(seq, degs, m, x)
+
+
+@njit(cache=True)
+def first_root(g, n, seq, degs, errs):
     """(smallest root in (0, 1] or -1.0, number of distinct real roots in (0, 1])."""
     n = trim_degree(g, n)
     if n <= 0:
         return -1.0, 0
-    m = build_sturm(g, n, seq, degs)
+    m = build_sturm(g, n, seq, degs, errs)
     v0 = sign_changes(seq, degs, m, 0.0)
     v1 = sign_changes(seq, degs, m, 1.0)
     if v0 - v1 <= 0:
@@ -221,7 +293,7 @@ def first_root(g, n, seq, degs):
 
 
 @njit(cache=True)
-def has_root(g, n, seq, degs):
+def has_root(g, n, seq, degs, errs):
     """Whether g has a real root in (0, 1] (shadow rays need no refinement)."""
     n = trim_degree(g, n)
     if n <= 0:
@@ -232,16 +304,16 @@ def has_root(g, n, seq, degs):
             s1 += g[i]
         if s1 == 0.0 or (s1 > 0.0) != (g[0] > 0.0):
             return True
-    m = build_sturm(g, n, seq, degs)
+    m = build_sturm(g, n, seq, degs, errs)
     return sign_changes(seq, degs, m, 0.0) - sign_changes(seq, degs, m, 1.0) > 0
 
 
 @njit(cache=True)
-def _all_roots(g, n, seq, degs, out):
+def _all_roots(g, n, seq, degs, errs, out):
     n = trim_degree(g, n)
     if n <= 0:
         return 0
-    m = build_sturm(g, n, seq, degs)
+    m = build_sturm(g, n, seq, degs, errs)
     lo, vlo = 0.0, sign_changes(seq, degs, m, 0.0)
     v1 = sign_changes(seq, degs, m, 1.0)
     count = 0
@@ -283,9 +355,9 @@ def real_roots(coefficients, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
     if not hi > lo:
         raise ValueError("need lo < hi")
     g = _to_unit_interval(_as_coefficients(coefficients), float(lo), float(hi))
-    seq, degs = new_scratch()
+    seq, degs, errs = new_scratch()
     out = np.empty(MAXD + 1)
-    count = _all_roots(g, g.size - 1, seq, degs, out)
+    count = _all_roots(g, g.size - 1, seq, degs, errs, out)
     return lo + out[:count] * (hi - lo)
 
 
@@ -294,5 +366,5 @@ def count_real_roots(coefficients, lo: float = 0.0, hi: float = 1.0) -> int:
     if not hi > lo:
         raise ValueError("need lo < hi")
     g = _to_unit_interval(_as_coefficients(coefficients), float(lo), float(hi))
-    seq, degs = new_scratch()
-    return int(first_root(g, g.size - 1, seq, degs)[1])
+    seq, degs, errs = new_scratch()
+    return int(first_root(g, g.size - 1, seq, degs, errs)[1])

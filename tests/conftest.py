@@ -1,0 +1,44 @@
+"""Shared test set-up: a fresh Numba cache, the --update-goldens switch, small helpers."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+# Numba's on-disk cache does not notice changes in other modules' symbols: tests always start
+# from an empty one unless the caller chose a cache folder (CI passes a fresh one).
+os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="raytrace-numba-"))
+
+import pytest  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENES = os.path.join(ROOT, "scenes")
+GOLDEN = os.path.join(ROOT, "golden_images")
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--update-goldens", action="store_true", default=False,
+                     help="re-render golden_images/*.exr from scenes/ instead of comparing")
+
+
+@pytest.fixture
+def update_goldens(request: pytest.FixtureRequest) -> bool:
+    return bool(request.config.getoption("--update-goldens"))
+
+
+def scene_text(surfaces: str, camera: str = "", image: str = "", lights: str = "") -> str:
+    """A small scene TOML with defaults that tests can override piece by piece."""
+    camera = camera or ('position = [0.0, -6.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\n'
+                        'up = [0.0, 0.0, 1.0]\nfov = 40.0')
+    image = image or "width = 32\nheight = 24\nsamples = 1"
+    lights = lights or '[[light]]\ntype = "point"\nposition = [5.0, -5.0, 5.0]'
+    return f"[camera]\n{camera}\n\n[image]\n{image}\n\n{lights}\n\n{surfaces}\n"
+
+
+from hypothesis import settings as _hyp_settings  # noqa: E402
+
+# CI explores the same examples every run (reproducible); locally hypothesis explores anew
+# and prints the failing example and a reproduce blob.
+_hyp_settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    _hyp_settings.load_profile("ci")
