@@ -5,12 +5,31 @@
 >>> image = raytrace.render(scene, width=160, height=120)
 >>> image["Z"].shape
 (120, 160)
+
+The API is imported lazily, so that ``import raytrace.scene.parse`` (the parser alone) does not
+load Numba.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .errors import RaytraceError, SceneError
 
 __version__ = "0.1.0"
 
-from .api import Hits, intersect, load_scene, prepare, render  # noqa: E402
-from .errors import RaytraceError, SceneError  # noqa: E402
+_API = ("Hits", "intersect", "load_scene", "prepare", "render")
+
+if TYPE_CHECKING:
+    from .api import Hits, intersect, load_scene, prepare, render  # noqa: F401
+
+
+def __getattr__(name: str):
+    if name in _API:
+        from . import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'raytrace' has no attribute {name!r}")
+
 
 __all__ = ["Hits", "RaytraceError", "SceneError", "__version__", "intersect", "load_scene",
            "prepare", "render"]

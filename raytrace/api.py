@@ -8,11 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import __version__, config
+from .arrays import SceneArrays
 from .errors import RaytraceError
 from .layout import C_FAR
 from .render import kernels
 from .render.pipeline import RenderResult, render_arrays
-from .scene.build import SceneArrays, build_scene
+from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size
 from .scene.parse import load_scene as _load_scene

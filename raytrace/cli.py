@@ -181,8 +181,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 def _debug_pixel(arrays, pixel: tuple[int, int]) -> int:
     from . import api
-    from .render import kernels
     from .errors import RaytraceError
+    from .render import kernels
     x, y = pixel
     if not (0 <= x < arrays.width and 0 <= y < arrays.height):
         raise RaytraceError(f"--pixel {x},{y} is outside the {arrays.width}x{arrays.height} "

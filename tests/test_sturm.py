@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import flint
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from naive import exact_real_roots, q
 
-import flint
+from naive import exact_real_roots, q
 from raytrace.solvers import count_real_roots, real_roots
 
 P = np.polynomial.polynomial

@@ -16,12 +16,29 @@ import numpy as np
 from numba import njit, prange
 
 from ..geometry.clip import clip_interval
-from ..layout import (C_ASPECT, C_FAR, C_FORWARD, C_NEAR, C_ORIGIN, C_ORTHO_HALF, C_PROJECTION,
-                      C_RIGHT, C_TAN_HALF, C_UP, L_AMBIENT, L_POINT, M_AMBIENT, M_BACK, M_COLOR,
-                      M_DIFFUSE, M_FRONT, M_SHININESS, M_SPECULAR)
 from ..geometry.implicit import compose, evaluate, gradient, new_compose_scratch
+from ..layout import (
+    C_ASPECT,
+    C_FAR,
+    C_FORWARD,
+    C_NEAR,
+    C_ORIGIN,
+    C_ORTHO_HALF,
+    C_PROJECTION,
+    C_RIGHT,
+    C_TAN_HALF,
+    C_UP,
+    L_AMBIENT,
+    L_POINT,
+    M_AMBIENT,
+    M_BACK,
+    M_COLOR,
+    M_DIFFUSE,
+    M_FRONT,
+    M_SHININESS,
+    M_SPECULAR,
+)
 from ..solvers.sturm import first_root, has_root, new_scratch
-
 
 
 def geometry_tuple(a):
@@ -34,8 +51,8 @@ def geometry_tuple(a):
 @njit(cache=True)
 def new_trace_scratch():
     g, gy, gz = new_compose_scratch()
-    seq, degs, errs = new_scratch()
-    return g, gy, gz, seq, degs, errs, np.zeros(3), np.zeros(3)
+    seq, degs = new_scratch()
+    return g, gy, gz, seq, degs, np.zeros(3), np.zeros(3)
 
 
 @njit(cache=True)
@@ -46,9 +63,9 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     every surface is searched over its whole interval (exact root counts for the diagnostic
     channel); otherwise the interval shrinks to the best hit so far.
     """
-    poly_start, exps, coefs, poly_degree = geo[0], geo[1], geo[2], geo[3]
+    poly_start, exps, coefs = geo[0], geo[1], geo[2]
     surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    g, gy, gz, seq, degs, errs, o2, d2 = scratch
+    g, gy, gz, seq, degs, o2, d2 = scratch
     best_t = np.inf
     best_p = -1
     nroots = 0
@@ -64,7 +81,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
             n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
-            root, count = first_root(g, n, seq, degs, errs)
+            root, count = first_root(g, n, seq, degs)
             nroots += count
             if root >= 0.0:
                 t = t0 + root * span
@@ -81,7 +98,7 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
     poly_start, exps, coefs = geo[0], geo[1], geo[2]
     surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    g, gy, gz, seq, degs, errs, o2, d2 = scratch
+    g, gy, gz, seq, degs, o2, d2 = scratch
     for s in range(clip_kind.shape[0]):
         o2[0], o2[1], o2[2] = ox, oy, oz
         d2[0], d2[1], d2[2] = dx, dy, dz
@@ -93,7 +110,7 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
             n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
-            if has_root(g, n, seq, degs, errs):
+            if has_root(g, n, seq, degs):
                 return True
     return False
 
@@ -107,7 +124,7 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     """
     poly_start, exps, coefs, poly_mult, poly_surface = geo[0], geo[1], geo[2], geo[4], geo[5]
     surf_poly_start, surf_sign = geo[6], geo[9]
-    p = scratch[6]
+    p = scratch[5]
     p[0], p[1], p[2] = px, py, pz
     gx, gy, gz = gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], p)
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)

@@ -9,8 +9,8 @@ import numba
 import numpy as np
 
 from .. import config
+from ..arrays import SceneArrays
 from ..errors import RaytraceError
-from ..scene.build import SceneArrays
 from . import kernels
 
 #: Channels in the order they are written; EXR layer.channel names.

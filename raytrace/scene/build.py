@@ -8,53 +8,29 @@ surface g = 0). Coefficients are rounded to float64 only here, after factoring.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import config
-from ..algebra import Factorization, factor, polynomial_to_arrays
+from ..algebra import factor, polynomial_to_arrays
+from ..arrays import SceneArrays
 from ..errors import SceneError
-from ..layout import (CLIP_BOX, CLIP_NONE, CLIP_SPHERE, CLIP_WIDTH, L_AMBIENT, L_DIRECTIONAL,
-                      L_POINT, LIGHT_WIDTH, MATERIAL_WIDTH)
+from ..layout import (
+    CLIP_BOX,
+    CLIP_NONE,
+    CLIP_SPHERE,
+    CLIP_WIDTH,
+    L_AMBIENT,
+    L_DIRECTIONAL,
+    L_POINT,
+    LIGHT_WIDTH,
+    MATERIAL_WIDTH,
+)
 from .model import Camera, Scene
 
 CLIP_KINDS = {"none": CLIP_NONE, "box": CLIP_BOX, "sphere": CLIP_SPHERE}
 LIGHT_KINDS = {"point": L_POINT, "directional": L_DIRECTIONAL, "ambient": L_AMBIENT}
 PROJECTIONS = {"perspective": 0, "orthographic": 1}
-
-
-@dataclass
-class SceneArrays:
-    """Everything a render kernel needs, as contiguous arrays (see README: data flow)."""
-
-    width: int
-    height: int
-    samples: int
-    camera: np.ndarray  # float64[18]: origin, forward, right, up, tan_half, aspect, proj, ...
-    background: np.ndarray  # float64[3]
-    # traced polynomials (irreducible factors), terms in rows poly_start[p]:poly_start[p+1]
-    poly_start: np.ndarray
-    exps: np.ndarray
-    coefs: np.ndarray
-    poly_degree: np.ndarray
-    poly_mult: np.ndarray
-    poly_surface: np.ndarray
-    # surfaces: their factors are polys surf_poly_start[s]:surf_poly_start[s+1]
-    surf_poly_start: np.ndarray
-    surf_clip_kind: np.ndarray
-    surf_clip: np.ndarray
-    surf_sign: np.ndarray
-    surf_material: np.ndarray
-    light_kind: np.ndarray
-    light_data: np.ndarray  # vec (3), rgb * intensity (3), shadows (1)
-    scale: float
-    shadow_offset: float
-    factorizations: list[Factorization] = field(default_factory=list)
-
-    @property
-    def max_degree(self) -> int:
-        return int(self.poly_degree.max()) if self.poly_degree.size else 0
 
 
 def _normalize(v) -> np.ndarray:

@@ -16,8 +16,7 @@ from typing import Any
 from .. import config
 from ..algebra import ExpressionError, from_terms, parse_polynomial
 from ..errors import SceneError
-from .model import (AlgebraicSurface, Camera, Clip, FileLoc, ImageSettings, Light, Material,
-                    Scene)
+from .model import AlgebraicSurface, Camera, Clip, FileLoc, ImageSettings, Light, Material, Scene
 from .toml_lines import Path, key_lines, line_of
 
 _MISSING = object()

@@ -30,8 +30,8 @@ _EPS = np.finfo(np.float64).eps
 
 @njit(cache=True)
 def new_scratch():
-    """Scratch arrays for one thread: Sturm sequence rows, their degrees and error bounds."""
-    return np.zeros((MAXD + 2, MAXD + 2)), np.zeros(MAXD + 2, dtype=np.int64), np.zeros(MAXD + 2)
+    """Scratch arrays for one thread: Sturm sequence rows and their degrees."""
+    return np.zeros((MAXD + 2, MAXD + 2)), np.zeros(MAXD + 2, dtype=np.int64)
 
 
 @njit(cache=True)
@@ -86,25 +86,22 @@ def _normalize(row, n):
 
 
 @njit(cache=True)
-def build_sturm(g, n, seq, degs, errs):
+def build_sturm(g, n, seq, degs):
     """Fill ``seq`` with the Sturm sequence of ``g`` (degree n >= 1); return its length.
 
     A remainder is zero when every coefficient is within ``STURM_ZERO_ULPS`` x degree ulps of
     the size of the terms that produced it. This local test was measured against a running
-    error bound carried through the sequence (kept in ``errs`` for diagnostics): the running
-    bound declares false common factors, hence spurious roots (speckles), far more often; the
-    local test can miss an exact double root next to other roots (a grazing ray), which costs
-    at most a silhouette pixel."""
+    error bound carried through the whole sequence: the running bound declared false common
+    factors, hence lost roots, far more often; the local test can miss an exact double root
+    next to other roots (a grazing ray), which costs at most a silhouette pixel."""
     for i in range(n + 1):
         seq[0, i] = g[i]
     degs[0] = n
     _normalize(seq[0], n)
-    errs[0] = (n + 1) * _EPS  # g carries the rounding of its composition
     for i in range(n):
         seq[1, i] = (i + 1) * seq[0, i + 1]
     degs[1] = n - 1
     _normalize(seq[1], n - 1)
-    errs[1] = errs[0]
     m = 2
     while degs[m - 1] > 0:
         a = seq[m - 2]
@@ -124,9 +121,7 @@ def build_sturm(g, n, seq, degs, errs):
             for j in range(db):
                 r[i - db + j] -= q * b[j]
             r[i] = 0.0
-        size = 1.0 + qmax * bmax
-        err = n * _EPS * size
-        tol = _ZERO * err
+        tol = _ZERO * n * _EPS * (1.0 + qmax * bmax)
         dr = db - 1
         while dr >= 0 and abs(r[dr]) <= tol:
             r[dr] = 0.0
@@ -136,7 +131,7 @@ def build_sturm(g, n, seq, degs, errs):
         for i in range(dr + 1):
             r[i] = -r[i]
         degs[m] = dr
-        errs[m] = err * _normalize(r, dr)
+        _normalize(r, dr)
         m += 1
     return m
 
@@ -279,12 +274,12 @@ def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
 
 
 @njit(cache=True)
-def first_root(g, n, seq, degs, errs):
+def first_root(g, n, seq, degs):
     """(smallest root in (0, 1] or -1.0, number of distinct real roots in (0, 1])."""
     n = trim_degree(g, n)
     if n <= 0:
         return -1.0, 0
-    m = build_sturm(g, n, seq, degs, errs)
+    m = build_sturm(g, n, seq, degs)
     v0 = sign_changes(seq, degs, m, 0.0)
     v1 = sign_changes(seq, degs, m, 1.0)
     if v0 - v1 <= 0:
@@ -293,7 +288,7 @@ def first_root(g, n, seq, degs, errs):
 
 
 @njit(cache=True)
-def has_root(g, n, seq, degs, errs):
+def has_root(g, n, seq, degs):
     """Whether g has a real root in (0, 1] (shadow rays need no refinement)."""
     n = trim_degree(g, n)
     if n <= 0:
@@ -304,16 +299,16 @@ def has_root(g, n, seq, degs, errs):
             s1 += g[i]
         if s1 == 0.0 or (s1 > 0.0) != (g[0] > 0.0):
             return True
-    m = build_sturm(g, n, seq, degs, errs)
+    m = build_sturm(g, n, seq, degs)
     return sign_changes(seq, degs, m, 0.0) - sign_changes(seq, degs, m, 1.0) > 0
 
 
 @njit(cache=True)
-def _all_roots(g, n, seq, degs, errs, out):
+def _all_roots(g, n, seq, degs, out):
     n = trim_degree(g, n)
     if n <= 0:
         return 0
-    m = build_sturm(g, n, seq, degs, errs)
+    m = build_sturm(g, n, seq, degs)
     lo, vlo = 0.0, sign_changes(seq, degs, m, 0.0)
     v1 = sign_changes(seq, degs, m, 1.0)
     count = 0
@@ -355,9 +350,9 @@ def real_roots(coefficients, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
     if not hi > lo:
         raise ValueError("need lo < hi")
     g = _to_unit_interval(_as_coefficients(coefficients), float(lo), float(hi))
-    seq, degs, errs = new_scratch()
+    seq, degs = new_scratch()
     out = np.empty(MAXD + 1)
-    count = _all_roots(g, g.size - 1, seq, degs, errs, out)
+    count = _all_roots(g, g.size - 1, seq, degs, out)
     return lo + out[:count] * (hi - lo)
 
 
@@ -366,5 +361,5 @@ def count_real_roots(coefficients, lo: float = 0.0, hi: float = 1.0) -> int:
     if not hi > lo:
         raise ValueError("need lo < hi")
     g = _to_unit_interval(_as_coefficients(coefficients), float(lo), float(hi))
-    seq, degs, errs = new_scratch()
-    return int(first_root(g, g.size - 1, seq, degs, errs)[1])
+    seq, degs = new_scratch()
+    return int(first_root(g, g.size - 1, seq, degs)[1])

@@ -1,0 +1,158 @@
+"""The real command line: bad input gets one clear line and exit 2, never a traceback and
+never an output file; good input renders, describes and compares."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT, SCENES
+
+GOOD = open(os.path.join(SCENES, "reducible_cubic.toml")).read()
+
+
+def run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "raytrace", *args], capture_output=True,
+                          text=True, cwd=cwd, env={**os.environ, "PYTHONPATH": ROOT},
+                          timeout=600)
+
+
+def variant(old: str, new: str) -> str:
+    assert old in GOOD
+    return GOOD.replace(old, new)
+
+
+BAD_SCENES = {
+    "toml syntax": (variant("fov      = 40.0", "fov = = 40"), ":9:", "TOML syntax error"),
+    "unknown key": (variant("fov      = 40.0", "fvo = 40.0"), ":9: camera.fvo",
+                    "did you mean 'fov'"),
+    "unknown surface key": (variant("color = [0.8, 0.5, 0.2]", "colour = [0.8, 0.5, 0.2]"),
+                            "surface[0].colour", "did you mean 'color'"),
+    "wrong type": (variant("fov      = 40.0", 'fov = "wide"'), "camera.fov",
+                   "must be a number"),
+    "wrong length": (variant("position = [6.0, -9.0, 5.0]", "position = [6.0, -9.0]"),
+                     ":6: camera.position", "list of 3 numbers"),
+    "nan": (variant("fov      = 40.0", "fov = nan"), "camera.fov", "finite"),
+    "infinite": (variant("intensity = 1.0", "intensity = inf"), "light[0].intensity", "finite"),
+    "bad equation": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"(x + 3)*(x^2 + y^2 +) "'),
+                     ":24: surface[0].equation", "column 21"),
+    "code in equation": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"__import__(\'os\')"'),
+                         "surface[0].equation", "unknown name"),
+    "zero polynomial": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"x - x"'),
+                        "surface[0].equation", "zero polynomial"),
+    "degree too high": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"x^41 + 1"'),
+                        "surface[0].equation", "exceeds the supported maximum"),
+    "huge exponent": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"(x + y)^100000"'),
+                      "surface[0].equation", "exceeds the supported maximum"),
+    "up parallel": (variant("up       = [0.0, 0.0, 1.0]", "up = [7.0, -9.0, 5.0]"),
+                    "camera.up", "parallel"),
+    "width zero": (variant("width = 320", "width = 0"), "image.width", "between 1"),
+    "width negative": (variant("width = 320", "width = -5"), "image.width", "between 1"),
+    "image too big": (variant("width = 320\nheight = 240", "width = 1000000\nheight = 1000000"),
+                      "image.width", "GiB"),
+    "samples zero": (variant("samples = 4 ", "samples = 0 "), "image.samples", "between 1"),
+    "no surface": (GOOD[:GOOD.index("[[surface]]")], "", "no [[surface]]"),
+    "empty box": (variant("[[-4, -4, -4], [4, 4, 4]]", "[[4, -4, -4], [-4, 4, 4]]"),
+                  "surface[0].clip.box", "is empty"),
+}
+
+
+def check_clean_failure(proc, *needles):
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENES))
+def test_bad_scene(tmp_path, case):
+    text, where, what = BAD_SCENES[case]
+    scene = tmp_path / "bad.toml"
+    scene.write_text(text)
+    out = tmp_path / "out.exr"
+    out.write_bytes(b"previous render")
+    proc = run("render", str(scene), "-o", str(out), "--preview", str(tmp_path / "p.png"))
+    # "file:line: field" when the case names the line, else the file and the field
+    needles = [f"{scene}{where}"] if where.startswith(":") else [str(scene), where]
+    check_clean_failure(proc, *needles, what)
+    assert out.read_bytes() == b"previous render"
+    assert not (tmp_path / "p.png").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml", "out.exr"]
+
+
+def test_missing_scene_file(tmp_path):
+    proc = run("render", str(tmp_path / "nope.toml"), "-o", str(tmp_path / "o.exr"))
+    check_clean_failure(proc, "nope.toml", "no such scene file")
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("target", ["missing/out.exr", "folder"])
+def test_bad_output_path(tmp_path, target):
+    (tmp_path / "folder").mkdir()
+    scene = tmp_path / "s.toml"
+    scene.write_text(GOOD)
+    proc = run("render", str(scene), "-o", str(tmp_path / target), "--width", "8",
+               "--height", "6")
+    check_clean_failure(proc, "folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder", "s.toml"]
+    assert not list((tmp_path / "folder").iterdir())
+
+
+def test_bad_flags(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(GOOD)
+    proc = run("render", str(scene), "--width", "0")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "--width" in proc.stderr
+
+
+def test_render_info_compare(tmp_path):
+    scene = os.path.join(SCENES, "reducible_cubic.toml")
+    out, png = tmp_path / "c.exr", tmp_path / "c.png"
+    proc = run("render", scene, "-o", str(out), "--preview", str(png), "--width", "40",
+               "--height", "30", "--samples", "1")
+    assert proc.returncode == 0, proc.stderr
+    assert out.exists() and png.exists()
+    assert [p.name for p in tmp_path.iterdir() if "partial" in p.name] == []
+    import OpenImageIO as oiio
+    spec = oiio.ImageInput.open(str(out)).spec()
+    assert (spec.width, spec.height) == (40, 30)
+    assert "diag.roots" in spec.channelnames and "N.X" in spec.channelnames
+    assert spec.get_string_attribute("compression") == "zip"
+    assert spec.get_string_attribute("raytrace:version")
+    assert spec.getattribute("raytrace:render_seconds") is not None
+
+    info = run("info", scene)
+    assert info.returncode == 0, info.stderr
+    assert "degree 3, 8 terms" in info.stdout
+    assert "(x + 3) * (x^2 + y^2 + z^2 - 1)" in info.stdout
+
+    same = run("compare", str(out), str(out))
+    assert same.returncode == 0 and same.stdout.startswith("PASS")
+    other = tmp_path / "d.exr"
+    assert run("render", scene, "-o", str(other), "--width", "40", "--height", "30",
+               "--samples", "1", "--quiet").returncode == 0
+    moved = os.path.join(SCENES, "perturbed_cubic.toml")
+    assert run("render", moved, "-o", str(other), "--width", "40", "--height", "30",
+               "--quiet").returncode == 0
+    diff = run("compare", str(out), str(other), "--diff", str(tmp_path / "diff.exr"))
+    assert diff.returncode == 1 and diff.stdout.startswith("FAIL")
+    assert (tmp_path / "diff.exr").exists()
+
+
+def test_help_teaches():
+    proc = run("render", "--help")
+    assert proc.returncode == 0
+    assert "--preview" in proc.stdout and "example" in proc.stdout
+
+
+def test_pixel_debug(tmp_path):
+    scene = os.path.join(SCENES, "reducible_cubic.toml")
+    proc = run("render", scene, "--pixel", "160,120", "--width", "320", "--height", "240")
+    assert proc.returncode == 0, proc.stderr
+    assert "hit surface[0]" in proc.stdout

@@ -1,0 +1,68 @@
+"""Whole images: analytic coverage, the pixel-centre convention, determinism, channels."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import raytrace
+from conftest import scene_text
+from raytrace.scene.parse import parse_scene_text
+
+ORTHO = ('position = [0.0, -10.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, 1.0]\n'
+         'projection = "orthographic"\nheight = 3.0')
+
+
+def test_flat_sphere_coverage_is_pi_r2_over_frame():
+    r = 1.1
+    text = scene_text(f'[[surface]]\nequation = "x^2 + y^2 + z^2 - {r * r}"', camera=ORTHO,
+                      image="width = 400\nheight = 300\nsamples = 16")
+    image = raytrace.render(parse_scene_text(text))
+    frame_w, frame_h = 3.0 * 400 / 300, 3.0
+    expected = math.pi * r * r / (frame_w * frame_h)
+    coverage = float(image["A"].mean())
+    # antialiased coverage converges far faster than pixel counting: 1e-3 is many sigma
+    assert coverage == pytest.approx(expected, abs=1e-3)
+
+
+def test_centre_ray_goes_through_pixel_centre():
+    text = scene_text('[[surface]]\nequation = "y"', camera=ORTHO,
+                      image="width = 4\nheight = 3\nsamples = 1")
+    image = raytrace.render(parse_scene_text(text))
+    # orthographic, frame 4 x 3 world units: pixel (i, j) centre at x = -2 + i + 0.5 ...
+    xs = image["P.X"][0]
+    zs = image["P.Z"][:, 0]
+    assert xs.tolist() == pytest.approx([-1.5, -0.5, 0.5, 1.5])
+    assert zs.tolist() == pytest.approx([1.0, 0.0, -1.0])  # row 0 at the top
+    assert np.allclose(image["Z"], 10.0)
+    assert np.allclose(image["N.Y"], 1.0)  # N points to f > 0, here +y (away from the eye)
+
+
+def test_channels_and_background():
+    text = scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"',
+                      image="width = 40\nheight = 30\nsamples = 1\nbackground = [0.1, 0.2, 0.3]")
+    image = raytrace.render(parse_scene_text(text))
+    assert list(image) == ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z",
+                           "id.surface", "diag.roots"]
+    miss = image["id.surface"] == -1
+    assert miss[0, 0] and not miss[15, 20]
+    assert image["R"][0, 0] == pytest.approx(0.1) and image["B"][0, 0] == pytest.approx(0.3)
+    assert np.all(np.isinf(image["Z"][miss])) and np.all(image["A"][miss] == 0)
+    hit = ~miss
+    n = np.stack([image["N.X"], image["N.Y"], image["N.Z"]], -1)[hit]
+    p = np.stack([image["P.X"], image["P.Y"], image["P.Z"]], -1)[hit]
+    assert np.allclose(np.linalg.norm(n, axis=1), 1, atol=1e-3)
+    assert np.allclose(n, p, atol=2e-3)  # unit sphere: outward normal = point (half floats)
+    assert np.all(image["diag.roots"][hit] == 2)  # a line through a sphere: two roots
+
+
+def test_same_bytes_for_any_thread_count():
+    text = open(f"{__import__('conftest').SCENES}/kummer.toml").read()
+    scene = parse_scene_text(text, "kummer.toml")
+    a = raytrace.render(scene, width=48, height=36, samples=4, threads=1)
+    b = raytrace.render(scene, width=48, height=36, samples=4, threads=2)
+    c = raytrace.render(scene, width=48, height=36, samples=4, threads=2)
+    for name in a:
+        assert a[name].tobytes() == b[name].tobytes() == c[name].tobytes(), name
