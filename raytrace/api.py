@@ -11,12 +11,12 @@ from . import __version__, config
 from .arrays import SceneArrays
 from .errors import RaytraceError
 from .layout import C_FAR
-from .render import kernels
-from .render.pipeline import RenderResult, render_arrays
 from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size
 from .scene.parse import load_scene as _load_scene
+from .tracer import kernels
+from .tracer.pipeline import RenderResult, render_arrays
 
 
 def load_scene(path: str | os.PathLike) -> Scene:

@@ -156,7 +156,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     check_output_path(output, (".exr",), "output")
     if args.preview:
         check_output_path(args.preview, (".png",), "preview")
-    from .render.pipeline import render_arrays
+    from .tracer.pipeline import render_arrays
     result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)
     settings = {"width": arrays.width, "height": arrays.height, "samples": arrays.samples,
                 "threads": result.threads}
@@ -182,7 +182,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _debug_pixel(arrays, pixel: tuple[int, int]) -> int:
     from . import api
     from .errors import RaytraceError
-    from .render import kernels
+    from .tracer import kernels
     x, y = pixel
     if not (0 <= x < arrays.width and 0 <= y < arrays.height):
         raise RaytraceError(f"--pixel {x},{y} is outside the {arrays.width}x{arrays.height} "

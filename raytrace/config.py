@@ -50,3 +50,10 @@ ROWS_PER_BLOCK = 8
 
 #: Bytes of buffers one pixel needs while rendering and writing (all channels, float32 copies).
 IMAGE_BYTES_PER_PIXEL = 176
+
+#: A composed ray polynomial whose |coefficients| sum to more than this many times its largest
+#: value at s = 0, 1/2, 1 is ill-conditioned for a Sturm sequence: its interval is halved.
+SUBDIVIDE_CONDITION = 1e3
+
+#: At most this many halvings of one ray interval (2^depth pieces at the very most).
+MAX_SUBDIVISION_DEPTH = 12

@@ -1,4 +1,4 @@
-"""Row layouts of the flat arrays shared by scene/build.py (writer) and render/ (reader)."""
+"""Row layouts of the flat arrays shared by scene/build.py (writer) and tracer/ (reader)."""
 
 # camera array
 C_ORIGIN, C_FORWARD, C_RIGHT, C_UP = 0, 3, 6, 9

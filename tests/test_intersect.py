@@ -105,6 +105,11 @@ HARD = {
                "(1 - x + y - z)*(1 - x - y + z)", 3.0, [[0, 0, 0]]),
     "whitney": ("x^2 - y^2*z", 1.5, [[0.0, 0.0, -0.5], [0.0, 0.0, 0.5]]),
     "torus": ("(x^2 + y^2 + z^2 + 1 - 0.16)^2 - 4*(x^2 + y^2)", 1.5, [[1.0, 0.0, 0.0]]),
+    "degree20": ("x^20 + y^20 + z^20 - 1", 1.5, [[1.0, 1.0, 1.0], [1.0, 0.0, 0.0]]),
+    "barth": ("4*(2.6180339887498948482*x^2 - y^2)*(2.6180339887498948482*y^2 - z^2)*"
+              "(2.6180339887498948482*z^2 - x^2) - 4.2360679774997896964*(x^2 + y^2 + z^2 - 1)^2",
+              2.0, [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+    "clebsch": ("x^3 + y^3 + z^3 + 1 - (x + y + z + 1)^3", 3.0, [[0.0, 0.0, -1.0]]),
 }
 
 
@@ -116,10 +121,12 @@ def test_hard_surfaces_against_exact_roots(name):
     arrays = raytrace.prepare(sc)
     factors = [f for f, _ in arrays.factorizations[0].factors]
     rng = np.random.default_rng(7)
-    o, d = random_rays(rng, 60, np.zeros(3), 3 * size, size)
-    so, sd = random_rays(rng, 20, np.zeros(3), 3 * size, 0.0)
+    # exact isolation of degree 20 over Q is slow: fewer rays for the high degrees
+    count = 60 if arrays.max_degree <= 6 else 24
+    o, d = random_rays(rng, count, np.zeros(3), 3 * size, size)
+    so, sd = random_rays(rng, count // 3, np.zeros(3), 3 * size, 0.0)
     for target in specials:  # aimed near (not exactly at) singular points
-        aim = np.asarray(target, float) + 1e-3 * rng.normal(size=(20, 3))
+        aim = np.asarray(target, float) + 1e-3 * rng.normal(size=(count // 3, 3))
         dd = aim - so
         o = np.vstack([o, so])
         d = np.vstack([d, dd / np.linalg.norm(dd, axis=1, keepdims=True)])

@@ -38,7 +38,7 @@ def test_parser_does_not_load_numba():
 
 
 def test_render_code_never_imports_parser_or_algebra():
-    for folder in ("render", "solvers", "geometry"):
+    for folder in ("tracer", "solvers", "geometry"):
         for name in os.listdir(os.path.join(PACKAGE, folder)):
             if name.endswith(".py"):
                 path = os.path.join(PACKAGE, folder, name)

@@ -115,3 +115,27 @@ def gradient(exps, coefs, start, end, p):
         if k > 0:
             gz += c * k * xi * yj * z ** (k - 1)
     return gx, gy, gz
+
+
+@njit(cache=True)
+def polish_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t, max_step, p):
+    """Newton on F(t) = f(o + t d) with f evaluated directly at the point.
+
+    The composed polynomial g(s) loses precision for high degrees (its coefficients can be
+    1e12 times its values near a root); f at a point does not. Steps larger than ``max_step``
+    are refused, so the polish never moves to another root.
+    """
+    for _ in range(4):
+        p[0], p[1], p[2] = ox + t * dx, oy + t * dy, oz + t * dz
+        f = evaluate(exps, coefs, start, end, p)
+        gx, gy, gz = gradient(exps, coefs, start, end, p)
+        df = gx * dx + gy * dy + gz * dz
+        if not (df != 0.0 and abs(f) < np.inf and abs(df) < np.inf):
+            break
+        step = f / df
+        if abs(step) > max_step:
+            break
+        t -= step
+        if abs(step) <= 2.2e-16 * abs(t):
+            break
+    return t

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import OpenImageIO as oiio
 
 from ..errors import OutputError
@@ -30,16 +31,26 @@ class CompareReport:
 
 
 def _load(path: str, channels: tuple[str, ...] | None) -> oiio.ImageBuf:
+    """The image as float pixels, keeping only ``channels`` (all when None).
+
+    Channels are picked in numpy: ``ImageBufAlgo.channels`` on an EXR with mixed half/float
+    channels returns garbage in OpenImageIO 3.2 (it copies the float buffer as if it were
+    half), so the selection is rebuilt into a float ImageBuf here.
+    """
     buf = oiio.ImageBuf(path)
     if buf.has_error or not buf.spec().nchannels:
         raise OutputError(f"cannot read image: {buf.geterror() or 'no such file'}", path)
-    if channels:
-        names = buf.spec().channelnames
-        missing = [c for c in channels if c not in names]
-        if missing:
-            raise OutputError(f"has no channel {missing[0]!r} (it has {', '.join(names)})", path)
-        buf = oiio.ImageBufAlgo.channels(buf, tuple(channels))
-    return buf
+    spec = buf.spec()
+    names = list(spec.channelnames)
+    wanted = list(channels) if channels else names
+    missing = [c for c in wanted if c not in names]
+    if missing:
+        raise OutputError(f"has no channel {missing[0]!r} (it has {', '.join(names)})", path)
+    pixels = buf.get_pixels(oiio.FLOAT)[..., [names.index(c) for c in wanted]]
+    out = oiio.ImageBuf(oiio.ImageSpec(spec.width, spec.height, len(wanted), oiio.FLOAT))
+    out.specmod().channelnames = tuple(wanted)
+    out.set_pixels(oiio.ROI(), np.ascontiguousarray(pixels))
+    return out
 
 
 def compare_images(a: str, b: str, fail: float = 0.004, failpercent: float = 2.0,

@@ -232,26 +232,59 @@ def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
 
     Returns (root or -1.0, next_lo, v_next_lo): where a search for the next root starts.
     """
-    if vlo - vhi <= 0:
-        return -1.0, hi, vhi
-    a, va, b, vb = lo, vlo, hi, vhi
-    # isolate the smallest root: bisect until (a, b] holds exactly one
-    while va - vb > 1 and b - a > 4.0 * _EPS * b:
-        mid = 0.5 * (a + b)
-        vm = sign_changes(seq, degs, m, mid)
-        if va - vm >= 1:
-            b, vb = mid, vm
-        else:
-            a, va = mid, vm
-    ga = _horner(g, n, a)
-    gb = _horner(g, n, b)
-    if gb == 0.0:
-        return b, b, vb
-    if ga != 0.0 and (ga > 0.0) != (gb > 0.0):
-        return _refine_bracketed(g, n, a, b, ga), b, vb
-    # No sign change: a root of even multiplicity (a tangent ray), or roots closer than
-    # double precision resolves. Bisect on the counts while they stay consistent; they stop
-    # being consistent only inside the root's rounding-noise zone, which is then the answer.
+    while vlo - vhi > 0:
+        a, va, b, vb = lo, vlo, hi, vhi
+        # isolate the smallest root: bisect until (a, b] holds exactly one
+        while va - vb > 1 and b - a > 4.0 * _EPS * b:
+            mid = 0.5 * (a + b)
+            vm = sign_changes(seq, degs, m, mid)
+            if va - vm >= 1:
+                b, vb = mid, vm
+            else:
+                a, va = mid, vm
+        ga = _horner(g, n, a)
+        gb = _horner(g, n, b)
+        if gb == 0.0:
+            return b, b, vb
+        if ga != 0.0 and (ga > 0.0) != (gb > 0.0):
+            return _refine_bracketed(g, n, a, b, ga), b, vb
+        root = _unbracketed_root(g, n, seq, degs, m, a, va, b, vb)
+        # a root without a sign change is real only where g is lost in rounding noise;
+        # elsewhere rounding in the sequence made the count up: search on past it
+        if abs(_horner(g, n, root)) > 64.0 * _noise(g, n, root):
+            lo, vlo = b, vb
+            continue
+        # the next search starts where g is clearly non-zero again, past the noise zone
+        step = 4.0 * _EPS * max(root, 1e-290)
+        x = max(b, root + step)
+        while x < hi and abs(_horner(g, n, x)) <= _noise(g, n, x):
+            step *= 2.0
+            x = root + step
+        if x >= hi:
+            return root, hi, vhi
+        return root, x, sign_changes(seq, degs, m, x)
+    return -1.0, hi, vhi
+
+
+@njit(cache=True)
+def _unbracketed_root(g, n, seq, degs, m, a, va, b, vb):
+    """The root counted in (a, b] where g does not change sign.
+
+    An even-multiplicity root (a tangent ray), roots closer than double precision resolves,
+    or a count that rounding made up (the caller checks). If the sequence ended at a
+    non-constant D = gcd(g, g'), the root is a root of D of one multiplicity less: refined
+    there when D changes sign (full precision for double roots, where g itself is good only
+    to sqrt(eps)). Otherwise bisect on the counts while they stay consistent: they stop being
+    consistent only inside a rounding-noise zone.
+    """
+    last = degs[m - 1]
+    if last > 0:
+        da = _horner(seq[m - 1], last, a)
+        db = _horner(seq[m - 1], last, b)
+        if db == 0.0:
+            return b
+        if da != 0.0 and (da > 0.0) != (db > 0.0):
+            return _refine_bracketed(seq[m - 1], last, a, b, da)
     while b - a > 4.0 * _EPS * b:
         mid = 0.5 * (a + b)
         vm = sign_changes(seq, degs, m, mid)
@@ -261,16 +294,7 @@ def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
             a, va = mid, vm
         else:
             break
-    root = 0.5 * (a + b)
-    # the next search starts where g is clearly non-zero again, past the noise zone
-    step = max(b - a, 4.0 * _EPS * max(root, 1e-290))
-    x = b
-    while x < hi and abs(_horner(g, n, x)) <= _noise(g, n, x):
-        step *= 2.0
-        x = root + step
-    if x >= hi:
-        return root, hi, vhi
-    return root, x, sign_changes(seq, degs, m, x)
+    return 0.5 * (a + b)
 
 
 @njit(cache=True)
@@ -289,18 +313,26 @@ def first_root(g, n, seq, degs):
 
 @njit(cache=True)
 def has_root(g, n, seq, degs):
-    """Whether g has a real root in (0, 1] (shadow rays need no refinement)."""
+    """Whether g has a real root in (0, 1] (shadow rays need no refinement).
+
+    A sign change between the ends settles it; otherwise the roots the Sturm count claims are
+    searched as for ``first_root``, so a count made up by rounding casts no shadow.
+    """
     n = trim_degree(g, n)
     if n <= 0:
         return False
-    if g[0] != 0.0:  # a sign change between the ends settles it without a sequence
+    if g[0] != 0.0:
         s1 = 0.0
         for i in range(n + 1):
             s1 += g[i]
         if s1 == 0.0 or (s1 > 0.0) != (g[0] > 0.0):
             return True
     m = build_sturm(g, n, seq, degs)
-    return sign_changes(seq, degs, m, 0.0) - sign_changes(seq, degs, m, 1.0) > 0
+    v0 = sign_changes(seq, degs, m, 0.0)
+    v1 = sign_changes(seq, degs, m, 1.0)
+    if v0 - v1 <= 0:
+        return False
+    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1)[0] >= 0.0
 
 
 @njit(cache=True)

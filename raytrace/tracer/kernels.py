@@ -15,8 +15,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .. import config
 from ..geometry.clip import clip_interval
-from ..geometry.implicit import compose, evaluate, gradient, new_compose_scratch
+from ..geometry.implicit import compose, evaluate, gradient, new_compose_scratch, polish_root
 from ..layout import (
     C_ASPECT,
     C_FAR,
@@ -48,11 +49,93 @@ def geometry_tuple(a):
             a.light_kind, a.light_data)
 
 
+_MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
+_CONDITION = config.SUBDIVIDE_CONDITION
+
+
 @njit(cache=True)
 def new_trace_scratch():
     g, gy, gz = new_compose_scratch()
     seq, degs = new_scratch()
-    return g, gy, gz, seq, degs, np.zeros(3), np.zeros(3)
+    stack = np.zeros((_MAX_DEPTH + 2, 2))
+    depth = np.zeros(_MAX_DEPTH + 2, dtype=np.int64)
+    return g, gy, gz, seq, degs, np.zeros(3), np.zeros(3), np.zeros(3), stack, depth
+
+
+@njit(cache=True)
+def _ill_conditioned(g, n):
+    """Whether g's coefficients dwarf its values on [0, 1] (its Sturm sequence would be
+    rounding noise): the sum of |coefficients| against the largest of |g| at 0, 1/2, 1."""
+    size = 0.0
+    for i in range(n + 1):
+        size += abs(g[i])
+    v0 = abs(g[0])
+    v1 = 0.0
+    vh = 0.0
+    for i in range(n, -1, -1):
+        v1 += g[i]
+        vh = vh * 0.5 + g[i]
+    value = max(v0, abs(v1), abs(vh))
+    return size > _CONDITION * value
+
+
+@njit(cache=True)
+def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
+             any_root):
+    """The first root of one polynomial on the ray in (t0, t1].
+
+    The interval is mapped to [0, 1] and f composed exactly on it. Where the composed
+    polynomial is ill-conditioned (high degree, long interval: x^20 on a ray through a box
+    three times the surface's size has coefficients 1e9 times its values), the interval is
+    halved, nearest half first, and each half composed anew from f: on a shorter interval the
+    high-order terms shrink as span^k and the Sturm sequence is sound again. A count whose
+    parity contradicts the signs at the ends also halves the interval.
+
+    Returns (t or inf, distinct roots counted, length of the piece the root was found on).
+    With ``count_all`` every piece is counted; with ``any_root`` the first root ends it.
+    """
+    g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
+                                   scratch[5], scratch[6])
+    stack, depth = scratch[8], scratch[9]
+    stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
+    top = 1
+    best = np.inf
+    piece = t1 - t0
+    count = 0
+    while top > 0:
+        top -= 1
+        a, b, level = stack[top, 0], stack[top, 1], depth[top]
+        span = b - a
+        o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
+        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
+        n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
+        split = level < _MAX_DEPTH and n > 2 and _ill_conditioned(g, n)
+        if not split and any_root:
+            if has_root(g, n, seq, degs):
+                return a, 1, span
+            continue
+        if not split:
+            root, c = first_root(g, n, seq, degs)
+            # Sturm's count must have the parity of the sign change between the ends; if
+            # not, rounding broke the sequence: halve the interval and try again
+            g1 = 0.0
+            for i in range(n + 1):
+                g1 += g[i]
+            split = (level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
+                     and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
+        if split:
+            mid = a + 0.5 * span
+            stack[top, 0], stack[top, 1], depth[top] = mid, b, level + 1  # far half later
+            stack[top + 1, 0], stack[top + 1, 1], depth[top + 1] = a, mid, level + 1
+            top += 2
+            continue
+        count += c
+        if root >= 0.0 and best == np.inf:
+            best = a + root * span
+            piece = span
+            if not count_all:
+                break
+    return best, count, piece
 
 
 @njit(cache=True)
@@ -65,31 +148,29 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     """
     poly_start, exps, coefs = geo[0], geo[1], geo[2]
     surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    g, gy, gz, seq, degs, o2, d2 = scratch
+    o, d, p3 = scratch[5], scratch[6], scratch[7]
     best_t = np.inf
     best_p = -1
+    best_piece = 0.0
     nroots = 0
-    o2[0], o2[1], o2[2] = ox, oy, oz
-    d2[0], d2[1], d2[2] = dx, dy, dz
     for s in range(clip_kind.shape[0]):
         hi = tmax if count_all or best_t > tmax else best_t
-        t0, t1 = clip_interval(clip_kind[s], clip[s], o2, d2, tmin, hi)
+        o[0], o[1], o[2] = ox, oy, oz
+        d[0], d[1], d[2] = dx, dy, dz
+        t0, t1 = clip_interval(clip_kind[s], clip[s], o, d, tmin, hi)
         if not t0 < t1:
             continue
-        span = t1 - t0
-        o2[0], o2[1], o2[2] = ox + t0 * dx, oy + t0 * dy, oz + t0 * dz
-        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
-            root, count = first_root(g, n, seq, degs)
+            t, count, piece = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy,
+                                       oz, dx, dy, dz, t0, t1, scratch, count_all, False)
             nroots += count
-            if root >= 0.0:
-                t = t0 + root * span
-                if t < best_t:
-                    best_t = t
-                    best_p = p
-        o2[0], o2[1], o2[2] = ox, oy, oz
-        d2[0], d2[1], d2[2] = dx, dy, dz
+            if t < best_t:
+                best_t = t
+                best_p = p
+                best_piece = piece
+    if best_p >= 0:  # full double precision for the winning hit only
+        best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1], ox, oy, oz,
+                             dx, dy, dz, best_t, 1e-6 * best_piece, p3)
     return best_t, best_p, nroots
 
 
@@ -98,19 +179,17 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
     poly_start, exps, coefs = geo[0], geo[1], geo[2]
     surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    g, gy, gz, seq, degs, o2, d2 = scratch
+    o, d = scratch[5], scratch[6]
     for s in range(clip_kind.shape[0]):
-        o2[0], o2[1], o2[2] = ox, oy, oz
-        d2[0], d2[1], d2[2] = dx, dy, dz
-        t0, t1 = clip_interval(clip_kind[s], clip[s], o2, d2, tmin, tmax)
+        o[0], o[1], o[2] = ox, oy, oz
+        d[0], d[1], d[2] = dx, dy, dz
+        t0, t1 = clip_interval(clip_kind[s], clip[s], o, d, tmin, tmax)
         if not t0 < t1:
             continue
-        span = t1 - t0
-        o2[0], o2[1], o2[2] = ox + t0 * dx, oy + t0 * dy, oz + t0 * dz
-        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            n = compose(exps, coefs, poly_start[p], poly_start[p + 1], o2, d2, g, gy, gz)
-            if has_root(g, n, seq, degs):
+            t, _, _ = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
+                               dz, t0, t1, scratch, False, True)
+            if t < np.inf:
                 return True
     return False
 
@@ -124,7 +203,7 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     """
     poly_start, exps, coefs, poly_mult, poly_surface = geo[0], geo[1], geo[2], geo[4], geo[5]
     surf_poly_start, surf_sign = geo[6], geo[9]
-    p = scratch[5]
+    p = scratch[7]
     p[0], p[1], p[2] = px, py, pz
     gx, gy, gz = gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], p)
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)

@@ -1,1 +1,0 @@
-"""Camera, tracing, shading and the tiled render loop."""
