@@ -113,7 +113,8 @@ def main() -> None:
     pov_version = ""
     if have_povray:
         out = subprocess.run(["povray", "--version"], capture_output=True, text=True)
-        pov_version = (out.stdout + out.stderr).split("\n")[0].strip()
+        pov_version = next((line.strip() for line in (out.stdout + out.stderr).splitlines()
+                            if line.startswith("POV-Ray")), "POV-Ray (version unknown)")
     print(f"{datetime.date.today()}, {cpu}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}, raytrace {raytrace.__version__}"
           + (f", {pov_version}" if pov_version else ""))

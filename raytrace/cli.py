@@ -7,6 +7,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import textwrap
 
@@ -246,9 +247,15 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return EXIT_OK if report.passed else EXIT_FAIL
 
 
+def _terminate(signum, frame) -> None:
+    # SIGTERM unwinds like Ctrl-C, so temporary files are removed and nothing half-written stays
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``raytrace`` command."""
     from .errors import RaytraceError
+    signal.signal(signal.SIGTERM, _terminate)
     args = build_parser().parse_args(argv)
     try:
         handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare}

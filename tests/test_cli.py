@@ -156,3 +156,57 @@ def test_pixel_debug(tmp_path):
     proc = run("render", scene, "--pixel", "160,120", "--width", "320", "--height", "240")
     assert proc.returncode == 0, proc.stderr
     assert "hit surface[0]" in proc.stdout
+
+
+def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch):
+    import io
+
+    import raytrace
+    from raytrace.tracer import pipeline
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    scene = os.path.join(SCENES, "torus.toml")
+    arrays = raytrace.prepare(scene, 64, 48, 1)
+    for stream, expect in ((Terminal(), True), (io.StringIO(), False)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        pipeline.render_arrays(arrays, progress=True)
+        assert ("/48 [" in stream.getvalue()) == expect, stream.getvalue()  # tqdm: 0/48 [...]
+    piped = run("render", scene, "-o", str(tmp_path / "u.exr"), "--width", "64", "--height",
+                "48", "--samples", "1")
+    assert piped.returncode == 0 and "row" not in piped.stderr and "wrote" in piped.stderr
+    quiet = run("render", scene, "-o", str(tmp_path / "v.exr"), "--width", "64", "--height",
+                "48", "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_float_flag_stores_every_channel_as_float(tmp_path):
+    import OpenImageIO as oiio
+    scene = os.path.join(SCENES, "torus.toml")
+    for flag, expect in (([], "half"), (["--float"], "float")):
+        out = tmp_path / f"f{len(flag)}.exr"
+        assert run("render", scene, "-o", str(out), "--width", "16", "--height", "12",
+                   "--quiet", *flag).returncode == 0
+        spec = oiio.ImageInput.open(str(out)).spec()
+        formats = {n: str(spec.channelformat(i)) for i, n in enumerate(spec.channelnames)}
+        assert formats["R"] == expect and formats["Z"] == "float"
+
+
+def test_terminated_render_leaves_previous_file(tmp_path):
+    import signal
+    import time
+    out = tmp_path / "out.exr"
+    out.write_bytes(b"previous render")
+    proc = subprocess.Popen([sys.executable, "-m", "raytrace", "render",
+                             os.path.join(SCENES, "degree20.toml"), "-o", str(out), "--width",
+                             "1280", "--height", "960", "--quiet"],
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "interrupted" in err
+    assert out.read_bytes() == b"previous render"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr"]

@@ -110,6 +110,10 @@ HARD = {
               "(2.6180339887498948482*z^2 - x^2) - 4.2360679774997896964*(x^2 + y^2 + z^2 - 1)^2",
               2.0, [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
     "clebsch": ("x^3 + y^3 + z^3 + 1 - (x + y + z + 1)^3", 3.0, [[0.0, 0.0, -1.0]]),
+    "torus_1e-4": ("(x^2 + y^2 + z^2 + 1e-8 - 0.16e-8)^2 - 4e-8*(x^2 + y^2)", 1.5e-4,
+                   [[1e-4, 0.0, 0.0]]),
+    "torus_1e6": ("(x^2 + y^2 + z^2 + 1e12 - 0.16e12)^2 - 4e12*(x^2 + y^2)", 1.5e6,
+                  [[1e6, 0.0, 0.0]]),
 }
 
 
@@ -117,7 +121,8 @@ HARD = {
 def test_hard_surfaces_against_exact_roots(name):
     """Random rays and rays aimed at singular points, against exact isolation over Q."""
     equation, size, specials = HARD[name]
-    sc = scene(equation, f"{{ box = [[-{size}, -{size}, -{size}], [{size}, {size}, {size}]] }}")
+    box = f"{{ box = [[-{size!r}, -{size!r}, -{size!r}], [{size!r}, {size!r}, {size!r}]] }}"
+    sc = scene(equation, box)
     arrays = raytrace.prepare(sc)
     factors = [f for f, _ in arrays.factorizations[0].factors]
     rng = np.random.default_rng(7)
@@ -148,3 +153,13 @@ def test_hard_surfaces_against_exact_roots(name):
                 np.isfinite(t_ref) and abs(hits.t[i] - t_ref) > 1e-9 * size):
             wrong.append((i, hits.t[i], t_ref))
     assert not wrong, wrong
+
+
+def test_coefficient_table_is_the_same_surface():
+    text = scene_text('[[surface]]\ncoefficients = [[1, 2, 0, 0], [1, 0, 2, 0], [1, 0, 0, 2], '
+                      '["-9/16", 0, 0, 0]]')
+    table = parse_scene_text(text, "<test>")
+    equation = scene("x^2 + y^2 + z^2 - 9/16")
+    assert table.surfaces[0].polynomial == equation.surfaces[0].polynomial
+    hits = raytrace.intersect(table, [[0.0, -3.0, 0.0]], [[0.0, 1.0, 0.0]], 0.0, 10.0)
+    assert hits.t[0] == pytest.approx(3.0 - 0.75, rel=1e-14)
