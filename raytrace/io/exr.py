@@ -36,14 +36,19 @@ def write_exr(path: str, channels: dict[str, np.ndarray], metadata: dict[str, ob
         else:
             spec.attribute(key, str(value))
     pixels = np.stack([np.asarray(channels[n], dtype=np.float32) for n in names], axis=-1)
+    _write(path, spec, pixels, "EXR")
+
+
+def _write(path: str, spec: oiio.ImageSpec, pixels: np.ndarray, what: str) -> None:
+    """Write one image through OpenImageIO to a temporary file, renamed over ``path``."""
     with atomic_target(path) as tmp:
         out = oiio.ImageOutput.create(tmp)
         if out is None or not out.open(tmp, spec):
-            raise OutputError(f"cannot write EXR: {oiio.geterror()}", path)
+            raise OutputError(f"cannot write {what}: {oiio.geterror()}", path)
         ok = out.write_image(pixels)
         ok = out.close() and ok
         if not ok:
-            raise OutputError(f"cannot write EXR: {oiio.geterror()}", path)
+            raise OutputError(f"cannot write {what}: {oiio.geterror()}", path)
 
 
 def read_exr(path: str) -> tuple[dict[str, np.ndarray], dict[str, object]]:
@@ -67,11 +72,4 @@ def write_png(path: str, rgb: np.ndarray) -> None:
     h, w, _ = data.shape
     spec = oiio.ImageSpec(w, h, 3, oiio.TypeUInt8)
     spec.attribute("oiio:ColorSpace", "sRGB")
-    with atomic_target(path) as tmp:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None or not out.open(tmp, spec):
-            raise OutputError(f"cannot write PNG: {oiio.geterror()}", path)
-        ok = out.write_image(data)
-        ok = out.close() and ok
-        if not ok:
-            raise OutputError(f"cannot write PNG: {oiio.geterror()}", path)
+    _write(path, spec, data, "PNG")

@@ -299,16 +299,22 @@ def _unbracketed_root(g, n, seq, degs, m, a, va, b, vb):
 
 @njit(cache=True)
 def first_root(g, n, seq, degs):
-    """(smallest root in (0, 1] or -1.0, number of distinct real roots in (0, 1])."""
+    """(smallest root in (0, 1] or -1.0, distinct real roots in (0, 1], square-free).
+
+    ``square-free`` is False when the sequence ended at a non-constant gcd(g, g'): g has a
+    multiple root, and the count (of distinct roots) need not have the parity of the sign
+    change between the ends.
+    """
     n = trim_degree(g, n)
     if n <= 0:
-        return -1.0, 0
+        return -1.0, 0, True
     m = build_sturm(g, n, seq, degs)
+    simple = degs[m - 1] == 0
     v0 = sign_changes(seq, degs, m, 0.0)
     v1 = sign_changes(seq, degs, m, 1.0)
     if v0 - v1 <= 0:
-        return -1.0, 0
-    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1)[0], v0 - v1
+        return -1.0, 0, simple
+    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1)[0], v0 - v1, simple
 
 
 @njit(cache=True)

@@ -115,13 +115,13 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
                 return a, 1, span
             continue
         if not split:
-            root, c = first_root(g, n, seq, degs)
-            # Sturm's count must have the parity of the sign change between the ends; if
-            # not, rounding broke the sequence: halve the interval and try again
+            root, c, simple = first_root(g, n, seq, degs)
+            # with only simple roots, Sturm's count has the parity of the sign change between
+            # the ends; if not, rounding broke the sequence: halve the interval, try again
             g1 = 0.0
             for i in range(n + 1):
                 g1 += g[i]
-            split = (level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
+            split = (simple and level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
                      and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
         if split:
             mid = a + 0.5 * span
