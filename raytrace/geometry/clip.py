@@ -6,6 +6,7 @@ import math
 
 from numba import njit
 
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..layout import CLIP_BOX, CLIP_SPHERE
 
 

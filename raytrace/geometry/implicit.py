@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from .. import config
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 
 MAXD = config.MAX_DEGREE
 

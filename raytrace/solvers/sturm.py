@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from .. import config
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 
 MAXD = config.MAX_DEGREE
 _TRIM = config.TRIM_RELATIVE
@@ -209,8 +210,8 @@ def _refine_bracketed(g, n, a, b, ga):
             xn = x - fx / dfx
             step_ok = a < xn < b and abs(xn - x) < 0.5 * (b - a)
         if step_ok:
-            if xn == x:
-                return x
+            if abs(xn - x) <= 4.0 * _EPS * abs(x):
+                return xn  # converged: Newton's step is down to the last few ulps
             x = xn
         else:
             x = 0.5 * (a + b)
@@ -227,6 +228,20 @@ def _noise(g, n, s):
 
 
 @njit(cache=True)
+def _split_point(g, n, a, b):
+    """The midpoint of (a, b), moved off it if it is exactly a root of g.
+
+    Counts at an exact root are fragile (every member may vanish at a multiple root, and
+    rounding decides which side a vanishing middle member falls on), so bisection never
+    evaluates them there; a moved point still halves the interval well enough.
+    """
+    mid = 0.5 * (a + b)
+    if _horner(g, n, mid) == 0.0:
+        mid += 0.0078125 * (b - a)
+    return mid
+
+
+@njit(cache=True)
 def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
     """Smallest root in (lo, hi] given the sign-change counts there.
 
@@ -236,7 +251,7 @@ def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
         a, va, b, vb = lo, vlo, hi, vhi
         # isolate the smallest root: bisect until (a, b] holds exactly one
         while va - vb > 1 and b - a > 4.0 * _EPS * b:
-            mid = 0.5 * (a + b)
+            mid = _split_point(g, n, a, b)
             vm = sign_changes(seq, degs, m, mid)
             if va - vm >= 1:
                 b, vb = mid, vm
@@ -267,33 +282,59 @@ def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
 
 
 @njit(cache=True)
+def _clear_sign_change(g, n, a, ga, b, gb):
+    """g(a) and g(b) differ in sign, and neither is within g's rounding noise."""
+    return ((ga > 0.0) != (gb > 0.0) and abs(ga) > _noise(g, n, a)
+            and abs(gb) > _noise(g, n, b))
+
+
+@njit(cache=True)
 def _unbracketed_root(g, n, seq, degs, m, a, va, b, vb):
-    """The root counted in (a, b] where g does not change sign.
+    """The root counted in (a, b] where g does not change sign across (a, b].
 
     An even-multiplicity root (a tangent ray), roots closer than double precision resolves,
-    or a count that rounding made up (the caller checks). If the sequence ended at a
-    non-constant D = gcd(g, g'), the root is a root of D of one multiplicity less: refined
-    there when D changes sign (full precision for double roots, where g itself is good only
-    to sqrt(eps)). Otherwise bisect on the counts while they stay consistent: they stop being
-    consistent only inside a rounding-noise zone.
+    a count that rounding made up (the caller checks), or a simple root next to an end that
+    is numerically a multiple root (g there is rounding noise of the wrong sign). Bisect on
+    the counts: as soon as g changes sign across the part that holds the root, it is a simple
+    root, refined as one. The counts stop being consistent only inside a rounding-noise zone;
+    there the root is refined on D = gcd(g, g') or on g', where a double root is simple (full
+    precision, where g itself is good only to sqrt(eps)).
     """
-    last = degs[m - 1]
-    if last > 0:
-        da = _horner(seq[m - 1], last, a)
-        db = _horner(seq[m - 1], last, b)
-        if db == 0.0:
-            return b
-        if da != 0.0 and (da > 0.0) != (db > 0.0):
-            return _refine_bracketed(seq[m - 1], last, a, b, da)
+    a0, b0 = a, b
+    ga = _horner(g, n, a)
     while b - a > 4.0 * _EPS * b:
-        mid = 0.5 * (a + b)
+        mid = _split_point(g, n, a, b)
         vm = sign_changes(seq, degs, m, mid)
+        gm = _horner(g, n, mid)
         if va - vm >= 1:
             b, vb = mid, vm
+            if _clear_sign_change(g, n, a, ga, b, gm):
+                return _refine_bracketed(g, n, a, b, ga)
         elif vm - vb >= 1:
-            a, va = mid, vm
+            a, va, ga = mid, vm, gm
+            gb = _horner(g, n, b)
+            if _clear_sign_change(g, n, a, ga, b, gb):
+                return _refine_bracketed(g, n, a, b, ga)
         else:
             break
+    # widen [a, b] to the edges of the noise zone (bisection inside it wanders), then refine
+    # on D = gcd(g, g') or, when rounding hid the gcd, on g' = seq[1] (scaled by a power of
+    # two): a double root of g is a simple root of both
+    w = max(b - a, 4.0 * _EPS * b)
+    while a > a0 and abs(_horner(g, n, a)) <= _noise(g, n, a):
+        w *= 2.0
+        a = max(a0, b - w)
+    while b < b0 and abs(_horner(g, n, b)) <= _noise(g, n, b):
+        w *= 2.0
+        b = min(b0, a + w)
+    for k in (m - 1, 1):
+        if degs[k] > 0:
+            pa = _horner(seq[k], degs[k], a)
+            pb = _horner(seq[k], degs[k], b)
+            if pb == 0.0:
+                return b
+            if pa != 0.0 and (pa > 0.0) != (pb > 0.0):
+                return _refine_bracketed(seq[k], degs[k], a, b, pa)
     return 0.5 * (a + b)
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from .. import config
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.clip import clip_interval
 from ..geometry.implicit import compose, evaluate, gradient, new_compose_scratch, polish_root
 from ..layout import (
