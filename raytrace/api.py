@@ -44,7 +44,7 @@ def prepare(scene: Scene | str | os.PathLike, width: int | None = None,
     _check_override("samples", samples, config.MAX_SAMPLES)
     w = width or scene.image.width
     h = height or scene.image.height
-    message = check_image_size(w, h, samples or scene.image.samples, max_memory)
+    message = check_image_size(w, h, max_memory)
     if message:
         raise RaytraceError(message)
     return build_scene(scene, w, h, samples)

@@ -203,7 +203,7 @@ def _camera(ctx: _Context, data: Any) -> Camera:
     return cam
 
 
-def check_image_size(width: int, height: int, samples: int,
+def check_image_size(width: int, height: int,
                      max_bytes: int = config.DEFAULT_MAX_IMAGE_BYTES) -> str | None:
     """A message if the image buffers would not fit in ``max_bytes``; None if they fit."""
     need = width * height * config.IMAGE_BYTES_PER_PIXEL
@@ -223,7 +223,7 @@ def _image(ctx: _Context, data: Any) -> ImageSettings:
         samples=t.integer("samples", d.samples, minimum=1, maximum=config.MAX_SAMPLES),
         background=t.color("background", list(d.background)),
     )
-    message = check_image_size(image.width, image.height, image.samples)
+    message = check_image_size(image.width, image.height)
     if message:
         raise t.error("width", message)
     return image
