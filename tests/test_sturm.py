@@ -187,3 +187,22 @@ def test_validation():
         real_roots(np.ones(50))
     with pytest.raises(ValueError):
         real_roots([1.0, 1.0], 1.0, 0.0)
+
+
+@SETTINGS
+@given(root_sets(max_real=4, max_pairs=3))
+def test_bernstein_filter_never_hides_a_root(case):
+    from raytrace.solvers.sturm import certainly_no_root
+    real, pairs, scale = case
+    c = build(real, pairs, scale)
+    exact = exact_roots_of_float_coefficients(c, -1e-300, 1.0)
+    if certainly_no_root(np.ascontiguousarray(c), len(c) - 1):
+        assert exact == [], (c.tolist(), exact)
+
+
+def test_bernstein_filter_proves_simple_cases():
+    from raytrace.solvers.sturm import certainly_no_root
+    assert certainly_no_root(np.array([1.0, 0.0, 1.0]), 2)        # 1 + s^2
+    assert certainly_no_root(np.array([-2.0, 1.0]), 1)            # root at 2
+    assert not certainly_no_root(np.array([-0.5, 1.0]), 1)        # root at 0.5
+    assert not certainly_no_root(np.array([0.25, -1.0, 1.0]), 2)  # double root at 0.5

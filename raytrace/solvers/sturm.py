@@ -35,6 +35,45 @@ def new_scratch():
     return np.zeros((MAXD + 2, MAXD + 2)), np.zeros(MAXD + 2, dtype=np.int64)
 
 
+def _binomials(n: int) -> np.ndarray:
+    table = np.zeros((n + 1, n + 1))
+    for i in range(n + 1):
+        table[i, 0] = 1.0
+        for k in range(1, i + 1):
+            table[i, k] = table[i - 1, k - 1] + table[i - 1, k]
+    return table
+
+
+#: C(i, k) as floats (exact up to degree 40: C(40, 20) < 2^53)
+_BINOMIAL = _binomials(MAXD + 1)
+
+
+@njit(cache=True)
+def certainly_no_root(g, n):
+    """True when g provably has no root in [0, 1]: every Bernstein coefficient of g on [0, 1]
+    has the same sign, beyond its rounding error (g lies in their convex hull).
+
+    A cheap exact filter in front of the Sturm sequence: most rays that miss, and most shadow
+    rays, end here. False says nothing (the Sturm sequence decides).
+    """
+    size = 0.0
+    for i in range(n + 1):
+        size += abs(g[i])
+    tol = 4.0 * (n + 1) * _EPS * size
+    sign = 0.0
+    for k in range(n + 1):
+        b = 0.0  # b_k = sum_i C(k, i) / C(n, i) g_i
+        for i in range(k + 1):
+            b += _BINOMIAL[k, i] / _BINOMIAL[n, i] * g[i]
+        if abs(b) <= tol:
+            return False
+        if sign == 0.0:
+            sign = b
+        elif (b > 0.0) != (sign > 0.0):
+            return False
+    return True
+
+
 @njit(cache=True)
 def _horner(p, n, s):
     v = p[n]

@@ -40,7 +40,7 @@ from ..layout import (
     M_SHININESS,
     M_SPECULAR,
 )
-from ..solvers.sturm import first_root, has_root, new_scratch
+from ..solvers.sturm import certainly_no_root, first_root, has_root, new_scratch
 
 
 def geometry_tuple(a):
@@ -85,7 +85,8 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
              any_root):
     """The first root of one polynomial on the ray in (t0, t1].
 
-    The interval is mapped to [0, 1] and f composed exactly on it. Where the composed
+    The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
+    coefficients prove it has no root there, that is the answer. Where the composed
     polynomial is ill-conditioned (high degree, long interval: x^20 on a ray through a box
     three times the surface's size has coefficients 1e9 times its values), the interval is
     halved, nearest half first, and each half composed anew from f: on a shorter interval the
@@ -110,6 +111,8 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
         o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
+        if certainly_no_root(g, n):
+            continue
         split = level < _MAX_DEPTH and n > 2 and _ill_conditioned(g, n)
         if not split and any_root:
             if has_root(g, n, seq, degs):
