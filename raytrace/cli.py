@@ -221,7 +221,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"  lights: {', '.join(light.kind for light in scene.lights)}")
     for index, (surface, fz) in enumerate(zip(scene.surfaces, arrays.factorizations)):
         poly = surface.polynomial
-        print(f"surface[{index}] {surface.name}")
+        print(f"surface[{index}]" + (f" {surface.name}" if surface.name else ""))
         print(f"  degree {poly.total_degree()}, {len(poly.monoms())} terms")
         print(f"  expanded: {poly} = 0")
         print(f"  factored: {fz.format()} = 0")

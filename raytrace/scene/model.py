@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ..algebra import Polynomial
 
@@ -89,4 +89,3 @@ class Scene:
     image: ImageSettings
     lights: tuple[Light, ...]
     surfaces: tuple[AlgebraicSurface, ...]
-    settings: dict = field(default_factory=dict)

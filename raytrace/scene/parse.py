@@ -355,7 +355,7 @@ def _surface(ctx: _Context, data: Any, index: int) -> AlgebraicSurface:
     )
     return AlgebraicSurface(
         polynomial=poly, source=source, clip=_clip(ctx, t), material=material,
-        loc=ctx.loc(path + (field,)), name=t.string("name", f"surface[{index}]"),
+        loc=ctx.loc(path + (field,)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")))
 
 
@@ -393,8 +393,7 @@ def parse_scene_text(text: str, path: str = "<string>") -> Scene:
         lights = (Light("point", position=_over_shoulder(camera)),)
     if not any(light.kind == "ambient" for light in lights):
         lights = lights + (Light("ambient", intensity=0.1),)
-    return Scene(path=path, camera=camera, image=image, lights=lights, surfaces=surfaces,
-                 settings={"source": text})
+    return Scene(path=path, camera=camera, image=image, lights=lights, surfaces=surfaces)
 
 
 def _over_shoulder(camera: Camera) -> tuple:
