@@ -143,6 +143,15 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
 
 
 @njit(cache=True)
+def _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
+    """The part of (tmin, tmax] of the ray inside surface s's clip volume; (1, 0) if none."""
+    o, d = scratch[5], scratch[6]
+    o[0], o[1], o[2] = ox, oy, oz
+    d[0], d[1], d[2] = dx, dy, dz
+    return clip_interval(geo[7][s], geo[8][s], o, d, tmin, tmax)
+
+
+@njit(cache=True)
 def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     """Nearest root of any surface on the ray in (tmin, tmax].
 
@@ -150,18 +159,14 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     every surface is searched over its whole interval (exact root counts for the diagnostic
     channel); otherwise the interval shrinks to the best hit so far.
     """
-    poly_start, exps, coefs = geo[0], geo[1], geo[2]
-    surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    o, d, p3 = scratch[5], scratch[6], scratch[7]
+    poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
     best_t = np.inf
     best_p = -1
     best_piece = 0.0
     nroots = 0
-    for s in range(clip_kind.shape[0]):
+    for s in range(surf_poly_start.shape[0] - 1):
         hi = tmax if count_all or best_t > tmax else best_t
-        o[0], o[1], o[2] = ox, oy, oz
-        d[0], d[1], d[2] = dx, dy, dz
-        t0, t1 = clip_interval(clip_kind[s], clip[s], o, d, tmin, hi)
+        t0, t1 = _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, hi, geo, scratch)
         if not t0 < t1:
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
@@ -174,20 +179,16 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_piece = piece
     if best_p >= 0:  # full double precision for the winning hit only
         best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1], ox, oy, oz,
-                             dx, dy, dz, best_t, 1e-6 * best_piece, p3)
+                             dx, dy, dz, best_t, 1e-6 * best_piece, scratch[7])
     return best_t, best_p, nroots
 
 
 @njit(cache=True)
 def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
-    poly_start, exps, coefs = geo[0], geo[1], geo[2]
-    surf_poly_start, clip_kind, clip = geo[6], geo[7], geo[8]
-    o, d = scratch[5], scratch[6]
-    for s in range(clip_kind.shape[0]):
-        o[0], o[1], o[2] = ox, oy, oz
-        d[0], d[1], d[2] = dx, dy, dz
-        t0, t1 = clip_interval(clip_kind[s], clip[s], o, d, tmin, tmax)
+    poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
+    for s in range(surf_poly_start.shape[0] - 1):
+        t0, t1 = _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch)
         if not t0 < t1:
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
