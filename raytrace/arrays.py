@@ -33,6 +33,7 @@ class SceneArrays:
     surf_clip: np.ndarray
     surf_sign: np.ndarray
     surf_material: np.ndarray
+    poly_color: np.ndarray  # front and back colour of each traced factor
     light_kind: np.ndarray
     light_data: np.ndarray  # vec (3), rgb * intensity (3), shadows (1)
     scale: float

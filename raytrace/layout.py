@@ -5,9 +5,13 @@ C_ORIGIN, C_FORWARD, C_RIGHT, C_UP = 0, 3, 6, 9
 C_TAN_HALF, C_ASPECT, C_PROJECTION, C_ORTHO_HALF, C_NEAR, C_FAR = 12, 13, 14, 15, 16, 17
 CAMERA_WIDTH = 18
 
-# material row: colour, back colour, ambient, diffuse, specular, shininess, front sign
-M_COLOR, M_BACK, M_AMBIENT, M_DIFFUSE, M_SPECULAR, M_SHININESS, M_FRONT = 0, 3, 6, 7, 8, 9, 10
-MATERIAL_WIDTH = 11
+# material row (per surface): ambient, diffuse, specular, shininess, front sign
+M_AMBIENT, M_DIFFUSE, M_SPECULAR, M_SHININESS, M_FRONT = 0, 1, 2, 3, 4
+MATERIAL_WIDTH = 5
+
+# colour row (per traced factor): front colour, back colour
+K_FRONT, K_BACK = 0, 3
+COLOR_WIDTH = 6
 
 # light kinds; light row: vector (position or direction), rgb * intensity, shadows flag
 L_POINT, L_DIRECTIONAL, L_AMBIENT = 0, 1, 2

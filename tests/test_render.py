@@ -66,3 +66,28 @@ def test_same_bytes_for_any_thread_count():
     c = raytrace.render(scene, width=48, height=36, samples=4, threads=2)
     for name in a:
         assert a[name].tobytes() == b[name].tobytes() == c[name].tobytes(), name
+
+
+def test_each_factor_in_its_own_colour():
+    # ambient light only, ambient weight 1: a pixel's colour is its factor's colour exactly
+    lights = '[[light]]\ntype = "ambient"\nintensity = 1.0'
+    surface = ('[[surface]]\nequation = "(2 - y)*(x^2 + y^2 + z^2 - 1)"\n'
+               'factor_colors = [[0.25, 0.5, 0.75], [1.0, 0.5, 0.0]]\n'
+               'clip = { box = [[-3, -3, -3], [3, 3, 3]] }')
+    text = scene_text(surface, camera=ORTHO, lights=lights,
+                      image="width = 8\nheight = 6\nsamples = 1")
+    image = raytrace.render(parse_scene_text(text))
+    rgb = np.stack([image["R"], image["G"], image["B"]], -1)
+    assert rgb[3, 4].tolist() == pytest.approx([1.0, 0.5, 0.0])     # the sphere, in front
+    assert rgb[0, 0].tolist() == pytest.approx([0.25, 0.5, 0.75])   # the plane y = 2 behind
+
+
+def test_factor_colors_must_match_the_factors():
+    text = scene_text('[[surface]]\nequation = "(x + 3)*(x^2 + y^2 + z^2 - 1)"\n'
+                      'factor_colors = [[1, 0, 0]]')
+    with pytest.raises(raytrace.SceneError) as info:
+        raytrace.prepare(parse_scene_text(text, "f.toml"))
+    message = str(info.value)
+    assert message.startswith("f.toml:") and "surface[0].factor_colors" in message
+    assert "1 colours but the equation has 2 distinct factors: (x + 3), (x^2 + y^2 + z^2 - 1)" \
+        in message

@@ -20,6 +20,7 @@ from ..layout import (
     CLIP_NONE,
     CLIP_SPHERE,
     CLIP_WIDTH,
+    COLOR_WIDTH,
     L_AMBIENT,
     L_DIRECTIONAL,
     L_POINT,
@@ -61,6 +62,35 @@ def _scene_scale(scene: Scene) -> float:
     return scale
 
 
+#: Colours for factor_colors = "auto": distinct, mid-bright, in the order factors are listed.
+AUTO_FACTOR_COLORS = ((0.85, 0.55, 0.25), (0.3, 0.55, 0.85), (0.45, 0.75, 0.4),
+                      (0.8, 0.35, 0.45), (0.65, 0.5, 0.85), (0.85, 0.8, 0.35),
+                      (0.35, 0.75, 0.75), (0.6, 0.6, 0.6))
+
+
+def _factor_color_rows(surface, fz) -> list[list[float]]:
+    """Front and back colour of each traced factor of ``surface``."""
+    mat = surface.material
+    n = len(fz.factors)
+    if mat.factor_colors is None:
+        fronts = [mat.color] * n
+    elif mat.factor_colors == "auto":
+        fronts = [AUTO_FACTOR_COLORS[i % len(AUTO_FACTOR_COLORS)] for i in range(n)]
+    else:
+        if len(mat.factor_colors) != n:
+            listed = ", ".join(f"({f})" for f, _ in fz.factors)
+            raise SceneError(f"factor_colors has {len(mat.factor_colors)} colours but the "
+                             f"equation has {n} distinct factors: {listed}", surface.loc.path,
+                             surface.loc.line, surface.loc.field.rsplit(".", 1)[0]
+                             + ".factor_colors")
+        fronts = list(mat.factor_colors)
+    rows = []
+    for front in fronts:
+        back = mat.back_color if mat.back_color is not None else tuple(0.55 * v for v in front)
+        rows.append(list(front) + list(back))
+    return rows
+
+
 def build_scene(scene: Scene, width: int | None = None, height: int | None = None,
                 samples: int | None = None) -> SceneArrays:
     """Factor, round and pack ``scene`` for the kernels; overrides replace [image] values."""
@@ -73,7 +103,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
     near = cam.near if cam.near is not None else config.DEFAULT_NEAR_RELATIVE * dist
     far = cam.far if cam.far is not None else max(config.DEFAULT_FAR_RELATIVE * dist, 10 * scale)
 
-    poly_start = [0]
+    poly_start, poly_color = [0], []
     exps_parts, coef_parts = [], []
     degree, mult, poly_surface = [], [], []
     surf_poly_start = [0]
@@ -100,6 +130,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
             mult.append(m)
             poly_surface.append(index)
         surf_poly_start.append(len(degree))
+        poly_color.extend(_factor_color_rows(surface, fz))
         c = surface.clip
         clip_kind.append(CLIP_KINDS[c.kind])
         if c.kind == "box":
@@ -111,10 +142,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         front = 1.0 if surface.front == "positive" else -1.0
         sign.append(math.copysign(1.0, fz.content))
         mat = surface.material
-        back = mat.back_color if mat.back_color is not None else tuple(
-            0.55 * v for v in mat.color)
-        materials.append(list(mat.color) + list(back) + [mat.ambient, mat.diffuse,
-                                                          mat.specular, mat.shininess, front])
+        materials.append([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front])
 
     light_kind, light_data = [], []
     for light in scene.lights:
@@ -143,6 +171,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         surf_clip=np.asarray(clip_params, dtype=np.float64).reshape(-1, CLIP_WIDTH),
         surf_sign=np.asarray(sign, dtype=np.float64),
         surf_material=np.asarray(materials, dtype=np.float64).reshape(-1, MATERIAL_WIDTH),
+        poly_color=np.asarray(poly_color, dtype=np.float64).reshape(-1, COLOR_WIDTH),
         light_kind=np.asarray(light_kind, dtype=np.int64),
         light_data=np.asarray(light_data, dtype=np.float64).reshape(-1, LIGHT_WIDTH),
         scale=scale,

@@ -57,6 +57,7 @@ class Light:
 class Material:
     color: Vec3 = (0.8, 0.8, 0.8)
     back_color: Vec3 | None = None  # None: a darker shade of color
+    factor_colors: tuple[Vec3, ...] | str | None = None  # per irreducible factor, or "auto"
     ambient: float = 1.0  # multiplies the ambient light
     diffuse: float = 0.8
     specular: float = 0.3

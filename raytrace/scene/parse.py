@@ -315,7 +315,24 @@ def _coefficients(ctx: _Context, t: _Table):
 
 
 _SURFACE_KEYS = ("type", "name", "equation", "coefficients", "clip", "color", "back_color",
-                 "ambient", "diffuse", "specular", "shininess", "front")
+                 "factor_colors", "ambient", "diffuse", "specular", "shininess", "front")
+
+
+def _factor_colors(t: _Table):
+    if not t.has("factor_colors"):
+        return None
+    value = t.raw("factor_colors")
+    if value == "auto":
+        return "auto"
+    if not isinstance(value, list) or not value:
+        raise t.error("factor_colors", 'must be "auto" or a list of colours, one per distinct '
+                                       "factor in the order `raytrace info` prints them")
+    colors = tuple(_check_vec3(t, ("factor_colors", i), v) for i, v in enumerate(value))
+    for i, c in enumerate(colors):
+        if min(c) < 0:
+            raise t.error(("factor_colors", i), f"colour components must be >= 0, not "
+                                                f"{list(c)}")
+    return colors
 
 
 def _surface(ctx: _Context, data: Any, index: int) -> AlgebraicSurface:
@@ -348,6 +365,7 @@ def _surface(ctx: _Context, data: Any, index: int) -> AlgebraicSurface:
     material = Material(
         color=t.color("color", list(d.color)),
         back_color=t.color("back_color", None),
+        factor_colors=_factor_colors(t),
         ambient=t.number("ambient", d.ambient, minimum=0),
         diffuse=t.number("diffuse", d.diffuse, minimum=0),
         specular=t.number("specular", d.specular, minimum=0),

@@ -30,11 +30,11 @@ from ..layout import (
     C_RIGHT,
     C_TAN_HALF,
     C_UP,
+    K_BACK,
+    K_FRONT,
     L_AMBIENT,
     L_POINT,
     M_AMBIENT,
-    M_BACK,
-    M_COLOR,
     M_DIFFUSE,
     M_FRONT,
     M_SHININESS,
@@ -47,7 +47,7 @@ def geometry_tuple(a):
     """The arrays of a SceneArrays in the order the kernels unpack them."""
     return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
             a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
-            a.light_kind, a.light_data)
+            a.light_kind, a.light_data, a.poly_color)
 
 
 _MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
@@ -232,9 +232,10 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
     nx, ny, nz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
     m = material[poly_surface[poly]]
+    color = geo[13][poly]
     facing = nx * dx + ny * dy + nz * dz < 0.0  # the eye is on the side where f > 0
     front = facing if m[M_FRONT] > 0.0 else not facing
-    base = M_COLOR if front else M_BACK
+    base = K_FRONT if front else K_BACK
     if not facing:
         nx, ny, nz = -nx, -ny, -nz  # shade the side the eye sees
     r = 0.0
@@ -244,9 +245,9 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
         ld = light_data[li]
         kind = light_kind[li]
         if kind == L_AMBIENT:
-            r += m[M_AMBIENT] * m[base] * ld[3]
-            gr += m[M_AMBIENT] * m[base + 1] * ld[4]
-            b += m[M_AMBIENT] * m[base + 2] * ld[5]
+            r += m[M_AMBIENT] * color[base] * ld[3]
+            gr += m[M_AMBIENT] * color[base + 1] * ld[4]
+            b += m[M_AMBIENT] * color[base + 2] * ld[5]
             continue
         if kind == L_POINT:
             lx, ly, lz = ld[0] - px, ld[1] - py, ld[2] - pz
@@ -274,9 +275,9 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
             if ndh > 0.0:
                 spec = m[M_SPECULAR] * ndh ** m[M_SHININESS]
         kd = m[M_DIFFUSE] * ndl
-        r += (kd * m[base] + spec) * ld[3]
-        gr += (kd * m[base + 1] + spec) * ld[4]
-        b += (kd * m[base + 2] + spec) * ld[5]
+        r += (kd * color[base] + spec) * ld[3]
+        gr += (kd * color[base + 1] + spec) * ld[4]
+        b += (kd * color[base + 2] + spec) * ld[5]
     return r, gr, b, nx if facing else -nx, ny if facing else -ny, nz if facing else -nz
 
 
