@@ -1,0 +1,145 @@
+"""Every hit certified: raytrace.intersect against exact root isolation over Q.
+
+For each surface, rays aimed at random points of its clip box and at (and near) its singular
+points; each ray's polynomial f(o + t d) is composed exactly over Q (float64 origins and
+directions are exact rationals) and its real roots isolated by an exact Sturm sequence. The
+tracer must agree on hit or miss and on t to 1e-9 of the scene size, outside a band where
+double precision cannot decide: rays whose exact polynomial has two distinct roots, or a
+complex pair, within 1e-6 of the interval's length of each other (near-tangent rays), or whose
+first root lies within 1e-9 of the clip boundary. The band is counted and reported.
+"""
+
+from __future__ import annotations
+
+import flint
+import numpy as np
+import pytest
+
+import raytrace
+from conftest import scene_text
+from naive import exact_real_roots, q, ray_polynomial
+from raytrace.scene.parse import parse_scene_text
+
+PHI2 = "2.6180339887498948482"
+SPHERES = " * ".join(f"((x - {i % 3 - 1})^2 + (y - {(i // 3) % 3 - 1})^2 + (z - {i // 9 - 0.5})^2"
+                     f" - 0.1)" for i in range(18))
+SURFACES = {
+    # name: (equation, half size of the clip box, singular points to aim at)
+    "torus": ("(x^2 + y^2 + z^2 + 1 - 0.16)^2 - 4*(x^2 + y^2)", 1.5, []),
+    "reducible cubic": ("(x + 3)*(x^2 + y^2 + z^2 - 1)", 4.0, [[-3.0, 0.0, 0.0]]),
+    "perturbed cubic": ("(x + 3)*(x^2 + y^2 + z^2 - 1) - 3", 4.0, []),
+    "cayley": ("4*(x^2 + y^2 + z^2) + 16*x*y*z - 1", 2.0,
+               [[0.5, 0.5, 0.5], [0.5, -0.5, -0.5], [-0.5, 0.5, -0.5], [-0.5, -0.5, 0.5]]),
+    "clebsch": ("x^3 + y^3 + z^3 + 1 - (x + y + z + 1)^3", 3.0, []),
+    "kummer": ("(x^2 + y^2 + z^2 - 1.69)^2 - 407/131*(1 + x + y + z)*(1 + x - y - z)*"
+               "(1 - x + y - z)*(1 - x - y + z)", 3.0, []),
+    "double sphere": ("(x^2 + y^2 + z^2 - 1)^2", 1.5, []),
+    "barth": (f"4*({PHI2}*x^2 - y^2)*({PHI2}*y^2 - z^2)*({PHI2}*z^2 - x^2) - "
+              "4.2360679774997896964*(x^2 + y^2 + z^2 - 1)^2", 2.0, [[0.0, 0.0, 0.0]]),
+    "18 spheres (degree 36)": (SPHERES, 2.0, []),
+    "torus 1e-4": ("(x^2 + y^2 + z^2 + 1e-8 - 0.16e-8)^2 - 4e-8*(x^2 + y^2)", 1.5e-4, []),
+    "torus 1e6": ("(x^2 + y^2 + z^2 + 1e12 - 0.16e12)^2 - 4e12*(x^2 + y^2)", 1.5e6, []),
+}
+RAYS = 1500
+
+
+def rays(rng, size, specials, n):
+    u = rng.normal(size=(n, 3))
+    origins = 3 * size * u / np.linalg.norm(u, axis=1, keepdims=True)
+    targets = size * rng.uniform(-1, 1, size=(n, 3))
+    k = 0
+    for s in specials:  # a tenth of the rays go through or very near each singular point
+        m = n // (10 * max(len(specials), 1))
+        jitter = size * 10.0 ** rng.uniform(-12, -3, size=(m, 1)) * rng.normal(size=(m, 3))
+        jitter[: m // 4] = 0.0  # exactly through the node
+        targets[k:k + m] = np.asarray(s) * (size / abs(size)) + jitter
+        k += m
+    d = targets - origins
+    return origins, d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def box_interval(o, d, size):
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = (-size - o) / d
+        tb = (size - o) / d
+    return max(np.max(np.minimum(ta, tb)), 0.0), np.min(np.maximum(ta, tb))
+
+
+def undecidable(polys, t0, t1, t_first):
+    """Near-tangent rays and roots on the clip boundary: the band where double precision
+    cannot decide (see the module docstring)."""
+    span = t1 - t0
+    if np.isfinite(t_first) and min(t_first - t0, t1 - t_first) < 1e-9 * span:
+        return True
+    for F in polys:
+        roots = [complex(r.real.mid(), r.imag.mid()) for r, _ in F.complex_roots()]
+        near = [r for r in roots if t0 - 1e-3 * span <= r.real <= t1 + 1e-3 * span]
+        for i, a in enumerate(near):
+            if a.imag != 0.0 and abs(a.imag) < 1e-6 * span:
+                return True
+            for b in near[i + 1:]:
+                if abs(a - b) < 1e-6 * span:
+                    return True
+    return False
+
+
+@pytest.mark.parametrize("name", list(SURFACES))
+def test_every_hit_certified(name):
+    equation, size, specials = SURFACES[name]
+    clip = f"{{ box = [[-{size!r}, -{size!r}, -{size!r}], [{size!r}, {size!r}, {size!r}]] }}"
+    scene = parse_scene_text(scene_text(f'[[surface]]\nequation = "{equation}"\nclip = {clip}'))
+    arrays = raytrace.prepare(scene)
+    factors = [f for f, _ in arrays.factorizations[0].factors]
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    o, d = rays(rng, size, specials, RAYS)
+    hits = raytrace.intersect(arrays, o, d, 0.0, 10 * size)
+    wrong, band, hit_count = [], 0, 0
+    for i in range(RAYS):
+        t0, t1 = box_interval(o[i], d[i], size)
+        if not t0 < t1:
+            assert not hits.hit[i], i
+            continue
+        polys = [ray_polynomial(f, o[i], d[i]) for f in factors]
+        firsts = [exact_real_roots(F, t0, t1) for F in polys]
+        t_exact = min((r[0] for r in firsts if r), default=np.inf)
+        if undecidable(polys, t0, t1, t_exact):
+            band += 1
+            continue
+        hit_count += np.isfinite(t_exact)
+        if np.isfinite(t_exact) != hits.hit[i] or (
+                np.isfinite(t_exact) and abs(hits.t[i] - t_exact) > 1e-9 * size):
+            wrong.append((i, float(hits.t[i]), t_exact))
+    print(f"{name}: {RAYS} rays, {hit_count} certified hits, {band} in the undecidable band, "
+          f"{len(wrong)} wrong")
+    assert not wrong, wrong[:5]
+
+
+def test_what_the_band_excludes():
+    """Well separated roots are judged; roots 1e-8 apart (a near-tangent ray) are not."""
+    F = flint.fmpq_poly([q(v) for v in np.polynomial.polynomial.polyfromroots([0.3, 0.7])])
+    assert not undecidable([F], 0.0, 1.0, 0.3)
+    G = flint.fmpq_poly([q(v) for v in np.polynomial.polynomial.polyfromroots(
+        [0.3, 0.3 + 1e-8, 0.7])])
+    assert undecidable([G], 0.0, 1.0, 0.3)
+
+
+def test_irreducible_degree_36():
+    """The 18 spheres lowered by 1e-3 do not factor: Sturm sequences of degree 36 (exact
+    isolation of degree 36 over Q takes seconds a ray, so only a few rays here; 40 were
+    checked by hand with the same result)."""
+    equation = SPHERES + " - 1e-3"
+    clip = "{ box = [[-2.0, -2.0, -2.0], [2.0, 2.0, 2.0]] }"
+    scene = parse_scene_text(scene_text(f'[[surface]]\nequation = "{equation}"\nclip = {clip}'))
+    arrays = raytrace.prepare(scene)
+    (f, m), = arrays.factorizations[0].factors
+    assert f.total_degree() == 36 and m == 1
+    rng = np.random.default_rng(36)
+    o, d = rays(rng, 2.0, [], 6)
+    hits = raytrace.intersect(arrays, o, d, 0.0, 20.0)
+    for i in range(len(o)):
+        t0, t1 = box_interval(o[i], d[i], 2.0)
+        roots = exact_real_roots(ray_polynomial(f, o[i], d[i]), t0, t1) if t0 < t1 else []
+        t_exact = roots[0] if roots else np.inf
+        assert np.isfinite(t_exact) == hits.hit[i], i
+        if roots:
+            assert abs(hits.t[i] - t_exact) <= 1e-9 * 2.0, (i, hits.t[i], t_exact)
