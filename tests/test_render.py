@@ -58,6 +58,17 @@ def test_channels_and_background():
     assert np.all(image["diag.roots"][hit] == 2)  # a line through a sphere: two roots
 
 
+def test_same_bytes_for_any_block_size(monkeypatch):
+    from raytrace import config
+    scene = parse_scene_text(open(f"{__import__('conftest').SCENES}/torus.toml").read())
+    monkeypatch.setattr(config, "ROWS_PER_BLOCK", 1)
+    a = raytrace.render(scene, width=40, height=30, samples=2)
+    monkeypatch.setattr(config, "ROWS_PER_BLOCK", 29)
+    b = raytrace.render(scene, width=40, height=30, samples=2)
+    for name in a:
+        assert a[name].tobytes() == b[name].tobytes(), name
+
+
 def test_same_bytes_for_any_thread_count():
     text = open(f"{__import__('conftest').SCENES}/kummer.toml").read()
     scene = parse_scene_text(text, "kummer.toml")
