@@ -16,6 +16,7 @@ from ..algebra import factor, polynomial_to_arrays
 from ..arrays import SceneArrays
 from ..errors import SceneError
 from ..layout import (
+    CAMERA_WIDTH,
     CLIP_BOX,
     CLIP_NONE,
     CLIP_SPHERE,
@@ -45,9 +46,11 @@ def camera_array(camera: Camera, width: int, height: int, near: float, far: floa
     right = _normalize(np.cross(forward, camera.up))
     up = np.cross(right, forward)
     tan_half = math.tan(math.radians(camera.fov) / 2)
-    return np.concatenate([origin, forward, right, up,
-                           [tan_half, width / height, PROJECTIONS[camera.projection],
-                            camera.height / 2, near, far]])
+    row = np.concatenate([origin, forward, right, up,
+                          [tan_half, width / height, PROJECTIONS[camera.projection],
+                           camera.height / 2, near, far]])
+    assert row.size == CAMERA_WIDTH  # kept in step with the C_* offsets in layout.py
+    return row
 
 
 def _scene_scale(scene: Scene) -> float:
