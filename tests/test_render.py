@@ -72,9 +72,11 @@ def test_same_bytes_for_any_block_size(monkeypatch):
 def test_same_bytes_for_any_thread_count():
     text = open(f"{__import__('conftest').SCENES}/kummer.toml").read()
     scene = parse_scene_text(text, "kummer.toml")
+    import numba
+    many = numba.config.NUMBA_NUM_THREADS  # every core this machine has (2 here and on CI)
     a = raytrace.render(scene, width=48, height=36, samples=4, threads=1)
-    b = raytrace.render(scene, width=48, height=36, samples=4, threads=2)
-    c = raytrace.render(scene, width=48, height=36, samples=4, threads=2)
+    b = raytrace.render(scene, width=48, height=36, samples=4, threads=many)
+    c = raytrace.render(scene, width=48, height=36, samples=4, threads=many)
     for name in a:
         assert a[name].tobytes() == b[name].tobytes() == c[name].tobytes(), name
 
