@@ -9,8 +9,9 @@ assume the caller reparameterized the interval of interest to [0, 1] (better con
   remainder within ``STURM_ZERO_ULPS`` times its running error estimate is zero: the
   sequence then ends at gcd(g, g') and still counts *distinct* roots (multiple roots included).
 * The smallest root is isolated by bisection on sign-change counts, then refined by
-  bracketed Newton when g changes sign across the isolating interval (odd multiplicity), or by
-  continued Sturm bisection when it does not (even multiplicity: tangent rays, f = g^2).
+  bracketed Newton when g changes sign across the isolating interval (odd multiplicity);
+  otherwise (tangent rays) count bisection goes on until g clearly changes sign or the counts
+  turn to noise, and a double root is refined on gcd(g, g') or g', where it is simple.
 """
 
 from __future__ import annotations
@@ -243,7 +244,7 @@ def _refine_bracketed(g, n, a, b, ga):
         else:
             b = x
         if b - a <= 2.0 * _EPS * max(abs(a), abs(b)) or b - a <= 1e-300:
-            return 0.5 * (a + b) if fx != 0.0 else x
+            return 0.5 * (a + b)
         step_ok = dfx != 0.0
         if step_ok:
             xn = x - fx / dfx
