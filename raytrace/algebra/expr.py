@@ -50,7 +50,7 @@ _NUMBER = re.compile(r"(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
 _OPERATORS = ("**", "+", "-", "*", "/", "^", "(", ")", "=")
 
 
-def _tokenize(text: str) -> list[_Token]:
+def _tokenize(text: str, variables: str = "xyz") -> list[_Token]:
     tokens: list[_Token] = []
     i = 0
     n = len(text)
@@ -70,7 +70,7 @@ def _tokenize(text: str) -> list[_Token]:
             tokens.append(_Token("num", literal, column))
             i = m.end()
             continue
-        if ch in "xyz":
+        if ch in variables:
             tokens.append(_Token("var", ch, column))
             i += 1
             continue
@@ -83,8 +83,8 @@ def _tokenize(text: str) -> list[_Token]:
             m = re.compile(r"\w+").match(text, i)
             word = m.group(0) if m else ch
             raise ExpressionError(
-                f"unknown name {word!r}; an equation may use only x, y, z, numbers "
-                "and + - * / ^ ( ) =", column)
+                f"unknown name {word!r}; an equation may use only "
+                f"{', '.join(variables)}, numbers and + - * / ^ ( ) =", column)
         shown = repr(ch) if ch.isprintable() else f"U+{ord(ch):04X}"
         raise ExpressionError(f"unexpected character {shown}", column)
     tokens.append(_Token("end", "", n + 1))
@@ -118,8 +118,9 @@ def _constant_value(poly: Polynomial) -> Fraction | None:
 
 
 class _Parser:
-    def __init__(self, text: str) -> None:
-        self.tokens = _tokenize(text)
+    def __init__(self, text: str, variables: str = "xyz") -> None:
+        self.tokens = _tokenize(text, variables)
+        self.variables = variables
         self.pos = 0
         self.depth = 0
         self.x, self.y, self.z = gens()
@@ -255,7 +256,7 @@ class _Parser:
             return constant(_parse_number(t.text, t.column))
         if t.kind == "var":
             self._advance()
-            return {"x": self.x, "y": self.y, "z": self.z}[t.text]
+            return (self.x, self.y, self.z)[self.variables.index(t.text)]
         if self._is("("):
             self._advance()
             self._enter(t.column)
@@ -276,12 +277,13 @@ class _Parser:
         raise self._unexpected()
 
 
-def parse_polynomial(text: str) -> Polynomial:
+def parse_polynomial(text: str, variables: str = "xyz") -> Polynomial:
     """Parse an equation such as ``"(x + 3)*(x^2 + y^2 + z^2 - 1)"`` or ``"x^2 + y^2 = 1"``.
 
     Returns the exact polynomial ``lhs - rhs``. Raises :class:`ExpressionError` (with the
     1-based column) on anything that is not a polynomial of degree at most
-    ``config.MAX_DEGREE``.
+    ``config.MAX_DEGREE``. ``variables`` renames x, y, z (e.g. "st" for the parameters of a
+    rational patch, which then become the polynomial's x and y).
     """
     if not isinstance(text, str):
         raise ExpressionError("an equation must be a string")
@@ -291,4 +293,4 @@ def parse_polynomial(text: str) -> Polynomial:
             f"(at most {config.MAX_EQUATION_LENGTH})")
     if not text.strip():
         raise ExpressionError("the equation is empty")
-    return _Parser(text).equation()
+    return _Parser(text, variables).equation()

@@ -1,0 +1,127 @@
+"""Rational Bezier curves and tensor-product patches in homogeneous form (build time, numpy).
+
+A curve of degree n is an (n + 1, 4) array of homogeneous control points (w x, w y, w z, w);
+a patch of degree (m, n) is an (m + 1, n + 1, 4) array. All weights must be positive, so the
+curve or patch lies in the convex hull of its projected control points (what the hulls rely on).
+"""
+
+from __future__ import annotations
+
+from math import comb
+
+import numpy as np
+
+
+def homogeneous(points, weights=None) -> np.ndarray:
+    """(..., 3) points and (...) weights -> (..., 4) homogeneous control points."""
+    points = np.asarray(points, dtype=np.float64)
+    if weights is None:
+        weights = np.ones(points.shape[:-1])
+    weights = np.asarray(weights, dtype=np.float64)
+    return np.concatenate([points * weights[..., None], weights[..., None]], axis=-1)
+
+
+def project(h: np.ndarray) -> np.ndarray:
+    """(..., 4) homogeneous -> (..., 3) points."""
+    return h[..., :3] / h[..., 3:4]
+
+
+def bernstein(n: int, t) -> np.ndarray:
+    """Bernstein basis values B_i^n(t), shape (..., n + 1)."""
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    i = np.arange(n + 1)
+    binom = np.array([comb(n, k) for k in range(n + 1)], dtype=np.float64)
+    return binom * t ** i * (1 - t) ** (n - i)
+
+
+def curve_point(cp: np.ndarray, t) -> np.ndarray:
+    """Points of the rational curve at parameters t (any shape) -> (..., 3)."""
+    b = bernstein(cp.shape[0] - 1, t)
+    return project(b @ cp)
+
+
+def patch_homogeneous(cp: np.ndarray, u, v) -> np.ndarray:
+    """Homogeneous points of the patch at (u, v) arrays of one shape -> (..., 4)."""
+    bu = bernstein(cp.shape[0] - 1, u)
+    bv = bernstein(cp.shape[1] - 1, v)
+    return np.einsum("...i,...j,ijk->...k", bu, bv, cp)
+
+
+def patch_point(cp: np.ndarray, u, v) -> np.ndarray:
+    """Points of the rational patch at (u, v) -> (..., 3)."""
+    return project(patch_homogeneous(cp, u, v))
+
+
+def split(cp: np.ndarray, t: float, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """de Casteljau split at t along ``axis``: the pieces over [0, t] and [t, 1]."""
+    c = np.moveaxis(np.asarray(cp, dtype=np.float64), axis, 0).copy()
+    n = c.shape[0] - 1
+    left = [c[0].copy()]
+    right = [c[n].copy()]
+    for r in range(1, n + 1):
+        c[:n - r + 1] = (1 - t) * c[:n - r + 1] + t * c[1:n - r + 2]
+        left.append(c[0].copy())
+        right.append(c[n - r].copy())
+    lo = np.stack(left)
+    hi = np.stack(right[::-1])
+    return np.moveaxis(lo, 0, axis), np.moveaxis(hi, 0, axis)
+
+
+def segment(cp: np.ndarray, t0: float, t1: float, axis: int = 0) -> np.ndarray:
+    """The control points of the piece over [t0, t1] along ``axis`` (exact reparameterization)."""
+    if t1 < 1.0:
+        cp, _ = split(cp, t1, axis)
+    if t0 > 0.0:
+        _, cp = split(cp, t0 / t1, axis)
+    return cp
+
+
+def subpatch(cp: np.ndarray, u0: float, u1: float, v0: float, v1: float) -> np.ndarray:
+    """The patch restricted to [u0, u1] x [v0, v1], as a patch over [0, 1]^2."""
+    return segment(segment(cp, u0, u1, 0), v0, v1, 1)
+
+
+def elevate(cp: np.ndarray, times: int = 1, axis: int = 0) -> np.ndarray:
+    """Degree elevation along ``axis`` (the same curve or patch, one degree higher per time)."""
+    c = np.moveaxis(np.asarray(cp, dtype=np.float64), axis, 0)
+    for _ in range(times):
+        n = c.shape[0] - 1
+        out = np.empty((n + 2,) + c.shape[1:])
+        out[0] = c[0]
+        out[n + 1] = c[n]
+        for i in range(1, n + 1):
+            a = i / (n + 1)
+            out[i] = a * c[i - 1] + (1 - a) * c[i]
+        c = out
+    return np.moveaxis(c, 0, axis)
+
+
+def elevate_to(cp: np.ndarray, degree: int, axis: int = 0) -> np.ndarray:
+    return elevate(cp, degree - (cp.shape[axis] - 1), axis)
+
+
+def power_to_bernstein(coefs: np.ndarray) -> np.ndarray:
+    """Coefficients a_k of sum a_k t^k (axis 0) -> Bernstein coefficients of the same degree."""
+    coefs = np.asarray(coefs, dtype=np.float64)
+    n = coefs.shape[0] - 1
+    out = np.zeros_like(coefs)
+    for i in range(n + 1):
+        for k in range(i + 1):
+            out[i] += comb(i, k) / comb(n, k) * coefs[k]
+    return out
+
+
+def tensor_from_curves(rows: list[np.ndarray]) -> np.ndarray:
+    """Stack curves (rows along u) after raising them to a common degree -> patch (u, v)."""
+    degree = max(r.shape[0] - 1 for r in rows)
+    return np.stack([elevate_to(r, degree) for r in rows], axis=1)
+
+
+def product_bernstein(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Bernstein coefficients of the product of two scalar polynomials in Bernstein form."""
+    m, n = a.shape[0] - 1, b.shape[0] - 1
+    out = np.zeros((m + n + 1,) + np.broadcast_shapes(a.shape[1:], b.shape[1:]))
+    for i in range(m + 1):
+        for j in range(n + 1):
+            out[i + j] += comb(m, i) * comb(n, j) / comb(m + n, i + j) * a[i] * b[j]
+    return out

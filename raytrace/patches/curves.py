@@ -1,0 +1,180 @@
+"""The curves the constructions use, each converted exactly to rational Bezier segments.
+
+A :class:`Curve` is a chain of homogeneous Bezier segments over [0, 1] with breakpoints; each
+family below also has a direct evaluator (the textbook formula) that the tests compare the
+conversion with.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import nurbs as nurbs_mod
+from .bezier import curve_point, elevate_to, homogeneous, power_to_bernstein, segment
+
+
+@dataclass
+class Curve:
+    """Rational Bezier segments (each (degree + 1, 4)) over [breaks[i], breaks[i + 1]]."""
+
+    segments: list[np.ndarray]
+    breaks: np.ndarray
+
+    def point(self, t) -> np.ndarray:
+        """Points at parameters t in [0, 1] -> (..., 3)."""
+        t = np.asarray(t, dtype=np.float64)
+        flat = t.reshape(-1)
+        out = np.empty((flat.size, 3))
+        k = np.clip(np.searchsorted(self.breaks, flat, side="right") - 1, 0,
+                    len(self.segments) - 1)
+        for i, seg in enumerate(self.segments):
+            sel = k == i
+            if sel.any():
+                lo, hi = self.breaks[i], self.breaks[i + 1]
+                out[sel] = curve_point(seg, (flat[sel] - lo) / (hi - lo))
+        return out.reshape(t.shape + (3,))
+
+    @property
+    def rational(self) -> bool:
+        return any(not np.allclose(s[:, 3], s[0, 3]) for s in self.segments)
+
+    def split_at(self, breaks: np.ndarray) -> list[np.ndarray]:
+        """Segments over consecutive intervals of ``breaks`` (a refinement of self.breaks)."""
+        out = []
+        for lo, hi in zip(breaks[:-1], breaks[1:]):
+            mid = 0.5 * (lo + hi)
+            i = int(np.clip(np.searchsorted(self.breaks, mid, side="right") - 1, 0,
+                            len(self.segments) - 1))
+            a, b = self.breaks[i], self.breaks[i + 1]
+            out.append(segment(self.segments[i], (lo - a) / (b - a), (hi - a) / (b - a)))
+        return out
+
+    def degree(self) -> int:
+        return max(s.shape[0] - 1 for s in self.segments)
+
+
+def _single(cp: np.ndarray) -> Curve:
+    return Curve([cp], np.array([0.0, 1.0]))
+
+
+def line(p0, p1) -> Curve:
+    return _single(homogeneous([p0, p1]))
+
+
+def point_curve(p) -> Curve:
+    """A curve that stays at one point (the apex of a cone)."""
+    return _single(homogeneous([p, p]))
+
+
+def bezier(points, weights=None) -> Curve:
+    return _single(homogeneous(points, weights))
+
+
+def nurbs(points, degree: int, knots=None, weights=None, periodic: bool = False) -> Curve:
+    """A B-spline / NURBS curve, reparameterized to [0, 1] (its own domain scaled)."""
+    cp = homogeneous(points, weights)
+    if periodic:
+        cp, knots = nurbs_mod.periodic(cp, degree)
+    elif knots is None:
+        knots = nurbs_mod.uniform_knots(degree, cp.shape[0])
+    knots = nurbs_mod.check_knots(knots, degree, cp.shape[0])
+    pieces = nurbs_mod.bezier_pieces(cp, knots, degree)
+    lo, hi = pieces[0][0], pieces[-1][1]
+    breaks = np.array([(p[0] - lo) / (hi - lo) for p in pieces] + [1.0])
+    return Curve([p[2] for p in pieces], breaks)
+
+
+def hermite(p0, p1, t0, t1) -> Curve:
+    """Cubic Hermite: ends p0, p1 with tangents t0, t1 (derivatives in the [0, 1] parameter)."""
+    p0, p1, t0, t1 = (np.asarray(v, dtype=np.float64) for v in (p0, p1, t0, t1))
+    return _single(homogeneous([p0, p0 + t0 / 3, p1 - t1 / 3, p1]))
+
+
+def hermite_point(p0, p1, t0, t1, t) -> np.ndarray:
+    """The Hermite basis formula (the reference for :func:`hermite`)."""
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    h00 = 2 * t ** 3 - 3 * t ** 2 + 1
+    h10 = t ** 3 - 2 * t ** 2 + t
+    h01 = -2 * t ** 3 + 3 * t ** 2
+    h11 = t ** 3 - t ** 2
+    return (h00 * np.asarray(p0) + h10 * np.asarray(t0) + h01 * np.asarray(p1)
+            + h11 * np.asarray(t1))
+
+
+def lagrange_params(count: int, params=None) -> np.ndarray:
+    return np.linspace(0.0, 1.0, count) if params is None else np.asarray(params, dtype=float)
+
+
+def lagrange_point(points, params, t) -> np.ndarray:
+    """The Lagrange form through ``points`` at ``params`` (the reference for :func:`lagrange`)."""
+    pts = np.asarray(points, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    total = 0.0
+    for i, ti in enumerate(params):
+        basis = 1.0
+        for j, tj in enumerate(params):
+            if j != i:
+                basis = basis * (t - tj) / (ti - tj)
+        total = total + basis * pts[i]
+    return total
+
+
+def lagrange_power(params) -> np.ndarray:
+    """Power-basis coefficients (k, i) of the Lagrange basis polynomials L_i(t) = sum c t^k."""
+    n = len(params)
+    out = np.zeros((n, n))
+    for i, ti in enumerate(params):
+        poly = np.array([1.0])
+        for j, tj in enumerate(params):
+            if j != i:
+                poly = np.convolve(poly, np.array([-tj, 1.0])) / (ti - tj)
+        out[:, i] = poly
+    return out
+
+
+def lagrange(points, params=None) -> Curve:
+    """The polynomial of degree k - 1 through k points at params (default: evenly spaced)."""
+    pts = np.asarray(points, dtype=np.float64)
+    params = lagrange_params(len(pts), params)
+    power = lagrange_power(params) @ pts  # coefficients of t^k, shape (k, 3)
+    return _single(homogeneous(power_to_bernstein(power)))
+
+
+def arc(center, normal, radius: float, start, angle_degrees: float) -> Curve:
+    """A circular arc (exact: rational quadratic segments of at most 90 degrees each).
+
+    ``start`` is a vector from the centre towards the arc's first point (projected into the
+    circle's plane); the arc turns by ``angle_degrees`` counter-clockwise about ``normal``.
+    """
+    c = np.asarray(center, dtype=np.float64)
+    k = np.asarray(normal, dtype=np.float64)
+    k = k / np.linalg.norm(k)
+    e1 = np.asarray(start, dtype=np.float64)
+    e1 = e1 - (e1 @ k) * k
+    e1 = e1 / np.linalg.norm(e1)
+    e2 = np.cross(k, e1)
+    return _circle_segments(c, radius * e1, radius * e2, math.radians(angle_degrees))
+
+
+def _circle_segments(c, r1, r2, total: float) -> Curve:
+    count = max(1, math.ceil(abs(total) / (math.pi / 2) - 1e-12))
+    span = total / count
+    segs = []
+    for i in range(count):
+        a0 = i * span
+        a1 = a0 + span
+        am = 0.5 * (a0 + a1)
+        w = math.cos(span / 2)
+        q0 = c + math.cos(a0) * r1 + math.sin(a0) * r2
+        q2 = c + math.cos(a1) * r1 + math.sin(a1) * r2
+        q1 = c + (math.cos(am) * r1 + math.sin(am) * r2) / w
+        segs.append(homogeneous([q0, q1, q2], [1.0, w, 1.0]))
+    return Curve(segs, np.linspace(0.0, 1.0, count + 1))
+
+
+def common_degree(segments: list[np.ndarray]) -> list[np.ndarray]:
+    degree = max(s.shape[0] - 1 for s in segments)
+    return [elevate_to(s, degree) for s in segments]

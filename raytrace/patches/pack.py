@@ -1,0 +1,84 @@
+"""Bezier pieces and trim loops -> :class:`raytrace.arrays.PatchArrays` (refined, boxed)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..arrays import PatchArrays
+from .hull import hull_mesh, refine
+
+AFFINE, TRIANGLE = 0, 1
+
+
+@dataclass
+class Piece:
+    """One rational Bezier piece of a patch surface, over the user's [u0, u1] x [v0, v1]."""
+
+    cp: np.ndarray  # (m + 1, n + 1, 4) homogeneous control points
+    domain: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 1.0)
+    kind: int = AFFINE
+    patch: int = 0  # user-visible patch number (id.patch)
+
+
+@dataclass
+class PatchSurface:
+    """Everything the packer needs about one patch surface of the scene."""
+
+    pieces: list[Piece]
+    loops: list[list[np.ndarray]] = field(default_factory=list)  # trim loops: (deg+1, 3) segs
+    material: np.ndarray = None
+    color: np.ndarray = None
+    shading: int = 0
+    index: int = 0  # the surface's index in the scene
+
+
+def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
+    """Refine every piece, box the sub-patches and flatten everything into arrays."""
+    sub_cp, sub_start, sub_deg, sub_piece, sub_dom, subs = [], [0], [], [], [], []
+    piece_kind, piece_domain, piece_surface, piece_patch = [], [], [], []
+    surf_loop_start, loop_seg_start, seg_cp_start, seg_cp = [0], [0], [0], []
+    for si, surface in enumerate(surfaces):
+        for piece in surface.pieces:
+            p = len(piece_kind)
+            piece_kind.append(piece.kind)
+            piece_domain.append(piece.domain)
+            piece_surface.append(si)
+            piece_patch.append(piece.patch)
+            for dom, cp in refine(piece.cp):
+                sub_cp.append(cp.reshape(-1, 4))
+                sub_start.append(sub_start[-1] + cp.shape[0] * cp.shape[1])
+                sub_deg.append((cp.shape[0] - 1, cp.shape[1] - 1))
+                sub_piece.append(p)
+                sub_dom.append(dom)
+                subs.append(cp)
+        for loop in surface.loops:
+            for seg in loop:
+                seg_cp.append(np.asarray(seg, dtype=np.float64))
+                seg_cp_start.append(seg_cp_start[-1] + seg.shape[0])
+            loop_seg_start.append(len(seg_cp_start) - 1)
+        surf_loop_start.append(len(loop_seg_start) - 1)
+    mesh = hull_mesh(subs)
+    i64 = np.int64
+    return PatchArrays(
+        sub_cp=np.ascontiguousarray(np.concatenate(sub_cp)),
+        sub_start=np.asarray(sub_start, dtype=i64),
+        sub_deg=np.asarray(sub_deg, dtype=i64).reshape(-1, 2),
+        sub_piece=np.asarray(sub_piece, dtype=i64),
+        sub_dom=np.asarray(sub_dom, dtype=np.float64).reshape(-1, 4),
+        piece_kind=np.asarray(piece_kind, dtype=i64),
+        piece_domain=np.asarray(piece_domain, dtype=np.float64).reshape(-1, 4),
+        piece_surface=np.asarray(piece_surface, dtype=i64),
+        piece_patch=np.asarray(piece_patch, dtype=i64),
+        surf_loop_start=np.asarray(surf_loop_start, dtype=i64),
+        loop_seg_start=np.asarray(loop_seg_start, dtype=i64),
+        seg_cp_start=np.asarray(seg_cp_start, dtype=i64),
+        seg_cp=np.concatenate(seg_cp) if seg_cp else np.zeros((0, 3)),
+        hull_vertices=mesh.vertices, hull_triangles=mesh.triangles,
+        hull_centre=mesh.centre, hull_scale=mesh.scale, scene_scale=float(scene_scale),
+        surf_material=np.asarray([s.material for s in surfaces], dtype=np.float64),
+        surf_color=np.asarray([s.color for s in surfaces], dtype=np.float64),
+        surf_shading=np.asarray([s.shading for s in surfaces], dtype=i64),
+        surf_index=np.asarray([s.index for s in surfaces], dtype=i64),
+    )
