@@ -110,7 +110,8 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     poly = np.empty(n, dtype=np.int64)
     normal = np.empty((n, 3))
     roots = np.empty(n, dtype=np.int64)
-    kernels.intersect_rays(o, d, lo, hi, kernels.geometry_tuple(arrays), t, poly, normal, roots)
+    kernels.intersect_rays(o, d, lo, hi, kernels.geometry_tuple(arrays), True, t, poly, normal,
+                           roots)
     surface = np.where(poly >= 0, arrays.poly_surface[np.maximum(poly, 0)], -1)
     first = arrays.surf_poly_start[np.maximum(surface, 0)]
     factor_index = np.where(poly >= 0, poly - first, -1)

@@ -39,7 +39,41 @@ class SceneArrays:
     scale: float
     shadow_offset: float
     factorizations: list = field(default_factory=list)  # algebra.Factorization per surface
+    patches: PatchArrays | None = None  # the scene's parametric surfaces, if any
 
     @property
     def max_degree(self) -> int:
         return int(self.poly_degree.max()) if self.poly_degree.size else 0
+
+
+@dataclass
+class PatchArrays:
+    """All patches of a scene as flat arrays: flat sub-patches (the unit the intersector and
+    the hull boxes work on), the pieces they were cut from, trim loops, and the hull mesh."""
+
+    sub_cp: np.ndarray  # float64 (K, 4): homogeneous control points, row-major per sub-patch
+    sub_start: np.ndarray  # int64 (S + 1,)
+    sub_deg: np.ndarray  # int64 (S, 2): degree (m, n)
+    sub_piece: np.ndarray  # int64 (S,)
+    sub_dom: np.ndarray  # float64 (S, 4): (s0, s1, t0, t1) inside the piece's [0, 1]^2
+    piece_kind: np.ndarray  # int64 (P,): 0 affine parameter map, 1 triangle (collapsed edge)
+    piece_domain: np.ndarray  # float64 (P, 4): the user's (u0, u1, v0, v1) of the piece
+    piece_surface: np.ndarray  # int64 (P,): index among the scene's patch surfaces
+    piece_patch: np.ndarray  # int64 (P,): patch number shown in id.patch
+    surf_loop_start: np.ndarray  # int64 (NS + 1,): trim loops of each patch surface
+    loop_seg_start: np.ndarray  # int64 (L + 1,)
+    seg_cp_start: np.ndarray  # int64 (G + 1,)
+    seg_cp: np.ndarray  # float64 (., 3): homogeneous (w u, w v, w) trim curve control points
+    hull_vertices: np.ndarray  # float32 (8 S, 3), normalized frame
+    hull_triangles: np.ndarray  # int32 (12 S, 3)
+    hull_centre: np.ndarray  # float64 (3,)
+    hull_scale: float
+    scene_scale: float
+    surf_material: np.ndarray  # float64 (NS, MATERIAL_WIDTH)
+    surf_color: np.ndarray  # float64 (NS, COLOR_WIDTH)
+    surf_shading: np.ndarray  # int64 (NS,): layout.SHADE_*
+    surf_index: np.ndarray  # int64 (NS,): the surface's index in the scene (id.surface)
+
+    @property
+    def count(self) -> int:
+        return int(self.sub_deg.shape[0])

@@ -57,3 +57,39 @@ SUBDIVIDE_CONDITION = 1e3
 
 #: At most this many halvings of one ray interval (2^depth pieces at the very most).
 MAX_SUBDIVISION_DEPTH = 12
+
+# -- parametric patches -----------------------------------------------------------------------
+
+#: Highest degree of a Bezier piece in either direction (NURBS of higher degree are refused).
+PATCH_MAX_DEGREE = 20
+
+#: A sub-patch is flat enough for a hull box once every control point lies within this fraction
+#: of its diagonal from the bilinear patch through its corners ...
+PATCH_FLATNESS = 0.04
+
+#: ... or after this many refinement levels (4^levels sub-patches per piece at the very most).
+PATCH_MAX_REFINE = 6
+
+#: Hull boxes are padded by this fraction of the scene's half-size (many float32 steps, so the
+#: cast for Embree cannot open a gap between a surface and its box) ...
+PATCH_HULL_PAD = 2e-5
+
+#: ... and a ray is re-cast this far (same units) past each hull hit to find the next one; less
+#: than the padding, so a ray never skips a box it passes through.
+PATCH_RECAST_OFFSET = 4e-6
+
+#: Newton iterations per seed, and how far (in sub-patch widths) an iterate may leave it.
+PATCH_NEWTON_ITERATIONS = 24
+PATCH_NEWTON_MARGIN = 0.5
+
+#: A Newton solution is accepted when the point is this close to the ray, relative to the
+#: scene's size (the "hit points lie on the surface to 1e-9" promise, with room to spare).
+PATCH_NEWTON_TOLERANCE = 1e-12
+
+#: The subdivision fallback (when Newton fails from both seeds): deepest level and most cells.
+PATCH_FALLBACK_DEPTH = 16
+PATCH_FALLBACK_CELLS = 4096
+
+#: At a pole (S_u x S_v = 0, e.g. the teapot's lid) the normal is taken this far (in the
+#: sub-patch's parameters) towards its centre: the limit normal, to rounding.
+PATCH_POLE_NUDGE = 1e-6

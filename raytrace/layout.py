@@ -20,3 +20,8 @@ LIGHT_WIDTH = 7
 # clip kinds; clip row: box (x0, y0, z0, x1, y1, z1) or sphere (cx, cy, cz, r, 0, 0)
 CLIP_NONE, CLIP_BOX, CLIP_SPHERE = 0, 1, 2
 CLIP_WIDTH = 6
+
+# shading modes of patch surfaces (analysis views)
+SHADE_PHONG, SHADE_ZEBRA, SHADE_ISOPHOTES, SHADE_GAUSSIAN, SHADE_MEAN = 0, 1, 2, 3, 4
+SHADING_MODES = {"phong": SHADE_PHONG, "zebra": SHADE_ZEBRA, "isophotes": SHADE_ISOPHOTES,
+                 "gaussian": SHADE_GAUSSIAN, "mean": SHADE_MEAN}

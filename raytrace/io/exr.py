@@ -9,7 +9,8 @@ from ..errors import OutputError
 from .paths import atomic_target
 
 #: Channels kept in 32-bit float even when the colour channels are half.
-FLOAT_CHANNELS = ("Z", "P.X", "P.Y", "P.Z", "id.surface", "diag.roots")
+FLOAT_CHANNELS = ("Z", "P.X", "P.Y", "P.Z", "id.surface", "diag.roots", "uv.U", "uv.V",
+                  "id.patch", "curv.K", "curv.H", "diag.undecided")
 
 
 def write_exr(path: str, channels: dict[str, np.ndarray], metadata: dict[str, object],

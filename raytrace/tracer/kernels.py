@@ -400,14 +400,19 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
 
 
 @njit(parallel=True, cache=True)
-def intersect_rays(origins, directions, tmin, tmax, geo, t_out, poly_out, normal_out, roots_out):
-    """Closest hits of arbitrary rays (the ``raytrace.intersect`` API)."""
+def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_out, normal_out,
+                   roots_out):
+    """Closest hits of arbitrary rays (the ``raytrace.intersect`` API, wavefront renders).
+
+    With ``count_all`` every surface's roots are counted over its whole interval (the
+    diagnostic); otherwise the search stops at the nearest hit.
+    """
     for r in prange(origins.shape[0]):
         scratch = new_trace_scratch()
         ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
         dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
         t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo, scratch,
-                                     True)
+                                     count_all)
         t_out[r] = t
         poly_out[r] = poly
         roots_out[r] = count
@@ -417,3 +422,34 @@ def intersect_rays(origins, directions, tmin, tmax, geo, t_out, poly_out, normal
             normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = nx, ny, nz
         else:
             normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = 0.0, 0.0, 0.0
+
+
+@njit(parallel=True, cache=True)
+def occluded_rays(origins, directions, tmax, geo, out):
+    """Whether each ray meets an algebraic surface in (0, tmax] (shadow rays, wavefront)."""
+    for r in prange(origins.shape[0]):
+        scratch = new_trace_scratch()
+        out[r] = any_hit(origins[r, 0], origins[r, 1], origins[r, 2], directions[r, 0],
+                         directions[r, 1], directions[r, 2], 0.0, tmax[r], geo, scratch)
+
+
+@njit(parallel=True, cache=True)
+def camera_rays(cam, width, height, samples, row0, nrows, origins, directions):
+    """Rays of rows row0 .. row0 + nrows - 1: first every pixel's centre ray (row-major), then,
+    with samples > 1, every pixel's stratified samples (pixel-major)."""
+    count = nrows * width
+    for r in prange(nrows):
+        j = row0 + r
+        for i in range(width):
+            p = r * width + i
+            ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + 0.5, j + 0.5)
+            origins[p, 0], origins[p, 1], origins[p, 2] = ox, oy, oz
+            directions[p, 0], directions[p, 1], directions[p, 2] = dx, dy, dz
+            if samples == 1:
+                continue
+            for k in range(samples):
+                fu, fv = sample_offset(i, j, k, samples)
+                ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
+                q = count + p * samples + k
+                origins[q, 0], origins[q, 1], origins[q, 2] = ox, oy, oz
+                directions[q, 0], directions[q, 1], directions[q, 2] = dx, dy, dz

@@ -22,6 +22,7 @@ class RenderResult(dict):
     """``{channel name: (height, width) float32 array}`` plus timings in seconds."""
 
     compile_seconds: float = 0.0
+    legend: dict | None = None  # curvature colour scales of analysis views, if any
     render_seconds: float = 0.0
     threads: int = 1
 
@@ -46,6 +47,8 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
                   progress: bool = False) -> RenderResult:
     """Render every pixel of ``arrays``; the result does not depend on ``threads``."""
     used = set_threads(threads)
+    if arrays.patches is not None:
+        return _render_with_patches(arrays, used, progress)
     w, h, samples = arrays.width, arrays.height, arrays.samples
     rgba = np.zeros((h, w, 4), dtype=np.float32)
     zbuf = np.zeros((h, w), dtype=np.float32)
@@ -84,4 +87,18 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     result.compile_seconds = compiled - start
     result.render_seconds = done - compiled
     result.threads = used
+    return result
+
+
+def _render_with_patches(arrays: SceneArrays, used: int, progress: bool) -> RenderResult:
+    from .wavefront import render_wavefront
+
+    planes, compile_s, render_s, legend = render_wavefront(arrays, progress=progress)
+    result = RenderResult()
+    for name, plane in planes.items():
+        result[name] = np.ascontiguousarray(plane)
+    result.compile_seconds = compile_s
+    result.render_seconds = render_s
+    result.threads = used
+    result.legend = legend
     return result

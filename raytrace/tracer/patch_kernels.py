@@ -1,0 +1,596 @@
+"""Numba kernels for parametric patches: evaluation, Newton on the ray, the subdivision
+fallback, trims, normals and curvature.
+
+The ray o + t d is the intersection of two planes n1.x = c1 and n2.x = c2 (Kajiya; Martin et
+al.). On a rational patch with homogeneous points H = (X, Y, Z, W) the conditions
+f_k = n_k.(X, Y, Z) - c_k W = 0 are polynomial in (a, b), so Newton needs no division, and the
+projected control points f_k(P_ij) bound f_k over the patch (convex hull, W > 0), which is what
+the fallback uses to discard cells that cannot meet the ray.
+
+``pgeo`` is the tuple from :func:`patch_tuple` (the order matters).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .. import config
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+
+_MAXD = config.PATCH_MAX_DEGREE + 1
+_ITER = config.PATCH_NEWTON_ITERATIONS
+_MARGIN = config.PATCH_NEWTON_MARGIN
+_FB_DEPTH = config.PATCH_FALLBACK_DEPTH
+_FB_CELLS = config.PATCH_FALLBACK_CELLS
+_NUDGE = config.PATCH_POLE_NUDGE
+
+PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
+
+
+def patch_tuple(p):
+    """The arrays of a PatchArrays in the order the kernels unpack them."""
+    return (p.sub_cp, p.sub_start, p.sub_deg, p.sub_piece, p.sub_dom, p.piece_kind,
+            p.piece_domain, p.piece_surface, p.surf_loop_start, p.loop_seg_start,
+            p.seg_cp_start, p.seg_cp, p.piece_patch)
+
+
+@njit(cache=True)
+def new_patch_scratch():
+    """Per-thread work arrays: basis values (3 x 2 rows) and cells for the fallback."""
+    basis = np.zeros((6, _MAXD))
+    cell = np.zeros((3, _MAXD, _MAXD, 4))
+    stack = np.zeros((4 * _FB_DEPTH + 8, 5))
+    trim = np.zeros((2 * 64 + 4, 2, _MAXD))
+    return basis, cell, stack, trim
+
+
+@njit(cache=True)
+def _bernstein(n, t, out):
+    """out[0..n] = B_i^n(t) (n >= 0); out is untouched past n."""
+    out[0] = 1.0
+    s = 1.0 - t
+    for j in range(1, n + 1):
+        saved = 0.0
+        for k in range(j):
+            tmp = out[k]
+            out[k] = saved + s * tmp
+            saved = t * tmp
+        out[j] = saved
+
+
+@njit(cache=True)
+def _basis(n, t, order, b, db, ddb):
+    """Bernstein values, first and (order 2) second derivatives of degree n at t."""
+    for i in range(n + 1):
+        db[i] = 0.0
+        ddb[i] = 0.0
+    if order >= 2 and n >= 2:
+        _bernstein(n - 2, t, b)
+        for i in range(n - 1):
+            c = n * (n - 1) * b[i]
+            ddb[i] += c
+            ddb[i + 1] -= 2.0 * c
+            ddb[i + 2] += c
+    if n >= 1:
+        _bernstein(n - 1, t, b)
+        for i in range(n):
+            c = n * b[i]
+            db[i] -= c
+            db[i + 1] += c
+    _bernstein(n, t, b)
+
+
+@njit(cache=True)
+def evaluate(cp, start, m, n, a, b, order, basis, out):
+    """Homogeneous point and derivatives of the patch with control points cp[start:...].
+
+    out rows: 0 H, 1 H_a, 2 H_b, and with order 2 also 3 H_aa, 4 H_ab, 5 H_bb.
+    """
+    _basis(m, a, order, basis[0], basis[1], basis[2])
+    _basis(n, b, order, basis[3], basis[4], basis[5])
+    rows = 6 if order >= 2 else 3
+    for r in range(rows):
+        for k in range(4):
+            out[r, k] = 0.0
+    for i in range(m + 1):
+        ua, uda, udda = basis[0, i], basis[1, i], basis[2, i]
+        for j in range(n + 1):
+            vb, vdb, vddb = basis[3, j], basis[4, j], basis[5, j]
+            row = start + i * (n + 1) + j
+            for k in range(4):
+                c = cp[row, k]
+                out[0, k] += ua * vb * c
+                out[1, k] += uda * vb * c
+                out[2, k] += ua * vdb * c
+                if order >= 2:
+                    out[3, k] += udda * vb * c
+                    out[4, k] += uda * vdb * c
+                    out[5, k] += ua * vddb * c
+
+
+@njit(cache=True)
+def ray_planes(dx, dy, dz):
+    """Two unit normals spanning the plane across the unit direction d."""
+    if abs(dx) > abs(dz):
+        ax, ay, az = -dy, dx, 0.0
+    else:
+        ax, ay, az = 0.0, -dz, dy
+    k = 1.0 / math.sqrt(ax * ax + ay * ay + az * az)
+    ax, ay, az = ax * k, ay * k, az * k
+    bx, by, bz = dy * az - dz * ay, dz * ax - dx * az, dx * ay - dy * ax
+    return ax, ay, az, bx, by, bz
+
+
+@njit(cache=True)
+def newton(cp, start, m, n, a, b, lo_a, hi_a, lo_b, hi_b, ray, tol, basis, out):
+    """Newton on f1 = f2 = 0 from (a, b); returns (converged, a, b).
+
+    Fails when an iterate leaves [lo_a, hi_a] x [lo_b, hi_b] or the residual grows for
+    three steps running. ``ray`` = (n1x, n1y, n1z, c1, n2x, n2y, n2z, c2).
+    """
+    prev = np.inf
+    worse = 0
+    done = 0
+    for _ in range(_ITER):
+        evaluate(cp, start, m, n, a, b, 1, basis, out)
+        w = out[0, 3]
+        if not w > 0.0:
+            return False, a, b
+        f1 = ray[0] * out[0, 0] + ray[1] * out[0, 1] + ray[2] * out[0, 2] - ray[3] * w
+        f2 = ray[4] * out[0, 0] + ray[5] * out[0, 1] + ray[6] * out[0, 2] - ray[7] * w
+        res = math.sqrt(f1 * f1 + f2 * f2) / w
+        if res <= tol:
+            done += 1
+            if done >= 2:  # one more step after reaching the tolerance: full precision
+                return True, a, b
+        if res >= prev:
+            worse += 1
+            if worse >= 3:
+                return False, a, b
+        else:
+            worse = 0
+        prev = res
+        j11 = ray[0] * out[1, 0] + ray[1] * out[1, 1] + ray[2] * out[1, 2] - ray[3] * out[1, 3]
+        j12 = ray[0] * out[2, 0] + ray[1] * out[2, 1] + ray[2] * out[2, 2] - ray[3] * out[2, 3]
+        j21 = ray[4] * out[1, 0] + ray[5] * out[1, 1] + ray[6] * out[1, 2] - ray[7] * out[1, 3]
+        j22 = ray[4] * out[2, 0] + ray[5] * out[2, 1] + ray[6] * out[2, 2] - ray[7] * out[2, 3]
+        det = j11 * j22 - j12 * j21
+        if det == 0.0 or not math.isfinite(det):
+            return done > 0, a, b
+        da = (f1 * j22 - f2 * j12) / det
+        db = (j11 * f2 - j21 * f1) / det
+        a -= da
+        b -= db
+        if not (lo_a <= a <= hi_a and lo_b <= b <= hi_b):
+            return False, a, b
+    return done > 0, a, b
+
+
+@njit(cache=True)
+def _hit_t(out, ox, oy, oz, dx, dy, dz):
+    w = out[0, 3]
+    return (out[0, 0] / w - ox) * dx + (out[0, 1] / w - oy) * dy + (out[0, 2] / w - oz) * dz
+
+
+@njit(cache=True)
+def piece_params(pgeo, sub, a, b):
+    """Sub-patch parameters (a, b) -> the user's (u, v) of the patch it came from."""
+    sub_piece, sub_dom, piece_kind, piece_domain = pgeo[3], pgeo[4], pgeo[5], pgeo[6]
+    piece = sub_piece[sub]
+    d = sub_dom[sub]
+    s = d[0] + (d[1] - d[0]) * a
+    t = d[2] + (d[3] - d[2]) * b
+    if piece_kind[piece] == PIECE_TRIANGLE:
+        return s * (1.0 - t), s * t
+    pd = piece_domain[piece]
+    return pd[0] + (pd[1] - pd[0]) * s, pd[2] + (pd[3] - pd[2]) * t
+
+
+@njit(cache=True)
+def _in_piece(pgeo, sub, a, b):
+    """Whether sub-patch parameters (a, b) fall inside the piece the sub-patch belongs to."""
+    d = pgeo[4][sub]
+    s = d[0] + (d[1] - d[0]) * a
+    t = d[2] + (d[3] - d[2]) * b
+    eps = 1e-12
+    return -eps <= s <= 1.0 + eps and -eps <= t <= 1.0 + eps
+
+
+# -- trims ---------------------------------------------------------------------------------
+
+@njit(cache=True)
+def _crossings(seg_cp, c0, deg, u, v, work):
+    """Crossings of the segment (homogeneous (wu, wv, w) Bezier, degree deg) with the ray
+    from (u, v) towards +u: roots s of v(s) = v by Bernstein sign changes and bisection."""
+    count = 0
+    top = 0
+    for i in range(deg + 1):
+        work[0, 0, i] = seg_cp[c0 + i, 1] - v * seg_cp[c0 + i, 2]
+        work[0, 1, i] = 0.0
+    # stack entries hold coefficients of g on a sub-interval; s-range kept alongside
+    ranges = np.empty((work.shape[0], 2))
+    ranges[0, 0], ranges[0, 1] = 0.0, 1.0
+    top = 1
+    while top > 0:
+        top -= 1
+        g = work[top, 0]
+        s0, s1 = ranges[top, 0], ranges[top, 1]
+        changes = 0
+        for i in range(deg):
+            if (g[i] < 0.0) != (g[i + 1] < 0.0):
+                changes += 1
+        if changes == 0:
+            continue
+        if changes == 1 or s1 - s0 < 1e-13 or top + 2 >= work.shape[0]:
+            if (g[0] < 0.0) == (g[deg] < 0.0):
+                continue  # one sign change inside but equal end signs: no crossing
+            lo, hi = s0, s1
+            glo = g[0]
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                val = _curve_value(seg_cp, c0, deg, mid, 1, v)
+                if (val < 0.0) == (glo < 0.0):
+                    lo = mid
+                else:
+                    hi = mid
+            s = 0.5 * (lo + hi)
+            wu = _curve_value(seg_cp, c0, deg, s, 0, u)
+            if wu > 0.0 and s < 1.0:  # half-open: a shared segment end counts once
+                count += 1
+            continue
+        # de Casteljau split at the middle into two children on the stack
+        left = work[top, 1]
+        tmp = work[top + 1, 0]
+        for i in range(deg + 1):
+            tmp[i] = g[i]
+        right = work[top + 1, 1]
+        for r in range(deg + 1):
+            left[r] = tmp[0]
+            right[deg - r] = tmp[deg - r]
+            for i in range(deg - r):
+                tmp[i] = 0.5 * (tmp[i] + tmp[i + 1])
+        sm = 0.5 * (s0 + s1)
+        for i in range(deg + 1):
+            work[top, 0, i] = left[i]
+            work[top + 1, 0, i] = right[i]
+        ranges[top, 0], ranges[top, 1] = s0, sm
+        ranges[top + 1, 0], ranges[top + 1, 1] = sm, s1
+        top += 2
+    return count
+
+
+@njit(cache=True)
+def _curve_value(seg_cp, c0, deg, s, axis, value):
+    """(axis coordinate - value) * w of the homogeneous segment at s (de Casteljau sign)."""
+    total = 0.0
+    coef = 1.0
+    # Bernstein sum with running binomials; degrees are small (<= PATCH_MAX_DEGREE)
+    for i in range(deg + 1):
+        if i > 0:
+            coef = coef * (deg - i + 1) / i
+        total += coef * s ** i * (1.0 - s) ** (deg - i) * (
+            seg_cp[c0 + i, axis] - value * seg_cp[c0 + i, 2])
+    return total
+
+
+@njit(cache=True)
+def trimmed_away(pgeo, surface, u, v, work):
+    """Whether (u, v) is outside the surface's trim region (even-odd rule over its loops)."""
+    surf_loop_start, loop_seg_start, seg_cp_start, seg_cp = pgeo[8], pgeo[9], pgeo[10], pgeo[11]
+    l0, l1 = surf_loop_start[surface], surf_loop_start[surface + 1]
+    if l0 == l1:
+        return False
+    count = 0
+    for loop in range(l0, l1):
+        for seg in range(loop_seg_start[loop], loop_seg_start[loop + 1]):
+            c0 = seg_cp_start[seg]
+            deg = seg_cp_start[seg + 1] - c0 - 1
+            count += _crossings(seg_cp, c0, deg, u, v, work)
+    return count % 2 == 0
+
+
+# -- hits ----------------------------------------------------------------------------------
+
+@njit(cache=True)
+def _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out):
+    """t of a converged Newton point if it is a valid hit nearer than ``best``, else inf."""
+    if not _in_piece(pgeo, sub, a, b):
+        return np.inf
+    t = _hit_t(out, ox, oy, oz, dx, dy, dz)
+    if not (tmin < t < best):
+        return np.inf
+    surface = pgeo[7][pgeo[3][sub]]
+    if pgeo[8][surface] != pgeo[8][surface + 1]:
+        u, v = piece_params(pgeo, sub, a, b)
+        if trimmed_away(pgeo, surface, u, v, scratch[3]):
+            return np.inf
+    return t
+
+
+@njit(cache=True)
+def _extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
+    """cell[0] = control points of the sub-patch restricted to [a0, a1] x [b0, b1]."""
+    c = cell[0]
+    for i in range(m + 1):
+        for j in range(n + 1):
+            for k in range(4):
+                c[i, j, k] = cp[start + i * (n + 1) + j, k]
+    # along a: keep [a0, a1] by two de Casteljau splits per column
+    for j in range(n + 1):
+        _segment_line(c, m, j, a0, a1, 0, cell[1])
+    for i in range(m + 1):
+        _segment_line(c, n, i, b0, b1, 1, cell[1])
+
+
+@njit(cache=True)
+def _segment_line(c, deg, fixed, t0, t1, axis, tmp):
+    """Reparameterize one row (axis 1) or column (axis 0) of c to [t0, t1] in place."""
+    line = tmp[0]
+    for i in range(deg + 1):
+        for k in range(4):
+            line[i, k] = c[i, fixed, k] if axis == 0 else c[fixed, i, k]
+    if t1 < 1.0:  # left part of a split at t1
+        left = tmp[1]
+        for r in range(deg + 1):
+            for k in range(4):
+                left[r, k] = line[0, k]
+            for i in range(deg - r):
+                for k in range(4):
+                    line[i, k] = (1.0 - t1) * line[i, k] + t1 * line[i + 1, k]
+        for i in range(deg + 1):
+            for k in range(4):
+                line[i, k] = left[i, k]
+    if t0 > 0.0:  # right part of a split at t0 / t1
+        s = t0 / t1 if t1 > 0.0 else 0.0
+        right = tmp[1]
+        for r in range(deg + 1):
+            for k in range(4):
+                right[deg - r, k] = line[deg - r, k]
+            for i in range(deg - r):
+                for k in range(4):
+                    line[i, k] = (1.0 - s) * line[i, k] + s * line[i + 1, k]
+        for i in range(deg + 1):
+            for k in range(4):
+                line[i, k] = right[i, k]
+    for i in range(deg + 1):
+        for k in range(4):
+            if axis == 0:
+                c[i, fixed, k] = line[i, k]
+            else:
+                c[fixed, i, k] = line[i, k]
+
+
+@njit(cache=True)
+def _cell_misses(c, m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+    """Whether the cell's control points prove that the ray cannot meet it in (tmin, best)."""
+    pos1 = neg1 = pos2 = neg2 = False
+    near = far = False
+    do = dx * ox + dy * oy + dz * oz
+    for i in range(m + 1):
+        for j in range(n + 1):
+            x, y, z, w = c[i, j, 0], c[i, j, 1], c[i, j, 2], c[i, j, 3]
+            f1 = ray[0] * x + ray[1] * y + ray[2] * z - ray[3] * w
+            f2 = ray[4] * x + ray[5] * y + ray[6] * z - ray[7] * w
+            tw = dx * x + dy * y + dz * z - do * w
+            pos1 |= f1 >= 0.0
+            neg1 |= f1 <= 0.0
+            pos2 |= f2 >= 0.0
+            neg2 |= f2 <= 0.0
+            near |= tw < best * w
+            far |= tw > tmin * w
+    return not (pos1 and neg1 and pos2 and neg2 and near and far)
+
+
+@njit(cache=True)
+def subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, out):
+    """The fallback: nearest hit on sub-patch ``sub`` by culling cells with the projected
+    control net and running Newton in every cell that survives. Returns (t, a, b, undecided):
+    undecided counts cells at the deepest level that could neither be culled nor solved."""
+    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
+    start = sub_start[sub]
+    basis, cell, stack = scratch[0], scratch[1], scratch[2]
+    best_t, best_a, best_b = best, -1.0, -1.0
+    undecided = 0
+    top = 1
+    stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3], stack[0, 4] = 0.0, 1.0, 0.0, 1.0, 0.0
+    cells = 0
+    while top > 0 and cells < _FB_CELLS:
+        top -= 1
+        a0, a1, b0, b1, depth = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3], \
+            stack[top, 4]
+        cells += 1
+        _extract_cell(sub_cp, start, m, n, a0, a1, b0, b1, cell)
+        if _cell_misses(cell[0], m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
+            continue
+        if depth >= 2:
+            ha, hb = 0.5 * (a1 - a0), 0.5 * (b1 - b0)
+            ok, a, b = newton(sub_cp, start, m, n, a0 + ha, b0 + hb, a0 - 0.2 * ha,
+                              a1 + 0.2 * ha, b0 - 0.2 * hb, b1 + 0.2 * hb, ray, tol, basis, out)
+            if ok:
+                # a flat cell meets the ray once: a solution in it settles the cell, whether
+                # or not it is a hit we keep (behind the origin, beyond the best, trimmed)
+                t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best_t, scratch, out)
+                if t < best_t:
+                    best_t, best_a, best_b = t, a, b
+                if a0 <= a <= a1 and b0 <= b <= b1:
+                    continue
+        if depth >= _FB_DEPTH or top + 4 > stack.shape[0]:
+            undecided += 1
+            continue
+        am, bm = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
+        d1 = depth + 1.0
+        for q in range(4):
+            lo_a = a0 if q % 2 == 0 else am
+            hi_a = am if q % 2 == 0 else a1
+            lo_b = b0 if q < 2 else bm
+            hi_b = bm if q < 2 else b1
+            stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3], stack[top, 4] = \
+                lo_a, hi_a, lo_b, hi_b, d1
+            top += 1
+    if top > 0:
+        undecided += top
+    return best_t, best_a, best_b, undecided
+
+
+@njit(cache=True)
+def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, out):
+    """Nearest hit of the ray on sub-patch ``sub`` in (tmin, best): Newton from the control
+    point nearest the ray, then from the centre, then the subdivision fallback.
+
+    Returns (t, a, b, undecided); t = inf when there is none nearer than ``best``.
+    """
+    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
+    start = sub_start[sub]
+    basis = scratch[0]
+    ax, ay, az, bx, by, bz = ray_planes(dx, dy, dz)
+    ray = np.empty(8)
+    ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
+    ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
+    # seed 1: the control point closest to the ray line
+    best_d = np.inf
+    sa, sb = 0.5, 0.5
+    for i in range(m + 1):
+        for j in range(n + 1):
+            row = start + i * (n + 1) + j
+            x, y, z, w = sub_cp[row, 0], sub_cp[row, 1], sub_cp[row, 2], sub_cp[row, 3]
+            f1 = (ray[0] * x + ray[1] * y + ray[2] * z) / w - ray[3]
+            f2 = (ray[4] * x + ray[5] * y + ray[6] * z) / w - ray[7]
+            d = f1 * f1 + f2 * f2
+            if d < best_d:
+                best_d = d
+                sa, sb = i / m, j / n
+    lo, hi = -_MARGIN, 1.0 + _MARGIN
+    for attempt in range(2):
+        a0, b0 = (sa, sb) if attempt == 0 else (0.5, 0.5)
+        ok, a, b = newton(sub_cp, start, m, n, a0, b0, lo, hi, lo, hi, ray, tol, basis, out)
+        if ok:
+            t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out)
+            if t < np.inf:
+                return t, a, b, 0
+            # converged to a point that is no hit (behind, beyond best, trimmed, outside the
+            # piece): the fallback below decides whether a nearer one exists
+    return subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, out)
+
+
+@njit(cache=True)
+def patch_normal(pgeo, sub, a, b, scratch, out):
+    """Unit S_a x S_b at (a, b) (same orientation as S_u x S_v); at a pole, the limit normal
+    taken a little way towards the sub-patch's centre."""
+    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
+    start = sub_start[sub]
+    for attempt in range(4):
+        evaluate(sub_cp, start, m, n, a, b, 1, scratch[0], out)
+        w = out[0, 3]
+        px, py, pz = out[0, 0] / w, out[0, 1] / w, out[0, 2] / w
+        ux = (out[1, 0] - px * out[1, 3]) / w
+        uy = (out[1, 1] - py * out[1, 3]) / w
+        uz = (out[1, 2] - pz * out[1, 3]) / w
+        vx = (out[2, 0] - px * out[2, 3]) / w
+        vy = (out[2, 1] - py * out[2, 3]) / w
+        vz = (out[2, 2] - pz * out[2, 3]) / w
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        su = math.sqrt(ux * ux + uy * uy + uz * uz)
+        sv = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if norm > 1e-10 * su * sv and norm > 0.0:
+            return nx / norm, ny / norm, nz / norm
+        step = _NUDGE * 10.0 ** attempt  # towards the centre, growing until it is off the pole
+        a += step if a < 0.5 else -step
+        b += step if b < 0.5 else -step
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def patch_curvature(pgeo, sub, a, b, scratch, out):
+    """Gaussian and mean curvature at (a, b), mean with respect to the normal S_a x S_b."""
+    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
+    evaluate(sub_cp, sub_start[sub], m, n, a, b, 2, scratch[0], out)
+    w = out[0, 3]
+    s = np.empty((6, 3))
+    for k in range(3):
+        s[0, k] = out[0, k] / w
+    wa, wb = out[1, 3], out[2, 3]
+    for k in range(3):
+        s[1, k] = (out[1, k] - wa * s[0, k]) / w
+        s[2, k] = (out[2, k] - wb * s[0, k]) / w
+    for k in range(3):
+        s[3, k] = (out[3, k] - 2.0 * wa * s[1, k] - out[3, 3] * s[0, k]) / w
+        s[4, k] = (out[4, k] - wa * s[2, k] - wb * s[1, k] - out[4, 3] * s[0, k]) / w
+        s[5, k] = (out[5, k] - 2.0 * wb * s[2, k] - out[5, 3] * s[0, k]) / w
+    nx = s[1, 1] * s[2, 2] - s[1, 2] * s[2, 1]
+    ny = s[1, 2] * s[2, 0] - s[1, 0] * s[2, 2]
+    nz = s[1, 0] * s[2, 1] - s[1, 1] * s[2, 0]
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not norm > 0.0:
+        return np.nan, np.nan
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    e = s[1, 0] ** 2 + s[1, 1] ** 2 + s[1, 2] ** 2
+    f = s[1, 0] * s[2, 0] + s[1, 1] * s[2, 1] + s[1, 2] * s[2, 2]
+    g = s[2, 0] ** 2 + s[2, 1] ** 2 + s[2, 2] ** 2
+    l_ = s[3, 0] * nx + s[3, 1] * ny + s[3, 2] * nz
+    m_ = s[4, 0] * nx + s[4, 1] * ny + s[4, 2] * nz
+    n_ = s[5, 0] * nx + s[5, 1] * ny + s[5, 2] * nz
+    den = e * g - f * f
+    gauss = (l_ * n_ - m_ * m_) / den
+    mean = (e * n_ - 2.0 * f * m_ + g * l_) / (2.0 * den)
+    return gauss, mean
+
+
+@njit(nogil=True, cache=True)
+def hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub, best_a, best_b,
+              undecided, tol, pgeo, any_hit):
+    """For each ray index in ``rays`` that hit hull box ``box[k]`` at ``t_hull[k]``: look for a
+    nearer surface hit in that sub-patch and keep the best (one thread, no GIL)."""
+    scratch = new_patch_scratch()
+    out = np.empty((6, 4))
+    for k in range(rays.shape[0]):
+        r = rays[k]
+        if any_hit and best_sub[r] >= 0:
+            continue
+        ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
+        dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
+        t, a, b, und = hit_subpatch(pgeo, box[k], ox, oy, oz, dx, dy, dz, tmin[r], best_t[r],
+                                    tol, scratch, out)
+        undecided[r] += und
+        if t < best_t[r]:
+            best_t[r] = t
+            best_sub[r] = box[k]
+            best_a[r] = a
+            best_b[r] = b
+
+
+@njit(nogil=True, cache=True)
+def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvature):
+    """Normal, (u, v), patch id and curvature of each found hit."""
+    scratch = new_patch_scratch()
+    out = np.empty((6, 4))
+    for k in range(rays.shape[0]):
+        r = rays[k]
+        sub = best_sub[r]
+        if sub < 0:
+            continue
+        a, b = best_a[r], best_b[r]
+        nx, ny, nz = patch_normal(pgeo, sub, a, b, scratch, out)
+        normal[r, 0], normal[r, 1], normal[r, 2] = nx, ny, nz
+        u, v = piece_params(pgeo, sub, a, b)
+        uv[r, 0], uv[r, 1] = u, v
+        patch[r] = pgeo[12][pgeo[3][sub]]
+        kg, km = patch_curvature(pgeo, sub, a, b, scratch, out)
+        curvature[r, 0], curvature[r, 1] = kg, km
+
+
+@njit(nogil=True, cache=True)
+def sample_curvature(subs, a, b, pgeo, out):
+    """Gaussian and mean curvature at given sub-patch parameters (curvature legends)."""
+    scratch = new_patch_scratch()
+    ev = np.empty((6, 4))
+    for k in range(subs.shape[0]):
+        kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, ev)
+        out[k, 0], out[k, 1] = kg, km

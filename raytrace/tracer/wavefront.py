@@ -1,0 +1,311 @@
+"""The render loop for scenes with patches: rays in batches through both tracers.
+
+Embree cannot be called from inside a Numba kernel, so scenes with parametric surfaces are
+rendered as a wavefront, one block of rows at a time: camera rays (Numba) -> closest algebraic
+hit (Numba, Sturm) -> closest patch hit nearer than it (Embree + Newton) -> shadow rays through
+both tracers -> shading (numpy, the same Blinn-Phong terms as ``kernels.shade``). Scenes with
+algebraic surfaces only keep the fused per-pixel kernel (``pipeline.render_rows``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from .. import config
+from ..arrays import SceneArrays
+from ..layout import (
+    C_FAR,
+    C_NEAR,
+    C_UP,
+    K_BACK,
+    K_FRONT,
+    L_AMBIENT,
+    L_POINT,
+    M_AMBIENT,
+    M_DIFFUSE,
+    M_FRONT,
+    M_SHININESS,
+    M_SPECULAR,
+    SHADE_GAUSSIAN,
+    SHADE_ISOPHOTES,
+    SHADE_MEAN,
+    SHADE_PHONG,
+    SHADE_ZEBRA,
+)
+from . import kernels
+from .patch_walk import PatchTracer
+
+#: Extra channels of renders with patches.
+PATCH_CHANNELS = ("uv.U", "uv.V", "id.patch", "curv.K", "curv.H", "diag.undecided")
+
+ZEBRA_STRIPES = 12  # light/dark pairs over the half-circle of reflection directions
+ISOPHOTE_BANDS = 10  # bands of equal brightness n . v
+
+
+class HitBatch:
+    """Closest hits of a batch of rays through every tracer, with what shading needs."""
+
+    def __init__(self, n: int) -> None:
+        self.t = np.full(n, np.inf)
+        self.surface = np.full(n, -1, dtype=np.int64)
+        self.normal = np.zeros((n, 3))  # towards f > 0 (algebraic) or along S_u x S_v
+        self.color = np.zeros((n, 6))  # front and back colour
+        self.material = np.zeros((n, 5))
+        self.shading = np.zeros(n, dtype=np.int64)
+        self.roots = np.zeros(n)
+        self.uv = np.zeros((n, 2))
+        self.patch = np.full(n, -1, dtype=np.int64)
+        self.curvature = np.zeros((n, 2))
+        self.undecided = np.zeros(n)
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.surface >= 0
+
+
+def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, directions, tmin,
+                 tmax, count_all) -> HitBatch:
+    """Nearest hit of each ray (unit directions) over algebraic surfaces and patches."""
+    n = origins.shape[0]
+    out = HitBatch(n)
+    if arrays.poly_degree.size:
+        poly = np.empty(n, dtype=np.int64)
+        roots = np.empty(n, dtype=np.int64)
+        kernels.intersect_rays(origins, directions, tmin, tmax, kernels.geometry_tuple(arrays),
+                               count_all, out.t, poly, out.normal, roots)
+        out.roots = roots.astype(np.float64)
+        hit = poly >= 0
+        p = poly[hit]
+        out.surface[hit] = arrays.poly_surface[p]
+        out.color[hit] = arrays.poly_color[p]
+        out.material[hit] = arrays.surf_material[out.surface[hit]]
+    if tracer is not None:
+        hits = tracer.query(origins, directions, tmin, np.minimum(out.t, tmax))
+        normal, uv, patch, curvature = tracer.details(hits)
+        won = hits.sub >= 0
+        pa = tracer.patches
+        ps = pa.piece_surface[pa.sub_piece[hits.sub[won]]]
+        out.t[won] = hits.t[won]
+        out.surface[won] = pa.surf_index[ps]
+        out.normal[won] = normal[won]
+        out.color[won] = pa.surf_color[ps]
+        out.material[won] = pa.surf_material[ps]
+        out.shading[won] = pa.surf_shading[ps]
+        out.uv[won] = uv[won]
+        out.patch[won] = patch[won]
+        out.curvature[won] = curvature[won]
+        out.undecided = hits.undecided.astype(np.float64)
+    return out
+
+
+def occluded(arrays: SceneArrays, tracer: PatchTracer | None, origins, directions, tmax):
+    """Whether each shadow ray is blocked before tmax by any surface."""
+    n = origins.shape[0]
+    blocked = np.zeros(n, dtype=np.bool_)
+    if arrays.poly_degree.size:
+        kernels.occluded_rays(origins, directions, tmax, kernels.geometry_tuple(arrays),
+                              blocked)
+    if tracer is not None:
+        rest = np.flatnonzero(~blocked)
+        if rest.size:
+            hits = tracer.query(origins[rest], directions[rest], np.zeros(rest.size),
+                                tmax[rest], any_hit=True)
+            blocked[rest[hits.sub >= 0]] = True
+    return blocked
+
+
+def _stripes(x: np.ndarray) -> np.ndarray:
+    """Soft-edged 0/1 stripes of period 1 in x (a narrow smoothstep keeps edges crisp)."""
+    return 0.5 + 0.5 * np.clip(np.sin(2 * math.pi * x) * 6.0, -1.0, 1.0)
+
+
+def shade_hits(arrays: SceneArrays, tracer: PatchTracer | None, h: HitBatch, origins,
+               directions, curvature_range) -> np.ndarray:
+    """RGB of each ray: the background on a miss, else Blinn-Phong with shadows (the same
+    terms as ``kernels.shade``) or the surface's analysis view."""
+    n = origins.shape[0]
+    rgb = np.tile(arrays.background, (n, 1))
+    hit = np.flatnonzero(h.hit)
+    if not hit.size:
+        return rgb
+    d = directions[hit]
+    p = origins[hit] + h.t[hit, None] * d
+    nrm = h.normal[hit]
+    mat = h.material[hit]
+    facing = np.einsum("ij,ij->i", nrm, d) < 0.0
+    front = np.where(mat[:, M_FRONT] > 0.0, facing, ~facing)
+    color = np.where(front[:, None], h.color[hit, K_FRONT:K_FRONT + 3],
+                     h.color[hit, K_BACK:K_BACK + 3])
+    ns = np.where(facing[:, None], nrm, -nrm)
+    out = np.zeros((hit.size, 3))
+    far = arrays.camera[C_FAR]
+    for kind, ld in zip(arrays.light_kind, arrays.light_data):
+        light_rgb = ld[3:6]
+        if kind == L_AMBIENT:
+            out += mat[:, M_AMBIENT, None] * color * light_rgb
+            continue
+        if kind == L_POINT:
+            lvec = ld[0:3] - p
+            dist = np.linalg.norm(lvec, axis=1)
+            ok = dist > 0.0
+            lvec = lvec / np.where(ok, dist, 1.0)[:, None]
+        else:
+            lvec = np.tile(-ld[0:3], (hit.size, 1))
+            dist = np.full(hit.size, far)
+            ok = np.ones(hit.size, dtype=np.bool_)
+        ndl = np.einsum("ij,ij->i", ns, lvec)
+        lit = ok & (ndl > 0.0)
+        if ld[6] > 0.0 and lit.any():
+            idx = np.flatnonzero(lit)
+            so = p[idx] + arrays.shadow_offset * ns[idx]
+            blocked = occluded(arrays, tracer, np.ascontiguousarray(so),
+                               np.ascontiguousarray(lvec[idx]), np.ascontiguousarray(dist[idx]))
+            lit[idx[blocked]] = False
+        hv = lvec - d
+        hn = np.linalg.norm(hv, axis=1)
+        ndh = np.einsum("ij,ij->i", ns, hv) / np.where(hn > 0, hn, 1.0)
+        spec = np.where((hn > 0) & (ndh > 0), mat[:, M_SPECULAR] * np.maximum(ndh, 0.0)
+                        ** mat[:, M_SHININESS], 0.0)
+        kd = mat[:, M_DIFFUSE] * ndl
+        term = (kd[:, None] * color + spec[:, None]) * light_rgb
+        out += np.where(lit[:, None], term, 0.0)
+    mode = h.shading[hit]
+    if np.any(mode != SHADE_PHONG):
+        out = _analysis(out, mode, ns, d, color, h.curvature[hit], arrays, curvature_range,
+                        h.surface[hit])
+    rgb[hit] = out
+    return rgb
+
+
+def _analysis(out, mode, ns, d, color, curvature, arrays, curvature_range, surface):
+    """Zebra stripes (reflection lines), isophotes and curvature maps (diverging colours)."""
+    out = out.copy()
+    cos_view = np.clip(-np.einsum("ij,ij->i", ns, d), 0.0, 1.0)
+    up = arrays.camera[C_UP:C_UP + 3]
+    z = mode == SHADE_ZEBRA
+    if z.any():
+        r = d[z] - 2.0 * np.einsum("ij,ij->i", d[z], ns[z])[:, None] * ns[z]
+        elevation = np.arcsin(np.clip(r @ up, -1.0, 1.0)) / math.pi  # in [-1/2, 1/2]
+        s = _stripes(elevation * ZEBRA_STRIPES)
+        out[z] = (0.08 + 0.87 * s)[:, None] * (0.35 + 0.65 * cos_view[z])[:, None]
+    iso = mode == SHADE_ISOPHOTES
+    if iso.any():
+        band = np.floor(cos_view[iso] * ISOPHOTE_BANDS) % 2
+        out[iso] = color[iso] * (0.45 + 0.55 * band)[:, None] * (0.5 + 0.5 * cos_view[iso])[
+            :, None]
+    for which, column in ((SHADE_GAUSSIAN, 0), (SHADE_MEAN, 1)):
+        sel = mode == which
+        if sel.any():
+            k = curvature[sel, column]
+            rng = np.array([curvature_range.get((int(s), column), 1.0) for s in surface[sel]])
+            x = np.clip(np.nan_to_num(k / rng), -1.0, 1.0)
+            out[sel] = diverging(x) * (0.55 + 0.45 * cos_view[sel])[:, None]
+    return out
+
+
+def diverging(x: np.ndarray) -> np.ndarray:
+    """Blue (-1) - white (0) - red (+1), the curvature legend's colours."""
+    x = np.asarray(x, dtype=np.float64)[..., None]
+    blue = np.array([0.15, 0.3, 0.85])
+    red = np.array([0.85, 0.15, 0.1])
+    white = np.array([0.95, 0.95, 0.95])
+    return np.where(x < 0, white + (-x) * (blue - white), white + x * (red - white))
+
+
+def curvature_ranges(arrays: SceneArrays, tracer: PatchTracer | None) -> dict:
+    """Colour scale of each curvature map: the 95th percentile of |K| and |H| over a 5 x 5 grid
+    of every sub-patch of the surface ((surface index, 0 or 1) -> value), so a scale does not
+    depend on the view. Recorded in the EXR metadata as the legend."""
+    if tracer is None:
+        return {}
+    pa = tracer.patches
+    subs = np.repeat(np.arange(pa.count), 25)
+    g = (np.arange(5) + 0.5) / 5
+    a = np.tile(np.repeat(g, 5), pa.count)
+    b = np.tile(np.tile(g, 5), pa.count)
+    from . import patch_kernels as pk
+
+    curv = np.zeros((subs.size, 2))
+    pk.sample_curvature(subs, a, b, tracer.pgeo, curv)
+    surf = pa.surf_index[pa.piece_surface[pa.sub_piece[subs]]]
+    out = {}
+    for s in np.unique(surf):
+        for column in (0, 1):
+            v = np.abs(curv[surf == s, column])
+            v = v[np.isfinite(v)]
+            out[(int(s), column)] = float(np.percentile(v, 95)) if v.size and \
+                np.percentile(v, 95) > 0 else 1.0
+    return out
+
+
+def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block: int = 16):
+    """Render a scene that has patches; returns (planes dict, compile seconds, render
+    seconds, extra metadata)."""
+    w, h, samples = arrays.width, arrays.height, arrays.samples
+    start = time.perf_counter()
+    tracer = PatchTracer(arrays.patches)
+    ranges = curvature_ranges(arrays, tracer)
+    names = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
+             "diag.roots") + PATCH_CHANNELS
+    planes = {name: np.zeros((h, w), dtype=np.float32) for name in names}
+    near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
+    extra = samples if samples > 1 else 0
+    compiled = None
+    bar = None
+    if progress and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=h, unit="row", desc="render", leave=False, file=sys.stderr)
+    try:
+        for row0 in range(0, h, rows_per_block):
+            nrows = min(rows_per_block, h - row0)
+            npix = nrows * w
+            count = npix * (1 + extra)
+            o = np.empty((count, 3))
+            d = np.empty((count, 3))
+            kernels.camera_rays(arrays.camera, w, h, samples, row0, nrows, o, d)
+            tmin = np.full(count, near)
+            tmax = np.full(count, far)
+            centre = closest_hits(arrays, tracer, o[:npix], d[:npix], tmin[:npix],
+                                  tmax[:npix], True)
+            rgb_c = shade_hits(arrays, tracer, centre, o[:npix], d[:npix], ranges)
+            if compiled is None:
+                compiled = time.perf_counter()
+            rows = slice(row0, row0 + nrows)
+            hit = centre.hit
+            put = lambda name, v: planes[name].__setitem__(rows, v.reshape(nrows, w))  # noqa
+            pos = o[:npix] + np.where(hit, centre.t, 0.0)[:, None] * d[:npix]
+            put("Z", np.where(hit, centre.t, np.inf))
+            for k, axis in enumerate("XYZ"):
+                put(f"N.{axis}", centre.normal[:, k])
+                put(f"P.{axis}", np.where(hit, pos[:, k], 0.0))
+            put("id.surface", centre.surface.astype(np.float64))
+            put("diag.roots", centre.roots)
+            put("uv.U", centre.uv[:, 0])
+            put("uv.V", centre.uv[:, 1])
+            put("id.patch", centre.patch.astype(np.float64))
+            put("curv.K", np.where(centre.patch >= 0, centre.curvature[:, 0], 0.0))
+            put("curv.H", np.where(centre.patch >= 0, centre.curvature[:, 1], 0.0))
+            put("diag.undecided", centre.undecided)
+            if extra:
+                sh = closest_hits(arrays, tracer, o[npix:], d[npix:], tmin[npix:], tmax[npix:],
+                                  False)
+                rgb_s = shade_hits(arrays, tracer, sh, o[npix:], d[npix:], ranges)
+                rgb = rgb_s.reshape(npix, extra, 3).mean(axis=1)
+                alpha = sh.hit.reshape(npix, extra).mean(axis=1)
+            else:
+                rgb, alpha = rgb_c, hit.astype(np.float64)
+            for k, name in enumerate("RGB"):
+                put(name, rgb[:, k])
+            put("A", alpha)
+            if bar is not None:
+                bar.update(nrows)
+    finally:
+        if bar is not None:
+            bar.close()
+    done = time.perf_counter()
+    legend = {f"surface {s} {'K' if c == 0 else 'H'}": v for (s, c), v in ranges.items()}
+    return planes, (compiled or done) - start, done - (compiled or done), legend
