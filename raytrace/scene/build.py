@@ -14,6 +14,7 @@ import numpy as np
 from .. import config
 from ..algebra import factor, polynomial_to_arrays
 from ..arrays import SceneArrays
+from ..patches.pack import PatchSurface, pack
 from ..errors import SceneError
 from ..layout import (
     CAMERA_WIDTH,
@@ -27,8 +28,10 @@ from ..layout import (
     L_POINT,
     LIGHT_WIDTH,
     MATERIAL_WIDTH,
+    SHADING_MODES,
 )
-from .model import Camera, Scene
+from .model import AlgebraicSurface, Camera, ParametricSurface, Scene
+from .parse_patches import size_of
 
 CLIP_KINDS = {"none": CLIP_NONE, "box": CLIP_BOX, "sphere": CLIP_SPHERE}
 LIGHT_KINDS = {"point": L_POINT, "directional": L_DIRECTIONAL, "ambient": L_AMBIENT}
@@ -57,6 +60,9 @@ def _scene_scale(scene: Scene) -> float:
     cam = scene.camera
     scale = math.dist(cam.position, cam.look_at)
     for s in scene.surfaces:
+        if isinstance(s, ParametricSurface):
+            scale = max(scale, size_of(s))
+            continue
         c = s.clip
         if c.kind == "box":
             scale = max(scale, math.dist(c.lo, c.hi), *(abs(v) for v in c.lo + c.hi))
@@ -111,7 +117,20 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
     degree, mult, poly_surface = [], [], []
     surf_poly_start = [0]
     clip_kind, clip_params, sign, materials, factorizations = [], [], [], [], []
+    patch_surfaces = []
     for index, surface in enumerate(scene.surfaces):
+        mat = surface.material
+        front = 1.0 if surface.front == "positive" else -1.0
+        if isinstance(surface, ParametricSurface):
+            # no traced factors; its row keeps surface indices the same in both tracers
+            patch_surfaces.append(_patch_surface(surface, index, front))
+            factorizations.append(None)
+            surf_poly_start.append(len(degree))
+            clip_kind.append(CLIP_NONE)
+            clip_params.append([0.0] * 6)
+            sign.append(1.0)
+            materials.append([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front])
+            continue
         fz = factor(surface.polynomial)
         factorizations.append(fz)
         for f, m in fz.factors:
@@ -142,9 +161,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
             clip_params.append(list(c.lo) + [c.radius, 0.0, 0.0])
         else:
             clip_params.append([0.0] * 6)
-        front = 1.0 if surface.front == "positive" else -1.0
         sign.append(math.copysign(1.0, fz.content))
-        mat = surface.material
         materials.append([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front])
 
     light_kind, light_data = [], []
@@ -164,8 +181,9 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         camera=camera_array(cam, width, height, near, far),
         background=np.asarray(scene.image.background, dtype=np.float64),
         poly_start=np.asarray(poly_start, dtype=np.int64),
-        exps=np.ascontiguousarray(np.concatenate(exps_parts), dtype=np.int64),
-        coefs=np.ascontiguousarray(np.concatenate(coef_parts)),
+        exps=np.ascontiguousarray(np.concatenate(exps_parts) if exps_parts else
+                                  np.zeros((0, 3)), dtype=np.int64),
+        coefs=np.ascontiguousarray(np.concatenate(coef_parts) if coef_parts else np.zeros(0)),
         poly_degree=np.asarray(degree, dtype=np.int64),
         poly_mult=np.asarray(mult, dtype=np.int64),
         poly_surface=np.asarray(poly_surface, dtype=np.int64),
@@ -180,4 +198,15 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         scale=scale,
         shadow_offset=config.SHADOW_OFFSET_RELATIVE * scale,
         factorizations=factorizations,
+        patches=pack(patch_surfaces, scale) if patch_surfaces else None,
     )
+
+
+def _patch_surface(surface: ParametricSurface, index: int, front: float) -> PatchSurface:
+    mat = surface.material
+    back = mat.back_color if mat.back_color is not None else tuple(0.55 * v for v in mat.color)
+    return PatchSurface(
+        pieces=list(surface.pieces), loops=[list(loop) for loop in surface.loops],
+        material=np.array([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front]),
+        color=np.array(list(mat.color) + list(back)),
+        shading=SHADING_MODES[surface.shading], index=index)

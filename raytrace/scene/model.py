@@ -84,9 +84,24 @@ class AlgebraicSurface:
 
 
 @dataclass(frozen=True)
+class ParametricSurface:
+    """A patch surface of any family, already converted to rational Bezier pieces
+    (``raytrace.patches.pack.Piece``) with its trim loops in the (u, v) domain."""
+
+    kind: str  # the scene type: "bezier", "nurbs", "revolution", ...
+    pieces: tuple
+    loops: tuple  # each a list of (degree + 1, 3) homogeneous (w u, w v, w) segments
+    material: Material
+    loc: FileLoc
+    name: str = ""
+    front: str = "positive"  # "positive": the side S_u x S_v points to is the front
+    shading: str = "phong"  # or "zebra", "isophotes", "gaussian", "mean"
+
+
+@dataclass(frozen=True)
 class Scene:
     path: str
     camera: Camera
     image: ImageSettings
     lights: tuple[Light, ...]
-    surfaces: tuple[AlgebraicSurface, ...]
+    surfaces: tuple[AlgebraicSurface | ParametricSurface, ...]

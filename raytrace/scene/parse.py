@@ -335,10 +335,31 @@ def _factor_colors(t: _Table):
     return colors
 
 
-def _surface(ctx: _Context, data: Any, index: int) -> AlgebraicSurface:
+def _material(t: _Table) -> Material:
+    d = Material()
+    return Material(
+        color=t.color("color", list(d.color)),
+        back_color=t.color("back_color", None),
+        factor_colors=_factor_colors(t) if "factor_colors" in t.known else None,
+        ambient=t.number("ambient", d.ambient, minimum=0),
+        diffuse=t.number("diffuse", d.diffuse, minimum=0),
+        specular=t.number("specular", d.specular, minimum=0),
+        shininess=t.number("shininess", d.shininess, minimum=0, maximum=1e4),
+    )
+
+
+def _surface(ctx: _Context, data: Any, index: int):
     path = ("surface", index)
+    if not isinstance(data, dict):
+        raise ctx.error(path, f"must be a table, not {_type_name(data)}")
+    from . import parse_patches  # (imports this module: a cycle at load time otherwise)
+
+    kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
+        "type", choices=("algebraic",) + tuple(parse_patches.FAMILIES))
+    if kind != "algebraic":
+        t = _Table(ctx, data, path, parse_patches.COMMON_KEYS + parse_patches.FAMILY_KEYS[kind])
+        return parse_patches.parse_patch_surface(ctx, t, kind, _material(t))
     t = _Table(ctx, data, path, _SURFACE_KEYS)
-    t.string("type", "algebraic", choices=("algebraic",))
     if t.has("equation") == t.has("coefficients"):
         raise ctx.error(path, "give exactly one of equation = \"...\" or coefficients = "
                               "[[c, i, j, k], ...]")
@@ -361,18 +382,8 @@ def _surface(ctx: _Context, data: Any, index: int) -> AlgebraicSurface:
     if poly.total_degree() > config.MAX_DEGREE:
         raise t.error(field, f"degree {poly.total_degree()} exceeds the supported maximum "
                              f"{config.MAX_DEGREE}")
-    d = Material()
-    material = Material(
-        color=t.color("color", list(d.color)),
-        back_color=t.color("back_color", None),
-        factor_colors=_factor_colors(t),
-        ambient=t.number("ambient", d.ambient, minimum=0),
-        diffuse=t.number("diffuse", d.diffuse, minimum=0),
-        specular=t.number("specular", d.specular, minimum=0),
-        shininess=t.number("shininess", d.shininess, minimum=0, maximum=1e4),
-    )
     return AlgebraicSurface(
-        polynomial=poly, source=source, clip=_clip(ctx, t), material=material,
+        polynomial=poly, source=source, clip=_clip(ctx, t), material=_material(t),
         loc=ctx.loc(path + (field,)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")))
 

@@ -1,0 +1,557 @@
+"""[[surface]] tables of the parametric families -> :class:`ParametricSurface` (validated, and
+converted to rational Bezier pieces by ``raytrace.patches``). Every error names file, line and
+field, like the rest of the parser."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .. import config
+from ..algebra import ExpressionError, parse_polynomial
+from ..patches import constructions as cons
+from ..patches import curves as cv
+from ..patches import nurbs as nb
+from ..patches import triangular as tri
+from ..patches.bezier import homogeneous
+from ..patches.pack import TRIANGLE, Piece
+from .model import ParametricSurface
+from .parse import _check_number, _Context, _Table, _type_name
+
+#: Keys every patch surface accepts, besides its family's own.
+COMMON_KEYS = ("type", "name", "color", "back_color", "ambient", "diffuse", "specular",
+               "shininess", "front", "shading", "trim")
+SHADINGS = ("phong", "zebra", "isophotes", "gaussian", "mean")
+
+CURVE_KEYS = {
+    "line": ("type", "points"),
+    "bezier": ("type", "points", "weights"),
+    "nurbs": ("type", "points", "weights", "degree", "knots", "periodic"),
+    "bspline": ("type", "points", "degree", "knots", "periodic"),
+    "hermite": ("type", "points", "tangents"),
+    "lagrange": ("type", "points", "params"),
+    "arc": ("type", "center", "normal", "radius", "start", "angle"),
+}
+
+FAMILY_KEYS = {
+    "bezier": ("control_points", "weights"),
+    "bezier_mesh": ("vertices", "patches", "degree", "index_base"),
+    "height_field": ("heights", "x_range", "y_range"),
+    "nurbs": ("control_points", "weights", "degree", "knots_u", "knots_v", "periodic"),
+    "bspline": ("control_points", "degree", "knots_u", "knots_v", "periodic"),
+    "triangular": ("degree", "control_points", "weights"),
+    "plane": ("points",),
+    "bilinear": ("corners",),
+    "ruled": ("curves",),
+    "tabulated": ("curve", "vector"),
+    "cone": ("curve", "apex"),
+    "revolution": ("profile", "axis_point", "axis", "angle"),
+    "coons": ("u0", "u1", "v0", "v1"),
+    "gordon": ("u_curves", "v_params", "v_curves", "u_params"),
+    "hermite": ("points", "du", "dv", "twist"),
+    "catmull_rom": ("points",),
+    "rational": ("x", "y", "z", "w", "s_range", "t_range"),
+}
+
+
+# -- numeric arrays ----------------------------------------------------------------------------
+
+def _array(t: _Table, key: str | tuple, depth: int, width: int | None = 3,
+           value: Any = None, minimum: float | None = None) -> np.ndarray:
+    """A regular nested list of numbers: ``depth`` list levels above rows of ``width`` numbers
+    (width None: the innermost level is numbers). Errors name the offending element."""
+    path = (key,) if isinstance(key, str) else key
+    if value is None:
+        value = t.raw(path[0]) if len(path) == 1 else None
+
+    def walk(v, sub, level):
+        if level == depth:
+            if width is None:
+                return _check_number(t, sub, v, minimum=minimum)
+            if not isinstance(v, list) or len(v) != width:
+                raise t.error(sub, f"must be a list of {width} numbers, e.g. "
+                                   f"{[0.0] * width}, not {_type_name(v)}")
+            return [_check_number(t, sub + (i,), x, minimum=minimum) for i, x in enumerate(v)]
+        if not isinstance(v, list) or not v:
+            raise t.error(sub, f"must be a non-empty list, not {_type_name(v)}")
+        return [walk(x, sub + (i,), level + 1) for i, x in enumerate(v)]
+
+    nested = walk(value, path, 0)
+    try:
+        arr = np.array(nested, dtype=np.float64)
+    except ValueError:
+        raise t.error(path, "rows have different lengths; the control net must be a full "
+                            "rectangular grid") from None
+    want = depth + (1 if width is not None else 0)
+    if arr.ndim != want:
+        raise t.error(path, "rows have different lengths; the control net must be a full "
+                            "rectangular grid")
+    return arr
+
+
+def _weights(t: _Table, shape: tuple, key: str = "weights") -> np.ndarray | None:
+    if not t.has(key):
+        return None
+    w = _array(t, key, len(shape) - 1, None)
+    if w.shape != shape[:-1]:
+        raise t.error(key, f"must match the control points' shape {list(shape[:-1])}, "
+                           f"not {list(w.shape)}")
+    if np.any(w <= 0):
+        raise t.error(key, "weights must be positive (a zero or negative weight sends the "
+                           "surface through infinity)")
+    return w
+
+
+def _degree(t: _Table, key: str, count: int | None = None) -> list[int]:
+    value = t.raw(key)
+    items = value if isinstance(value, list) else [value]
+    if count is not None and len(items) != count:
+        raise t.error(key, f"must be {count} whole numbers [degree_u, degree_v], not "
+                           f"{_type_name(value)}")
+    out = []
+    for i, d in enumerate(items):
+        sub = (key, i) if isinstance(value, list) else (key,)
+        if isinstance(d, bool) or not isinstance(d, int):
+            raise t.error(sub, f"a degree must be a whole number, not {_type_name(d)}")
+        if not 1 <= d <= config.PATCH_MAX_DEGREE:
+            raise t.error(sub, f"a degree must be between 1 and {config.PATCH_MAX_DEGREE}, "
+                               f"not {d}")
+        out.append(d)
+    return out
+
+
+def _range(t: _Table, key: str, default=None) -> tuple[float, float]:
+    value = t.raw(key, default)
+    if not isinstance(value, list) or len(value) != 2:
+        raise t.error(key, f"must be [low, high], not {_type_name(value)}")
+    lo, hi = (_check_number(t, (key, i), v) for i, v in enumerate(value))
+    if not lo < hi:
+        raise t.error(key, f"is empty: {lo:g} is not below {hi:g}")
+    return lo, hi
+
+
+def _bools(t: _Table, key: str, count: int) -> list[bool]:
+    value = t.raw(key, [False] * count)
+    if isinstance(value, bool):
+        value = [value] * count
+    if not isinstance(value, list) or len(value) != count or not all(
+            isinstance(v, bool) for v in value):
+        raise t.error(key, f"must be true/false or a list of {count} of them")
+    return value
+
+
+def _degenerate(t: _Table, key, pts: np.ndarray) -> None:
+    span = np.ptp(pts.reshape(-1, pts.shape[-1]), axis=0).max()
+    if not span > 0:
+        raise t.error(key, "all points coincide: the curve or surface is degenerate")
+
+
+# -- curves ------------------------------------------------------------------------------------
+
+def parse_curve(ctx: _Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
+    """A curve table (3-D, or 2-D with dim = 2 for trims) -> exact Bezier segments."""
+    if not isinstance(data, dict):
+        raise ctx.error(path, f"must be a curve table such as {{ type = \"bezier\", points = "
+                              f"[...] }}, not {_type_name(data)}")
+    kind_t = _Table(ctx, {"type": data.get("type", "")}, path, ("type",))
+    kind = kind_t.string("type", choices=tuple(CURVE_KEYS))
+    t = _Table(ctx, data, path, CURVE_KEYS[kind])
+    if kind == "arc":
+        if dim != 3:
+            raise t.error("type", "use a nurbs curve for circles in the (u, v) domain")
+        radius = t.number("radius", minimum=0, exclusive_min=True)
+        angle = t.number("angle", 360.0, minimum=0, maximum=360, exclusive_min=True)
+        normal = t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True)
+        start = t.vec3("start", [1.0, 0.0, 0.0], nonzero=True)
+        if np.linalg.norm(np.cross(normal, start)) <= 1e-12 * np.linalg.norm(start) * \
+                np.linalg.norm(normal):
+            raise t.error("start", "is parallel to the normal; give a direction in the "
+                                   "circle's plane")
+        return cv.arc(t.vec3("center", [0.0, 0.0, 0.0]), normal, radius, start, angle)
+    pts = _array(t, "points", 1, dim)
+    if dim == 2:
+        pts = np.concatenate([pts, np.zeros((len(pts), 1))], axis=1)
+    need = {"line": 2, "hermite": 2}.get(kind)
+    if need and len(pts) != need:
+        raise t.error("points", f"a {kind} curve takes exactly {need} points, not {len(pts)}")
+    if len(pts) < 2:
+        raise t.error("points", "a curve needs at least 2 points")
+    _degenerate(t, "points", pts)
+    if kind == "line":
+        return cv.line(pts[0], pts[1])
+    if kind == "hermite":
+        tan = _array(t, "tangents", 1, dim)
+        if len(tan) != 2:
+            raise t.error("tangents", "give the two end tangents [[...], [...]]")
+        if dim == 2:
+            tan = np.concatenate([tan, np.zeros((2, 1))], axis=1)
+        return cv.hermite(pts[0], pts[1], tan[0], tan[1])
+    if kind == "lagrange":
+        if len(pts) - 1 > config.PATCH_MAX_DEGREE:
+            raise t.error("points", f"at most {config.PATCH_MAX_DEGREE + 1} points")
+        params = None
+        if t.has("params"):
+            params = _array(t, "params", 1, None)
+            if params.shape != (len(pts),):
+                raise t.error("params", f"needs one parameter per point ({len(pts)})")
+            if np.any(np.diff(params) <= 0):
+                raise t.error("params", "parameters must increase strictly")
+            params = (params - params[0]) / (params[-1] - params[0])
+        return cv.lagrange(pts, params)
+    weights = _weights(t, pts.shape) if kind != "bspline" else None
+    if kind == "bezier":
+        if len(pts) - 1 > config.PATCH_MAX_DEGREE:
+            raise t.error("points", f"degree {len(pts) - 1} is above the supported "
+                                    f"{config.PATCH_MAX_DEGREE}")
+        return cv.bezier(pts, weights)
+    degree = _degree(t, "degree")[0] if t.has("degree") else min(3, len(pts) - 1)
+    periodic = t.boolean("periodic", False)
+    if degree > len(pts) - 1:
+        raise t.error("degree", f"degree {degree} needs at least {degree + 1} points")
+    knots = None
+    if t.has("knots"):
+        if periodic:
+            raise t.error("knots", "a periodic curve uses uniform knots; leave knots out")
+        knots = _array(t, "knots", 1, None)
+    try:
+        return cv.nurbs(pts, degree, knots, weights, periodic)
+    except nb.KnotError as exc:
+        raise t.error("knots", str(exc)) from None
+
+
+# -- families ----------------------------------------------------------------------------------
+
+def _grid_cp(t: _Table, key: str = "control_points") -> np.ndarray:
+    pts = _array(t, key, 2, 3)
+    if pts.shape[0] < 2 or pts.shape[1] < 2:
+        raise t.error(key, f"a control net needs at least 2 x 2 points, not "
+                           f"{pts.shape[0]} x {pts.shape[1]}")
+    _degenerate(t, key, pts)
+    return pts
+
+
+def _bezier(ctx, t):
+    pts = _grid_cp(t)
+    if max(pts.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
+        raise t.error("control_points", f"degree {pts.shape[0] - 1} x {pts.shape[1] - 1} is "
+                                        f"above the supported {config.PATCH_MAX_DEGREE}")
+    return [Piece(homogeneous(pts, _weights(t, pts.shape)))]
+
+
+def _bezier_mesh(ctx, t):
+    verts = _array(t, "vertices", 1, 3)
+    du, dv = _degree(t, "degree", 2) if t.has("degree") else (3, 3)
+    base = t.integer("index_base", 0, minimum=0, maximum=1)
+    patches = t.raw("patches")
+    if not isinstance(patches, list) or not patches:
+        raise t.error("patches", "must be a list of patches, each a list of vertex indices")
+    need = (du + 1) * (dv + 1)
+    pieces = []
+    for k, idx in enumerate(patches):
+        sub = ("patches", k)
+        if not isinstance(idx, list) or len(idx) != need:
+            raise t.error(sub, f"a degree {du} x {dv} patch lists {need} vertex indices, "
+                               f"not {_type_name(idx)}")
+        for i, v in enumerate(idx):
+            if isinstance(v, bool) or not isinstance(v, int) or not \
+                    base <= v < len(verts) + base:
+                raise t.error(sub + (i,), f"vertex index must be a whole number from {base} "
+                                          f"to {len(verts) - 1 + base}, not {v!r}")
+        cp = verts[np.asarray(idx) - base].reshape(du + 1, dv + 1, 3)
+        _degenerate(t, sub, cp)
+        pieces.append(Piece(homogeneous(cp), patch=k))
+    return pieces
+
+
+def _height_field(ctx, t):
+    h = _array(t, "heights", 1, None)
+    if h.shape[0] < 2 or h.shape[1] < 2:
+        raise t.error("heights", "needs at least a 2 x 2 grid of heights")
+    return cons.height_field(h, _range(t, "x_range", [0.0, 1.0]),
+                             _range(t, "y_range", [0.0, 1.0]))
+
+
+def _nurbs(ctx, t, rational=True):
+    pts = _grid_cp(t)
+    w = _weights(t, pts.shape) if rational else None
+    p, q = _degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
+                                                             min(3, pts.shape[1] - 1))
+    periodic = _bools(t, "periodic", 2)
+    cp = homogeneous(pts, w)
+    knots = []
+    for axis, (deg, key) in enumerate(((p, "knots_u"), (q, "knots_v"))):
+        count = cp.shape[axis]
+        if deg > count - 1:
+            raise t.error("degree", f"degree {deg} needs at least {deg + 1} control points "
+                                    f"along {'u' if axis == 0 else 'v'}, not {count}")
+        if periodic[axis]:
+            if t.has(key):
+                raise t.error(key, "a periodic direction uses uniform knots; leave it out")
+            cp, k = nb.periodic(cp, deg, axis)
+        else:
+            k = _array(t, key, 1, None) if t.has(key) else nb.uniform_knots(deg, count)
+        try:
+            knots.append(nb.check_knots(k, deg, cp.shape[axis]))
+        except nb.KnotError as exc:
+            raise t.error(key, str(exc)) from None
+    pieces = []
+    ku, kv = knots
+    lo_u, hi_u = ku[p], ku[cp.shape[0]]
+    lo_v, hi_v = kv[q], kv[cp.shape[1]]
+    for (u0, u1, v0, v1), piece in nb.surface_pieces(cp, ku, kv, p, q):
+        dom = ((u0 - lo_u) / (hi_u - lo_u), (u1 - lo_u) / (hi_u - lo_u),
+               (v0 - lo_v) / (hi_v - lo_v), (v1 - lo_v) / (hi_v - lo_v))
+        pieces.append(Piece(piece, dom, patch=len(pieces)))
+    return pieces
+
+
+def _triangular(ctx, t):
+    n = _degree(t, "degree")[0]
+    rows = t.raw("control_points")
+    if not isinstance(rows, list) or len(rows) != n + 1:
+        raise t.error("control_points", f"a degree {n} triangle has {n + 1} rows of control "
+                                        f"points (n + 1, n, ..., 1 points), not "
+                                        f"{_type_name(rows)}")
+    weights = t.raw("weights", None)
+    if weights is not None and (not isinstance(weights, list) or len(weights) != n + 1):
+        raise t.error("weights", f"needs {n + 1} rows matching control_points")
+    hrows = []
+    for k, row in enumerate(rows):
+        pts = _array(t, ("control_points", k), 1, 3, value=row)
+        if len(pts) != n + 1 - k:
+            raise t.error(("control_points", k), f"row {k} of a degree {n} triangle has "
+                                                 f"{n + 1 - k} points, not {len(pts)}")
+        w = None
+        if weights is not None:
+            w = _array(t, ("weights", k), 1, None, value=weights[k])
+            if w.shape != (n + 1 - k,):
+                raise t.error(("weights", k), f"needs {n + 1 - k} weights")
+            if np.any(w <= 0):
+                raise t.error(("weights", k), "weights must be positive")
+        hrows.append(homogeneous(pts, w))
+    _degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
+    return [Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)]
+
+
+def _plane(ctx, t):
+    pts = _array(t, "points", 1, 3)
+    if len(pts) != 3:
+        raise t.error("points", f"give exactly three points, not {len(pts)}")
+    return cons.plane(*pts)
+
+
+def _bilinear(ctx, t):
+    c = _array(t, "corners", 1, 3)
+    if len(c) != 4:
+        raise t.error("corners", "give four corners [p00, p10, p01, p11]")
+    _degenerate(t, "corners", c)
+    return cons.bilinear(*c)
+
+
+def _curve_key(ctx, t, key):
+    return parse_curve(ctx, t.raw(key), t.path + (key,))
+
+
+def _curve_list(ctx, t, key, count=None):
+    value = t.raw(key)
+    if not isinstance(value, list) or (count and len(value) != count) or not value:
+        want = f"{count} curve tables" if count else "a list of curve tables"
+        raise t.error(key, f"must be {want}, not {_type_name(value)}")
+    return [parse_curve(ctx, c, t.path + (key, i)) for i, c in enumerate(value)]
+
+
+def _ruled(ctx, t):
+    return cons.ruled(*_curve_list(ctx, t, "curves", 2))
+
+
+def _tabulated(ctx, t):
+    return cons.tabulated(_curve_key(ctx, t, "curve"), t.vec3("vector", nonzero=True))
+
+
+def _cone(ctx, t):
+    return cons.ruled(_curve_key(ctx, t, "curve"), cv.point_curve(t.vec3("apex")))
+
+
+def _revolution(ctx, t):
+    return cons.revolution(_curve_key(ctx, t, "profile"), t.vec3("axis_point", [0, 0, 0]),
+                           t.vec3("axis", [0.0, 0.0, 1.0], nonzero=True),
+                           t.number("angle", 360.0, minimum=0, maximum=360,
+                                    exclusive_min=True))
+
+
+def _coons(ctx, t):
+    cs = [_curve_key(ctx, t, k) for k in ("u0", "u1", "v0", "v1")]
+    return cons.coons(*cs)
+
+
+def _params(t, key, count):
+    p = _array(t, key, 1, None)
+    if p.shape != (count,):
+        raise t.error(key, f"needs {count} parameters, one per curve")
+    if np.any(np.diff(p) <= 0) or p[0] < 0 or p[-1] > 1:
+        raise t.error(key, "parameters must increase strictly within [0, 1]")
+    return p
+
+
+def _gordon(ctx, t):
+    uc = _curve_list(ctx, t, "u_curves")
+    vc = _curve_list(ctx, t, "v_curves")
+    return cons.gordon(uc, _params(t, "v_params", len(uc)), vc,
+                       _params(t, "u_params", len(vc)))
+
+
+def _hermite(ctx, t):
+    arrays = []
+    for key in ("points", "du", "dv", "twist"):
+        a = _array(t, key, 2, 3) if key != "twist" or t.has(key) else np.zeros((2, 2, 3))
+        if a.shape != (2, 2, 3):
+            raise t.error(key, "must be a 2 x 2 grid [[p00, p01], [p10, p11]] of vectors")
+        arrays.append(a)
+    return cons.hermite_patch(*arrays)
+
+
+def _catmull_rom(ctx, t):
+    g = _array(t, "points", 2, 3)
+    if g.shape[0] < 4 or g.shape[1] < 4:
+        raise t.error("points", "a Catmull-Rom surface needs at least a 4 x 4 grid of points")
+    return cons.catmull_rom(g)
+
+
+def _rational(ctx, t):
+    polys = []
+    for key in ("x", "y", "z", "w"):
+        text = t.string(key, "1" if key == "w" else None)
+        try:
+            poly = parse_polynomial(text, "st")
+        except ExpressionError as exc:
+            raise t.error(key, str(exc)) from None
+        terms = {}
+        for exps, c in zip(poly.monoms(), poly.coeffs()):
+            if exps[2] or max(exps[0], exps[1]) > config.PATCH_MAX_DEGREE:
+                raise t.error(key, f"degree in s or t above {config.PATCH_MAX_DEGREE}")
+            terms[(exps[0], exps[1])] = int(c.p) / int(c.q)
+        polys.append(terms)
+    if not polys[3]:
+        raise t.error("w", "the denominator is zero")
+    try:
+        return cons.rational_patch(polys[:3], polys[3], _range(t, "s_range", [-1.0, 1.0]),
+                                   _range(t, "t_range", [-1.0, 1.0]))
+    except cons.ConstructionError as exc:
+        raise t.error("w", str(exc)) from None
+
+
+FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
+            "nurbs": _nurbs, "bspline": lambda c, t: _nurbs(c, t, rational=False),
+            "triangular": _triangular, "plane": _plane, "bilinear": _bilinear,
+            "ruled": _ruled, "tabulated": _tabulated, "cone": _cone,
+            "revolution": _revolution, "coons": _coons, "gordon": _gordon,
+            "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational}
+
+
+# -- trims -------------------------------------------------------------------------------------
+
+def _trim_loop(ctx, data, path) -> list[np.ndarray]:
+    """A closed loop of (u, v) curves -> homogeneous 2-D segments (w u, w v, w)."""
+    if isinstance(data, dict) and data.get("type") == "polygon":
+        t = _Table(ctx, data, path, ("type", "points"))
+        pts = _array(t, "points", 1, 2)
+        if len(pts) < 3:
+            raise t.error("points", "a polygon loop needs at least 3 points")
+        curves = [cv.line(np.append(a, 0), np.append(b, 0))
+                  for a, b in zip(pts, np.roll(pts, -1, axis=0))]
+    else:
+        if not isinstance(data, list) or not data:
+            raise ctx.error(path, "a trim loop is a list of curve tables in (u, v) joined end "
+                                  "to start, or { type = \"polygon\", points = [[u, v], ...] }")
+        curves = [parse_curve(ctx, c, path + (i,), dim=2) for i, c in enumerate(data)]
+    segs = []
+    for c in curves:
+        segs.extend(c.segments)
+    # closed: each curve ends where the next starts, the last where the first starts
+    ends = [(c.point(1.0)[:2], c.point(0.0)[:2]) for c in curves]
+    for i in range(len(curves)):
+        end, start = ends[i][0], ends[(i + 1) % len(curves)][1]
+        if np.linalg.norm(end - start) > 1e-9:
+            raise ctx.error(path + (i,) if len(curves) > 1 else path,
+                            f"the trim loop is open: curve {i} ends at {list(np.round(end, 9))}"
+                            f" but the next starts at {list(np.round(start, 9))}")
+    poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
+                           for c in curves])
+    if _self_intersects(poly):
+        raise ctx.error(path, "the trim loop crosses itself; split it into simple loops")
+    return [np.stack([s[:, 0], s[:, 1], s[:, 3]], axis=1) for s in segs]
+
+
+def _self_intersects(poly: np.ndarray) -> bool:
+    """Whether the closed polyline crosses itself (non-adjacent edges meeting)."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    n = len(a)
+
+    def orient(p, q, r):
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                       - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    for i in range(n):
+        j = np.arange(i + 2, n)
+        if i == 0:
+            j = j[j != n - 1]
+        if not j.size:
+            continue
+        o1 = orient(a[i], b[i], a[j])
+        o2 = orient(a[i], b[i], b[j])
+        o3 = orient(a[j], b[j], a[i][None])
+        o4 = orient(a[j], b[j], b[i][None])
+        if np.any((o1 * o2 < 0) & (o3 * o4 < 0)):
+            return True
+    return False
+
+
+def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
+    if not t.has("trim"):
+        return []
+    tt = _Table(ctx, t.raw("trim"), t.path + ("trim",), ("outer", "holes"))
+    loops = []
+    if tt.has("outer"):
+        loops.append(_trim_loop(ctx, tt.raw("outer"), tt.path + ("outer",)))
+    holes = tt.raw("holes", [])
+    if not isinstance(holes, list):
+        raise tt.error("holes", "must be a list of loops")
+    for i, h in enumerate(holes):
+        loops.append(_trim_loop(ctx, h, tt.path + ("holes", i)))
+    if not loops:
+        raise tt.error((), "give an outer loop, holes, or both")
+    return loops
+
+
+def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> ParametricSurface:
+    """One [[surface]] of a parametric family (``kind``), validated and converted."""
+    path = t.path
+    try:
+        pieces = FAMILIES[kind](ctx, t)
+    except cons.ConstructionError as exc:
+        raise t.error((), str(exc)) from None
+    for p in pieces:
+        if not np.all(np.isfinite(p.cp)):
+            raise t.error((), "the surface's control points overflow double precision; "
+                              "rescale it")
+        if max(p.cp.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
+            raise t.error((), f"a piece of degree {p.cp.shape[0] - 1} x {p.cp.shape[1] - 1} "
+                              f"is above the supported {config.PATCH_MAX_DEGREE}")
+    loops = _trims(ctx, t)
+    if loops and kind == "triangular":
+        raise t.error("trim", "trims apply to rectangular patches, not triangles")
+    return ParametricSurface(
+        kind=kind, pieces=tuple(pieces), loops=tuple(loops), material=material,
+        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        shading=t.string("shading", "phong", choices=SHADINGS))
+
+
+def size_of(surface: ParametricSurface) -> float:
+    """Largest extent of the surface's control points (for the scene's scale)."""
+    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
+                          for p in surface.pieces])
+    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), math.ulp(1.0)))
