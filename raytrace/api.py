@@ -70,9 +70,12 @@ class Hits:
 
     t: np.ndarray  # float64 (n,), inf on a miss
     surface: np.ndarray  # int64 (n,), -1 on a miss
-    normal: np.ndarray  # float64 (n, 3), unit, pointing to the side where f > 0; 0 on a miss
+    normal: np.ndarray  # float64 (n, 3), unit: towards f > 0, or S_u x S_v on a patch; 0 on a miss
     roots: np.ndarray  # int64 (n,), distinct real roots on the ray in (tmin, tmax]
     factor: np.ndarray  # int64 (n,), index of the traced factor hit within its surface, -1
+    uv: np.ndarray | None = None  # float64 (n, 2), patch parameters of patch hits (else 0)
+    patch: np.ndarray | None = None  # int64 (n,), patch number within its surface, else -1
+    undecided: np.ndarray | None = None  # int64 (n,), patch cells the fallback left undecided
 
     @property
     def hit(self) -> np.ndarray:
@@ -112,10 +115,45 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     roots = np.empty(n, dtype=np.int64)
     kernels.intersect_rays(o, d, lo, hi, kernels.geometry_tuple(arrays), True, t, poly, normal,
                            roots)
-    surface = np.where(poly >= 0, arrays.poly_surface[np.maximum(poly, 0)], -1)
-    first = arrays.surf_poly_start[np.maximum(surface, 0)]
-    factor_index = np.where(poly >= 0, poly - first, -1)
-    return Hits(t=t, surface=surface, normal=normal, roots=roots, factor=factor_index)
+    if arrays.poly_surface.size:
+        surface = np.where(poly >= 0, arrays.poly_surface[np.maximum(poly, 0)], -1)
+        first = arrays.surf_poly_start[np.maximum(surface, 0)]
+        factor_index = np.where(poly >= 0, poly - first, -1)
+    else:  # patches only
+        surface = np.full(n, -1, dtype=np.int64)
+        factor_index = surface.copy()
+    uv = np.zeros((n, 2))
+    patch = np.full(n, -1, dtype=np.int64)
+    undecided = np.zeros(n, dtype=np.int64)
+    if arrays.patches is not None:
+        # the patch tracer works in unit directions; t is converted back to the caller's units
+        length = np.linalg.norm(d, axis=1)
+        unit = d / length[:, None]
+        tracer = patch_tracer(arrays)
+        ph = tracer.query(o, unit, lo * length, np.minimum(t, hi) * length)
+        p_normal, p_uv, p_patch, _ = tracer.details(ph)
+        won = ph.sub >= 0
+        pa = arrays.patches
+        t[won] = ph.t[won] / length[won]
+        surface[won] = pa.surf_index[pa.piece_surface[pa.sub_piece[ph.sub[won]]]]
+        normal[won] = p_normal[won]
+        factor_index[won] = -1
+        uv[won] = p_uv[won]
+        patch[won] = p_patch[won]
+        undecided = ph.undecided
+    return Hits(t=t, surface=surface, normal=normal, roots=roots, factor=factor_index, uv=uv,
+                patch=patch, undecided=undecided)
+
+
+def patch_tracer(arrays: SceneArrays):
+    """The Embree-backed patch tracer of ``arrays`` (built once, kept with the arrays)."""
+    from .tracer.patch_walk import PatchTracer
+
+    tracer = getattr(arrays, "_patch_tracer", None)
+    if tracer is None:
+        tracer = PatchTracer(arrays.patches)
+        arrays._patch_tracer = tracer
+    return tracer
 
 
 __all__ = ["Hits", "RenderResult", "__version__", "intersect", "load_scene", "prepare",

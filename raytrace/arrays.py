@@ -68,6 +68,10 @@ class PatchArrays:
     hull_triangles: np.ndarray  # int32 (12 S, 3)
     hull_centre: np.ndarray  # float64 (3,)
     hull_scale: float
+    box_frame: np.ndarray  # float64 (S, 15): world centre, axes (3 x 3), half extents
+    box_nbr_start: np.ndarray  # int64 (S + 1,): boxes overlapping each box (CSR)
+    box_nbr: np.ndarray  # int64 (E,)
+    sub_cone: np.ndarray  # float64 (S,): half-angle bounding each sub-patch's normals
     scene_scale: float
     surf_material: np.ndarray  # float64 (NS, MATERIAL_WIDTH)
     surf_color: np.ndarray  # float64 (NS, COLOR_WIDTH)

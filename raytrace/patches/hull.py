@@ -80,8 +80,9 @@ def refine(cp: np.ndarray) -> list[tuple[tuple[float, float, float, float], np.n
     return out
 
 
-def box_corners(cp: np.ndarray, pad: float) -> np.ndarray:
-    """The 8 corners of an oriented box holding every projected control point, padded."""
+def box_frame(cp: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centre, axes (3 x 3 rows), half extents) of an oriented box holding every projected
+    control point, padded by ``pad``."""
     pts = project(cp).reshape(-1, 3)
     centre = pts.mean(axis=0)
     centred = pts - centre
@@ -92,8 +93,12 @@ def box_corners(cp: np.ndarray, pad: float) -> np.ndarray:
     local = centred @ axes.T
     lo = local.min(axis=0) - pad
     hi = local.max(axis=0) + pad
-    corners_local = lo + _CORNERS * (hi - lo)
-    return centre + corners_local @ axes
+    mid = 0.5 * (lo + hi)
+    return centre + mid @ axes, axes, 0.5 * (hi - lo)
+
+
+def box_corners(centre: np.ndarray, axes: np.ndarray, half: np.ndarray) -> np.ndarray:
+    return centre + ((2 * _CORNERS - 1) * half) @ axes
 
 
 @dataclass
@@ -104,18 +109,51 @@ class HullMesh:
     triangles: np.ndarray  # int32 (12 B, 3); triangle // 12 is the sub-patch index
     centre: np.ndarray  # float64 (3,)
     scale: float
+    frames: np.ndarray  # float64 (B, 15): world centre, 3 unit axes, 3 half extents
+    neighbour_start: np.ndarray  # int64 (B + 1,): boxes overlapping box b (CSR) ...
+    neighbours: np.ndarray  # int64 (E,)
 
 
 def hull_mesh(sub_cps: list[np.ndarray]) -> HullMesh:
-    """Boxes for the sub-patches, translated and scaled to [-1, 1]^3 before the float32 cast."""
+    """Boxes for the sub-patches, translated and scaled to [-1, 1]^3 before the float32 cast,
+    and for each box the boxes that overlap it (the walk checks those at each hull hit: two
+    overlapping boxes can have faces within the re-cast offset of each other, e.g. the flat
+    bottom of the teapot, and Embree reports only one of two coincident faces)."""
     pts = np.concatenate([project(c).reshape(-1, 3) for c in sub_cps])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = 0.5 * (lo + hi)
     scale = max(float(np.max(hi - lo)) / 2, 1e-300)
     pad = config.PATCH_HULL_PAD * scale
     verts = np.empty((8 * len(sub_cps), 3))
+    frames = np.empty((len(sub_cps), 15))
     for b, c in enumerate(sub_cps):
-        verts[8 * b:8 * b + 8] = box_corners(c, pad)
+        cen, axes, half = box_frame(c, pad)
+        frames[b, 0:3], frames[b, 3:12], frames[b, 12:15] = cen, axes.reshape(-1), half
+        verts[8 * b:8 * b + 8] = box_corners(cen, axes, half)
     tris = (_BOX_TRIANGLES[None, :, :] + 8 * np.arange(len(sub_cps))[:, None, None])
+    start, nbrs = _overlaps(verts.reshape(-1, 8, 3), 2 * config.PATCH_RECAST_OFFSET * scale)
     return HullMesh(((verts - centre) / scale).astype(np.float32),
-                    tris.reshape(-1, 3).astype(np.int32), centre, scale)
+                    tris.reshape(-1, 3).astype(np.int32), centre, scale, frames, start, nbrs)
+
+
+def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs of boxes whose axis-aligned bounds (grown by ``grow``) overlap, as CSR lists."""
+    lo = corners.min(axis=1) - grow
+    hi = corners.max(axis=1) + grow
+    order = np.argsort(lo[:, 0], kind="stable")
+    lo_s, hi_s = lo[order], hi[order]
+    lists: list[list[int]] = [[] for _ in range(len(corners))]
+    for k in range(len(order)):
+        end = int(np.searchsorted(lo_s[:, 0], hi_s[k, 0], side="right"))
+        cand = np.arange(k + 1, end)
+        if not cand.size:
+            continue
+        ok = np.all((lo_s[cand, 1:] <= hi_s[k, 1:]) & (hi_s[cand, 1:] >= lo_s[k, 1:]), axis=1)
+        a = int(order[k])
+        for c in order[cand[ok]]:
+            lists[a].append(int(c))
+            lists[int(c)].append(a)
+    start = np.zeros(len(corners) + 1, dtype=np.int64)
+    start[1:] = np.cumsum([len(x) for x in lists])
+    flat = np.array([c for x in lists for c in sorted(x)], dtype=np.int64)
+    return start, flat

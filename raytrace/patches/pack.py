@@ -61,7 +61,7 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         surf_loop_start.append(len(loop_seg_start) - 1)
     mesh = hull_mesh(subs)
     i64 = np.int64
-    return PatchArrays(
+    arrays = PatchArrays(
         sub_cp=np.ascontiguousarray(np.concatenate(sub_cp)),
         sub_start=np.asarray(sub_start, dtype=i64),
         sub_deg=np.asarray(sub_deg, dtype=i64).reshape(-1, 2),
@@ -77,8 +77,19 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         seg_cp=np.concatenate(seg_cp) if seg_cp else np.zeros((0, 3)),
         hull_vertices=mesh.vertices, hull_triangles=mesh.triangles,
         hull_centre=mesh.centre, hull_scale=mesh.scale, scene_scale=float(scene_scale),
+        box_frame=mesh.frames, box_nbr_start=mesh.neighbour_start, box_nbr=mesh.neighbours,
+        sub_cone=np.zeros(len(subs)),
         surf_material=np.asarray([s.material for s in surfaces], dtype=np.float64),
         surf_color=np.asarray([s.color for s in surfaces], dtype=np.float64),
         surf_shading=np.asarray([s.shading for s in surfaces], dtype=i64),
         surf_index=np.asarray([s.index for s in surfaces], dtype=i64),
     )
+    _measure_cones(arrays)
+    return arrays
+
+
+def _measure_cones(arrays: PatchArrays) -> None:
+    """Fill ``sub_cone``: the spread of each sub-patch's normals (Numba, once per scene)."""
+    from ..tracer import patch_kernels as pk
+
+    pk.normal_cones(pk.patch_tuple(arrays), 6, arrays.sub_cone)

@@ -34,7 +34,8 @@ def patch_tuple(p):
     """The arrays of a PatchArrays in the order the kernels unpack them."""
     return (p.sub_cp, p.sub_start, p.sub_deg, p.sub_piece, p.sub_dom, p.piece_kind,
             p.piece_domain, p.piece_surface, p.surf_loop_start, p.loop_seg_start,
-            p.seg_cp_start, p.seg_cp, p.piece_patch)
+            p.seg_cp_start, p.seg_cp, p.piece_patch, p.box_frame, p.box_nbr_start, p.box_nbr,
+            p.sub_cone)
 
 
 @njit(cache=True)
@@ -204,7 +205,9 @@ def _in_piece(pgeo, sub, a, b):
 @njit(cache=True)
 def _crossings(seg_cp, c0, deg, u, v, work):
     """Crossings of the segment (homogeneous (wu, wv, w) Bezier, degree deg) with the ray
-    from (u, v) towards +u: roots s of v(s) = v by Bernstein sign changes and bisection."""
+    from (u, v) towards +u: the places where the predicate v(s) >= v changes, located by
+    Bernstein sign changes and bisection. Judging "above" with >= on the closed curve counts a
+    crossing through a joint between segments exactly once, with no half-open special case."""
     count = 0
     top = 0
     for i in range(deg + 1):
@@ -238,7 +241,7 @@ def _crossings(seg_cp, c0, deg, u, v, work):
                     hi = mid
             s = 0.5 * (lo + hi)
             wu = _curve_value(seg_cp, c0, deg, s, 0, u)
-            if wu > 0.0 and s < 1.0:  # half-open: a shared segment end counts once
+            if wu > 0.0:
                 count += 1
             continue
         # de Casteljau split at the middle into two children on the stack
@@ -385,6 +388,49 @@ def _cell_misses(c, m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best):
 
 
 @njit(cache=True)
+def _net_misses(cp, start, m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+    """_cell_misses for a whole sub-patch, read in place from the flat control points."""
+    pos1 = neg1 = pos2 = neg2 = False
+    near = far = False
+    do = dx * ox + dy * oy + dz * oz
+    for row in range(start, start + (m + 1) * (n + 1)):
+        x, y, z, w = cp[row, 0], cp[row, 1], cp[row, 2], cp[row, 3]
+        f1 = ray[0] * x + ray[1] * y + ray[2] * z - ray[3] * w
+        f2 = ray[4] * x + ray[5] * y + ray[6] * z - ray[7] * w
+        tw = dx * x + dy * y + dz * z - do * w
+        pos1 |= f1 >= 0.0
+        neg1 |= f1 <= 0.0
+        pos2 |= f2 >= 0.0
+        neg2 |= f2 <= 0.0
+        near |= tw < best * w
+        far |= tw > tmin * w
+    return not (pos1 and neg1 and pos2 and neg2 and near and far)
+
+
+@njit(cache=True)
+def box_interval(frame, ox, oy, oz, dx, dy, dz, grow):
+    """(t_in, t_out) of the ray through an oriented box grown by ``grow`` (slab test)."""
+    t0, t1 = -np.inf, np.inf
+    rx, ry, rz = ox - frame[0], oy - frame[1], oz - frame[2]
+    for k in range(3):
+        ax, ay, az = frame[3 + 3 * k], frame[4 + 3 * k], frame[5 + 3 * k]
+        half = frame[12 + k] + grow
+        o = rx * ax + ry * ay + rz * az
+        dd = dx * ax + dy * ay + dz * az
+        if dd == 0.0:
+            if abs(o) > half:
+                return np.inf, -np.inf
+            continue
+        a = (-half - o) / dd
+        b = (half - o) / dd
+        if a > b:
+            a, b = b, a
+        t0 = max(t0, a)
+        t1 = min(t1, b)
+    return t0, t1
+
+
+@njit(cache=True)
 def subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, out):
     """The fallback: nearest hit on sub-patch ``sub`` by culling cells with the projected
     control net and running Newton in every cell that survives. Returns (t, a, b, undecided):
@@ -451,6 +497,8 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, ou
     ray = np.empty(8)
     ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
     ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
+    if _net_misses(sub_cp, start, m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+        return np.inf, -1.0, -1.0, 0  # the control net proves the ray misses it
     # seed 1: the control point closest to the ray line
     best_d = np.inf
     sa, sb = 0.5, 0.5
@@ -465,16 +513,47 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, ou
                 best_d = d
                 sa, sb = i / m, j / n
     lo, hi = -_MARGIN, 1.0 + _MARGIN
+    found_t, found_a, found_b = np.inf, -1.0, -1.0
     for attempt in range(2):
         a0, b0 = (sa, sb) if attempt == 0 else (0.5, 0.5)
         ok, a, b = newton(sub_cp, start, m, n, a0, b0, lo, hi, lo, hi, ray, tol, basis, out)
-        if ok:
-            t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out)
-            if t < np.inf:
-                return t, a, b, 0
+        if not ok:
+            continue
+        t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out)
+        if t == np.inf:
             # converged to a point that is no hit (behind, beyond best, trimmed, outside the
             # piece): the fallback below decides whether a nearer one exists
-    return subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, out)
+            continue
+        inside = -1e-9 <= a <= 1.0 + 1e-9 and -1e-9 <= b <= 1.0 + 1e-9
+        if inside and _single_crossing(pgeo, sub, out, dx, dy, dz):
+            return t, a, b, 0
+        # a genuine hit, but the ray may cross this sub-patch nearer too (it is outside the
+        # sub-patch, or the ray runs too close to tangent for one crossing to be certain)
+        found_t, found_a, found_b = t, a, b
+        break
+    t, a, b, und = subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin,
+                                 min(best, found_t), tol, scratch, out)
+    if t < found_t:
+        return t, a, b, und
+    return found_t, found_a, found_b, und
+
+
+@njit(cache=True)
+def _single_crossing(pgeo, sub, out, dx, dy, dz):
+    """Whether the ray can cross sub-patch ``sub`` only once, judged at a hit whose derivatives
+    are in ``out``: the angle between the ray and the hit's normal plus twice the spread of the
+    sub-patch's normals (``sub_cone``, measured when it was built, with margin) stays below
+    90 degrees, so no normal of the sub-patch is perpendicular to the ray."""
+    w = out[0, 3]
+    px, py, pz = out[0, 0] / w, out[0, 1] / w, out[0, 2] / w
+    ux, uy, uz = out[1, 0] - px * out[1, 3], out[1, 1] - py * out[1, 3], out[1, 2] - pz * out[1, 3]
+    vx, vy, vz = out[2, 0] - px * out[2, 3], out[2, 1] - py * out[2, 3], out[2, 2] - pz * out[2, 3]
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not norm > 0.0:
+        return False
+    c = min(abs(nx * dx + ny * dy + nz * dz) / norm, 1.0)
+    return math.acos(c) + 2.0 * pgeo[16][sub] < 0.5 * math.pi - 0.05
 
 
 @njit(cache=True)
@@ -498,7 +577,8 @@ def patch_normal(pgeo, sub, a, b, scratch, out):
         norm = math.sqrt(nx * nx + ny * ny + nz * nz)
         su = math.sqrt(ux * ux + uy * uy + uz * uz)
         sv = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if norm > 1e-10 * su * sv and norm > 0.0:
+        big = max(su, sv)
+        if norm > 1e-10 * big * big and norm > 0.0:  # else a pole: one derivative vanishes
             return nx / norm, ny / norm, nz / norm
         step = _NUDGE * 10.0 ** attempt  # towards the centre, growing until it is off the pole
         a += step if a < 0.5 else -step
@@ -545,25 +625,37 @@ def patch_curvature(pgeo, sub, a, b, scratch, out):
 
 @njit(nogil=True, cache=True)
 def hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub, best_a, best_b,
-              undecided, tol, pgeo, any_hit):
+              undecided, tol, offset, pgeo, any_hit):
     """For each ray index in ``rays`` that hit hull box ``box[k]`` at ``t_hull[k]``: look for a
-    nearer surface hit in that sub-patch and keep the best (one thread, no GIL)."""
+    nearer surface hit in that sub-patch, and in every overlapping box the ray is inside of
+    within the re-cast offset of t_hull (a face Embree may have hidden behind this one); keep
+    the best (one thread, no GIL)."""
     scratch = new_patch_scratch()
     out = np.empty((6, 4))
+    frames, nbr_start, nbr = pgeo[13], pgeo[14], pgeo[15]
     for k in range(rays.shape[0]):
         r = rays[k]
         if any_hit and best_sub[r] >= 0:
             continue
         ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
         dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
-        t, a, b, und = hit_subpatch(pgeo, box[k], ox, oy, oz, dx, dy, dz, tmin[r], best_t[r],
-                                    tol, scratch, out)
-        undecided[r] += und
-        if t < best_t[r]:
-            best_t[r] = t
-            best_sub[r] = box[k]
-            best_a[r] = a
-            best_b[r] = b
+        b0 = box[k]
+        th = t_hull[k]
+        for q in range(nbr_start[b0] - 1, nbr_start[b0 + 1]):
+            sub = b0
+            if q >= nbr_start[b0]:
+                sub = nbr[q]
+                t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, offset)
+                if not (t_in <= th + 2.0 * offset and t_out >= th - 2.0 * offset):
+                    continue
+            t, a, b, und = hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin[r],
+                                        best_t[r], tol, scratch, out)
+            undecided[r] += und
+            if t < best_t[r]:
+                best_t[r] = t
+                best_sub[r] = sub
+                best_a[r] = a
+                best_b[r] = b
 
 
 @njit(nogil=True, cache=True)
@@ -594,3 +686,24 @@ def sample_curvature(subs, a, b, pgeo, out):
     for k in range(subs.shape[0]):
         kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, ev)
         out[k, 0], out[k, 1] = kg, km
+
+
+@njit(nogil=True, cache=True)
+def normal_cones(pgeo, grid, cone):
+    """Half-angle of the cone of each sub-patch's normals around its centre normal, from a
+    grid x grid sample (the uniqueness test of ``_single_crossing`` uses it, with margin);
+    pi/2 where a normal vanishes (poles: no claim is made there)."""
+    scratch = new_patch_scratch()
+    out = np.empty((6, 4))
+    for sub in range(pgeo[2].shape[0]):
+        cx, cy, cz = patch_normal(pgeo, sub, 0.5, 0.5, scratch, out)
+        worst = 0.0
+        for i in range(grid + 1):
+            for j in range(grid + 1):
+                nx, ny, nz = patch_normal(pgeo, sub, i / grid, j / grid, scratch, out)
+                c = nx * cx + ny * cy + nz * cz
+                if nx == 0.0 and ny == 0.0 and nz == 0.0:
+                    worst = 0.5 * math.pi
+                else:
+                    worst = max(worst, math.acos(max(-1.0, min(1.0, c))))
+        cone[sub] = min(0.5 * math.pi, 1.5 * worst + 0.02)

@@ -40,7 +40,7 @@ class PatchTracer:
         self.pgeo = pk.patch_tuple(patches)
         self.centre = patches.hull_centre
         self.scale = patches.hull_scale
-        self.scene = rtcore_scene.EmbreeScene()
+        self.scene = rtcore_scene.EmbreeScene(robust=True)  # watertight: no leaks at box edges
         mesh_construction.TriangleMesh(self.scene, patches.hull_vertices,
                                        patches.hull_triangles)
         self.threads = threads or min(2, os.cpu_count() or 1)
@@ -69,7 +69,7 @@ class PatchTracer:
             box = (res["primID"][hit] // TRIANGLES_PER_BOX).astype(np.int64)
             steps[rays] += 1
             pk.hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub,
-                         best_a, best_b, undecided, self.tol, self.pgeo, any_hit)
+                         best_a, best_b, undecided, self.tol, offset, self.pgeo, any_hit)
             t_cur[active] = t_hull + offset
             keep = t_cur[active] < np.minimum(best_t[rays], tmax[rays])
             if any_hit:

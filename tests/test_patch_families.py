@@ -1,0 +1,298 @@
+"""Every patch family's exact Bezier conversion against its textbook formula at many (u, v).
+
+The references here are written independently of raytrace.patches: Bernstein sums with
+math.comb, Cox-de Boor recursion, the Hermite and Catmull-Rom basis matrices, trigonometric
+circles. A conversion passes when its pieces reproduce the formula to 1e-12 of the size.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+
+import numpy as np
+import pytest
+
+from conftest import SCENES
+from raytrace.patches import bezier, curves, nurbs, triangular
+from raytrace.patches import constructions as cons
+
+RNG = np.random.default_rng(20261213)
+
+
+def bernstein_sum(points, weights, u, v):
+    """sum w_ij B_i(u) B_j(v) P_ij / sum w_ij B_i(u) B_j(v), by math.comb (the reference)."""
+    m, n = len(points) - 1, len(points[0]) - 1
+    num = np.zeros(3)
+    den = 0.0
+    for i in range(m + 1):
+        for j in range(n + 1):
+            b = (math.comb(m, i) * u ** i * (1 - u) ** (m - i) * math.comb(n, j) * v ** j
+                 * (1 - v) ** (n - j) * weights[i][j])
+            num += b * np.asarray(points[i][j])
+            den += b
+    return num / den
+
+
+def cox_de_boor(i, p, knots, u):
+    """The B-spline basis N_{i,p}(u) by the Cox-de Boor recursion (right end included)."""
+    if p == 0:
+        last = knots[i + 1] == knots[-1] and knots[i] < knots[i + 1]
+        return 1.0 if knots[i] <= u < knots[i + 1] or (last and u == knots[-1]) else 0.0
+    a = 0.0 if knots[i + p] == knots[i] else (u - knots[i]) / (knots[i + p] - knots[i]) * \
+        cox_de_boor(i, p - 1, knots, u)
+    b = 0.0 if knots[i + p + 1] == knots[i + 1] else (knots[i + p + 1] - u) / (
+        knots[i + p + 1] - knots[i + 1]) * cox_de_boor(i + 1, p - 1, knots, u)
+    return a + b
+
+
+def pieces_point(pieces, u, v):
+    """Evaluate converted pieces at the user's (u, v) (each piece covers its domain)."""
+    for p in pieces:
+        u0, u1, v0, v1 = p.domain
+        if u0 <= u <= u1 and v0 <= v <= v1:
+            return bezier.patch_point(p.cp, (u - u0) / (u1 - u0), (v - v0) / (v1 - v0))
+    raise AssertionError(f"no piece covers {(u, v)}")
+
+
+def close(a, b, size=1.0):
+    return np.max(np.abs(np.asarray(a) - np.asarray(b))) <= 1e-12 * max(size, 1.0)
+
+
+def test_nurbs_surface_matches_cox_de_boor():
+    p, q = 3, 2
+    nu, nv = 7, 5
+    pts = RNG.normal(size=(nu, nv, 3))
+    w = RNG.uniform(0.5, 2.0, size=(nu, nv))
+    ku = np.concatenate([[0] * (p + 1), np.sort(RNG.uniform(0, 1, nu - p - 1)), [1] * (p + 1)])
+    kv = np.array([0, 0, 0, 0.5, 0.5, 1, 1, 1])  # a double interior knot too
+    cp = bezier.homogeneous(pts, w)
+    pieces = nurbs.surface_pieces(cp, ku, kv, p, q)
+    for _ in range(300):
+        u, v = RNG.uniform(0, 1, 2)
+        num, den = np.zeros(3), 0.0
+        for i in range(nu):
+            for j in range(nv):
+                b = cox_de_boor(i, p, ku, u) * cox_de_boor(j, q, kv, v) * w[i, j]
+                num += b * pts[i, j]
+                den += b
+        ref = num / den
+        for (u0, u1, v0, v1), piece in pieces:
+            if u0 <= u <= u1 and v0 <= v <= v1:
+                got = bezier.patch_point(piece, (u - u0) / (u1 - u0), (v - v0) / (v1 - v0))
+                break
+        assert close(got, ref, 10), (u, v, got, ref)
+
+
+def test_periodic_bspline_closes_with_continuity():
+    ring = np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4),
+                     np.zeros(8)], axis=1)
+    c = curves.nurbs(ring, 3, periodic=True)
+    a, b = c.point(np.array([0.0, 1.0]))
+    assert close(a, b)  # closed
+    h = 1e-6  # and C1 across the seam
+    d0 = (c.point(h) - c.point(0.0)) / h
+    d1 = (c.point(1.0) - c.point(1.0 - h)) / h
+    assert np.allclose(d0, d1, atol=1e-4)
+
+
+def test_triangular_patch_matches_barycentric_formula():
+    for n in (2, 3, 4):
+        rows = [RNG.normal(size=(n + 1 - k, 3)) for k in range(n + 1)]
+        wrows = [RNG.uniform(0.5, 2, size=n + 1 - k) for k in range(n + 1)]
+        tensor = triangular.to_tensor([bezier.homogeneous(r, w) for r, w in zip(rows, wrows)],
+                                      n)
+        for _ in range(100):
+            s, t = RNG.uniform(0, 1, 2)
+            u, v = s * (1 - t), s * t
+            num, den = np.zeros(3), 0.0
+            for k, (row, wr) in enumerate(zip(rows, wrows)):
+                for j, (pt, wt) in enumerate(zip(row, wr)):
+                    i = n - k - j
+                    b = (math.factorial(n) / (math.factorial(i) * math.factorial(j)
+                                              * math.factorial(k)) * u ** i * v ** j
+                         * (1 - u - v) ** k * wt)
+                    num += b * pt
+                    den += b
+            assert close(bezier.patch_point(tensor, s, t), num / den, 10)
+
+
+def test_revolution_matches_rotated_profile():
+    profile = curves.bezier([[1.0, 0, 0], [2.0, 0, 1.0], [0.5, 0, 2.0]], [1, 2, 1])
+    pieces = cons.revolution(profile, [0, 0, 0], [0, 0, 1], 360)
+    for _ in range(200):
+        u, v = RNG.uniform(0, 1, 2)
+        got = pieces_point(pieces, u, v)
+        p = profile.point(u)
+        # the point must lie on p's circle about z: same height, same radius
+        assert abs(got[2] - p[2]) < 1e-12
+        assert abs(math.hypot(got[0], got[1]) - math.hypot(p[0], p[1])) < 1e-12
+
+
+def test_revolution_is_exact_torus_and_sphere():
+    torus = cons.revolution(curves.arc([1, 0, 0], [0, 1, 0], 0.4, [1, 0, 0], 360), [0, 0, 0],
+                            [0, 0, 1], 360)
+    sphere = cons.revolution(curves.arc([0, 0, 0], [0, 1, 0], 1.0, [0, 0, -1], 180),
+                             [0, 0, 0], [0, 0, 1], 360)
+    for _ in range(300):
+        u, v = RNG.uniform(0, 1, 2)
+        x, y, z = pieces_point(torus, u, v)
+        assert abs((x * x + y * y + z * z + 1 - 0.16) ** 2 - 4 * (x * x + y * y)) < 1e-13
+        assert abs(np.linalg.norm(pieces_point(sphere, u, v)) - 1.0) < 1e-14
+
+
+def test_ruled_tabulated_and_cone():
+    c0 = curves.bezier([[0, 0, 0], [1, 1, 0], [2, 0, 0]])
+    c1 = curves.nurbs([[0, 0, 2], [1, 2, 2], [2, 1, 2], [3, 0, 2]], 2,
+                      weights=[1, 3, 1, 1])  # rational, other weights: cross-multiplied
+    ruled = cons.ruled(c0, c1)
+    vec = np.array([0.5, -1.0, 3.0])
+    tab = cons.tabulated(c1, vec)
+    apex = np.array([1.0, 1.0, 5.0])
+    cone = cons.ruled(c0, curves.point_curve(apex))
+    for _ in range(200):
+        u, v = RNG.uniform(0, 1, 2)
+        assert close(pieces_point(ruled, u, v), (1 - v) * c0.point(u) + v * c1.point(u), 10)
+        assert close(pieces_point(tab, u, v), c1.point(u) + v * vec, 10)
+        assert close(pieces_point(cone, u, v), (1 - v) * c0.point(u) + v * apex, 10)
+
+
+def test_coons_patch_of_the_seed_example():
+    c0 = curves.lagrange([[-1, -1, 0], [0, -1, -0.5], [1, -1, 0]])
+    c1 = curves.lagrange([[-1, 1, 0], [0, 1, 0.5], [1, 1, 0]])
+    d0 = curves.line([-1, -1, 0], [-1, 1, 0])
+    d1 = curves.lagrange([[1, -1, 0], [1, -0.5, 0.5], [1, 0.5, -0.5], [1, 1, 0]])
+    pieces = cons.coons(c0, c1, d0, d1)
+    for _ in range(200):
+        u, w = RNG.uniform(0, 1, 2)
+        # the notes' closed forms of the boundary curves
+        pu0 = np.array([2 * u - 1, -1, 2 * u * u - 2 * u])
+        pu1 = np.array([2 * u - 1, 1, -2 * u * u + 2 * u])
+        p0w = np.array([-1, 2 * w - 1, 0])
+        p1w = np.array([1, (-4 - w + 27 * w * w - 18 * w ** 3) / 4,
+                        27 * (w - 3 * w * w + 2 * w ** 3) / 4])
+        corners = ((1 - u) * (1 - w) * np.array([-1, -1, 0]) + u * (1 - w) * np.array([1, -1, 0])
+                   + (1 - u) * w * np.array([-1, 1, 0]) + u * w * np.array([1, 1, 0]))
+        ref = (1 - w) * pu0 + w * pu1 + (1 - u) * p0w + u * p1w - corners
+        assert close(pieces_point(pieces, u, w), ref, 10)
+
+
+def test_coons_rejects_curves_that_do_not_meet():
+    with pytest.raises(cons.ConstructionError, match="corner"):
+        cons.coons(curves.line([0, 0, 0], [1, 0, 0]), curves.line([0, 1, 0], [1, 1, 0]),
+                   curves.line([0, 0, 0], [0, 1, 0]), curves.line([1, 0, 0], [1, 1.5, 0]))
+
+
+def test_gordon_interpolates_its_network():
+    vp, up = [0.0, 0.5, 1.0], [0.0, 0.4, 1.0]
+
+    def surf(u, v):  # a smooth polynomial surface whose iso-curves form the network
+        return np.array([u, v, u * u * v - 0.5 * v * v * u + 0.3 * u * v])
+
+    ucurves = [curves.lagrange([surf(u, v) for u in np.linspace(0, 1, 4)]) for v in vp]
+    vcurves = [curves.lagrange([surf(u, v) for v in np.linspace(0, 1, 4)]) for u in up]
+    pieces = cons.gordon(ucurves, vp, vcurves, up)
+    for _ in range(100):
+        t = RNG.uniform()
+        for v, c in zip(vp, ucurves):
+            assert close(pieces_point(pieces, t, v), c.point(t), 10)
+        for u, c in zip(up, vcurves):
+            assert close(pieces_point(pieces, u, t), c.point(t), 10)
+        u, v = RNG.uniform(0, 1, 2)  # cubic in u, quadratic in v: reproduced exactly
+        assert close(pieces_point(pieces, u, v), surf(u, v), 10)
+
+
+def test_hermite_patch_matches_basis_matrix():
+    p = RNG.normal(size=(2, 2, 3))
+    pu, pv, puv = (RNG.normal(size=(2, 2, 3)) for _ in range(3))
+    (piece,) = cons.hermite_patch(p, pu, pv, puv)
+    m = np.array([[2, -2, 1, 1], [-3, 3, -2, -1], [0, 0, 1, 0], [1, 0, 0, 0]], dtype=float)
+    g = np.empty((4, 4, 3))  # the geometry matrix [[P, Pv], [Pu, Puv]]
+    g[:2, :2] = p
+    g[:2, 2:] = pv
+    g[2:, :2] = pu
+    g[2:, 2:] = puv
+    for _ in range(100):
+        u, v = RNG.uniform(0, 1, 2)
+        uu = np.array([u ** 3, u ** 2, u, 1]) @ m
+        vv = np.array([v ** 3, v ** 2, v, 1]) @ m
+        ref = np.einsum("i,ijk,j->k", uu, g, vv)
+        assert close(bezier.patch_point(piece.cp, u, v), ref, 10)
+
+
+def test_catmull_rom_interpolates_and_matches_the_spline_formula():
+    grid = RNG.normal(size=(6, 5, 3))
+    pieces = cons.catmull_rom(grid)
+    nu, nv = 3, 2
+    for i in range(nu + 1):
+        for j in range(nv + 1):
+            assert close(pieces_point(pieces, i / nu, j / nv), grid[i + 1, j + 1], 10)
+    m = 0.5 * np.array([[-1, 3, -3, 1], [2, -5, 4, -1], [-1, 0, 1, 0], [0, 2, 0, 0]])
+    for _ in range(100):
+        u, v = RNG.uniform(0, 1, 2)
+        i, j = min(int(u * nu), nu - 1), min(int(v * nv), nv - 1)
+        a, b = u * nu - i, v * nv - j
+        ua = np.array([a ** 3, a ** 2, a, 1]) @ m
+        vb = np.array([b ** 3, b ** 2, b, 1]) @ m
+        ref = np.einsum("i,ijk,j->k", ua, grid[i:i + 4, j:j + 4], vb)
+        assert close(pieces_point(pieces, u, v), ref, 10)
+
+
+def test_height_field_is_a_graph():
+    h = RNG.normal(size=(4, 3))
+    (piece,) = cons.height_field(h, (-1, 2), (0, 1))
+    for _ in range(100):
+        u, v = RNG.uniform(0, 1, 2)
+        x, y, z = bezier.patch_point(piece.cp, u, v)
+        assert abs(x - (-1 + 3 * u)) < 1e-14 and abs(y - v) < 1e-14
+        ref = bernstein_sum([[[0, 0, h[i, j]] for j in range(3)] for i in range(4)],
+                            np.ones((4, 3)), u, v)[2]
+        assert abs(z - ref) < 1e-13
+
+
+def test_rational_patch_matches_its_expressions():
+    num = [{(1, 0): 2.0}, {(0, 1): 2.0}, {(0, 0): 1.0, (2, 0): -1.0, (0, 2): -1.0}]
+    den = {(0, 0): 1.0, (2, 0): 1.0, (0, 2): 1.0}
+    pieces = cons.rational_patch(num, den, (-2, 2), (-2, 2))
+    assert all(np.all(p.cp[..., 3] > 0) for p in pieces)
+    for _ in range(200):
+        s, t = RNG.uniform(-2, 2, 2)
+        w = 1 + s * s + t * t
+        ref = np.array([2 * s, 2 * t, 1 - s * s - t * t]) / w
+        assert close(pieces_point(pieces, s, t), ref)
+
+
+def test_curves_match_their_formulas():
+    t = RNG.uniform(0, 1, 200)
+    pts = RNG.normal(size=(5, 3))
+    params = np.array([0, 0.1, 0.45, 0.7, 1.0])
+    lag = curves.lagrange(pts, params)
+    assert close(lag.point(params), pts, 10)
+    h = curves.hermite(pts[0], pts[1], pts[2], pts[3])
+    hh = np.stack([2 * t ** 3 - 3 * t ** 2 + 1, t ** 3 - 2 * t ** 2 + t, -2 * t ** 3 + 3 * t ** 2,
+                   t ** 3 - t ** 2], axis=1)
+    assert close(h.point(t), hh @ pts[[0, 2, 1, 3]], 10)  # p0, t0, p1, t1
+    quarter = curves.nurbs([[1, 0, 0], [1, 1, 0], [0, 1, 0]], 2, [0, 0, 0, 1, 1, 1],
+                           [1, math.sqrt(0.5), 1])
+    assert np.max(np.abs(np.linalg.norm(quarter.point(t), axis=1) - 1)) < 1e-15
+    arc = curves.arc([1, 2, 3], [0, 0, 1], 2.0, [1, 0, 0], 270)
+    q = arc.point(t) - np.array([1, 2, 3])
+    assert np.max(np.abs(np.linalg.norm(q, axis=1) - 2)) < 1e-14
+    assert np.all(np.abs(q[:, 2]) < 1e-15)
+
+
+def teapot_patches():
+    """The teapot's 32 control nets read straight from the scene file."""
+    with open(os.path.join(SCENES, "teapot.toml"), "rb") as f:
+        s = tomllib.load(f)["surface"][0]
+    verts = np.array(s["vertices"], dtype=float)
+    return [verts[np.array(p) - 1].reshape(4, 4, 3) for p in s["patches"]]
+
+
+def test_teapot_scene_has_the_classic_data():
+    nets = teapot_patches()
+    assert len(nets) == 32
+    allpts = np.concatenate([n.reshape(-1, 3) for n in nets])
+    assert np.isclose(allpts[:, 2].max(), 3.15) and np.isclose(allpts[:, 2].min(), 0.0)
+    assert np.isclose(allpts[:, 0].min(), -3.0) and np.isclose(allpts[:, 0].max(), 3.525)

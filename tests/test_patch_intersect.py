@@ -1,0 +1,267 @@
+"""The patch tracer against independent references: direct surface evaluation, a dense
+tessellation traced by a plain numpy intersector, the implicit torus and sphere, exact trims.
+
+Tolerances: hit points within 1e-9 of the scene size of the surface; tessellation agreement
+required for every ray outside a band of twice the tessellation's chordal error around
+silhouettes (rays whose jittered neighbours disagree in the reference are in the band).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+import raytrace
+from conftest import SCENES, scene_text
+from raytrace.patches import bezier, nurbs
+from raytrace.scene.parse import parse_scene_text
+from test_patch_families import bernstein_sum, teapot_patches
+
+RNG = np.random.default_rng(7)
+
+
+def unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def scene(name):
+    return raytrace.prepare(os.path.join(SCENES, f"{name}.toml"))
+
+
+@pytest.fixture(scope="module")
+def teapot():
+    return scene("teapot"), teapot_patches()
+
+
+def teapot_point(nets, k, u, v):
+    return bernstein_sum(nets[k], np.ones((4, 4)), u, v)
+
+
+def test_teapot_hits_lie_on_the_surface_and_never_pass_their_target(teapot):
+    arrays, nets = teapot
+    n = 3000
+    ks = RNG.integers(0, 32, n)
+    uv = RNG.uniform(0, 1, (n, 2))
+    targets = np.array([teapot_point(nets, k, u, v) for k, (u, v) in zip(ks, uv)])
+    origins = RNG.normal(size=(n, 3)) * 6 + np.array([0, 0, 1.5])
+    d = unit(targets - origins)
+    dist = np.linalg.norm(targets - origins, axis=1)
+    hits = raytrace.intersect(arrays, origins, d, 0.0, dist * 1.01)
+    size = 6.5  # the teapot's extent
+    assert hits.hit.all(), f"{np.sum(~hits.hit)} rays missed the point they were aimed at"
+    assert np.all(hits.t <= dist + 1e-9 * size)
+    p = origins + hits.t[:, None] * d
+    on = np.array([teapot_point(nets, k, u, v) for k, (u, v) in zip(hits.patch, hits.uv)])
+    err = np.linalg.norm(on - p, axis=1)
+    assert err.max() < 1e-9 * size, f"worst hit is {err.max():.2e} off the surface"
+    assert np.allclose(np.linalg.norm(hits.normal, axis=1), 1.0)
+
+
+def test_teapot_poles_get_the_limit_normal(teapot):
+    arrays, nets = teapot
+    # lid knob top: patches 20..23 collapse their u = 0 edge to the point (0, 0, 3.15)
+    for u in (0.0, 1e-9, 1e-5):
+        targets = np.array([teapot_point(nets, 20 + k % 4, u, v)
+                            for k, v in enumerate(np.linspace(0.05, 0.95, 12))])
+        origins = targets + np.array([0.3, -0.2, 5.0])
+        hits = raytrace.intersect(arrays, origins, unit(targets - origins), 0.0, 10.0)
+        assert hits.hit.all()
+        assert np.all(np.isfinite(hits.normal)) and np.allclose(
+            np.linalg.norm(hits.normal, axis=1), 1.0)
+        assert np.all(np.abs(hits.normal[:, 2]) > 0.99), hits.normal  # the knob's top is flat
+
+
+def tessellate(nets, n):
+    """Triangles of an n x n grid on every patch (direct evaluation) and the chordal error."""
+    g = np.linspace(0, 1, n + 1)
+    tris = []
+    err = 0.0
+    for net in nets:
+        pts = np.array([[bernstein_sum(net, np.ones((4, 4)), u, v) for v in g] for u in g])
+        a, b, c, d = pts[:-1, :-1], pts[1:, :-1], pts[:-1, 1:], pts[1:, 1:]
+        tris.append(np.stack([a, b, d], axis=-2).reshape(-1, 3, 3))
+        tris.append(np.stack([a, d, c], axis=-2).reshape(-1, 3, 3))
+        mid = (g[:-1] + g[1:]) / 2
+        for u in mid[::3]:
+            for v in mid[::3]:
+                s = bernstein_sum(net, np.ones((4, 4)), u, v)
+                i, j = int(u * n), int(v * n)
+                err = max(err, np.linalg.norm(s - 0.25 * (pts[i, j] + pts[i + 1, j]
+                                                          + pts[i, j + 1] + pts[i + 1, j + 1])))
+    return np.concatenate(tris), err
+
+
+def numpy_hits(tris, origins, dirs):
+    """Nearest Moller-Trumbore hit of each ray on the triangles (inf on a miss)."""
+    v0, e1, e2 = tris[:, 0], tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    out = np.full(len(origins), np.inf)
+    for k in range(0, len(origins), 64):
+        o = origins[k:k + 64, None, :]
+        d = dirs[k:k + 64, None, :]
+        p = np.cross(d, e2[None])
+        det = np.einsum("rtk,tk->rt", p, e1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            s = o - v0[None]
+            u = np.einsum("rtk,rtk->rt", s, p) * inv
+            q = np.cross(s, e1[None])
+            v = np.einsum("rtk,rtk->rt", d, q) * inv
+            t = np.einsum("tk,rtk->rt", e2, q) * inv
+        ok = (np.abs(det) > 1e-14) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        out[k:k + 64] = np.where(ok, t, np.inf).min(axis=1)
+    return out
+
+
+def test_teapot_against_a_dense_tessellation(teapot):
+    """No missed or invented hit outside the silhouette band, over camera rays."""
+    arrays, nets = teapot
+    tris, chord = tessellate(nets, 24)
+    n = 1500
+    cam = np.array([6.5, -9.0, 6.0])
+    look = np.array([0.2, 0.0, 1.3])
+    fwd = unit(look - cam)
+    right = unit(np.cross(fwd, [0, 0, 1.0]))
+    up = np.cross(right, fwd)
+    a, b = RNG.uniform(-0.3, 0.3, (2, n))
+    d = unit(fwd + a[:, None] * right + b[:, None] * up)
+    o = np.tile(cam, (n, 1))
+    ref = numpy_hits(tris, o, d)
+    ours = raytrace.intersect(arrays, o, d, 0.0, 50.0)
+    # the band: jitter each ray sideways by 2x the chordal error; disagreement = in band
+    band = np.zeros(n, dtype=bool)
+    for off in (right, -right, up, -up):
+        band |= np.isfinite(numpy_hits(tris, o + 2 * chord * off, d)) != np.isfinite(ref)
+    mismatch = (np.isfinite(ref) != ours.hit) & ~band
+    assert not mismatch.any(), f"{mismatch.sum()} rays disagree outside the band"
+    both = np.isfinite(ref) & ours.hit & ~band
+    cos = np.abs(np.einsum("ij,ij->i", ours.normal, d))
+    steady = both & (cos > 0.2)
+    assert np.all(np.abs(ours.t[steady] - ref[steady]) < 4 * chord / 0.2)
+    assert band.sum() < 0.1 * n  # the band is thin
+
+
+def random_rays_near(n, radius, centre=(0, 0, 0)):
+    targets = RNG.uniform(-radius, radius, (n, 3)) + np.asarray(centre)
+    origins = unit(RNG.normal(size=(n, 3))) * 4 * radius + np.asarray(centre)
+    return origins, unit(targets - origins)
+
+
+@pytest.mark.parametrize("implicit, nurbs_scene", [
+    ("torus", "torus_revolution"),
+])
+def test_nurbs_torus_agrees_with_the_implicit_torus(implicit, nurbs_scene):
+    a = scene(implicit)
+    b = scene(nurbs_scene)
+    o, d = random_rays_near(4000, 1.5)
+    ha = raytrace.intersect(a, o, d, 0.0, 20.0)
+    hb = raytrace.intersect(b, o, d, 0.0, 20.0)
+    assert np.array_equal(ha.hit, hb.hit), f"{np.sum(ha.hit != hb.hit)} rays disagree"
+    both = ha.hit & hb.hit
+    assert both.sum() > 1000
+    assert np.max(np.abs(ha.t[both] - hb.t[both])) < 1e-9 * 3.0
+    # and the outward normals agree (S_u x S_v of the revolved circle points outwards)
+    assert np.max(np.abs(np.abs(np.einsum("ij,ij->i", ha.normal[both], hb.normal[both])) - 1)) \
+        < 1e-7
+
+
+def test_nurbs_sphere_agrees_with_the_implicit_sphere():
+    text = scene_text('[[surface]]\ntype = "revolution"\nprofile = { type = "arc", center = '
+                      '[0, 0, 0], normal = [0, 1, 0], radius = 1.0, start = [0, 0, -1], '
+                      'angle = 180 }')
+    arrays = raytrace.prepare(parse_scene_text(text))
+    implicit = raytrace.prepare(parse_scene_text(scene_text(
+        '[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"')))
+    o, d = random_rays_near(4000, 1.2)
+    hb = raytrace.intersect(arrays, o, d, 0.0, 20.0)
+    ha = raytrace.intersect(implicit, o, d, 0.0, 20.0)
+    # exact reference: the quadratic's smaller root
+    bq = np.einsum("ij,ij->i", o, d)
+    disc = bq * bq - (np.einsum("ij,ij->i", o, o) - 1)
+    exact_hit = disc > 0
+    t_exact = -bq - np.sqrt(np.maximum(disc, 0))
+    assert np.array_equal(hb.hit, exact_hit) and np.array_equal(ha.hit, exact_hit)
+    assert np.max(np.abs(hb.t[exact_hit] - t_exact[exact_hit])) < 1e-9 * 2
+    assert np.max(np.abs(ha.t[exact_hit] - hb.t[exact_hit])) < 1e-9 * 2
+
+
+def test_pixel_masks_of_nurbs_and_implicit_torus_agree():
+    a = raytrace.render(os.path.join(SCENES, "torus.toml"), 96, 72, 1)
+    b = raytrace.render(os.path.join(SCENES, "torus_revolution.toml"), 96, 72, 1)
+    assert np.array_equal(a["A"] > 0, b["A"] > 0)
+    hit = a["A"] > 0
+    assert np.max(np.abs(a["Z"][hit] - b["Z"][hit])) < 1e-5  # float32 channel
+
+
+def test_seams_of_the_nurbs_torus_are_closed():
+    b = scene("torus_revolution")
+    # rays aimed exactly at the piece boundaries (every 90 degrees around both circles)
+    pts = []
+    for phi in np.arange(4) * math.pi / 2:
+        for theta in np.linspace(0, 2 * math.pi, 24, endpoint=False):
+            r = 1 + 0.4 * math.cos(phi)
+            pts.append([r * math.cos(theta), r * math.sin(theta), 0.4 * math.sin(phi)])
+        for theta in np.arange(4) * math.pi / 2:
+            for phi2 in np.linspace(0, 2 * math.pi, 24, endpoint=False):
+                r = 1 + 0.4 * math.cos(phi2)
+                pts.append([r * math.cos(theta), r * math.sin(theta), 0.4 * math.sin(phi2)])
+    targets = np.array(pts)
+    normals = np.stack([targets[:, 0], targets[:, 1], targets[:, 2]], axis=1)
+    rad = np.hypot(targets[:, 0], targets[:, 1])
+    normals[:, 0] -= targets[:, 0] / rad
+    normals[:, 1] -= targets[:, 1] / rad
+    origins = targets + 2.0 * unit(normals) + 0.3 * unit(RNG.normal(size=targets.shape))
+    d = unit(targets - origins)
+    hits = raytrace.intersect(b, origins, d, 0.0, 10.0)
+    dist = np.linalg.norm(targets - origins, axis=1)
+    assert hits.hit.all()
+    assert np.all(hits.t <= dist + 1e-9)
+
+
+def test_trims_cut_exactly():
+    arrays = scene("trimmed_nurbs")
+    s = arrays.patches
+    # the panel's control net, for de Boor evaluation of the points we aim at
+    import tomllib
+    with open(os.path.join(SCENES, "trimmed_nurbs.toml"), "rb") as f:
+        data = tomllib.load(f)["surface"][0]
+    cp = bezier.homogeneous(np.array(data["control_points"], dtype=float))
+    knots = nurbs.uniform_knots(3, 4)
+    assert s is not None
+
+    def aim(uv):
+        pts = np.array([nurbs.surface_point(cp, knots, knots, 3, 3, u, v) for u, v in uv])
+        o = pts + np.array([0.2, -0.1, 4.0])
+        return o, unit(pts - o), np.linalg.norm(pts - o, axis=1)
+
+    cases = []
+    for eps, inside in ((1e-6, True), (-1e-6, False)):
+        # circular hole: centre (0.3, 0.5), radius 0.2 (outside the hole = on the panel)
+        for a in np.linspace(0, 2 * math.pi, 16, endpoint=False):
+            r = 0.2 + eps
+            cases.append(((0.3 + r * math.cos(a), 0.5 + r * math.sin(a)), inside))
+        # outer border line u = 0.95 (inside = on the panel side)
+        for v in np.linspace(0.2, 0.8, 8):
+            cases.append(((0.95 - eps, v), inside))
+        # the triangle hole's edge from (0.6, 0.25) to (0.85, 0.25)
+        for u in np.linspace(0.65, 0.8, 5):
+            cases.append(((u, 0.25 - eps), inside))
+    uv = np.array([c[0] for c in cases])
+    want = np.array([c[1] for c in cases])
+    o, d, dist = aim(uv)
+    hits = raytrace.intersect(arrays, o, d, 0.0, dist + 1.0)
+    assert np.array_equal(hits.hit, want), np.flatnonzero(hits.hit != want)
+    assert np.max(np.abs(hits.uv[want] - uv[want])) < 1e-9
+
+
+def test_patch_scene_renders_with_uv_and_patch_channels():
+    r = raytrace.render(os.path.join(SCENES, "teapot.toml"), 48, 36, 1)
+    for name in ("uv.U", "uv.V", "id.patch", "curv.K", "curv.H", "diag.undecided"):
+        assert name in r
+    hit = r["A"] > 0
+    assert hit.mean() > 0.15
+    assert np.all(r["id.patch"][hit] >= 0) and np.all(r["id.patch"][~hit] == -1)
+    assert np.all((r["uv.U"][hit] >= 0) & (r["uv.U"][hit] <= 1))
+    assert len(np.unique(r["id.patch"][hit])) > 10
