@@ -13,7 +13,7 @@ from raytrace.scene.model import Scene
 
 
 def _v(p) -> str:
-    return f"<{p[0]!r}, {p[2]!r}, {p[1]!r}>"
+    return f"<{float(p[0])!r}, {float(p[2])!r}, {float(p[1])!r}>"
 
 
 def scene_to_pov(scene: Scene, width: int, height: int) -> str:
@@ -38,20 +38,33 @@ def scene_to_pov(scene: Scene, width: int, height: int) -> str:
             ambient += light.intensity
     out.append(f"global_settings {{ ambient_light rgb <{ambient}, {ambient}, {ambient}> }}")
     for surface in scene.surfaces:
+        m = surface.material
+        color = "<{}, {}, {}>".format(*m.color)
+        finish = (f"finish {{ ambient 1 diffuse {m.diffuse} specular {m.specular} "
+                  f"roughness {1 / max(m.shininess, 1)} }}")
+        if not hasattr(surface, "polynomial"):  # patches: POV-Ray's bicubic_patch (type 1:
+            # a fixed tessellation of 2^4 x 2^4 quads, 512 flat triangles per patch)
+            patches = []
+            for piece in surface.pieces:
+                cp = piece.cp[..., :3] / piece.cp[..., 3:]
+                if cp.shape[:2] != (4, 4):
+                    raise ValueError("POV-Ray's bicubic_patch takes 4 x 4 nets only")
+                pts = ", ".join(_v(cp[i, j]) for i in range(4) for j in range(4))
+                patches.append(f"bicubic_patch {{ type 1 flatness 0 u_steps 4 v_steps 4 "
+                               f"{pts} }}")
+            out.append("union {\n  " + "\n  ".join(patches) + f"\n  pigment {{ color rgb "
+                       f"{color} }}\n  {finish} }}")
+            continue
         poly = surface.polynomial
         terms = ", ".join(f"xyz({i}, {k}, {j}): {float(c.p) / float(c.q)!r}"
                           for (i, j, k), c in zip(poly.monoms(), poly.coeffs()))
-        m = surface.material
         clip = ""
         if surface.clip.kind == "box":
             clip = f"box {{ {_v(surface.clip.lo)}, {_v(surface.clip.hi)} }}"
         elif surface.clip.kind == "sphere":
             clip = f"sphere {{ {_v(surface.clip.lo)}, {surface.clip.radius!r} }}"
         clipping = f"clipped_by {{ {clip} }} bounded_by {{ clipped_by }}" if clip else ""
-        color = "<{}, {}, {}>".format(*m.color)
         out.append(
             f"polynomial {{ {poly.total_degree()}, {terms}\n  sturm {clipping}\n"
-            f"  pigment {{ color rgb {color} }}\n"
-            f"  finish {{ ambient 1 diffuse {m.diffuse} specular {m.specular} "
-            f"roughness {1 / max(m.shininess, 1)} }} }}")
+            f"  pigment {{ color rgb {color} }}\n  {finish} }}")
     return "\n".join(out) + "\n"

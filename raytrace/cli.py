@@ -114,10 +114,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "what its centre ray hits; writes no file")
 
     i = sub.add_parser("info", help="print each surface's degree, terms and factorization",
-                       description="Print the scene's camera, image and, for each surface, its "
-                                   "degree, number of terms, expanded and factored equation "
-                                   "and clip volume.")
+                       description="Print the scene's camera, image and, for each algebraic "
+                                   "surface, its degree, number of terms, expanded and factored "
+                                   "equation and clip volume; for each patch surface its Bezier "
+                                   "pieces and the continuity (G0, G1, G2) where they join.")
     i.add_argument("scene", help="TOML scene file")
+    i.add_argument("-v", "--verbose", action="store_true",
+                   help="list every pair of adjacent patches with its gap, normal angle and "
+                        "curvature jump")
 
     c = sub.add_parser(
         "compare", help="compare two images (OpenImageIO ImageBufAlgo.compare)",
@@ -169,6 +173,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
         "raytrace:compile_seconds": float(result.compile_seconds),
         "raytrace:render_seconds": float(result.render_seconds),
     }
+    if result.legend:  # the colour scale of curvature maps: value shown fully red / blue
+        metadata["raytrace:legend"] = json.dumps(result.legend, sort_keys=True)
     write_exr(output, result, metadata, full_float=args.full_float)
     if args.preview:
         write_png(args.preview, result.rgb)
@@ -177,6 +183,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
         print(f"wrote {output}{extra}: {arrays.width}x{arrays.height}, {arrays.samples} "
               f"sample(s)/pixel, render {result.render_seconds:.2f} s, compile/load "
               f"{result.compile_seconds:.2f} s, {result.threads} thread(s)", file=sys.stderr)
+        for key, value in (result.legend or {}).items():
+            print(f"legend {key}: full red = +{value:.4g}, full blue = -{value:.4g}, white = 0",
+                  file=sys.stderr)
     return EXIT_OK
 
 
@@ -220,6 +229,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"  image {img.width}x{img.height}, {img.samples} sample(s) per pixel")
     print(f"  lights: {', '.join(light.kind for light in scene.lights)}")
     for index, (surface, fz) in enumerate(zip(scene.surfaces, arrays.factorizations)):
+        if fz is None:
+            _info_patches(index, surface, args.verbose)
+            continue
         poly = surface.polynomial
         print(f"surface[{index}]" + (f" {surface.name}" if surface.name else ""))
         print(f"  degree {poly.total_degree()}, {len(poly.monoms())} terms")
@@ -236,6 +248,27 @@ def _cmd_info(args: argparse.Namespace) -> int:
         else:
             print("  clip: none (traced to the camera's far distance)")
     return EXIT_OK
+
+
+def _info_patches(index: int, surface, verbose: bool) -> None:
+    import numpy as np
+
+    from .patches import continuity
+    from .scene.parse_patches import size_of
+
+    degrees = sorted({(p.cp.shape[0] - 1, p.cp.shape[1] - 1) for p in surface.pieces})
+    rational = any(not np.allclose(p.cp[..., 3], p.cp[..., 3].flat[0]) for p in surface.pieces)
+    print(f"surface[{index}]" + (f" {surface.name}" if surface.name else "") +
+          f": {surface.kind}")
+    print(f"  {len(surface.pieces)} {'rational ' if rational else ''}Bezier piece(s) of degree "
+          + ", ".join(f"{m} x {n}" for m, n in degrees))
+    if surface.loops:
+        print(f"  trimmed: {len(surface.loops)} loop(s)")
+    lines = continuity.report(list(surface.pieces), size_of(surface))
+    print(lines[0])
+    if verbose:
+        for line in lines[1:]:
+            print(line)
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:

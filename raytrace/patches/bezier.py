@@ -125,3 +125,52 @@ def product_bernstein(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         for j in range(n + 1):
             out[i + j] += comb(m, i) * comb(n, j) / comb(m + n, i + j) * a[i] * b[j]
     return out
+
+
+def _derivative_net(cp: np.ndarray, axis: int) -> np.ndarray:
+    n = cp.shape[axis] - 1
+    if n == 0:
+        shape = list(cp.shape)
+        shape[axis] = 1
+        return np.zeros(shape)
+    return n * np.diff(cp, axis=axis)
+
+
+def patch_derivatives(cp: np.ndarray, u, v) -> dict[str, np.ndarray]:
+    """Point and first and second derivatives (S, Su, Sv, Suu, Suv, Svv) of the rational
+    patch at (u, v), by the quotient rule on the homogeneous derivative nets."""
+    h = {
+        "": patch_homogeneous(cp, u, v),
+        "u": patch_homogeneous(_derivative_net(cp, 0), u, v),
+        "v": patch_homogeneous(_derivative_net(cp, 1), u, v),
+        "uu": patch_homogeneous(_derivative_net(_derivative_net(cp, 0), 0), u, v),
+        "uv": patch_homogeneous(_derivative_net(_derivative_net(cp, 0), 1), u, v),
+        "vv": patch_homogeneous(_derivative_net(_derivative_net(cp, 1), 1), u, v),
+    }
+    w = {k: a[..., 3:4] for k, a in h.items()}
+    x = {k: a[..., :3] for k, a in h.items()}
+    s = x[""] / w[""]
+    su = (x["u"] - w["u"] * s) / w[""]
+    sv = (x["v"] - w["v"] * s) / w[""]
+    suu = (x["uu"] - 2 * w["u"] * su - w["uu"] * s) / w[""]
+    suv = (x["uv"] - w["u"] * sv - w["v"] * su - w["uv"] * s) / w[""]
+    svv = (x["vv"] - 2 * w["v"] * sv - w["vv"] * s) / w[""]
+    return {"S": s, "Su": su, "Sv": sv, "Suu": suu, "Suv": suv, "Svv": svv}
+
+
+def curvatures(der: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(unit normal Su x Sv, Gaussian K, mean H) from :func:`patch_derivatives`."""
+    n = np.cross(der["Su"], der["Sv"])
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = n / np.where(norm > 0, norm, 1.0)
+    e = np.sum(der["Su"] ** 2, axis=-1)
+    f = np.sum(der["Su"] * der["Sv"], axis=-1)
+    g = np.sum(der["Sv"] ** 2, axis=-1)
+    l_ = np.sum(der["Suu"] * n, axis=-1)
+    m_ = np.sum(der["Suv"] * n, axis=-1)
+    n_ = np.sum(der["Svv"] * n, axis=-1)
+    den = e * g - f * f
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = (l_ * n_ - m_ * m_) / den
+        h = (e * n_ - 2 * f * m_ + g * l_) / (2 * den)
+    return n, k, h

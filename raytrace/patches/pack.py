@@ -78,7 +78,7 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         hull_vertices=mesh.vertices, hull_triangles=mesh.triangles,
         hull_centre=mesh.centre, hull_scale=mesh.scale, scene_scale=float(scene_scale),
         box_frame=mesh.frames, box_nbr_start=mesh.neighbour_start, box_nbr=mesh.neighbours,
-        sub_cone=np.zeros(len(subs)),
+        sub_cone=np.zeros(len(subs)), sub_normal=np.zeros((len(subs), 3)),
         surf_material=np.asarray([s.material for s in surfaces], dtype=np.float64),
         surf_color=np.asarray([s.color for s in surfaces], dtype=np.float64),
         surf_shading=np.asarray([s.shading for s in surfaces], dtype=i64),
@@ -92,4 +92,4 @@ def _measure_cones(arrays: PatchArrays) -> None:
     """Fill ``sub_cone``: the spread of each sub-patch's normals (Numba, once per scene)."""
     from ..tracer import patch_kernels as pk
 
-    pk.normal_cones(pk.patch_tuple(arrays), 6, arrays.sub_cone)
+    pk.normal_cones(pk.patch_tuple(arrays), 6, arrays.sub_cone, arrays.sub_normal)

@@ -504,8 +504,18 @@ def _self_intersects(poly: np.ndarray) -> bool:
         o2 = orient(a[i], b[i], b[j])
         o3 = orient(a[j], b[j], a[i][None])
         o4 = orient(a[j], b[j], b[i][None])
-        if np.any((o1 * o2 < 0) & (o3 * o4 < 0)):
+        collinear = (o1 == 0) & (o2 == 0)
+        cross = (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~collinear
+        if np.any(cross):
             return True
+        if np.any(collinear):  # overlapping collinear pieces also cross
+            k = j[collinear]
+            axis = 0 if abs(b[i][0] - a[i][0]) >= abs(b[i][1] - a[i][1]) else 1
+            lo_i, hi_i = sorted((a[i][axis], b[i][axis]))
+            lo_k = np.minimum(a[k][:, axis], b[k][:, axis])
+            hi_k = np.maximum(a[k][:, axis], b[k][:, axis])
+            if np.any((lo_k < hi_i) & (hi_k > lo_i)):
+                return True
     return False
 
 
@@ -543,6 +553,17 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
     loops = _trims(ctx, t)
     if loops and kind == "triangular":
         raise t.error("trim", "trims apply to rectangular patches, not triangles")
+    if loops and not (isinstance(t.raw("trim"), dict) and "outer" in t.raw("trim")):
+        # holes only: the outer loop is the parameter domain's border (a hair outside it, so
+        # the border itself stays in)
+        dom = np.array([p.domain for p in pieces])
+        u0, u1, v0, v1 = dom[:, 0].min(), dom[:, 1].max(), dom[:, 2].min(), dom[:, 3].max()
+        eps = 1e-9 * max(u1 - u0, v1 - v0)
+        corners = [(u0 - eps, v0 - eps), (u1 + eps, v0 - eps), (u1 + eps, v1 + eps),
+                   (u0 - eps, v1 + eps)]
+        border = [np.array([[a[0], a[1], 1.0], [b[0], b[1], 1.0]])
+                  for a, b in zip(corners, corners[1:] + corners[:1])]
+        loops = [border] + loops
     return ParametricSurface(
         kind=kind, pieces=tuple(pieces), loops=tuple(loops), material=material,
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),

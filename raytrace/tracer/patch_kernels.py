@@ -26,6 +26,7 @@ _MARGIN = config.PATCH_NEWTON_MARGIN
 _FB_DEPTH = config.PATCH_FALLBACK_DEPTH
 _FB_CELLS = config.PATCH_FALLBACK_CELLS
 _NUDGE = config.PATCH_POLE_NUDGE
+_ZERO = 64 * 2.0 ** -52  # rounding allowance of a projected control point, relative
 
 PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
 
@@ -35,7 +36,7 @@ def patch_tuple(p):
     return (p.sub_cp, p.sub_start, p.sub_deg, p.sub_piece, p.sub_dom, p.piece_kind,
             p.piece_domain, p.piece_surface, p.surf_loop_start, p.loop_seg_start,
             p.seg_cp_start, p.seg_cp, p.piece_patch, p.box_frame, p.box_nbr_start, p.box_nbr,
-            p.sub_cone)
+            p.sub_cone, p.sub_normal)
 
 
 @njit(cache=True)
@@ -315,96 +316,120 @@ def _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out):
 
 @njit(cache=True)
 def _extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
-    """cell[0] = control points of the sub-patch restricted to [a0, a1] x [b0, b1]."""
-    c = cell[0]
+    """Control points of the sub-patch restricted to [a0, a1] x [b0, b1], row-major like
+    cp, in the flat view of cell[2] (returned); cell[0] and cell[1] are work space."""
+    c = cell[2].reshape((_MAXD * _MAXD, 4))
+    stride = n + 1
+    for r in range((m + 1) * stride):
+        for k in range(4):
+            c[r, k] = cp[start + r, k]
+    for j in range(n + 1):  # along a: keep [a0, a1] by two de Casteljau splits per column
+        _segment_line(c, m, j, a0, a1, 0, stride, cell[1])
     for i in range(m + 1):
-        for j in range(n + 1):
-            for k in range(4):
-                c[i, j, k] = cp[start + i * (n + 1) + j, k]
-    # along a: keep [a0, a1] by two de Casteljau splits per column
-    for j in range(n + 1):
-        _segment_line(c, m, j, a0, a1, 0, cell[1])
-    for i in range(m + 1):
-        _segment_line(c, n, i, b0, b1, 1, cell[1])
+        _segment_line(c, n, i, b0, b1, 1, stride, cell[1])
+    return c
 
 
 @njit(cache=True)
-def _segment_line(c, deg, fixed, t0, t1, axis, tmp):
-    """Reparameterize one row (axis 1) or column (axis 0) of c to [t0, t1] in place."""
+def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
+    """Reparameterize one column (axis 0) or row (axis 1) of the flat net c to [t0, t1]."""
     line = tmp[0]
     for i in range(deg + 1):
+        r = i * stride + fixed if axis == 0 else fixed * stride + i
         for k in range(4):
-            line[i, k] = c[i, fixed, k] if axis == 0 else c[fixed, i, k]
+            line[i, k] = c[r, k]
     if t1 < 1.0:  # left part of a split at t1
         left = tmp[1]
-        for r in range(deg + 1):
+        for q in range(deg + 1):
             for k in range(4):
-                left[r, k] = line[0, k]
-            for i in range(deg - r):
+                left[q, k] = line[0, k]
+            for i in range(deg - q):
                 for k in range(4):
                     line[i, k] = (1.0 - t1) * line[i, k] + t1 * line[i + 1, k]
         for i in range(deg + 1):
             for k in range(4):
                 line[i, k] = left[i, k]
     if t0 > 0.0:  # right part of a split at t0 / t1
-        s = t0 / t1 if t1 > 0.0 else 0.0
+        sp = t0 / t1 if t1 > 0.0 else 0.0
         right = tmp[1]
-        for r in range(deg + 1):
+        for q in range(deg + 1):
             for k in range(4):
-                right[deg - r, k] = line[deg - r, k]
-            for i in range(deg - r):
+                right[deg - q, k] = line[deg - q, k]
+            for i in range(deg - q):
                 for k in range(4):
-                    line[i, k] = (1.0 - s) * line[i, k] + s * line[i + 1, k]
+                    line[i, k] = (1.0 - sp) * line[i, k] + sp * line[i + 1, k]
         for i in range(deg + 1):
             for k in range(4):
                 line[i, k] = right[i, k]
     for i in range(deg + 1):
+        r = i * stride + fixed if axis == 0 else fixed * stride + i
         for k in range(4):
-            if axis == 0:
-                c[i, fixed, k] = line[i, k]
-            else:
-                c[fixed, i, k] = line[i, k]
+            c[r, k] = line[i, k]
 
 
 @njit(cache=True)
-def _cell_misses(c, m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best):
-    """Whether the cell's control points prove that the ray cannot meet it in (tmin, best)."""
+def points_miss(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+    """Whether control points c[start:start + count] prove that the ray cannot meet their
+    patch (or cell) in (tmin, best).
+
+    Seen along the ray the patch projects into the convex hull of its projected control points
+    (W > 0); the ray is the origin of that plane. It is out if a line through the
+    origin separates it from all of them: tried along the two ray planes, towards the points'
+    centroid and along their minor principal axis (silhouette cells project to thin slivers
+    whose bounding box holds the origin though the sliver does not). And out if every point
+    lies before tmin or beyond best along the ray.
+    """
     pos1 = neg1 = pos2 = neg2 = False
     near = far = False
     do = dx * ox + dy * oy + dz * oz
-    for i in range(m + 1):
-        for j in range(n + 1):
-            x, y, z, w = c[i, j, 0], c[i, j, 1], c[i, j, 2], c[i, j, 3]
-            f1 = ray[0] * x + ray[1] * y + ray[2] * z - ray[3] * w
-            f2 = ray[4] * x + ray[5] * y + ray[6] * z - ray[7] * w
-            tw = dx * x + dy * y + dz * z - do * w
-            pos1 |= f1 >= 0.0
-            neg1 |= f1 <= 0.0
-            pos2 |= f2 >= 0.0
-            neg2 |= f2 <= 0.0
-            near |= tw < best * w
-            far |= tw > tmin * w
-    return not (pos1 and neg1 and pos2 and neg2 and near and far)
-
-
-@njit(cache=True)
-def _net_misses(cp, start, m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best):
-    """_cell_misses for a whole sub-patch, read in place from the flat control points."""
-    pos1 = neg1 = pos2 = neg2 = False
-    near = far = False
-    do = dx * ox + dy * oy + dz * oz
-    for row in range(start, start + (m + 1) * (n + 1)):
-        x, y, z, w = cp[row, 0], cp[row, 1], cp[row, 2], cp[row, 3]
+    sx = sy = sxx = sxy = syy = 0.0
+    for row in range(start, start + count):
+        x, y, z, w = c[row, 0], c[row, 1], c[row, 2], c[row, 3]
         f1 = ray[0] * x + ray[1] * y + ray[2] * z - ray[3] * w
         f2 = ray[4] * x + ray[5] * y + ray[6] * z - ray[7] * w
         tw = dx * x + dy * y + dz * z - do * w
-        pos1 |= f1 >= 0.0
-        neg1 |= f1 <= 0.0
-        pos2 |= f2 >= 0.0
-        neg2 |= f2 <= 0.0
-        near |= tw < best * w
-        far |= tw > tmin * w
-    return not (pos1 and neg1 and pos2 and neg2 and near and far)
+        # rounding: a ray through a control point (a corner on the ray) must not be culled
+        e = _ZERO * (abs(x) + abs(y) + abs(z) + (abs(ray[3]) + abs(ray[7]) + abs(do)) * w)
+        pos1 |= f1 >= -e
+        neg1 |= f1 <= e
+        pos2 |= f2 >= -e
+        neg2 |= f2 <= e
+        near |= tw < best * w + e
+        far |= tw > tmin * w - e
+        g1, g2 = f1 / w, f2 / w
+        sx += g1
+        sy += g2
+        sxx += g1 * g1
+        sxy += g1 * g2
+        syy += g2 * g2
+    if not (pos1 and neg1 and pos2 and neg2 and near and far):
+        return True
+    mx, my = sx / count, sy / count
+    cxx, cxy, cyy = sxx / count - mx * mx, sxy / count - mx * my, syy / count - my * my
+    # minor axis of the 2x2 covariance, oriented towards the centroid
+    half = 0.5 * (cxx - cyy)
+    theta = 0.5 * math.atan2(2.0 * cxy, 2.0 * half) if (cxy != 0.0 or half != 0.0) else 0.0
+    ex, ey = -math.sin(theta), math.cos(theta)
+    if ex * mx + ey * my < 0.0:
+        ex, ey = -ex, -ey
+    for k in range(2):
+        if k == 1:
+            ex, ey = mx, my  # towards the centroid
+        if ex == 0.0 and ey == 0.0:
+            continue
+        separated = True
+        norm = math.sqrt(ex * ex + ey * ey)
+        for row in range(start, start + count):
+            x, y, z, w = c[row, 0], c[row, 1], c[row, 2], c[row, 3]
+            f1 = ray[0] * x + ray[1] * y + ray[2] * z - ray[3] * w
+            f2 = ray[4] * x + ray[5] * y + ray[6] * z - ray[7] * w
+            e = _ZERO * (abs(x) + abs(y) + abs(z) + (abs(ray[3]) + abs(ray[7])) * w)
+            if ex * f1 + ey * f2 <= e * norm:
+                separated = False
+                break
+        if separated:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -449,8 +474,8 @@ def subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin, best, tol, scrat
         a0, a1, b0, b1, depth = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3], \
             stack[top, 4]
         cells += 1
-        _extract_cell(sub_cp, start, m, n, a0, a1, b0, b1, cell)
-        if _cell_misses(cell[0], m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
+        c = _extract_cell(sub_cp, start, m, n, a0, a1, b0, b1, cell)
+        if points_miss(c, 0, (m + 1) * (n + 1), ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
             continue
         if depth >= 2:
             ha, hb = 0.5 * (a1 - a0), 0.5 * (b1 - b0)
@@ -497,7 +522,7 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, ou
     ray = np.empty(8)
     ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
     ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
-    if _net_misses(sub_cp, start, m, n, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+    if points_miss(sub_cp, start, (m + 1) * (n + 1), ray, ox, oy, oz, dx, dy, dz, tmin, best):
         return np.inf, -1.0, -1.0, 0  # the control net proves the ray misses it
     # seed 1: the control point closest to the ray line
     best_d = np.inf
@@ -514,28 +539,46 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, ou
                 sa, sb = i / m, j / n
     lo, hi = -_MARGIN, 1.0 + _MARGIN
     found_t, found_a, found_b = np.inf, -1.0, -1.0
+    graph = _graph_like(pgeo, sub, dx, dy, dz)
     for attempt in range(2):
         a0, b0 = (sa, sb) if attempt == 0 else (0.5, 0.5)
         ok, a, b = newton(sub_cp, start, m, n, a0, b0, lo, hi, lo, hi, ray, tol, basis, out)
         if not ok:
             continue
-        t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out)
-        if t == np.inf:
-            # converged to a point that is no hit (behind, beyond best, trimmed, outside the
-            # piece): the fallback below decides whether a nearer one exists
-            continue
         inside = -1e-9 <= a <= 1.0 + 1e-9 and -1e-9 <= b <= 1.0 + 1e-9
-        if inside and _single_crossing(pgeo, sub, out, dx, dy, dz):
+        t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out)
+        if graph or (inside and _single_crossing(pgeo, sub, out, dx, dy, dz)):
+            # the ray's only crossing of this sub-patch (or, converged outside it, of its
+            # neighbour): a hit if in range and not trimmed, else there is none (e.g. a shadow
+            # ray leaving the surface it starts on)
             return t, a, b, 0
-        # a genuine hit, but the ray may cross this sub-patch nearer too (it is outside the
-        # sub-patch, or the ray runs too close to tangent for one crossing to be certain)
-        found_t, found_a, found_b = t, a, b
-        break
+        if t < np.inf:
+            # a genuine hit, but the ray may cross this sub-patch nearer too (the point is
+            # outside it, or the ray is too close to tangent for one crossing to be certain)
+            found_t, found_a, found_b = t, a, b
+            break
+    if graph and found_t == np.inf:
+        # seen along the ray the sub-patch is a graph over its projection, on which Newton
+        # converges from anywhere: failing from both seeds, the ray does not meet it
+        return np.inf, -1.0, -1.0, 0
     t, a, b, und = subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin,
                                  min(best, found_t), tol, scratch, out)
     if t < found_t:
         return t, a, b, und
     return found_t, found_a, found_b, und
+
+
+@njit(cache=True)
+def _graph_like(pgeo, sub, dx, dy, dz):
+    """Whether every normal of sub-patch ``sub`` is more than a safe angle away from
+    perpendicular to the ray (its centre normal's angle to the ray plus the measured spread of
+    its normals stays below 90 degrees): then the ray meets it at most once, and the
+    projection along the ray is a near-affine map on which Newton cannot lose a crossing."""
+    c = pgeo[17][sub]
+    cos = abs(c[0] * dx + c[1] * dy + c[2] * dz)
+    if not cos > 0.0:
+        return False
+    return math.acos(min(cos, 1.0)) + pgeo[16][sub] < 0.5 * math.pi - 0.1
 
 
 @njit(cache=True)
@@ -627,9 +670,9 @@ def patch_curvature(pgeo, sub, a, b, scratch, out):
 def hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub, best_a, best_b,
               undecided, tol, offset, pgeo, any_hit):
     """For each ray index in ``rays`` that hit hull box ``box[k]`` at ``t_hull[k]``: look for a
-    nearer surface hit in that sub-patch, and in every overlapping box the ray is inside of
-    within the re-cast offset of t_hull (a face Embree may have hidden behind this one); keep
-    the best (one thread, no GIL)."""
+    nearer surface hit in that sub-patch, and in every overlapping box whose exit lies within
+    the re-cast offset of t_hull (a face Embree may have hidden behind this one); keep the
+    best (one thread, no GIL)."""
     scratch = new_patch_scratch()
     out = np.empty((6, 4))
     frames, nbr_start, nbr = pgeo[13], pgeo[14], pgeo[15]
@@ -645,8 +688,11 @@ def hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub, be
             sub = b0
             if q >= nbr_start[b0]:
                 sub = nbr[q]
-                t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, offset)
-                if not (t_in <= th + 2.0 * offset and t_out >= th - 2.0 * offset):
+                t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, 0.0)
+                # a box is lost only if its exit face hides in (th, th + offset], the stretch
+                # the re-cast skips (its entry, if hidden too, is lost with it); a visible
+                # exit reports itself. One offset either side covers float32 rounding.
+                if not (t_in <= t_out and th - offset <= t_out <= th + 2.0 * offset):
                     continue
             t, a, b, und = hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin[r],
                                         best_t[r], tol, scratch, out)
@@ -689,7 +735,7 @@ def sample_curvature(subs, a, b, pgeo, out):
 
 
 @njit(nogil=True, cache=True)
-def normal_cones(pgeo, grid, cone):
+def normal_cones(pgeo, grid, cone, centre):
     """Half-angle of the cone of each sub-patch's normals around its centre normal, from a
     grid x grid sample (the uniqueness test of ``_single_crossing`` uses it, with margin);
     pi/2 where a normal vanishes (poles: no claim is made there)."""
@@ -697,6 +743,7 @@ def normal_cones(pgeo, grid, cone):
     out = np.empty((6, 4))
     for sub in range(pgeo[2].shape[0]):
         cx, cy, cz = patch_normal(pgeo, sub, 0.5, 0.5, scratch, out)
+        centre[sub, 0], centre[sub, 1], centre[sub, 2] = cx, cy, cz
         worst = 0.0
         for i in range(grid + 1):
             for j in range(grid + 1):

@@ -307,5 +307,9 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
         if bar is not None:
             bar.close()
     done = time.perf_counter()
-    legend = {f"surface {s} {'K' if c == 0 else 'H'}": v for (s, c), v in ranges.items()}
+    shown = {int(i): int(m) for i, m in zip(arrays.patches.surf_index,
+                                            arrays.patches.surf_shading)}
+    legend = {f"surface {s} {'Gaussian' if c == 0 else 'mean'} curvature": v
+              for (s, c), v in ranges.items()
+              if shown.get(s) == (SHADE_GAUSSIAN if c == 0 else SHADE_MEAN)}
     return planes, (compiled or done) - start, done - (compiled or done), legend
