@@ -20,7 +20,6 @@ import os
 import platform
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -154,7 +153,8 @@ def main() -> None:
     print(f"{datetime.date.today()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}, raytrace "
           f"{raytrace.__version__}; teapot {w}x{h}, 1 sample per pixel, median of "
-          f"{args.repeat}; first render (compile + render) {first.compile_seconds + first.render_seconds:.1f} s")
+          f"{args.repeat}; first render (compile + render) "
+          f"{first.compile_seconds + first.render_seconds:.1f} s")
     print()
     print("| tracer | what it traces | seconds | camera Mrays/s | time / raytrace |")
     print("| --- | --- | --- | --- | --- |")

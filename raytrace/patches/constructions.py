@@ -16,7 +16,7 @@ from .bezier import (
     power_to_bernstein,
     product_bernstein,
 )
-from .curves import Curve, _circle_segments, lagrange_params, lagrange_power
+from .curves import Curve, _circle_segments, lagrange_power
 from .pack import Piece
 
 

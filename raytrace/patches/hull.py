@@ -25,80 +25,92 @@ _BOX_TRIANGLES = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4]
 TRIANGLES_PER_BOX = 12
 
 
-def flatness(cp: np.ndarray) -> float:
-    """Largest distance of a control point from the bilinear patch of the corners, relative
-    to the sub-patch's diagonal (0 for a bilinear patch)."""
-    p = project(cp)
-    m, n = p.shape[0] - 1, p.shape[1] - 1
-    s = np.linspace(0, 1, m + 1)[:, None, None]
-    t = np.linspace(0, 1, n + 1)[None, :, None]
-    bil = ((1 - s) * (1 - t) * p[0, 0] + s * (1 - t) * p[m, 0] + (1 - s) * t * p[0, n]
-           + s * t * p[m, n])
-    size = np.ptp(p.reshape(-1, 3), axis=0)
-    diag = float(np.linalg.norm(size))
-    if diag == 0.0:
-        return 0.0
-    return float(np.max(np.linalg.norm(p - bil, axis=-1))) / diag
+def refine_all(cps: list[np.ndarray]) -> list[tuple[int, tuple, np.ndarray]]:
+    """Flat sub-patches of every piece: [(piece index, (s0, s1, t0, t1) in the piece's
+    [0, 1]^2, control points)], in piece order and, within a piece, depth-first.
 
-
-def _refine(cp, dom, depth, out):
-    m, n = cp.shape[0] - 1, cp.shape[1] - 1
-    if depth >= config.PATCH_MAX_REFINE or flatness(cp) <= config.PATCH_FLATNESS:
-        out.append((dom, cp))
-        return
-    # split across the direction in which the net bends more (both when comparable)
-    p = project(cp)
-    bend_u = np.max(np.linalg.norm(p[2:] - 2 * p[1:-1] + p[:-2], axis=-1)) if m > 1 else 0.0
-    bend_v = np.max(np.linalg.norm(p[:, 2:] - 2 * p[:, 1:-1] + p[:, :-2], axis=-1)) \
-        if n > 1 else 0.0
-    su = bend_u >= 0.5 * bend_v or n == 1
-    sv = bend_v >= 0.5 * bend_u or m == 1
-    s0, s1, t0, t1 = dom
-    parts = [(cp, dom)]
-    if su:
-        sm = 0.5 * (s0 + s1)
-        new = []
-        for c, (a0, a1, b0, b1) in parts:
-            lo, hi = split(c, 0.5, 0)
-            new += [(lo, (a0, sm, b0, b1)), (hi, (sm, a1, b0, b1))]
-        parts = new
-    if sv:
-        new = []
-        for c, (a0, a1, b0, b1) in parts:
-            bm = 0.5 * (b0 + b1)
-            lo, hi = split(c, 0.5, 1)
-            new += [(lo, (a0, a1, b0, bm)), (hi, (a0, a1, bm, b1))]
-        parts = new
-    for c, d in parts:
-        _refine(c, d, depth + 1, out)
-
-
-def refine(cp: np.ndarray) -> list[tuple[tuple[float, float, float, float], np.ndarray]]:
-    """Flat sub-patches of a piece: [((s0, s1, t0, t1) in the piece's [0,1]^2, control points)]."""
-    out: list = []
-    _refine(np.asarray(cp, dtype=np.float64), (0.0, 1.0, 0.0, 1.0), 0, out)
+    A sub-patch is split at the middle until its :func:`flatness` is at most
+    ``PATCH_FLATNESS`` (or ``PATCH_MAX_REFINE`` levels), across the direction in which its net
+    bends more (both when they are within a factor 2). Vectorized over pieces of one degree."""
+    by_shape: dict[tuple, list[int]] = {}
+    for i, cp in enumerate(cps):
+        by_shape.setdefault(cp.shape, []).append(i)
+    results: dict[int, list] = {i: [] for i in range(len(cps))}
+    for shape, idx in by_shape.items():
+        m, n = shape[0] - 1, shape[1] - 1
+        arr = np.stack([np.asarray(cps[i], dtype=np.float64) for i in idx])
+        dom = np.tile([0.0, 1.0, 0.0, 1.0], (len(idx), 1))
+        owner = np.asarray(idx)
+        # a key per sub-patch (the split choices, 0 = lower half) that sorts like refine's
+        # depth-first order: leaves are never prefixes of each other
+        key: list[tuple] = [()] * len(idx)
+        for depth in range(config.PATCH_MAX_REFINE + 1):
+            p = project(arr)
+            flat = flatness(p, m, n)
+            done = flat <= config.PATCH_FLATNESS
+            if depth == config.PATCH_MAX_REFINE:
+                done[:] = True
+            for k in np.flatnonzero(done):
+                results[int(owner[k])].append((key[k], tuple(dom[k]), arr[k]))
+            keep = ~done
+            if not keep.any():
+                break
+            arr, dom, owner, p = arr[keep], dom[keep], owner[keep], p[keep]
+            key = [key[k] for k in np.flatnonzero(keep)]
+            bend_u = (np.max(np.linalg.norm(p[:, 2:] - 2 * p[:, 1:-1] + p[:, :-2], axis=-1),
+                             axis=(1, 2)) if m > 1 else np.zeros(len(arr)))
+            bend_v = (np.max(np.linalg.norm(p[:, :, 2:] - 2 * p[:, :, 1:-1] + p[:, :, :-2],
+                                            axis=-1), axis=(1, 2)) if n > 1 else
+                      np.zeros(len(arr)))
+            su = (bend_u >= 0.5 * bend_v) | (n == 1)
+            sv = (bend_v >= 0.5 * bend_u) | (m == 1)
+            new_arr, new_dom, new_owner, new_key = [], [], [], []
+            for mask_u, mask_v in ((True, True), (True, False), (False, True)):
+                sel = np.flatnonzero((su == mask_u) & (sv == mask_v))
+                if not sel.size:
+                    continue
+                pieces = [(arr[sel], dom[sel].copy(), [key[k] for k in sel])]
+                for axis, go in ((1, mask_u), (2, mask_v)):
+                    if not go:
+                        continue
+                    nxt = []
+                    lo_col, hi_col = (0, 1) if axis == 1 else (2, 3)
+                    for a, d, kk in pieces:
+                        lo, hi = split(a, 0.5, axis)
+                        mid = 0.5 * (d[:, lo_col] + d[:, hi_col])
+                        dl, dh = d.copy(), d.copy()
+                        dl[:, hi_col], dh[:, lo_col] = mid, mid
+                        nxt += [(lo, dl, [x + (0,) for x in kk]), (hi, dh, [x + (1,) for x in kk])]
+                    pieces = nxt
+                for a, d, kk in pieces:
+                    new_arr.append(a)
+                    new_dom.append(d)
+                    new_owner.append(owner[sel])
+                    new_key += kk
+            arr = np.concatenate(new_arr)
+            dom = np.concatenate(new_dom)
+            owner = np.concatenate(new_owner)
+            key = new_key
+    out = []
+    for i in range(len(cps)):
+        for _, d, c in sorted(results[i], key=lambda r: r[0]):
+            out.append((i, d, c))
     return out
 
 
-def box_frame(cp: np.ndarray, pad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(centre, axes (3 x 3 rows), half extents) of an oriented box holding every projected
-    control point, padded by ``pad``."""
-    pts = project(cp).reshape(-1, 3)
-    centre = pts.mean(axis=0)
-    centred = pts - centre
-    try:
-        _, _, axes = np.linalg.svd(centred, full_matrices=True)
-    except np.linalg.LinAlgError:
-        axes = np.eye(3)
-    local = centred @ axes.T
-    lo = local.min(axis=0) - pad
-    hi = local.max(axis=0) + pad
-    mid = 0.5 * (lo + hi)
-    return centre + mid @ axes, axes, 0.5 * (hi - lo)
-
-
-def box_corners(centre: np.ndarray, axes: np.ndarray, half: np.ndarray) -> np.ndarray:
-    return centre + ((2 * _CORNERS - 1) * half) @ axes
+def flatness(p: np.ndarray, m: int, n: int) -> np.ndarray:
+    """For a stack of projected nets (K, m + 1, n + 1, 3): the largest distance of a control
+    point from the bilinear patch of the corners, relative to the net's diagonal (0 for a
+    bilinear patch)."""
+    s = np.linspace(0, 1, m + 1)[None, :, None, None]
+    t = np.linspace(0, 1, n + 1)[None, None, :, None]
+    c00, c10 = p[:, None, None, 0, 0], p[:, None, None, m, 0]
+    c01, c11 = p[:, None, None, 0, n], p[:, None, None, m, n]
+    bil = (1 - s) * (1 - t) * c00 + s * (1 - t) * c10 + (1 - s) * t * c01 + s * t * c11
+    flatp = p.reshape(len(p), -1, 3)
+    diag = np.linalg.norm(flatp.max(axis=1) - flatp.min(axis=1), axis=-1)
+    dev = np.max(np.linalg.norm(p - bil, axis=-1), axis=(1, 2))
+    return np.where(diag > 0, dev / np.where(diag > 0, diag, 1.0), 0.0)
 
 
 @dataclass
@@ -124,36 +136,45 @@ def hull_mesh(sub_cps: list[np.ndarray]) -> HullMesh:
     centre = 0.5 * (lo + hi)
     scale = max(float(np.max(hi - lo)) / 2, 1e-300)
     pad = config.PATCH_HULL_PAD * scale
-    verts = np.empty((8 * len(sub_cps), 3))
     frames = np.empty((len(sub_cps), 15))
-    for b, c in enumerate(sub_cps):
-        cen, axes, half = box_frame(c, pad)
-        frames[b, 0:3], frames[b, 3:12], frames[b, 12:15] = cen, axes.reshape(-1), half
-        verts[8 * b:8 * b + 8] = box_corners(cen, axes, half)
+    by_shape: dict[tuple, list[int]] = {}
+    for i, c in enumerate(sub_cps):
+        by_shape.setdefault(c.shape, []).append(i)
+    for idx in by_shape.values():  # batched: one SVD call per degree
+        p = project(np.stack([sub_cps[i] for i in idx])).reshape(len(idx), -1, 3)
+        mean = p.mean(axis=1, keepdims=True)
+        centred = p - mean
+        _, _, axes = np.linalg.svd(centred, full_matrices=True)  # (K, 3, 3) rows = axes
+        local = np.einsum("kpj,kaj->kpa", centred, axes)
+        lo = local.min(axis=1) - pad
+        hi = local.max(axis=1) + pad
+        mid = 0.5 * (lo + hi)
+        frames[idx, 0:3] = mean[:, 0] + np.einsum("ka,kaj->kj", mid, axes)
+        frames[idx, 3:12] = axes.reshape(len(idx), 9)
+        frames[idx, 12:15] = 0.5 * (hi - lo)
+    corners = (frames[:, None, 0:3] + np.einsum(
+        "cka,kaj->kcj", (2 * _CORNERS - 1)[:, None, :] * frames[None, :, 12:15],
+        frames[:, 3:12].reshape(-1, 3, 3)))
+    verts = corners.reshape(-1, 3)
     tris = (_BOX_TRIANGLES[None, :, :] + 8 * np.arange(len(sub_cps))[:, None, None])
-    start, nbrs = _overlaps(verts.reshape(-1, 8, 3), 2 * config.PATCH_RECAST_OFFSET * scale)
+    start, nbrs = _overlaps(corners, 2 * config.PATCH_RECAST_OFFSET * scale)
     return HullMesh(((verts - centre) / scale).astype(np.float32),
                     tris.reshape(-1, 3).astype(np.int32), centre, scale, frames, start, nbrs)
 
 
 def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pairs of boxes whose axis-aligned bounds (grown by ``grow``) overlap, as CSR lists."""
+    """Pairs of boxes whose axis-aligned bounds (grown by ``grow``) overlap, as CSR lists
+    (sort and sweep along x, in Numba)."""
+    from ..tracer.patch_kernels import overlap_pairs
+
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
-    order = np.argsort(lo[:, 0], kind="stable")
-    lo_s, hi_s = lo[order], hi[order]
-    lists: list[list[int]] = [[] for _ in range(len(corners))]
-    for k in range(len(order)):
-        end = int(np.searchsorted(lo_s[:, 0], hi_s[k, 0], side="right"))
-        cand = np.arange(k + 1, end)
-        if not cand.size:
-            continue
-        ok = np.all((lo_s[cand, 1:] <= hi_s[k, 1:]) & (hi_s[cand, 1:] >= lo_s[k, 1:]), axis=1)
-        a = int(order[k])
-        for c in order[cand[ok]]:
-            lists[a].append(int(c))
-            lists[int(c)].append(a)
+    order = np.argsort(lo[:, 0], kind="stable").astype(np.int64)
+    a, b = overlap_pairs(lo, hi, order)
+    first = np.concatenate([a, b])
+    second = np.concatenate([b, a])
+    sort = np.lexsort((second, first))
+    first, second = first[sort], second[sort]
     start = np.zeros(len(corners) + 1, dtype=np.int64)
-    start[1:] = np.cumsum([len(x) for x in lists])
-    flat = np.array([c for x in lists for c in sorted(x)], dtype=np.int64)
-    return start, flat
+    np.add.at(start, first + 1, 1)
+    return np.cumsum(start), second.astype(np.int64)

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..arrays import PatchArrays
-from .hull import hull_mesh, refine
+from .hull import hull_mesh, refine_all
 
 AFFINE, TRIANGLE = 0, 1
 
@@ -39,26 +39,27 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
     sub_cp, sub_start, sub_deg, sub_piece, sub_dom, subs = [], [0], [], [], [], []
     piece_kind, piece_domain, piece_surface, piece_patch = [], [], [], []
     surf_loop_start, loop_seg_start, seg_cp_start, seg_cp = [0], [0], [0], []
+    all_pieces = [piece for surface in surfaces for piece in surface.pieces]
+    refined = refine_all([piece.cp for piece in all_pieces])
     for si, surface in enumerate(surfaces):
         for piece in surface.pieces:
-            p = len(piece_kind)
             piece_kind.append(piece.kind)
             piece_domain.append(piece.domain)
             piece_surface.append(si)
             piece_patch.append(piece.patch)
-            for dom, cp in refine(piece.cp):
-                sub_cp.append(cp.reshape(-1, 4))
-                sub_start.append(sub_start[-1] + cp.shape[0] * cp.shape[1])
-                sub_deg.append((cp.shape[0] - 1, cp.shape[1] - 1))
-                sub_piece.append(p)
-                sub_dom.append(dom)
-                subs.append(cp)
         for loop in surface.loops:
             for seg in loop:
                 seg_cp.append(np.asarray(seg, dtype=np.float64))
                 seg_cp_start.append(seg_cp_start[-1] + seg.shape[0])
             loop_seg_start.append(len(seg_cp_start) - 1)
         surf_loop_start.append(len(loop_seg_start) - 1)
+    for p, dom, cp in refined:
+        sub_cp.append(cp.reshape(-1, 4))
+        sub_start.append(sub_start[-1] + cp.shape[0] * cp.shape[1])
+        sub_deg.append((cp.shape[0] - 1, cp.shape[1] - 1))
+        sub_piece.append(p)
+        sub_dom.append(dom)
+        subs.append(cp)
     mesh = hull_mesh(subs)
     i64 = np.int64
     arrays = PatchArrays(

@@ -14,7 +14,6 @@ import numpy as np
 from .. import config
 from ..algebra import factor, polynomial_to_arrays
 from ..arrays import SceneArrays
-from ..patches.pack import PatchSurface, pack
 from ..errors import SceneError
 from ..layout import (
     CAMERA_WIDTH,
@@ -30,7 +29,8 @@ from ..layout import (
     MATERIAL_WIDTH,
     SHADING_MODES,
 )
-from .model import AlgebraicSurface, Camera, ParametricSurface, Scene
+from ..patches.pack import PatchSurface, pack
+from .model import Camera, ParametricSurface, Scene
 from .parse_patches import size_of
 
 CLIP_KINDS = {"none": CLIP_NONE, "box": CLIP_BOX, "sphere": CLIP_SPHERE}

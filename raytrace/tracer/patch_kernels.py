@@ -754,3 +754,31 @@ def normal_cones(pgeo, grid, cone, centre):
                 else:
                     worst = max(worst, math.acos(max(-1.0, min(1.0, c))))
         cone[sub] = min(0.5 * math.pi, 1.5 * worst + 0.02)
+
+
+@njit(cache=True)
+def overlap_pairs(lo, hi, order):
+    """(a, b) index pairs of boxes whose bounds [lo, hi] overlap; ``order`` sorts lo[:, 0]."""
+    count = 0
+    cap = 16 * lo.shape[0] + 16
+    a = np.empty(cap, dtype=np.int64)
+    b = np.empty(cap, dtype=np.int64)
+    for k in range(order.shape[0]):
+        i = order[k]
+        for q in range(k + 1, order.shape[0]):
+            j = order[q]
+            if lo[j, 0] > hi[i, 0]:
+                break
+            if lo[j, 1] <= hi[i, 1] and hi[j, 1] >= lo[i, 1] and lo[j, 2] <= hi[i, 2] \
+                    and hi[j, 2] >= lo[i, 2]:
+                if count == cap:
+                    cap *= 2
+                    a2 = np.empty(cap, dtype=np.int64)
+                    b2 = np.empty(cap, dtype=np.int64)
+                    a2[:count] = a[:count]
+                    b2[:count] = b[:count]
+                    a, b = a2, b2
+                a[count] = i
+                b[count] = j
+                count += 1
+    return a[:count], b[:count]

@@ -15,7 +15,6 @@ import time
 
 import numpy as np
 
-from .. import config
 from ..arrays import SceneArrays
 from ..layout import (
     C_FAR,
