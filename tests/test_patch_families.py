@@ -296,3 +296,39 @@ def test_teapot_scene_has_the_classic_data():
     allpts = np.concatenate([n.reshape(-1, 3) for n in nets])
     assert np.isclose(allpts[:, 2].max(), 3.15) and np.isclose(allpts[:, 2].min(), 0.0)
     assert np.isclose(allpts[:, 0].min(), -3.0) and np.isclose(allpts[:, 0].max(), 3.525)
+
+
+def test_swept_triangle_matches_the_rotation_about_x():
+    """Seed 002's sweep: the frame that turns z onto the tangent of a path in the yz plane is a
+    rotation about x, so the sweep is C(s) + x_l e_x + y_l (0, T_z, -T_y) in closed form."""
+    from raytrace.patches import sweep
+
+    tri = curves.nurbs([[-5, 0, 0], [0, 5, 0], [5, 0, 0], [-5, 0, 0]], 1)
+    path = lambda s: np.stack([0 * s, np.sin(np.pi * s) - 1, 8 * s], -1)  # noqa: E731
+    pieces, err = sweep.sweep(tri, path, 10.0)
+    assert err <= 1e-9 * 10
+    for _ in range(300):
+        u, s = RNG.uniform(0, 1, 2)
+        q = tri.point(u)
+        ty, tz = math.pi * math.cos(math.pi * s), 8.0
+        n = math.hypot(ty, tz)
+        ref = np.array([q[0], math.sin(math.pi * s) - 1 + q[1] * tz / n, 8 * s - q[1] * ty / n])
+        assert np.max(np.abs(pieces_point(pieces, u, s) - ref)) < 2e-8, (u, s)
+
+
+def test_tube_points_are_at_the_radius_around_the_curve():
+    from raytrace.patches import sweep
+
+    curve = curves.nurbs([[0, 0, 0], [1, 2, 0], [2, -1, 1], [3, 0, 2], [4, 1, 0]], 3)
+    r = 0.15
+    pieces, err = sweep.tube(curve, r, 5.0)
+    assert err <= 1e-9 * 5
+    for _ in range(300):
+        u, s = RNG.uniform(0, 1, 2)
+        p = pieces_point(pieces, u, s)
+        c = curve.point(s)
+        h = 1e-6
+        t = curve.point(min(s + h, 1)) - curve.point(max(s - h, 0))
+        t /= np.linalg.norm(t)
+        assert abs(np.linalg.norm(p - c) - r) < 1e-8
+        assert abs((p - c) @ t) < 1e-6

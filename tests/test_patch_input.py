@@ -112,3 +112,11 @@ def test_continuity_classes():
     kink[1:, :, 2] += 0.5  # a fold along the shared edge
     (jt,) = continuity.joints(_two(lo, kink), 1.0)
     assert jt.order == "G0" and jt.angle_degrees > 1
+
+
+def test_bad_sweep_path_expression():
+    text = scene_text('[[surface]]\ntype = "swept"\nprofile = { type = "line", points = '
+                      '[[0, 0, 0], [1, 0, 0]] }\npath = { type = "expression", x = "0", '
+                      'y = "open(s)", z = "s" }')
+    with pytest.raises(SceneError, match=r"surface\[0\]\.path\.y: unknown name 'open'"):
+        parse_scene_text(text, "bad.toml")

@@ -11,9 +11,11 @@ import numpy as np
 
 from .. import config
 from ..algebra import ExpressionError, parse_polynomial
+from ..algebra.numeric import parse_function
 from ..patches import constructions as cons
 from ..patches import curves as cv
 from ..patches import nurbs as nb
+from ..patches import sweep as sw
 from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
 from ..patches.pack import TRIANGLE, Piece
@@ -53,6 +55,8 @@ FAMILY_KEYS = {
     "hermite": ("points", "du", "dv", "twist"),
     "catmull_rom": ("points",),
     "rational": ("x", "y", "z", "w", "s_range", "t_range"),
+    "swept": ("profile", "path"),
+    "tube": ("curve", "radius"),
 }
 
 
@@ -442,12 +446,58 @@ def _rational(ctx, t):
         raise t.error("w", str(exc)) from None
 
 
+def _path(ctx, t, key):
+    """A path: a curve table, or { type = "expression", x = "...", y = "...", z = "..." } in s
+    over [0, 1] (functions of the safe numeric parser)."""
+    data = t.raw(key)
+    if isinstance(data, dict) and data.get("type") == "expression":
+        pt = _Table(ctx, data, t.path + (key,), ("type", "x", "y", "z"))
+        fns = []
+        for axis in "xyz":
+            text = pt.string(axis, "0")
+            try:
+                fns.append(parse_function(text, "s"))
+            except ExpressionError as exc:
+                raise pt.error(axis, str(exc)) from None
+        return sw.expression_path(*fns)
+    return sw.curve_path(parse_curve(ctx, data, t.path + (key,)))
+
+
+def _path_size(path) -> float:
+    pts = path(np.linspace(0.0, 1.0, 257))
+    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), 1e-300))
+
+
+def _swept(ctx, t):
+    profile = _curve_key(ctx, t, "profile")
+    path = _path(ctx, t, "path")
+    try:
+        size = _path_size(path) + max(float(np.abs(s[:, :3] / s[:, 3:]).max())
+                                      for s in profile.segments)
+        pieces, _ = sw.sweep(profile, path, size)
+    except sw.SweepError as exc:
+        raise t.error("path", str(exc)) from None
+    return pieces
+
+
+def _tube(ctx, t):
+    curve = _curve_key(ctx, t, "curve")
+    radius = t.number("radius", minimum=0, exclusive_min=True)
+    path = sw.curve_path(curve)
+    try:
+        pieces, _ = sw.tube(curve, radius, _path_size(path) + radius)
+    except sw.SweepError as exc:
+        raise t.error("curve", str(exc)) from None
+    return pieces
+
+
 FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
             "nurbs": _nurbs, "bspline": lambda c, t: _nurbs(c, t, rational=False),
             "triangular": _triangular, "plane": _plane, "bilinear": _bilinear,
             "ruled": _ruled, "tabulated": _tabulated, "cone": _cone,
             "revolution": _revolution, "coons": _coons, "gordon": _gordon,
-            "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational}
+            "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational,
+            "swept": _swept, "tube": _tube}
 
 
 # -- trims -------------------------------------------------------------------------------------

@@ -1,0 +1,158 @@
+"""Swept surfaces and tubes: a profile carried along a path, kept normal to it.
+
+S(u, s) = C(s) + R(s) Q(u): the profile Q (a curve drawn in its own plane, z = 0 being the
+plane and the local z axis its normal) is turned by the frame R(s), whose third column is the
+path's unit tangent T(s), and moved to the path point C(s). R is the rotation-minimizing frame
+(double reflection, Wang et al. 2008) started from the smallest rotation taking z to T(0); for
+a path in a plane through the profile's x axis, as the seed's triangle swept along
+z = 8s, y = sin(pi s) - 1, that is exactly the rotation about x of the notes' worked example.
+
+Neither a rotation-minimizing frame nor a general path is rational, so C(s) and R(s) are
+interpolated by polynomials (degree 7 at Chebyshev points, on as many equal spans of s as it
+takes) until the surface is within ``SWEEP_TOLERANCE`` of the scene size of the true sweep at
+every check point; the tensor product with the profile's exact Bezier segments is then exact
+for that interpolant. The error reached is reported by `raytrace info`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .bezier import bernstein, power_to_bernstein
+from .curves import Curve, arc
+from .pack import Piece
+
+SWEEP_TOLERANCE = 1e-9  # relative to the surface's size
+_DEGREE = 7
+_MAX_SPANS = 256
+
+PathFn = Callable[[np.ndarray], np.ndarray]  # s in [0, 1] -> points (n, 3)
+
+
+class SweepError(ValueError):
+    """A path or profile a sweep cannot use."""
+
+
+def _tangents(path: PathFn, s: np.ndarray) -> np.ndarray:
+    h = 1e-6
+    lo = np.clip(s - h, 0.0, 1.0)
+    hi = np.clip(s + h, 0.0, 1.0)
+    d = (path(hi) - path(lo)) / (hi - lo)[:, None]
+    norm = np.linalg.norm(d, axis=1)
+    if np.any(norm <= 1e-12 * max(1.0, float(np.abs(path(s)).max()))):
+        raise SweepError("the path stops (zero tangent); it needs a direction everywhere")
+    return d / norm[:, None]
+
+
+def _start_frame(t0: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking z to t0 (a half turn about x when t0 = -z)."""
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, t0)
+    s = np.linalg.norm(axis)
+    c = float(z @ t0)
+    if s < 1e-15:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - c) * kx @ kx
+
+
+def rmf(path: PathFn, s: np.ndarray, steps: int = 4096) -> np.ndarray:
+    """Rotation-minimizing frames (n, 3, 3) at sorted parameters s (columns: r, t x r, t)."""
+    grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, steps + 1), s]))
+    x = path(grid)
+    t = _tangents(path, grid)
+    r = np.empty((len(grid), 3))
+    r[0] = _start_frame(t[0])[:, 0]
+    for i in range(len(grid) - 1):  # double reflection
+        v1 = x[i + 1] - x[i]
+        c1 = v1 @ v1
+        if c1 == 0:
+            r[i + 1] = r[i]
+            continue
+        rl = r[i] - (2 / c1) * (v1 @ r[i]) * v1
+        tl = t[i] - (2 / c1) * (v1 @ t[i]) * v1
+        v2 = t[i + 1] - tl
+        c2 = v2 @ v2
+        r[i + 1] = rl - (2 / c2) * (v2 @ rl) * v2 if c2 > 0 else rl
+    idx = np.searchsorted(grid, s)
+    rr, tt = r[idx], t[idx]
+    rr = rr - np.sum(rr * tt, axis=1, keepdims=True) * tt
+    rr /= np.linalg.norm(rr, axis=1, keepdims=True)
+    return np.stack([rr, np.cross(tt, rr), tt], axis=2)
+
+
+def _span_fit(values: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Bernstein coefficients (degree len(nodes) - 1 on [0, 1]) interpolating values at nodes."""
+    vander = np.vander(nodes, len(nodes), increasing=True)
+    power = np.linalg.solve(vander, values.reshape(len(nodes), -1))
+    return power_to_bernstein(power).reshape((len(nodes),) + values.shape[1:])
+
+
+def sweep(profile: Curve, path: PathFn, size: float) -> tuple[list[Piece], float]:
+    """Pieces of the swept surface and the largest deviation from the true sweep found."""
+    cheb = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_DEGREE + 1) + 0.5) / (_DEGREE + 1))
+    check = (np.arange(4 * _DEGREE) + 0.5) / (4 * _DEGREE)
+    spans = 1
+    while True:
+        edges = np.linspace(0.0, 1.0, spans + 1)
+        nodes = (edges[:-1, None] + np.diff(edges)[:, None] * cheb[None]).ravel()
+        probes = (edges[:-1, None] + np.diff(edges)[:, None] * check[None]).ravel()
+        both = np.concatenate([nodes, probes])
+        order = np.argsort(both)
+        frames = np.empty((len(both), 3, 3))
+        frames[order] = rmf(path, both[order])
+        points = path(both)
+        fn, fp = frames[:len(nodes)], frames[len(nodes):]
+        pn, pp = points[:len(nodes)], points[len(nodes):]
+        # per span: Bernstein coefficients of C(s) and R(s), checked at the probes
+        k = _DEGREE + 1
+        c_fit = [_span_fit(pn[i * k:(i + 1) * k], cheb) for i in range(spans)]
+        r_fit = [_span_fit(fn[i * k:(i + 1) * k], cheb) for i in range(spans)]
+        err = 0.0
+        bc = bernstein(_DEGREE, check)  # (probes per span, degree + 1)
+        reach = max(float(np.abs(seg[:, :3] / seg[:, 3:]).max()) for seg in profile.segments)
+        for i in range(spans):
+            sel = slice(i * len(check), (i + 1) * len(check))
+            c_err = np.abs(bc @ c_fit[i] - pp[sel]).max()
+            r_err = np.abs(np.einsum("pk,kab->pab", bc, r_fit[i]) - fp[sel]).max()
+            err = max(err, c_err + 3 * reach * r_err)
+        if err <= SWEEP_TOLERANCE * size or spans >= _MAX_SPANS:
+            break
+        spans *= 2
+    pieces = []
+    for i in range(spans):
+        for j, seg in enumerate(profile.segments):
+            w = seg[:, 3]
+            q = seg[:, :3] / w[:, None]  # profile control points in the local frame
+            # H_ab = w_a (C_b + R_b q_a), W_ab = w_a
+            pts = c_fit[i][None, :, :] + np.einsum("bxy,ay->abx", r_fit[i], q)
+            cp = np.concatenate([pts * w[:, None, None], np.broadcast_to(
+                w[:, None, None], pts.shape[:2] + (1,))], axis=-1)
+            lo, hi = profile.breaks[j], profile.breaks[j + 1]
+            pieces.append(Piece(cp, (lo, hi, edges[i], edges[i + 1]),
+                                patch=len(pieces)))
+    return pieces, err
+
+
+def curve_path(curve: Curve) -> PathFn:
+    return lambda s: curve.point(np.clip(s, 0.0, 1.0))
+
+
+def tube(curve: Curve, radius: float, size: float) -> tuple[list[Piece], float]:
+    """The tube of the given radius around a curve: a circle swept along it."""
+    circle = arc([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], radius, [1.0, 0.0, 0.0], 360.0)
+    return sweep(circle, curve_path(curve), size)
+
+
+def expression_path(fx: Callable, fy: Callable, fz: Callable) -> PathFn:
+    def path(s):
+        s = np.asarray(s, dtype=np.float64)
+        out = np.stack([np.broadcast_to(f(s), s.shape) for f in (fx, fy, fz)], axis=-1)
+        if not np.all(np.isfinite(out)):
+            raise SweepError("the path is not finite everywhere on s in [0, 1]")
+        return out
+    return path
+
