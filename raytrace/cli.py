@@ -262,6 +262,7 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
           f": {surface.kind}")
     print(f"  {len(surface.pieces)} {'rational ' if rational else ''}Bezier piece(s) of degree "
           + ", ".join(f"{m} x {n}" for m, n in degrees))
+    print(f"  representation: {surface.note}")
     if surface.loops:
         print(f"  trimmed: {len(surface.loops)} loop(s)")
     lines = continuity.report(list(surface.pieces), size_of(surface))

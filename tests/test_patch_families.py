@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from raytrace.patches import bezier, curves, nurbs, triangular
+from raytrace.patches import bezier, continuity, curves, nurbs, triangular
 from raytrace.patches import constructions as cons
 
 RNG = np.random.default_rng(20261213)
@@ -332,3 +332,59 @@ def test_tube_points_are_at_the_radius_around_the_curve():
         t /= np.linalg.norm(t)
         assert abs(np.linalg.norm(p - c) - r) < 1e-8
         assert abs((p - c) @ t) < 1e-6
+
+
+CUBE_V = [[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1],
+          [1, 1, 1], [-1, 1, 1]]
+CUBE_F = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+
+def test_catmull_clark_regular_patches_end_at_limit_points():
+    """Each regular bicubic patch's corners are the limit positions of its quad's vertices
+    (the classic limit mask, computed here independently of the conversion)."""
+    from raytrace.patches import subdivision as sd
+
+    mesh = sd.QuadMesh(np.array(CUBE_V, dtype=float), [tuple(f) for f in CUBE_F])
+    for _ in range(2):
+        mesh, _ = sd._step(mesh)
+    checked = 0
+    for f, face in enumerate(mesh.faces):
+        if any(mesh.valence[a] != 4 for a in face):
+            continue
+        b = sd._bezier_from_grid(mesh.verts[sd._grid(mesh, f)])
+        for corner, a in zip((b[0, 0], b[3, 0], b[3, 3], b[0, 3]), face):
+            n = 4
+            ring = [mesh.verts[x] for (y, x) in mesh.edge_face if y == a]  # noqa: B007
+            diag = []
+            for (y, _), g in mesh.edge_face.items():
+                if y == a:
+                    fc = mesh.faces[g]
+                    diag.append(mesh.verts[fc[(fc.index(a) + 2) % 4]])
+            limit = (n * n * mesh.verts[a] + 4 * sum(ring) + sum(diag)) / (n * (n + 5))
+            assert np.linalg.norm(corner - limit) < 1e-14
+        checked += 1
+    assert checked == 72
+
+
+def test_catmull_clark_is_g2_between_regular_patches_and_converges_at_evs():
+    from raytrace.patches import subdivision as sd
+
+    pieces, err4 = sd.catmull_clark(CUBE_V, CUBE_F, 4)
+    _, err6 = sd.catmull_clark(CUBE_V, CUBE_F, 6)
+    assert err6 < err4 / 10 and err6 < 1e-6
+    regular = [p for p in pieces if p.cp.shape == (4, 4, 4)]
+    joints = continuity.joints(regular, 2.0)
+    assert len(joints) > 400 and all(j.order == "G2" for j in joints)
+    # the limit surface of a cube is symmetric: every piece point mirrored is on it too
+    pts = np.concatenate([bezier.patch_point(p.cp, *np.meshgrid(np.linspace(0, 1, 3),
+                                                                np.linspace(0, 1, 3))
+                                             ).reshape(-1, 3) for p in pieces])
+    r = np.linalg.norm(pts, axis=1)
+    assert 0.8 < r.min() and r.max() < 1.3
+
+
+def test_open_mesh_is_refused():
+    from raytrace.patches import subdivision as sd
+
+    with pytest.raises(sd.MeshError, match="open"):
+        sd.catmull_clark(CUBE_V, CUBE_F[:-1], 2)

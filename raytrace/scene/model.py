@@ -96,6 +96,7 @@ class ParametricSurface:
     name: str = ""
     front: str = "positive"  # "positive": the side S_u x S_v points to is the front
     shading: str = "phong"  # or "zebra", "isophotes", "gaussian", "mean"
+    note: str = "exact"  # how the Bezier pieces represent the surface (sweeps: to what error)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from ..algebra.numeric import parse_function
 from ..patches import constructions as cons
 from ..patches import curves as cv
 from ..patches import nurbs as nb
+from ..patches import subdivision
 from ..patches import sweep as sw
 from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
@@ -56,6 +57,7 @@ FAMILY_KEYS = {
     "catmull_rom": ("points",),
     "rational": ("x", "y", "z", "w", "s_range", "t_range"),
     "swept": ("profile", "path"),
+    "catmull_clark": ("vertices", "faces", "index_base", "levels"),
     "tube": ("curve", "radius"),
 }
 
@@ -474,10 +476,10 @@ def _swept(ctx, t):
     try:
         size = _path_size(path) + max(float(np.abs(s[:, :3] / s[:, 3:]).max())
                                       for s in profile.segments)
-        pieces, _ = sw.sweep(profile, path, size)
+        pieces, error = sw.sweep(profile, path, size)
     except sw.SweepError as exc:
         raise t.error("path", str(exc)) from None
-    return pieces
+    return pieces, f"path and frame interpolated: within {error:.2g} of the true sweep"
 
 
 def _tube(ctx, t):
@@ -485,10 +487,39 @@ def _tube(ctx, t):
     radius = t.number("radius", minimum=0, exclusive_min=True)
     path = sw.curve_path(curve)
     try:
-        pieces, _ = sw.tube(curve, radius, _path_size(path) + radius)
+        pieces, error = sw.tube(curve, radius, _path_size(path) + radius)
     except sw.SweepError as exc:
         raise t.error("curve", str(exc)) from None
-    return pieces
+    return pieces, f"frame interpolated: within {error:.2g} of the true tube"
+
+
+def _catmull_clark(ctx, t):
+    verts = _array(t, "vertices", 1, 3)
+    base = t.integer("index_base", 0, minimum=0, maximum=1)
+    levels = t.integer("levels", 4, minimum=0, maximum=10)
+    faces = t.raw("faces")
+    if not isinstance(faces, list) or not faces:
+        raise t.error("faces", "must be a list of faces, each a list of vertex indices")
+    out = []
+    for k, face in enumerate(faces):
+        sub = ("faces", k)
+        if not isinstance(face, list) or len(face) < 3:
+            raise t.error(sub, f"a face lists at least 3 vertex indices, not {_type_name(face)}")
+        for i, v in enumerate(face):
+            if isinstance(v, bool) or not isinstance(v, int) or not \
+                    base <= v < len(verts) + base:
+                raise t.error(sub + (i,), f"vertex index must be a whole number from {base} "
+                                          f"to {len(verts) - 1 + base}, not {v!r}")
+        if len(set(face)) != len(face):
+            raise t.error(sub, "a face repeats a vertex")
+        out.append([v - base for v in face])
+    try:
+        pieces, error = subdivision.catmull_clark(verts, out, levels)
+    except subdivision.MeshError as exc:
+        raise t.error("faces", str(exc)) from None
+    return pieces, (f"exact bicubic patches; the quads left at extraordinary vertices after "
+                    f"{levels} local levels are bilinear, within {error:.2g} of the limit "
+                    f"surface")
 
 
 FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
@@ -497,7 +528,7 @@ FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _hei
             "ruled": _ruled, "tabulated": _tabulated, "cone": _cone,
             "revolution": _revolution, "coons": _coons, "gordon": _gordon,
             "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational,
-            "swept": _swept, "tube": _tube}
+            "swept": _swept, "tube": _tube, "catmull_clark": _catmull_clark}
 
 
 # -- trims -------------------------------------------------------------------------------------
@@ -593,6 +624,9 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         pieces = FAMILIES[kind](ctx, t)
     except cons.ConstructionError as exc:
         raise t.error((), str(exc)) from None
+    note = "exact"
+    if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error)
+        pieces, note = pieces
     for p in pieces:
         if not np.all(np.isfinite(p.cp)):
             raise t.error((), "the surface's control points overflow double precision; "
@@ -618,7 +652,7 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         kind=kind, pieces=tuple(pieces), loops=tuple(loops), material=material,
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
-        shading=t.string("shading", "phong", choices=SHADINGS))
+        shading=t.string("shading", "phong", choices=SHADINGS), note=note)
 
 
 def size_of(surface: ParametricSurface) -> float:

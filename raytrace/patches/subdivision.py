@@ -1,0 +1,228 @@
+"""Catmull-Clark subdivision surfaces (closed polygon meshes): the limit surface.
+
+After two Catmull-Clark steps every face is a quad and every extraordinary vertex (valence
+other than 4) is isolated. A quad whose four corners have valence 4 is, in the limit, exactly
+the uniform bicubic B-spline patch of its 4 x 4 neighbourhood: converted exactly to Bezier.
+The quads touching an extraordinary vertex are subdivided further, locally (only a few rings
+of faces around each such vertex are kept per level): at each level the three children that
+do not touch it are regular and emitted exactly, the one that does is refined again. After
+``levels`` extra levels the remaining tiny quads (n around a vertex of valence n) are filled
+by bilinear patches through the limit positions of their corners; the largest distance found
+between such a patch's centre and the limit surface there (the limit position of the centre
+after one more step) is the stated error, reported by `raytrace info` (Stam's exact
+evaluation would not give Bezier pieces for the intersector).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bezier import homogeneous
+from .pack import Piece
+
+_BSPLINE_TO_BEZIER = np.array([[1, 4, 1, 0], [0, 4, 2, 0], [0, 2, 4, 0], [0, 1, 4, 1]]) / 6.0
+_RINGS = 4  # rings of faces kept around each extraordinary vertex per level
+
+
+class MeshError(ValueError):
+    """A mesh the Catmull-Clark construction cannot use (the message says why)."""
+
+
+class QuadMesh:
+    def __init__(self, verts: np.ndarray, faces: list[tuple[int, ...]]) -> None:
+        self.verts = verts
+        self.faces = faces
+        self.edge_face: dict[tuple[int, int], int] = {}  # directed edge -> face
+        for f, face in enumerate(faces):
+            for i, a in enumerate(face):
+                b = face[(i + 1) % len(face)]
+                if (a, b) in self.edge_face:
+                    raise MeshError(f"edge {a}-{b} is used twice in the same direction: "
+                                    "faces must be oriented consistently, each edge shared "
+                                    "by exactly two faces")
+                self.edge_face[(a, b)] = f
+        self.valence = np.zeros(len(verts), dtype=np.int64)
+        for a, _ in self.edge_face:
+            self.valence[a] += 1
+
+    def boundary(self) -> list[tuple[int, int]]:
+        return [(a, b) for (a, b) in self.edge_face if (b, a) not in self.edge_face]
+
+
+def _step(mesh: QuadMesh, complete: set[int] | None = None):
+    """One Catmull-Clark step. Returns (new mesh, children: face -> list of (corner vertex,
+    child face index)). Points whose stencil leaves the mesh (a local patch of faces) are
+    computed from what is there and must not be used."""
+    v, faces = mesh.verts, mesh.faces
+    fpts = np.array([v[list(f)].mean(axis=0) for f in faces])
+    new_verts = list(fpts)
+    edge_index: dict[tuple[int, int], int] = {}
+    for (a, b), f in mesh.edge_face.items():
+        key = (min(a, b), max(a, b))
+        if key in edge_index:
+            continue
+        g = mesh.edge_face.get((b, a))
+        if g is None:
+            pt = 0.5 * (v[a] + v[b])
+        else:
+            pt = 0.25 * (v[a] + v[b] + fpts[f] + fpts[g])
+        edge_index[key] = len(new_verts)
+        new_verts.append(pt)
+    # vertex points: (F + 2R + (n - 3) P) / n
+    nv = len(v)
+    fsum = np.zeros((nv, 3))
+    fcount = np.zeros(nv)
+    for f, face in enumerate(faces):
+        for a in face:
+            fsum[a] += fpts[f]
+            fcount[a] += 1
+    rsum = np.zeros((nv, 3))
+    rcount = np.zeros(nv)
+    for (a, b) in edge_index:
+        mid = 0.5 * (v[a] + v[b])
+        rsum[a] += mid
+        rsum[b] += mid
+        rcount[a] += 1
+        rcount[b] += 1
+    vert_index = {}
+    for a in range(nv):
+        if fcount[a] == 0:
+            continue
+        n = rcount[a]
+        pt = (fsum[a] / fcount[a] + 2 * rsum[a] / rcount[a] + (n - 3) * v[a]) / n
+        vert_index[a] = len(new_verts)
+        new_verts.append(pt)
+    new_faces = []
+    children: dict[int, list[tuple[int, int]]] = {}
+    for f, face in enumerate(faces):
+        k = len(face)
+        for i, a in enumerate(face):
+            nxt, prv = face[(i + 1) % k], face[i - 1]
+            quad = (vert_index[a], edge_index[(min(a, nxt), max(a, nxt))], f,
+                    edge_index[(min(a, prv), max(a, prv))])
+            children.setdefault(f, []).append((a, len(new_faces)))
+            new_faces.append(quad)
+    return QuadMesh(np.array(new_verts), new_faces), children
+
+
+def _grid(mesh: QuadMesh, f: int) -> np.ndarray | None:
+    """The 4 x 4 vertex grid around quad f (all corners of valence 4), or None."""
+    v0, v1, v2, v3 = mesh.faces[f]
+    g = np.full((4, 4), -1, dtype=np.int64)
+    g[1, 1], g[2, 1], g[2, 2], g[1, 2] = v0, v1, v2, v3
+
+    def across(a, b):  # the face on the other side of directed edge a -> b: [b, a, p, q]
+        h = mesh.edge_face.get((b, a))
+        if h is None or len(mesh.faces[h]) != 4:
+            return None
+        face = mesh.faces[h]
+        i = face.index(b)
+        return face[(i + 2) % 4], face[(i + 3) % 4]  # p (next to a), q (next to b)
+
+    sides = [((v0, v1), (1, 0), (2, 0)), ((v1, v2), (3, 1), (3, 2)),
+             ((v2, v3), (2, 3), (1, 3)), ((v3, v0), (0, 2), (0, 1))]
+    for (a, b), pa, pb in sides:
+        r = across(a, b)
+        if r is None:
+            return None
+        g[pa], g[pb] = r
+    corners = [((1, 0), (1, 1), (0, 0)), ((3, 1), (2, 1), (3, 0)),
+               ((2, 3), (2, 2), (3, 3)), ((0, 2), (1, 2), (0, 3))]
+    for edge_from, centre, target in corners:
+        r = across(g[centre], g[edge_from])  # the diagonal face at that corner
+        if r is None:
+            return None
+        g[target] = r[1]  # [edge_from, centre, next to centre, the corner]
+    return g
+
+
+def _bezier_from_grid(points: np.ndarray) -> np.ndarray:
+    m = _BSPLINE_TO_BEZIER
+    return np.einsum("ai,bj,ijk->abk", m, m, points)
+
+
+def _limit_position(mesh: QuadMesh, a: int) -> np.ndarray:
+    """Limit point of vertex a: (n^2 P + 4 sum(edge neighbours) + sum(diagonals)) / (n (n+5))."""
+    n = int(mesh.valence[a])
+    edge_sum = np.zeros(3)
+    diag_sum = np.zeros(3)
+    for (x, _), f in mesh.edge_face.items():
+        if x != a:
+            continue
+        face = mesh.faces[f]
+        i = face.index(a)
+        edge_sum += mesh.verts[face[(i + 1) % 4]]
+        diag_sum += mesh.verts[face[(i + 2) % 4]]
+    return (n * n * mesh.verts[a] + 4 * edge_sum + diag_sum) / (n * (n + 5))
+
+
+def _local(mesh: QuadMesh, seeds: set[int], rings: int) -> QuadMesh:
+    """The faces within ``rings`` rings of the given vertices, as a mesh of its own."""
+    vert_faces: dict[int, list[int]] = {}
+    for f, face in enumerate(mesh.faces):
+        for a in face:
+            vert_faces.setdefault(a, []).append(f)
+    keep: set[int] = set()
+    frontier = set(seeds)
+    for _ in range(rings):
+        new = {f for a in frontier for f in vert_faces.get(a, [])} - keep
+        keep |= new
+        frontier = {a for f in new for a in mesh.faces[f]}
+    order = sorted(keep)
+    return QuadMesh(mesh.verts, [mesh.faces[f] for f in order])
+
+
+def catmull_clark(verts, faces, levels: int) -> tuple[list[Piece], float]:
+    """Bezier pieces of the limit surface and the stated error near extraordinary vertices."""
+    mesh = QuadMesh(np.asarray(verts, dtype=np.float64), [tuple(f) for f in faces])
+    if mesh.boundary():
+        a, b = mesh.boundary()[0]
+        raise MeshError(f"the mesh is open (edge {a}-{b} has one face); Catmull-Clark "
+                        "surfaces are supported for closed meshes")
+    for _ in range(2):
+        mesh, _ = _step(mesh)
+    pieces: list[Piece] = []
+    irregular = []
+    for f, face in enumerate(mesh.faces):
+        g = _grid(mesh, f) if all(mesh.valence[a] == 4 for a in face) else None
+        if g is None:
+            irregular.append(f)
+        else:
+            pieces.append(Piece(homogeneous(_bezier_from_grid(mesh.verts[g])),
+                                patch=len(pieces)))
+    evs = {a for a in range(len(mesh.verts)) if mesh.valence[a] != 4}
+    error = 0.0
+    for level in range(levels + 1):
+        if not irregular:
+            break
+        local = _local(mesh, evs, _RINGS)
+        index = {face: i for i, face in enumerate(local.faces)}
+        wanted = [index[mesh.faces[f]] for f in irregular]
+        if level == levels:
+            nxt, _ = _step(local)
+            for f in wanted:
+                face = local.faces[f]
+                corners = [_limit_position(local, a) for a in face]
+                p00, p10, p11, p01 = corners
+                cp = homogeneous(np.array([[p00, p01], [p10, p11]]))
+                pieces.append(Piece(cp, patch=len(pieces)))
+                # the face point's child vertex is regular: its limit position is on the
+                # surface at the face's centre; compare with the bilinear patch's centre
+                exact = _limit_position(nxt, f)  # face points come first in the next mesh
+                error = max(error, float(np.linalg.norm(exact - 0.25 * sum(corners))))
+            break
+        nxt, children = _step(local)
+        new_irregular = []
+        for f in wanted:
+            for corner, child in children[f]:
+                if local.valence[corner] != 4:
+                    new_irregular.append(child)
+                    continue
+                g = _grid(nxt, child)
+                if g is None:
+                    raise MeshError("internal: a regular child quad lacks its neighbourhood")
+                pieces.append(Piece(homogeneous(_bezier_from_grid(nxt.verts[g])),
+                                    patch=len(pieces)))
+        evs = {nxt.faces[c][0] for c in new_irregular}  # a child quad starts at its corner
+        mesh, irregular = nxt, new_irregular
+    return pieces, error
