@@ -272,7 +272,7 @@ def _bezier_mesh(ctx, t):
 
 
 def _height_field(ctx, t):
-    h = _array(t, "heights", 1, None)
+    h = _array(t, "heights", 2, None)
     if h.shape[0] < 2 or h.shape[1] < 2:
         raise t.error("heights", "needs at least a 2 x 2 grid of heights")
     return cons.height_field(h, _range(t, "x_range", [0.0, 1.0]),
