@@ -164,13 +164,17 @@ def hull_mesh(sub_cps: list[np.ndarray]) -> HullMesh:
 
 def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]:
     """Pairs of boxes whose axis-aligned bounds (grown by ``grow``) overlap, as CSR lists
-    (sort and sweep along x, in Numba)."""
+    (a uniform grid of twice the median box size, in Numba)."""
     from ..tracer.patch_kernels import overlap_pairs
 
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
-    order = np.argsort(lo[:, 0], kind="stable").astype(np.int64)
-    a, b = overlap_pairs(lo, hi, order)
+    size = np.median(np.max(hi - lo, axis=1))
+    extent = float(np.max(hi.max(axis=0) - lo.min(axis=0)))
+    cell = max(2.0 * size, extent / 2.0 ** 20, 1e-300)  # keys stay within 21 bits per axis
+    a, b = overlap_pairs(lo, hi, cell)
+    pairs = np.unique(np.stack([a, b], axis=1), axis=0) if len(a) else np.zeros((0, 2), int)
+    a, b = pairs[:, 0], pairs[:, 1]
     first = np.concatenate([a, b])
     second = np.concatenate([b, a])
     sort = np.lexsort((second, first))

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
@@ -734,14 +734,14 @@ def sample_curvature(subs, a, b, pgeo, out):
         out[k, 0], out[k, 1] = kg, km
 
 
-@njit(nogil=True, cache=True)
+@njit(parallel=True, cache=True)
 def normal_cones(pgeo, grid, cone, centre):
     """Half-angle of the cone of each sub-patch's normals around its centre normal, from a
     grid x grid sample (the uniqueness test of ``_single_crossing`` uses it, with margin);
     pi/2 where a normal vanishes (poles: no claim is made there)."""
-    scratch = new_patch_scratch()
-    out = np.empty((6, 4))
-    for sub in range(pgeo[2].shape[0]):
+    for sub in prange(pgeo[2].shape[0]):
+        scratch = new_patch_scratch()
+        out = np.empty((6, 4))
         cx, cy, cz = patch_normal(pgeo, sub, 0.5, 0.5, scratch, out)
         centre[sub, 0], centre[sub, 1], centre[sub, 2] = cx, cy, cz
         worst = 0.0
@@ -757,28 +757,65 @@ def normal_cones(pgeo, grid, cone, centre):
 
 
 @njit(cache=True)
-def overlap_pairs(lo, hi, order):
-    """(a, b) index pairs of boxes whose bounds [lo, hi] overlap; ``order`` sorts lo[:, 0]."""
+def overlap_pairs(lo, hi, cell):
+    """(a, b) index pairs (a < b) of boxes whose bounds [lo, hi] overlap, found through a
+    uniform grid of the given cell size (each box listed in every cell it touches), so the work
+    grows with the number of boxes, not with their square."""
+    n = lo.shape[0]
+    base = np.empty(3)
+    for k in range(3):
+        base[k] = lo[:, k].min()
+    # cells of each box
     count = 0
-    cap = 16 * lo.shape[0] + 16
-    a = np.empty(cap, dtype=np.int64)
-    b = np.empty(cap, dtype=np.int64)
-    for k in range(order.shape[0]):
-        i = order[k]
-        for q in range(k + 1, order.shape[0]):
-            j = order[q]
-            if lo[j, 0] > hi[i, 0]:
-                break
-            if lo[j, 1] <= hi[i, 1] and hi[j, 1] >= lo[i, 1] and lo[j, 2] <= hi[i, 2] \
-                    and hi[j, 2] >= lo[i, 2]:
-                if count == cap:
-                    cap *= 2
-                    a2 = np.empty(cap, dtype=np.int64)
-                    b2 = np.empty(cap, dtype=np.int64)
-                    a2[:count] = a[:count]
-                    b2[:count] = b[:count]
-                    a, b = a2, b2
-                a[count] = i
-                b[count] = j
-                count += 1
-    return a[:count], b[:count]
+    for i in range(n):
+        c = 1
+        for k in range(3):
+            c *= int((hi[i, k] - base[k]) / cell) - int((lo[i, k] - base[k]) / cell) + 1
+        count += c
+    keys = np.empty(count, dtype=np.int64)
+    owner = np.empty(count, dtype=np.int64)
+    q = 0
+    for i in range(n):
+        a0 = int((lo[i, 0] - base[0]) / cell)
+        a1 = int((hi[i, 0] - base[0]) / cell)
+        b0 = int((lo[i, 1] - base[1]) / cell)
+        b1 = int((hi[i, 1] - base[1]) / cell)
+        c0 = int((lo[i, 2] - base[2]) / cell)
+        c1 = int((hi[i, 2] - base[2]) / cell)
+        for x in range(a0, a1 + 1):
+            for y in range(b0, b1 + 1):
+                for z in range(c0, c1 + 1):
+                    keys[q] = (x * 2097152 + y) * 2097152 + z
+                    owner[q] = i
+                    q += 1
+    order = np.argsort(keys, kind="mergesort")
+    keys = keys[order]
+    owner = owner[order]
+    cap = 16 * n + 16
+    pa = np.empty(cap, dtype=np.int64)
+    pb = np.empty(cap, dtype=np.int64)
+    m = 0
+    start = 0
+    while start < count:
+        end = start
+        while end < count and keys[end] == keys[start]:
+            end += 1
+        for u in range(start, end):
+            i = owner[u]
+            for v in range(u + 1, end):
+                j = owner[v]
+                if lo[j, 0] <= hi[i, 0] and hi[j, 0] >= lo[i, 0] and lo[j, 1] <= hi[i, 1] \
+                        and hi[j, 1] >= lo[i, 1] and lo[j, 2] <= hi[i, 2] \
+                        and hi[j, 2] >= lo[i, 2]:
+                    if m == cap:
+                        cap *= 2
+                        a2 = np.empty(cap, dtype=np.int64)
+                        b2 = np.empty(cap, dtype=np.int64)
+                        a2[:m] = pa[:m]
+                        b2[:m] = pb[:m]
+                        pa, pb = a2, b2
+                    pa[m] = min(i, j)
+                    pb[m] = max(i, j)
+                    m += 1
+        start = end
+    return pa[:m], pb[:m]
