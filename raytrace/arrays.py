@@ -47,6 +47,19 @@ class SceneArrays:
 
 
 @dataclass
+class SectionArrays:
+    """What colours a section: its function's distinct factors as term tables, colours."""
+
+    factors: list  # [(exps int64 (T, 3), coefs float64 (T,))], normalized
+    sign_exps: np.ndarray  # the whole function (its sign picks the colour)
+    sign_coefs: np.ndarray
+    positive: np.ndarray
+    negative: np.ndarray
+    line: np.ndarray
+    width: float  # pixels
+
+
+@dataclass
 class PatchArrays:
     """All patches of a scene as flat arrays: flat sub-patches (the unit the intersector and
     the hull boxes work on), the pieces they were cut from, trim loops, and the hull mesh."""
@@ -78,6 +91,7 @@ class PatchArrays:
     surf_color: np.ndarray  # float64 (NS, COLOR_WIDTH)
     surf_shading: np.ndarray  # int64 (NS,): layout.SHADE_*
     surf_index: np.ndarray  # int64 (NS,): the surface's index in the scene (id.surface)
+    sections: dict = field(default_factory=dict)  # patch surface -> SectionArrays
 
     @property
     def count(self) -> int:

@@ -23,5 +23,6 @@ CLIP_WIDTH = 6
 
 # shading modes of patch surfaces (analysis views)
 SHADE_PHONG, SHADE_ZEBRA, SHADE_ISOPHOTES, SHADE_GAUSSIAN, SHADE_MEAN = 0, 1, 2, 3, 4
+SHADE_SECTION = 5  # a section plane coloured by the sign of its function, zero curve drawn
 SHADING_MODES = {"phong": SHADE_PHONG, "zebra": SHADE_ZEBRA, "isophotes": SHADE_ISOPHOTES,
-                 "gaussian": SHADE_GAUSSIAN, "mean": SHADE_MEAN}
+                 "gaussian": SHADE_GAUSSIAN, "mean": SHADE_MEAN, "section": SHADE_SECTION}

@@ -32,6 +32,7 @@ class PatchSurface:
     color: np.ndarray = None
     shading: int = 0
     index: int = 0  # the surface's index in the scene
+    section: object = None  # SectionArrays of a section plane
 
 
 def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
@@ -84,6 +85,7 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         surf_color=np.asarray([s.color for s in surfaces], dtype=np.float64),
         surf_shading=np.asarray([s.shading for s in surfaces], dtype=i64),
         surf_index=np.asarray([s.index for s in surfaces], dtype=i64),
+        sections={i: s.section for i, s in enumerate(surfaces) if s.section is not None},
     )
     _measure_cones(arrays)
     return arrays

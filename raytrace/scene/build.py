@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import config
 from ..algebra import factor, polynomial_to_arrays
-from ..arrays import SceneArrays
+from ..arrays import SceneArrays, SectionArrays
 from ..errors import SceneError
 from ..layout import (
     CAMERA_WIDTH,
@@ -202,6 +202,21 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
     )
 
 
+def _section_arrays(section) -> SectionArrays:
+    def table(poly):
+        exps, coefs = polynomial_to_arrays(poly)
+        return exps.astype(np.int64), coefs / np.abs(coefs).max()
+
+    fz = factor(section.polynomial)
+    exps, coefs = polynomial_to_arrays(section.polynomial)
+    return SectionArrays(factors=[table(f) for f, _ in fz.factors],
+                         sign_exps=exps.astype(np.int64),
+                         sign_coefs=coefs / np.abs(coefs).max(),
+                         positive=np.array(section.positive_color),
+                         negative=np.array(section.negative_color),
+                         line=np.array(section.line_color), width=section.line_width)
+
+
 def _patch_surface(surface: ParametricSurface, index: int, front: float) -> PatchSurface:
     mat = surface.material
     back = mat.back_color if mat.back_color is not None else tuple(0.55 * v for v in mat.color)
@@ -209,4 +224,5 @@ def _patch_surface(surface: ParametricSurface, index: int, front: float) -> Patc
         pieces=list(surface.pieces), loops=[list(loop) for loop in surface.loops],
         material=np.array([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front]),
         color=np.array(list(mat.color) + list(back)),
-        shading=SHADING_MODES[surface.shading], index=index)
+        shading=SHADING_MODES[surface.shading], index=index,
+        section=_section_arrays(surface.section) if surface.section is not None else None)

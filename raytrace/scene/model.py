@@ -84,6 +84,17 @@ class AlgebraicSurface:
 
 
 @dataclass(frozen=True)
+class Section:
+    """A plane rectangle coloured by the sign of a polynomial, its zero curve drawn."""
+
+    polynomial: Polynomial
+    positive_color: Vec3
+    negative_color: Vec3
+    line_color: Vec3
+    line_width: float  # pixels
+
+
+@dataclass(frozen=True)
 class ParametricSurface:
     """A patch surface of any family, already converted to rational Bezier pieces
     (``raytrace.patches.pack.Piece``) with its trim loops in the (u, v) domain."""
@@ -97,6 +108,7 @@ class ParametricSurface:
     front: str = "positive"  # "positive": the side S_u x S_v points to is the front
     shading: str = "phong"  # or "zebra", "isophotes", "gaussian", "mean"
     note: str = "exact"  # how the Bezier pieces represent the surface (sweeps: to what error)
+    section: Section | None = None  # for type = "section": what colours the plane
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from ..patches import sweep as sw
 from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
 from ..patches.pack import TRIANGLE, Piece
-from .model import ParametricSurface
+from .model import ParametricSurface, Section
 from .parse import _check_number, _Context, _Table, _type_name
 
 #: Keys every patch surface accepts, besides its family's own.
@@ -58,6 +58,8 @@ FAMILY_KEYS = {
     "rational": ("x", "y", "z", "w", "s_range", "t_range"),
     "swept": ("profile", "path"),
     "catmull_clark": ("vertices", "faces", "index_base", "levels"),
+    "section": ("equation", "center", "normal", "up", "size", "positive_color",
+                "negative_color", "line_color", "line_width"),
     "tube": ("curve", "radius"),
 }
 
@@ -522,13 +524,51 @@ def _catmull_clark(ctx, t):
                     f"surface")
 
 
+def _section_plane(ctx, t):
+    centre = np.array(t.vec3("center", [0.0, 0.0, 0.0]))
+    normal = np.array(t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True))
+    normal /= np.linalg.norm(normal)
+    up = np.array(t.vec3("up", [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [0.0, 0.0, 1.0],
+                         nonzero=True))
+    up = up - (up @ normal) * normal
+    if np.linalg.norm(up) <= 1e-9:
+        raise t.error("up", "is parallel to the normal; give a direction in the plane")
+    up /= np.linalg.norm(up)
+    right = np.cross(up, normal)
+    size = _array(t, "size", 1, None, value=t.raw("size", [4.0, 4.0]))
+    if size.shape != (2,) or np.any(size <= 0):
+        raise t.error("size", "must be [width, height], both positive")
+    w, h = size / 2
+    corners = [centre - w * right - h * up, centre + w * right - h * up,
+               centre - w * right + h * up, centre + w * right + h * up]
+    return cons.bilinear(*corners)
+
+
+def _section_data(t):
+    text = t.string("equation")
+    try:
+        poly = parse_polynomial(text)
+    except ExpressionError as exc:
+        raise t.error("equation", str(exc)) from None
+    if poly.is_constant():
+        raise t.error("equation", "is constant: its sign colours nothing and it has no zero "
+                                  "curve")
+    return Section(polynomial=poly,
+                   positive_color=t.color("positive_color", [0.85, 0.55, 0.3]),
+                   negative_color=t.color("negative_color", [0.3, 0.5, 0.85]),
+                   line_color=t.color("line_color", [0.02, 0.02, 0.02]),
+                   line_width=t.number("line_width", 2.0, minimum=0, maximum=100,
+                                       exclusive_min=True))
+
+
 FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
             "nurbs": _nurbs, "bspline": lambda c, t: _nurbs(c, t, rational=False),
             "triangular": _triangular, "plane": _plane, "bilinear": _bilinear,
             "ruled": _ruled, "tabulated": _tabulated, "cone": _cone,
             "revolution": _revolution, "coons": _coons, "gordon": _gordon,
             "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational,
-            "swept": _swept, "tube": _tube, "catmull_clark": _catmull_clark}
+            "swept": _swept, "tube": _tube, "catmull_clark": _catmull_clark,
+            "section": _section_plane}
 
 
 # -- trims -------------------------------------------------------------------------------------
@@ -652,7 +692,9 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         kind=kind, pieces=tuple(pieces), loops=tuple(loops), material=material,
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
-        shading=t.string("shading", "phong", choices=SHADINGS), note=note)
+        shading=("section" if kind == "section" else
+                 t.string("shading", "phong", choices=SHADINGS)), note=note,
+        section=_section_data(t) if kind == "section" else None)
 
 
 def size_of(surface: ParametricSurface) -> float:

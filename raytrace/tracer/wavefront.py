@@ -33,6 +33,7 @@ from ..layout import (
     SHADE_ISOPHOTES,
     SHADE_MEAN,
     SHADE_PHONG,
+    SHADE_SECTION,
     SHADE_ZEBRA,
 )
 from . import kernels
@@ -60,6 +61,7 @@ class HitBatch:
         self.patch = np.full(n, -1, dtype=np.int64)
         self.curvature = np.zeros((n, 2))
         self.undecided = np.zeros(n)
+        self.psurf = np.full(n, -1, dtype=np.int64)  # index among the patch surfaces
 
     @property
     def hit(self) -> np.ndarray:
@@ -98,6 +100,7 @@ def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, direc
         out.patch[won] = patch[won]
         out.curvature[won] = curvature[won]
         out.undecided = hits.undecided.astype(np.float64)
+        out.psurf[won] = ps
     return out
 
 
@@ -140,6 +143,10 @@ def shade_hits(arrays: SceneArrays, tracer: PatchTracer | None, h: HitBatch, ori
     color = np.where(front[:, None], h.color[hit, K_FRONT:K_FRONT + 3],
                      h.color[hit, K_BACK:K_BACK + 3])
     ns = np.where(facing[:, None], nrm, -nrm)
+    mode = h.shading[hit]
+    line = None
+    if np.any(mode == SHADE_SECTION):
+        color, line = _section_colors(arrays, h, hit, p, mode == SHADE_SECTION, color)
     out = np.zeros((hit.size, 3))
     far = arrays.camera[C_FAR]
     for kind, ld in zip(arrays.light_kind, arrays.light_data):
@@ -172,12 +179,62 @@ def shade_hits(arrays: SceneArrays, tracer: PatchTracer | None, h: HitBatch, ori
         kd = mat[:, M_DIFFUSE] * ndl
         term = (kd[:, None] * color + spec[:, None]) * light_rgb
         out += np.where(lit[:, None], term, 0.0)
-    mode = h.shading[hit]
-    if np.any(mode != SHADE_PHONG):
+    if np.any((mode != SHADE_PHONG) & (mode != SHADE_SECTION)):
         out = _analysis(out, mode, ns, d, color, h.curvature[hit], arrays, curvature_range,
                         h.surface[hit])
+    if line is not None:  # the zero curve over the lit section, unlit and antialiased
+        coverage, line_rgb = line
+        out = out * (1 - coverage[:, None]) + line_rgb * coverage[:, None]
     rgb[hit] = out
     return rgb
+
+
+def _poly_value_grad(exps: np.ndarray, coefs: np.ndarray, p: np.ndarray):
+    """Value and gradient of sum c x^i y^j z^k at points p (n, 3)."""
+    powers = p[:, None, :] ** exps[None, :, :]  # (n, T, 3)
+    value = np.prod(powers, axis=2) @ coefs
+    grad = np.empty_like(p)
+    for k in range(3):
+        e = exps.copy()
+        e[:, k] = np.maximum(e[:, k] - 1, 0)
+        pk = p[:, None, :] ** e[None, :, :]
+        grad[:, k] = np.prod(pk, axis=2) @ (coefs * exps[:, k])
+    return value, grad
+
+
+def _section_colors(arrays: SceneArrays, h: HitBatch, hit: np.ndarray, p: np.ndarray,
+                    is_section: np.ndarray, color: np.ndarray):
+    """Section hits: the colour of the sign of f at the point, and the zero curve's coverage
+    of the pixel from the distance estimate |g| / |grad g| of the nearest factor g, against
+    the pixel's footprint at that distance (a line of constant width in pixels)."""
+    from ..layout import C_ORTHO_HALF, C_PROJECTION, C_TAN_HALF
+
+    color = color.copy()
+    coverage = np.zeros(hit.size)
+    line_rgb = np.zeros((hit.size, 3))
+    cam = arrays.camera
+    if cam[C_PROJECTION] == 0.0:
+        footprint = 2.0 * h.t[hit] * cam[C_TAN_HALF] / arrays.height
+    else:
+        footprint = np.full(hit.size, 2.0 * cam[C_ORTHO_HALF] / arrays.height)
+    ps = h.psurf[hit]
+    for index, sec in arrays.patches.sections.items():
+        sel = np.flatnonzero(is_section & (ps == index))
+        if not sel.size:
+            continue
+        q = p[sel]
+        value, _ = _poly_value_grad(sec.sign_exps, sec.sign_coefs, q)
+        color[sel] = np.where((value > 0)[:, None], sec.positive, sec.negative)
+        dist = np.full(sel.size, np.inf)
+        for exps, coefs in sec.factors:
+            g, grad = _poly_value_grad(exps, coefs, q)
+            norm = np.linalg.norm(grad, axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dist = np.minimum(dist, np.where(norm > 0, np.abs(g) / norm, np.inf))
+        half = 0.5 * sec.width
+        coverage[sel] = np.clip(half + 0.5 - dist / footprint[sel], 0.0, 1.0)
+        line_rgb[sel] = sec.line
+    return color, (coverage, line_rgb)
 
 
 def _analysis(out, mode, ns, d, color, curvature, arrays, curvature_range, surface):
