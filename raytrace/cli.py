@@ -235,6 +235,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
         poly = surface.polynomial
         print(f"surface[{index}]" + (f" {surface.name}" if surface.name else ""))
         print(f"  degree {poly.total_degree()}, {len(poly.monoms())} terms")
+        if surface.construction:
+            print(f"  {surface.construction}")
         print(f"  expanded: {poly} = 0")
         print(f"  factored: {fz.format()} = 0")
         factors = ", ".join(f"degree {f.total_degree()}" + (f" (multiplicity {m})" if m > 1

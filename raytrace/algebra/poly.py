@@ -46,18 +46,24 @@ def coefficient_fraction(c: flint.fmpq) -> Fraction:
     return Fraction(int(c.p), int(c.q))
 
 
-def polynomial_to_arrays(poly: Polynomial) -> tuple[np.ndarray, np.ndarray]:
+def polynomial_to_arrays(poly: Polynomial, normalized: bool = False
+                         ) -> tuple[np.ndarray, np.ndarray]:
     """Exponents (n x 3, int64) and float64 coefficients, sorted by (i, j, k) descending.
 
-    The order is the one the nested-Horner composition kernel expects. Raises OverflowError when
-    a coefficient does not fit in a double.
+    The order is the one the nested-Horner composition kernel expects. With ``normalized`` the
+    coefficients are first divided, exactly, by the largest in magnitude (so integers of
+    hundreds of digits, as interpolation can produce, still round to doubles). Raises
+    OverflowError when a coefficient does not fit in a double.
     """
     items = sorted(zip(poly.monoms(), poly.coeffs()), reverse=True)
     exps = np.array([m for m, _ in items], dtype=np.int64).reshape(-1, 3)
     coefs = np.empty(len(items), dtype=np.float64)
-    for n, (_, c) in enumerate(items):
-        value = float(coefficient_fraction(c))  # correctly rounded; raises OverflowError
-        coefs[n] = value
+    fractions = [coefficient_fraction(c) for _, c in items]
+    if normalized and fractions:
+        big = max(abs(f) for f in fractions)
+        fractions = [f / big for f in fractions]
+    for n, f in enumerate(fractions):
+        coefs[n] = float(f)  # correctly rounded; raises OverflowError
     return exps, coefs
 
 

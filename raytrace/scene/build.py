@@ -135,7 +135,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         factorizations.append(fz)
         for f, m in fz.factors:
             try:
-                exps, coefs = polynomial_to_arrays(f)
+                exps, coefs = polynomial_to_arrays(f, normalized=True)
             except OverflowError:
                 raise SceneError("a coefficient is too large for double precision (above "
                                  "1.8e308); rescale the equation", surface.loc.path,
@@ -204,14 +204,14 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
 
 def _section_arrays(section) -> SectionArrays:
     def table(poly):
-        exps, coefs = polynomial_to_arrays(poly)
-        return exps.astype(np.int64), coefs / np.abs(coefs).max()
+        exps, coefs = polynomial_to_arrays(poly, normalized=True)
+        return exps.astype(np.int64), coefs
 
     fz = factor(section.polynomial)
-    exps, coefs = polynomial_to_arrays(section.polynomial)
+    exps, coefs = polynomial_to_arrays(section.polynomial, normalized=True)
     return SectionArrays(factors=[table(f) for f, _ in fz.factors],
                          sign_exps=exps.astype(np.int64),
-                         sign_coefs=coefs / np.abs(coefs).max(),
+                         sign_coefs=coefs,
                          positive=np.array(section.positive_color),
                          negative=np.array(section.negative_color),
                          line=np.array(section.line_color), width=section.line_width)

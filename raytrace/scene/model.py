@@ -81,6 +81,7 @@ class AlgebraicSurface:
     loc: FileLoc
     name: str = ""
     front: str = "positive"  # which side of f = 0 is the front: "positive" (f > 0) or "negative"
+    construction: str = ""  # how the equation was computed (interpolated surfaces)
 
 
 @dataclass(frozen=True)

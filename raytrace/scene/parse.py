@@ -355,7 +355,9 @@ def _surface(ctx: _Context, data: Any, index: int):
     from . import parse_patches  # (imports this module: a cycle at load time otherwise)
 
     kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
-        "type", choices=("algebraic",) + tuple(parse_patches.FAMILIES))
+        "type", choices=("algebraic", "interpolated") + tuple(parse_patches.FAMILIES))
+    if kind == "interpolated":
+        return _interpolated(ctx, data, path)
     if kind != "algebraic":
         t = _Table(ctx, data, path, parse_patches.COMMON_KEYS + parse_patches.FAMILY_KEYS[kind])
         return parse_patches.parse_patch_surface(ctx, t, kind, _material(t))
@@ -386,6 +388,68 @@ def _surface(ctx: _Context, data: Any, index: int):
         polynomial=poly, source=source, clip=_clip(ctx, t), material=_material(t),
         loc=ctx.loc(path + (field,)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")))
+
+
+_INTERPOLATED_KEYS = tuple(k for k in _SURFACE_KEYS if k not in ("equation", "coefficients")) \
+    + ("degree", "basis", "points", "curves")
+
+
+def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+    """A surface computed from the points (and curves, by Bezout's count) it must contain."""
+    from ..algebra.interpolate import InterpolationError, curve_points, interpolate, \
+        monomial_basis
+    from .parse_patches import parse_curve
+
+    t = _Table(ctx, data, path, _INTERPOLATED_KEYS)
+    if t.has("basis"):
+        raw = t.raw("basis")
+        if not isinstance(raw, list) or not raw:
+            raise t.error("basis", "must be a list of polynomials, e.g. [\"x^2 + y^2 + z^2\", "
+                                   "\"x\", \"y\", \"z\", \"1\"]")
+        basis = []
+        for i, text in enumerate(raw):
+            if not isinstance(text, str):
+                raise t.error(("basis", i), f"must be a string, not {_type_name(text)}")
+            try:
+                basis.append(parse_polynomial(text))
+            except ExpressionError as exc:
+                raise t.error(("basis", i), str(exc)) from None
+        degree = max(b.total_degree() for b in basis)
+    else:
+        degree = t.integer("degree", minimum=1, maximum=min(config.MAX_DEGREE, 12))
+        basis = monomial_basis(degree)
+    points = []
+    for i, p in enumerate(t.raw("points", [])):
+        vec = _check_vec3(t, ("points", i), p)
+        points.append(tuple(Fraction(v) for v in vec))
+    curves = t.raw("curves", [])
+    if not isinstance(curves, list):
+        raise t.error("curves", "must be a list of curve tables")
+    for i, c in enumerate(curves):
+        curve = parse_curve(ctx, c, path + ("curves", i))
+        if len(curve.segments) != 1:
+            raise t.error(("curves", i), "an interpolated curve must be one algebraic piece "
+                                         "(a line, Bezier, Lagrange, Hermite or single-span "
+                                         "curve, or an arc of at most 90 degrees)")
+        m = curve.segments[0].shape[0] - 1
+        # Bezout: a degree-m curve meets a degree-n surface in m n points unless it lies on it
+        for q in curve_points(curve.segments[0], m * degree + 1):
+            if q not in points:  # points shared by curves count once
+                points.append(q)
+    try:
+        result = interpolate(points, basis)
+    except InterpolationError as exc:
+        raise t.error("points" if t.has("points") else "curves", str(exc)) from None
+    poly = result.polynomial
+    note = (f"interpolated: {len(points)} points, {result.conditions} independent conditions on "
+            f"{len(basis)} coefficients, null space of dimension {result.nullity}"
+            + (" (not unique: the first basis vector is drawn)" if result.nullity > 1 else "")
+            + f"; largest residual {result.residual:.1e}")
+    return AlgebraicSurface(
+        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
+        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        construction=note)
 
 
 def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
