@@ -396,8 +396,7 @@ _INTERPOLATED_KEYS = tuple(k for k in _SURFACE_KEYS if k not in ("equation", "co
 
 def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
     """A surface computed from the points (and curves, by Bezout's count) it must contain."""
-    from ..algebra.interpolate import InterpolationError, curve_points, interpolate, \
-        monomial_basis
+    from ..algebra.interpolate import InterpolationError, curve_points, interpolate, monomial_basis
     from .parse_patches import parse_curve
 
     t = _Table(ctx, data, path, _INTERPOLATED_KEYS)
