@@ -331,6 +331,21 @@ def _extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
 
 
 @njit(cache=True)
+def _keep_part(line, deg, t, left, work):
+    """de Casteljau at t on line[0..deg] in place, keeping the part before t (left) or after."""
+    for q in range(deg + 1):
+        edge = 0 if left else deg - q
+        for k in range(4):
+            work[q if left else deg - q, k] = line[edge, k]
+        for i in range(deg - q):
+            for k in range(4):
+                line[i, k] = (1.0 - t) * line[i, k] + t * line[i + 1, k]
+    for i in range(deg + 1):
+        for k in range(4):
+            line[i, k] = work[i, k]
+
+
+@njit(cache=True)
 def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
     """Reparameterize one column (axis 0) or row (axis 1) of the flat net c to [t0, t1]."""
     line = tmp[0]
@@ -338,29 +353,10 @@ def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
         r = i * stride + fixed if axis == 0 else fixed * stride + i
         for k in range(4):
             line[i, k] = c[r, k]
-    if t1 < 1.0:  # left part of a split at t1
-        left = tmp[1]
-        for q in range(deg + 1):
-            for k in range(4):
-                left[q, k] = line[0, k]
-            for i in range(deg - q):
-                for k in range(4):
-                    line[i, k] = (1.0 - t1) * line[i, k] + t1 * line[i + 1, k]
-        for i in range(deg + 1):
-            for k in range(4):
-                line[i, k] = left[i, k]
-    if t0 > 0.0:  # right part of a split at t0 / t1
-        sp = t0 / t1 if t1 > 0.0 else 0.0
-        right = tmp[1]
-        for q in range(deg + 1):
-            for k in range(4):
-                right[deg - q, k] = line[deg - q, k]
-            for i in range(deg - q):
-                for k in range(4):
-                    line[i, k] = (1.0 - sp) * line[i, k] + sp * line[i + 1, k]
-        for i in range(deg + 1):
-            for k in range(4):
-                line[i, k] = right[i, k]
+    if t1 < 1.0:
+        _keep_part(line, deg, t1, True, tmp[1])  # [0, t1]
+    if t0 > 0.0:
+        _keep_part(line, deg, t0 / t1 if t1 > 0.0 else 0.0, False, tmp[1])  # then [t0, t1]
     for i in range(deg + 1):
         r = i * stride + fixed if axis == 0 else fixed * stride + i
         for k in range(4):

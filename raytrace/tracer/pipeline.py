@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 
@@ -43,6 +44,20 @@ def set_threads(threads: int | None) -> int:
     return threads
 
 
+@contextlib.contextmanager
+def progress_bar(rows: int, enabled: bool):
+    """A tqdm bar over ``rows`` on a terminal (nothing otherwise); yields ``advance(n)``."""
+    bar = None
+    if enabled and sys.stderr.isatty():
+        from tqdm import tqdm
+        bar = tqdm(total=rows, unit="row", desc="render", leave=False, file=sys.stderr)
+    try:
+        yield (bar.update if bar is not None else (lambda n: None))
+    finally:
+        if bar is not None:
+            bar.close()
+
+
 def render_arrays(arrays: SceneArrays, threads: int | None = None,
                   progress: bool = False) -> RenderResult:
     """Render every pixel of ``arrays``; the result does not depend on ``threads``."""
@@ -64,19 +79,11 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     kernels.render_rows(0, 0, *args)  # compiles (or loads from cache) without rendering
     compiled = time.perf_counter()
 
-    bar = None
-    if progress and sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=h, unit="row", desc="render", leave=False, file=sys.stderr)
-    try:
+    with progress_bar(h, progress) as advance:
         for row0 in range(0, h, config.ROWS_PER_BLOCK):
             nrows = min(config.ROWS_PER_BLOCK, h - row0)
             kernels.render_rows(row0, nrows, *args)
-            if bar is not None:
-                bar.update(nrows)
-    finally:
-        if bar is not None:
-            bar.close()
+            advance(nrows)
     done = time.perf_counter()
 
     result = RenderResult()

@@ -10,7 +10,6 @@ algebraic surfaces only keep the fused per-pixel kernel (``pipeline.render_rows`
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
@@ -38,6 +37,7 @@ from ..layout import (
 )
 from . import kernels
 from .patch_walk import PatchTracer
+from .pipeline import progress_bar
 
 #: Extra channels of renders with patches.
 PATCH_CHANNELS = ("uv.U", "uv.V", "id.patch", "curv.K", "curv.H", "diag.undecided")
@@ -311,11 +311,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
     extra = samples if samples > 1 else 0
     compiled = None
-    bar = None
-    if progress and sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=h, unit="row", desc="render", leave=False, file=sys.stderr)
-    try:
+    with progress_bar(h, progress) as advance:
         for row0 in range(0, h, rows_per_block):
             nrows = min(rows_per_block, h - row0)
             npix = nrows * w
@@ -357,11 +353,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
             for k, name in enumerate("RGB"):
                 put(name, rgb[:, k])
             put("A", alpha)
-            if bar is not None:
-                bar.update(nrows)
-    finally:
-        if bar is not None:
-            bar.close()
+            advance(nrows)
     done = time.perf_counter()
     shown = {int(i): int(m) for i, m in zip(arrays.patches.surf_index,
                                             arrays.patches.surf_shading)}
