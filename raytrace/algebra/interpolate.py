@@ -108,11 +108,12 @@ def _residual(poly: Polynomial, points) -> float:
 
 def curve_points(segment, count: int) -> list[tuple[Fraction, Fraction, Fraction]]:
     """``count`` exact points of a rational Bezier segment ((deg + 1, 4) homogeneous floats) at
-    the parameters k / (count + 1), by de Casteljau over the rationals."""
+    the parameters k / (count - 1), ends included (so curves that share an end share that
+    point exactly and it counts once), by de Casteljau over the rationals."""
     cp = [[Fraction(float(v)) for v in row] for row in segment]
     out = []
-    for k in range(1, count + 1):
-        t = Fraction(k, count + 1)
+    for k in range(count):
+        t = Fraction(k, max(count - 1, 1))
         pts = [row[:] for row in cp]
         n = len(pts) - 1
         for r in range(1, n + 1):
