@@ -111,12 +111,6 @@ def power_to_bernstein(coefs: np.ndarray) -> np.ndarray:
     return out
 
 
-def tensor_from_curves(rows: list[np.ndarray]) -> np.ndarray:
-    """Stack curves (rows along u) after raising them to a common degree -> patch (u, v)."""
-    degree = max(r.shape[0] - 1 for r in rows)
-    return np.stack([elevate_to(r, degree) for r in rows], axis=1)
-
-
 def product_bernstein(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Bernstein coefficients of the product of two scalar polynomials in Bernstein form."""
     m, n = a.shape[0] - 1, b.shape[0] - 1

@@ -144,16 +144,6 @@ def coons(c0: Curve, c1: Curve, d0: Curve, d1: Curve) -> list[Piece]:
     return pieces
 
 
-def coons_point(c0, c1, d0, d1, u, v) -> np.ndarray:
-    """The Coons formula itself (the reference for :func:`coons`)."""
-    u = np.asarray(u, dtype=float)
-    v = np.asarray(v, dtype=float)
-    U, V = u[..., None], v[..., None]
-    p00, p10, p01, p11 = c0.point(0.0), c0.point(1.0), c1.point(0.0), c1.point(1.0)
-    return ((1 - V) * c0.point(u) + V * c1.point(u) + (1 - U) * d0.point(v) + U * d1.point(v)
-            - ((1 - U) * (1 - V) * p00 + U * (1 - V) * p10 + (1 - U) * V * p01 + U * V * p11))
-
-
 def gordon(u_curves: list[Curve], v_params, v_curves: list[Curve], u_params) -> list[Piece]:
     """The Gordon surface of a curve network: curves C_i(u) at v = v_i and D_j(v) at u = u_j,
     blended by Lagrange polynomials, S = P_u + P_v - P_uv (polynomial curves, one segment each).

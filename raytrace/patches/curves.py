@@ -1,8 +1,7 @@
 """The curves the constructions use, each converted exactly to rational Bezier segments.
 
-A :class:`Curve` is a chain of homogeneous Bezier segments over [0, 1] with breakpoints; each
-family below also has a direct evaluator (the textbook formula) that the tests compare the
-conversion with.
+A :class:`Curve` is a chain of homogeneous Bezier segments over [0, 1] with breakpoints; the
+tests compare each conversion with the family's textbook formula, written independently.
 """
 
 from __future__ import annotations
@@ -13,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import nurbs as nurbs_mod
-from .bezier import curve_point, elevate_to, homogeneous, power_to_bernstein, segment
+from .bezier import curve_point, homogeneous, power_to_bernstein, segment
 
 
 @dataclass
@@ -93,33 +92,8 @@ def hermite(p0, p1, t0, t1) -> Curve:
     return _single(homogeneous([p0, p0 + t0 / 3, p1 - t1 / 3, p1]))
 
 
-def hermite_point(p0, p1, t0, t1, t) -> np.ndarray:
-    """The Hermite basis formula (the reference for :func:`hermite`)."""
-    t = np.asarray(t, dtype=np.float64)[..., None]
-    h00 = 2 * t ** 3 - 3 * t ** 2 + 1
-    h10 = t ** 3 - 2 * t ** 2 + t
-    h01 = -2 * t ** 3 + 3 * t ** 2
-    h11 = t ** 3 - t ** 2
-    return (h00 * np.asarray(p0) + h10 * np.asarray(t0) + h01 * np.asarray(p1)
-            + h11 * np.asarray(t1))
-
-
 def lagrange_params(count: int, params=None) -> np.ndarray:
     return np.linspace(0.0, 1.0, count) if params is None else np.asarray(params, dtype=float)
-
-
-def lagrange_point(points, params, t) -> np.ndarray:
-    """The Lagrange form through ``points`` at ``params`` (the reference for :func:`lagrange`)."""
-    pts = np.asarray(points, dtype=np.float64)
-    t = np.asarray(t, dtype=np.float64)[..., None]
-    total = 0.0
-    for i, ti in enumerate(params):
-        basis = 1.0
-        for j, tj in enumerate(params):
-            if j != i:
-                basis = basis * (t - tj) / (ti - tj)
-        total = total + basis * pts[i]
-    return total
 
 
 def lagrange_power(params) -> np.ndarray:
@@ -175,6 +149,3 @@ def _circle_segments(c, r1, r2, total: float) -> Curve:
     return Curve(segs, np.linspace(0.0, 1.0, count + 1))
 
 
-def common_degree(segments: list[np.ndarray]) -> list[np.ndarray]:
-    degree = max(s.shape[0] - 1 for s in segments)
-    return [elevate_to(s, degree) for s in segments]

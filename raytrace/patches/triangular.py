@@ -13,16 +13,9 @@ edge w = 0 from the u-corner to the v-corner; the last row is the w-corner).
 
 from __future__ import annotations
 
-from math import factorial
-
 import numpy as np
 
 from .bezier import elevate_to
-
-
-def index_rows(n: int) -> list[list[tuple[int, int, int]]]:
-    """(i, j, k) of the control points in scene order (see module docstring)."""
-    return [[(n - k - j, j, k) for j in range(n - k + 1)] for k in range(n + 1)]
 
 
 def to_tensor(rows: list[np.ndarray], n: int) -> np.ndarray:
@@ -36,22 +29,3 @@ def to_tensor(rows: list[np.ndarray], n: int) -> np.ndarray:
         curve = np.stack([b[(a - j, j, n - a)] for j in range(a + 1)])
         out[a] = elevate_to(curve, n)
     return out
-
-
-def triangle_homogeneous(rows: list[np.ndarray], n: int, u, v) -> np.ndarray:
-    """The direct formula: homogeneous points of the triangular patch at (u, v)."""
-    u = np.asarray(u, dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    w = 1.0 - u - v
-    total = 0.0
-    for k, row in enumerate(rows):
-        for j, point in enumerate(row):
-            i = n - k - j
-            c = factorial(n) / (factorial(i) * factorial(j) * factorial(k))
-            total = total + (c * u ** i * v ** j * w ** k)[..., None] * np.asarray(point)
-    return total
-
-
-def square_to_triangle(s, t):
-    """The parameter map of the tensor form: (s, t) in [0, 1]^2 -> (u, v) in the triangle."""
-    return s * (1.0 - t), s * t
