@@ -15,6 +15,7 @@ from .bezier import (
     homogeneous,
     power_to_bernstein,
     product_bernstein,
+    segment,
 )
 from .curves import Curve, _circle_segments, lagrange_power
 from .pack import Piece
@@ -272,3 +273,65 @@ def _affine_power(coef, lo, hi, axis):
         for j in range(k + 1):
             out[j] += c[k] * math.comb(k, j) * lo ** (k - j) * span ** j
     return np.moveaxis(out, 0, axis)
+
+
+def pencil_curve(pencils, t_range=(0.0, 1.0)) -> Curve:
+    """The curve where three pencils of planes P_k(t) = (1 - t) A_k + t B_k meet (Sederberg,
+    Figure 10): for each t the point solving the three plane equations, by Cramer's rule, a
+    rational cubic (X, Y, Z, W) = (det M_x, det M_y, det M_z, det M) in t. ``pencils`` are three
+    pairs of planes, each plane (a, b, c, d) meaning a x + b y + c z + d = 0."""
+    t0, t1 = t_range
+    # entries of M(t) as polynomials in the local s in [0, 1] (t = t0 + (t1 - t0) s)
+    rows = []
+    for a_k, b_k in pencils:
+        a_k, b_k = np.asarray(a_k, dtype=float), np.asarray(b_k, dtype=float)
+        at0 = a_k + t0 * (b_k - a_k)
+        slope = (t1 - t0) * (b_k - a_k)
+        rows.append([np.array([at0[i], slope[i]]) for i in range(4)])  # c0 + c1 s
+
+    def det3(m):
+        total = np.zeros(1)
+        for j in range(3):
+            minor = [[m[r][c] for c in range(3) if c != j] for r in (1, 2)]
+            sub = np.polynomial.polynomial.polysub(
+                np.polynomial.polynomial.polymul(minor[0][0], minor[1][1]),
+                np.polynomial.polynomial.polymul(minor[0][1], minor[1][0]))
+            term = np.polynomial.polynomial.polymul(m[0][j], sub)
+            total = np.polynomial.polynomial.polyadd(total, term if j != 1 else -term)
+        return total
+
+    matrix = [[r[i] for i in range(3)] for r in rows]
+    rhs = [-r[3] for r in rows]
+    w = det3(matrix)
+    coords = []
+    for i in range(3):
+        mi = [[rhs[r] if c == i else matrix[r][c] for c in range(3)] for r in range(3)]
+        coords.append(det3(mi))
+    power = np.zeros((4, 4))
+    for k, poly in enumerate(coords + [w]):
+        power[:len(poly), k] = poly
+    cp = power_to_bernstein(power)
+    if np.sum(cp[:, 3]) < 0:
+        cp = -cp
+    # a positive W may still have Bernstein coefficients <= 0: split until they are positive
+    segments, breaks = [], [0.0]
+    stack = [(0.0, 1.0, 0)]
+    while stack:
+        a, b, depth = stack.pop()
+        piece = segment(cp, a, b)
+        if np.all(piece[:, 3] > 0):
+            segments.append(piece)
+            breaks.append(b)
+            continue
+        if depth >= 10:
+            raise ConstructionError("the pencils' planes become parallel for some t in the "
+                                    "range (the curve runs to infinity); narrow t_range")
+        m = 0.5 * (a + b)
+        stack += [(m, b, depth + 1), (a, m, depth + 1)]
+    return Curve(segments, np.array(breaks))
+
+
+def pencil_quadric_terms(p0, p1, q0, q1):
+    """P0 Q1 - P1 Q0 for planes given as exact polynomials: the ruled quadric swept by the
+    lines where the pencils P(t) = (1-t) P0 + t P1 and Q(t) meet (Sederberg, Figure 9)."""
+    return p0 * q1 - p1 * q0

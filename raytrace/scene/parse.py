@@ -355,9 +355,12 @@ def _surface(ctx: _Context, data: Any, index: int):
     from . import parse_patches  # (imports this module: a cycle at load time otherwise)
 
     kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
-        "type", choices=("algebraic", "interpolated") + tuple(parse_patches.FAMILIES))
+        "type", choices=("algebraic", "interpolated", "pencils")
+        + tuple(parse_patches.FAMILIES))
     if kind == "interpolated":
         return _interpolated(ctx, data, path)
+    if kind == "pencils":
+        return _pencils(ctx, data, path)
     if kind != "algebraic":
         t = _Table(ctx, data, path, parse_patches.COMMON_KEYS + parse_patches.FAMILY_KEYS[kind])
         return parse_patches.parse_patch_surface(ctx, t, kind, _material(t))
@@ -449,6 +452,43 @@ def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
         construction=note)
+
+
+def _pencils(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+    """The ruled quadric P0 Q1 - P1 Q0 of two pencils of planes (Sederberg, Figure 9)."""
+    import numpy as np
+
+    from .parse_patches import parse_pencils, plane_vector
+
+    t = _Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
+                                      if k not in ("equation", "coefficients")) + ("planes",))
+    (p0, p1), (q0, q1) = parse_pencils(t, "planes", 2)
+    poly = p0 * q1 - p1 * q0
+    if poly.is_zero() or poly.total_degree() < 1:
+        raise t.error("planes", "the two pencils are the same pencil: they sweep no surface")
+
+    def axis(a, b):  # the line a = b = 0: a point and a direction
+        na, nb = (np.array(plane_vector(x)) for x in (a, b))
+        d = np.cross(na[:3], nb[:3])
+        if np.linalg.norm(d) < 1e-12:
+            return None, None
+        m = np.stack([na[:3], nb[:3], d])
+        return np.linalg.solve(m, [-na[3], -nb[3], 0.0]), d / np.linalg.norm(d)
+
+    (pa, da), (pb, db) = axis(p0, p1), axis(q0, q1)
+    if da is None or db is None:
+        shape = "a pencil of parallel planes"
+    elif np.linalg.norm(np.cross(da, db)) < 1e-9:
+        shape = "parallel axes: a cylinder"
+    elif abs(np.dot(np.cross(da, db), pb - pa)) < 1e-9 * max(1.0, np.linalg.norm(pb - pa)):
+        shape = "intersecting axes: a cone"
+    else:
+        shape = "skew axes: a hyperbolic paraboloid or hyperboloid"
+    return AlgebraicSurface(
+        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
+        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        construction=f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
 
 
 def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:

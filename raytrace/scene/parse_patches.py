@@ -36,6 +36,7 @@ CURVE_KEYS = {
     "hermite": ("type", "points", "tangents"),
     "lagrange": ("type", "points", "params"),
     "arc": ("type", "center", "normal", "radius", "start", "angle"),
+    "pencils": ("type", "planes", "t_range"),
 }
 
 FAMILY_KEYS = {
@@ -166,6 +167,15 @@ def parse_curve(ctx: _Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve
     kind_t = _Table(ctx, {"type": data.get("type", "")}, path, ("type",))
     kind = kind_t.string("type", choices=tuple(CURVE_KEYS))
     t = _Table(ctx, data, path, CURVE_KEYS[kind])
+    if kind == "pencils":
+        if dim != 3:
+            raise t.error("type", "pencil curves live in space, not in the (u, v) domain")
+        pencils = parse_pencils(t, "planes", 3)
+        try:
+            return cons.pencil_curve([tuple(plane_vector(p) for p in pair) for pair in pencils],
+                                     _range(t, "t_range", [0.0, 1.0]))
+        except cons.ConstructionError as exc:
+            raise t.error("planes", str(exc)) from None
     if kind == "arc":
         if dim != 3:
             raise t.error("type", "use a nurbs curve for circles in the (u, v) domain")
@@ -227,6 +237,41 @@ def parse_curve(ctx: _Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve
         return cv.nurbs(pts, degree, knots, weights, periodic)
     except nb.KnotError as exc:
         raise t.error("knots", str(exc)) from None
+
+
+def parse_pencils(t: _Table, key: str, count: int) -> list:
+    """``count`` pencils of planes, each a pair of plane equations ["P0", "P1"] meaning the
+    planes (1 - t) P0 + t P1; returns exact polynomials [(P0, P1), ...]."""
+    raw = t.raw(key)
+    if not isinstance(raw, list) or len(raw) != count:
+        raise t.error(key, f"must be {count} pencils, each a pair of plane equations such as "
+                           f"[\"x\", \"x - 1\"], not {_type_name(raw)}")
+    out = []
+    for i, pair in enumerate(raw):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise t.error((key, i), "a pencil is a pair of plane equations [\"P0\", \"P1\"]")
+        planes = []
+        for j, text in enumerate(pair):
+            if not isinstance(text, str):
+                raise t.error((key, i, j), f"must be a string, not {_type_name(text)}")
+            try:
+                poly = parse_polynomial(text)
+            except ExpressionError as exc:
+                raise t.error((key, i, j), str(exc)) from None
+            if poly.total_degree() != 1:
+                raise t.error((key, i, j), f"must be a plane a x + b y + c z + d (degree 1), "
+                                           f"not degree {poly.total_degree()}")
+            planes.append(poly)
+        out.append(tuple(planes))
+    return out
+
+
+def plane_vector(poly) -> tuple[float, float, float, float]:
+    """(a, b, c, d) of the plane a x + b y + c z + d."""
+    coef = {tuple(int(v) for v in m): int(c.p) / int(c.q)
+            for m, c in zip(poly.monoms(), poly.coeffs())}
+    return (coef.get((1, 0, 0), 0.0), coef.get((0, 1, 0), 0.0), coef.get((0, 0, 1), 0.0),
+            coef.get((0, 0, 0), 0.0))
 
 
 # -- families ----------------------------------------------------------------------------------
