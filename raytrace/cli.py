@@ -123,6 +123,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="list every pair of adjacent patches with its gap, normal angle and "
                         "curvature jump")
 
+    g = sub.add_parser("gallery", help="render every scene to a PNG and write a Markdown page",
+                       description="Render each scene (small, one sample per pixel unless "
+                                   "--samples) to OUT/NAME.png and write OUT/README.md: a table "
+                                   "of previews with each scene's opening comment.")
+    g.add_argument("scenes", nargs="+", help="TOML scene files")
+    g.add_argument("-o", "--out", default="docs/gallery", help="folder (default docs/gallery)")
+    g.add_argument("--width", type=_positive_int, default=240)
+    g.add_argument("--height", type=_positive_int, default=180)
+    g.add_argument("--samples", type=_positive_int, default=4)
+
     c = sub.add_parser(
         "compare", help="compare two images (OpenImageIO ImageBufAlgo.compare)",
         formatter_class=fmt,
@@ -274,6 +284,35 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
             print(line)
 
 
+def _cmd_gallery(args: argparse.Namespace) -> int:
+    from . import api
+    from .io.exr import write_png
+
+    os.makedirs(args.out, exist_ok=True)
+    rows = []
+    for path in sorted(args.scenes):
+        name = os.path.splitext(os.path.basename(path))[0]
+        scene = api.load_scene(path)  # a bad scene stops the gallery with its message
+        image = api.render(scene, args.width, args.height, args.samples)
+        write_png(os.path.join(args.out, f"{name}.png"), image.rgb)
+        with open(path, encoding="utf-8") as handle:
+            comment = []
+            for line in handle:
+                if not line.startswith("#"):
+                    break
+                comment.append(line.lstrip("#").strip())
+        text = " ".join(comment).replace("|", "\\|")
+        rows.append(f"| `{name}` | ![{name}]({name}.png) | {text} |")
+        print(f"{name}: {image.render_seconds:.2f} s", file=sys.stderr)
+    with open(os.path.join(args.out, "README.md"), "w", encoding="utf-8") as handle:
+        handle.write("# Gallery\n\nEvery scene in `scenes/`, rendered by `raytrace gallery "
+                     f"scenes/*.toml -o {args.out}` at {args.width}x{args.height}, "
+                     f"{args.samples} samples per pixel. Made by the command; do not edit by "
+                     "hand.\n\n| scene | preview | what it shows |\n| --- | --- | --- |\n")
+        handle.write("\n".join(rows) + "\n")
+    return EXIT_OK
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .io.compare import compare_images
     channels = tuple(c.strip() for c in args.channels.split(",")) if args.channels else None
@@ -294,7 +333,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     args = build_parser().parse_args(argv)
     try:
-        handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare}
+        handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare,
+                   "gallery": _cmd_gallery}
         return handler[args.command](args)
     except RaytraceError as exc:
         print(f"raytrace: error: {exc}", file=sys.stderr)

@@ -210,3 +210,15 @@ def test_terminated_render_leaves_previous_file(tmp_path):
     assert "Traceback" not in err and "interrupted" in err
     assert out.read_bytes() == b"previous render"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr"]
+
+
+def test_gallery_renders_every_scene_given_and_writes_the_page(tmp_path):
+    from raytrace.cli import main
+
+    scenes = [os.path.join(SCENES, n) for n in ("torus.toml", "figure_2b.toml")]
+    assert main(["gallery", *scenes, "-o", str(tmp_path), "--width", "40", "--height", "30",
+                 "--samples", "1"]) == 0
+    page = (tmp_path / "README.md").read_text()
+    assert "| `torus` | ![torus](torus.png) |" in page and "Figure 2b" in page
+    assert (tmp_path / "torus.png").stat().st_size > 0
+    assert (tmp_path / "figure_2b.png").stat().st_size > 0
