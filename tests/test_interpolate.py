@@ -52,3 +52,22 @@ def test_too_many_conditions_is_a_clear_error():
                       '[1, 0, 0], [0, 1, 0], [0, 0, 1]]')
     with pytest.raises(SceneError, match=r"surface\[0\]\.points: .*no surface of this degree"):
         parse_scene_text(text, "bad.toml")
+
+
+@pytest.mark.parametrize("name", ["figure_6", "figure_7", "figure_8"])
+def test_interpolated_conics_and_cubics_lie_on_the_surface(name):
+    """Every point of each curve, not only those interpolated, is on the surface (exactly)."""
+    import tomllib
+
+    from raytrace.algebra.interpolate import curve_points
+    from raytrace.scene.parse_patches import parse_curve
+
+    with open(os.path.join(SCENES, f"{name}.toml"), "rb") as f:
+        data = tomllib.load(f)["surface"][0]
+    s = load_scene(os.path.join(SCENES, f"{name}.toml")).surfaces[0]
+    assert s.polynomial.total_degree() == 3
+    for c in data["curves"]:
+        curve = parse_curve(None, c, ("curve",))
+        for p in curve_points(curve.segments[0], 23):  # other parameters than the 7 or 10 used
+            q = [flint.fmpq(v.numerator, v.denominator) for v in p]
+            assert s.polynomial(*q) == 0
