@@ -438,6 +438,10 @@ def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         for q in curve_points(curve.segments[0], m * degree + 1):
             if q not in points:  # points shared by curves count once
                 points.append(q)
+    if len(points) > 4 * len(basis) + 64:  # more is never needed; bounds the exact solve
+        raise t.error("points", f"{len(points)} conditions for {len(basis)} coefficients; at "
+                                f"most {4 * len(basis) + 64} are accepted (only {len(basis) - 1} "
+                                "can be independent)")
     try:
         result = interpolate(points, basis)
     except InterpolationError as exc:
