@@ -42,3 +42,33 @@ def test_three_pencils_meet_in_a_twisted_cubic_on_each_pair_s_quadric():
     s = np.linspace(0, 1, 9)
     t = -1.2 + 2.4 * s
     assert np.allclose(c.point(s), np.stack([t, t * t, t ** 3], axis=1), atol=1e-13)
+
+
+def test_bundle_patch_lies_on_the_bundle_cubic():
+    """Sederberg's two forms of the cubic of three bundles: every point of the rational
+    triangular patch satisfies the implicit determinant, and, seen by the same camera, the
+    implicit surface is hit at the patch's depth wherever the patch is (or nearer, where
+    another sheet of the cubic is in front)."""
+    from raytrace.patches import bezier
+
+    implicit = load_scene(os.path.join(SCENES, "bundles_implicit.toml")).surfaces[0]
+    patch = load_scene(os.path.join(SCENES, "bundles_patch.toml")).surfaces[0]
+    terms = [(tuple(int(e) for e in m), int(c.p) / int(c.q))
+             for m, c in zip(implicit.polynomial.monoms(), implicit.polynomial.coeffs())]
+    rng = np.random.default_rng(2)
+    cp = patch.pieces[0].cp
+    for a, b in rng.uniform(0, 1, (300, 2)):
+        x, y, z = bezier.patch_point(cp, a, b)
+        value = sum(c * x ** i * y ** j * z ** k for (i, j, k), c in terms)
+        size = sum(abs(c * x ** i * y ** j * z ** k) for (i, j, k), c in terms)
+        assert abs(value) <= 1e-12 * max(size, 1.0)
+    import raytrace
+
+    ri = raytrace.render(os.path.join(SCENES, "bundles_implicit.toml"), 120, 90, 1)
+    rp = raytrace.render(os.path.join(SCENES, "bundles_patch.toml"), 120, 90, 1)
+    on = rp["A"] > 0
+    assert on.sum() > 30
+    assert np.all(ri["A"][on] > 0)
+    zi, zp = ri["Z"][on], rp["Z"][on]
+    assert np.all(zi <= zp * (1 + 1e-5))
+    assert np.mean(np.abs(zi - zp) <= 1e-5 * zp) > 0.5

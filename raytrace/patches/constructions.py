@@ -335,3 +335,71 @@ def pencil_quadric_terms(p0, p1, q0, q1):
     """P0 Q1 - P1 Q0 for planes given as exact polynomials: the ruled quadric swept by the
     lines where the pencils P(t) = (1-t) P0 + t P1 and Q(t) meet (Sederberg, Figure 9)."""
     return p0 * q1 - p1 * q0
+
+
+def bundle_forms(bundles):
+    """Three bundles of planes (each three planes as exact polynomials P_s, P_t, P_u in x, y, z)
+    -> (implicit cubic det [[P_s P_t P_u], [P'_s ...], [P''_s ...]], and the homogeneous
+    parametric forms (X, Y, Z, W) as cubic forms in (s, t, u), written in the polynomial ring's
+    x, y, z). Sederberg, "bundles of planes"; Cramer's rule for the point where the planes
+    s P_s + t P_t + u P_u of the three bundles meet."""
+    from ..algebra import gens
+    from ..scene.parse_patches import plane_vector
+
+    def det3(m):
+        return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+    implicit = det3([list(b) for b in bundles])
+    s, t, u = gens()
+    rows = []  # for each bundle, a(s,t,u), b, c, d as linear forms in (s, t, u)
+    for bundle in bundles:
+        vecs = [plane_vector(p) for p in bundle]
+        rows.append([_exact(vecs[0][k]) * s + _exact(vecs[1][k]) * t + _exact(vecs[2][k]) * u
+                     for k in range(4)])
+    m = [[r[0], r[1], r[2]] for r in rows]
+    w = det3(m)
+    coords = []
+    for i in range(3):
+        mi = [[-r[3] if c == i else r[c] for c in range(3)] for r in rows]
+        coords.append(det3(mi))
+    return implicit, (*coords, w)
+
+
+def _exact(v: float):
+    from fractions import Fraction
+
+    from ..algebra.poly import constant
+
+    return constant(Fraction(v))
+
+
+def bundle_patch(forms) -> np.ndarray:
+    """The rational cubic triangular patch of the parametric cubic forms: scene-ordered rows of
+    homogeneous control points (see ``triangular``), b_ijk = c_ijk / (3! / (i! j! k!))."""
+    from math import factorial
+
+    from .triangular import to_tensor
+
+    coef = []
+    for form in forms:
+        table = {tuple(int(e) for e in mono): int(c.p) / int(c.q)
+                 for mono, c in zip(form.monoms(), form.coeffs())}
+        coef.append(table)
+    rows = []
+    for k in range(4):
+        row = []
+        for j in range(4 - k):
+            i = 3 - k - j
+            multinomial = factorial(3) / (factorial(i) * factorial(j) * factorial(k))
+            row.append([c.get((i, j, k), 0.0) / multinomial for c in coef])
+        rows.append(np.array(row))
+    w = np.concatenate([r[:, 3] for r in rows])
+    if np.all(w < 0):
+        rows = [-r for r in rows]
+    elif not np.all(w > 0):
+        raise ConstructionError("the three bundles' planes become parallel over the triangle "
+                                "s, t, u >= 0 (a weight is not positive): the patch runs to "
+                                "infinity; move the bundles")
+    return to_tensor(rows, 3)

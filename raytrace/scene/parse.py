@@ -355,8 +355,10 @@ def _surface(ctx: _Context, data: Any, index: int):
     from . import parse_patches  # (imports this module: a cycle at load time otherwise)
 
     kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
-        "type", choices=("algebraic", "interpolated", "pencils")
+        "type", choices=("algebraic", "interpolated", "pencils", "bundles")
         + tuple(parse_patches.FAMILIES))
+    if kind == "bundles":
+        return _bundles(ctx, data, path)
     if kind == "interpolated":
         return _interpolated(ctx, data, path)
     if kind == "pencils":
@@ -493,6 +495,23 @@ def _pencils(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
         construction=f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
+
+
+def _bundles(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+    """The cubic of three bundles of planes: the 3 x 3 determinant of their planes."""
+    from ..patches.constructions import bundle_forms
+    from .parse_patches import parse_bundles
+
+    t = _Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
+                                      if k not in ("equation", "coefficients")) + ("planes",))
+    poly, _ = bundle_forms(parse_bundles(t))
+    if poly.is_zero() or poly.is_constant():
+        raise t.error("planes", "the bundles are degenerate: their determinant is constant")
+    return AlgebraicSurface(
+        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
+        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        construction="three bundles of planes: det [[Ps Pt Pu], [P's P't P'u], [P''s P''t P''u]]")
 
 
 def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:

@@ -59,6 +59,7 @@ FAMILY_KEYS = {
     "rational": ("x", "y", "z", "w", "s_range", "t_range"),
     "swept": ("profile", "path"),
     "catmull_clark": ("vertices", "faces", "index_base", "levels"),
+    "bundle_patch": ("planes",),
     "section": ("equation", "center", "normal", "up", "size", "positive_color",
                 "negative_color", "line_color", "line_width"),
     "tube": ("curve", "radius"),
@@ -606,6 +607,34 @@ def _section_data(t):
                                        exclusive_min=True))
 
 
+def parse_bundles(t: _Table, key: str = "planes") -> list:
+    """Three bundles, each three plane equations [P_s, P_t, P_u]."""
+    raw = t.raw(key)
+    if not isinstance(raw, list) or len(raw) != 3:
+        raise t.error(key, "must be three bundles, each three plane equations [Ps, Pt, Pu]")
+    out = []
+    for i, bundle in enumerate(raw):
+        if not isinstance(bundle, list) or len(bundle) != 3:
+            raise t.error((key, i), "a bundle is three plane equations [\"Ps\", \"Pt\", \"Pu\"]")
+        planes = []
+        for j, text in enumerate(bundle):
+            sub = _Table(t.ctx, {"p": text}, t.path + (key, i, j), ("p",))
+            try:
+                poly = parse_polynomial(sub.string("p"))
+            except ExpressionError as exc:
+                raise t.error((key, i, j), str(exc)) from None
+            if poly.total_degree() != 1:
+                raise t.error((key, i, j), "must be a plane a x + b y + c z + d (degree 1)")
+            planes.append(poly)
+        out.append(tuple(planes))
+    return out
+
+
+def _bundle_patch(ctx, t):
+    _, forms = cons.bundle_forms(parse_bundles(t))
+    return [Piece(cons.bundle_patch(forms), kind=TRIANGLE)]
+
+
 FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
             "nurbs": _nurbs, "bspline": lambda c, t: _nurbs(c, t, rational=False),
             "triangular": _triangular, "plane": _plane, "bilinear": _bilinear,
@@ -613,7 +642,7 @@ FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _hei
             "revolution": _revolution, "coons": _coons, "gordon": _gordon,
             "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational,
             "swept": _swept, "tube": _tube, "catmull_clark": _catmull_clark,
-            "section": _section_plane}
+            "section": _section_plane, "bundle_patch": _bundle_patch}
 
 
 # -- trims -------------------------------------------------------------------------------------
