@@ -36,6 +36,13 @@ class SceneArrays:
     poly_color: np.ndarray  # front and back colour of each traced factor
     light_kind: np.ndarray
     light_data: np.ndarray  # vec (3), rgb * intensity (3), shadows (1)
+    # solid regions (layout.SURF_REGION): boolean tree per surface in postfix, and its leaves
+    surf_kind: np.ndarray  # int64 (NS,)
+    region_prog_start: np.ndarray  # int64 (NS + 1,)
+    region_prog: np.ndarray  # int64 (N, 2): opcode (layout.R_*), leaf index
+    leaf_start: np.ndarray  # int64 (NL + 1,): each leaf's factors, local to its surface
+    leaf_factor: np.ndarray  # int64
+    leaf_want: np.ndarray  # float64 (NL,): the product of factor signs that makes it true
     scale: float
     shadow_offset: float
     factorizations: list = field(default_factory=list)  # algebra.Factorization per surface

@@ -242,6 +242,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
         if fz is None:
             _info_patches(index, surface, args.verbose)
             continue
+        if not hasattr(surface, "polynomial"):
+            _info_region(index, surface, fz)
+            continue
         poly = surface.polynomial
         print(f"surface[{index}]" + (f" {surface.name}" if surface.name else ""))
         print(f"  degree {poly.total_degree()}, {len(poly.monoms())} terms")
@@ -252,14 +255,32 @@ def _cmd_info(args: argparse.Namespace) -> int:
         factors = ", ".join(f"degree {f.total_degree()}" + (f" (multiplicity {m})" if m > 1
                                                             else "") for f, m in fz.factors)
         print(f"  traced factors: {factors}")
-        clip = surface.clip
-        if clip.kind == "box":
-            print(f"  clip: box {list(clip.lo)} to {list(clip.hi)}")
-        elif clip.kind == "sphere":
-            print(f"  clip: sphere centre {list(clip.lo)} radius {clip.radius:g}")
-        else:
-            print("  clip: none (traced to the camera's far distance)")
+        _info_clip(surface.clip)
     return EXIT_OK
+
+
+def _info_clip(clip) -> None:
+    if clip.kind == "box":
+        print(f"  clip: box {list(clip.lo)} to {list(clip.hi)}")
+    elif clip.kind == "sphere":
+        print(f"  clip: sphere centre {list(clip.lo)} radius {clip.radius:g}")
+    else:
+        print("  clip: none (traced to the camera's far distance)")
+
+
+def _info_region(index: int, surface, traced) -> None:
+    from .algebra import factor
+    from .algebra.region import format_condition, leaves
+
+    print(f"surface[{index}]" + (f" {surface.name}" if surface.name else "") + ": region")
+    print(f"  solid where: {format_condition(surface.condition)}")
+    for n, leaf in enumerate(leaves(surface.condition)):
+        print(f"  inequality {n}: {factor(leaf.polynomial).format()} "
+              f"{'<' if leaf.sign < 0 else '>'} 0")
+    factors = ", ".join(f"({f}) degree {f.total_degree()}" for f, _ in traced.factors)
+    print(f"  traced factors (odd multiplicity; they bound the solid): {factors}")
+    print(f"  caps where the clip volume cuts the solid (factor index {len(traced.factors)})")
+    _info_clip(surface.clip)
 
 
 def _info_patches(index: int, surface, verbose: bool) -> None:

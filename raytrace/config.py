@@ -58,6 +58,15 @@ SUBDIVIDE_CONDITION = 1e3
 #: At most this many halvings of one ray interval (2^depth pieces at the very most).
 MAX_SUBDIVISION_DEPTH = 12
 
+# -- solid regions (type = "region") ---------------------------------------------------------
+
+#: Room for the roots of all of one region's factors along one ray, for its distinct
+#: factors, and for its inequalities (the kernels keep them in fixed-size scratch arrays; the
+#: scene builder refuses regions whose total factor degree could overflow them).
+MAX_REGION_ROOTS = 256
+MAX_REGION_FACTORS = 32
+MAX_REGION_LEAVES = 32
+
 # -- parametric patches -----------------------------------------------------------------------
 
 #: Highest degree of a Bezier piece in either direction (NURBS of higher degree are refused).

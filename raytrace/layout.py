@@ -26,3 +26,8 @@ SHADE_PHONG, SHADE_ZEBRA, SHADE_ISOPHOTES, SHADE_GAUSSIAN, SHADE_MEAN = 0, 1, 2,
 SHADE_SECTION = 5  # a section plane coloured by the sign of its function, zero curve drawn
 SHADING_MODES = {"phong": SHADE_PHONG, "zebra": SHADE_ZEBRA, "isophotes": SHADE_ISOPHOTES,
                  "gaussian": SHADE_GAUSSIAN, "mean": SHADE_MEAN, "section": SHADE_SECTION}
+
+# surface kinds (per surface): a surface f = 0, or a solid region (a boolean tree of f < 0)
+SURF_SURFACE, SURF_REGION = 0, 1
+# a region's boolean tree in postfix: (opcode, leaf index or 0) rows
+R_LEAF, R_NOT, R_AND, R_OR, R_XOR = 0, 1, 2, 3, 4

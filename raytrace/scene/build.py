@@ -8,11 +8,13 @@ surface g = 0). Coefficients are rounded to float64 only here, after factoring.
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
 from .. import config
-from ..algebra import factor, polynomial_to_arrays
+from ..algebra import Factorization, factor, polynomial_to_arrays
+from ..algebra.region import Leaf
 from ..arrays import SceneArrays, SectionArrays
 from ..errors import SceneError
 from ..layout import (
@@ -27,10 +29,17 @@ from ..layout import (
     L_POINT,
     LIGHT_WIDTH,
     MATERIAL_WIDTH,
+    R_AND,
+    R_LEAF,
+    R_NOT,
+    R_OR,
+    R_XOR,
     SHADING_MODES,
+    SURF_REGION,
+    SURF_SURFACE,
 )
 from ..patches.pack import PatchSurface, pack
-from .model import Camera, ParametricSurface, Scene
+from .model import Camera, ParametricSurface, RegionSurface, Scene
 from .parse_patches import size_of
 
 CLIP_KINDS = {"none": CLIP_NONE, "box": CLIP_BOX, "sphere": CLIP_SPHERE}
@@ -118,6 +127,8 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
     surf_poly_start = [0]
     clip_kind, clip_params, sign, materials, factorizations = [], [], [], [], []
     patch_surfaces = []
+    surf_kind, region_prog_start, region_prog = [], [0], []
+    leaf_start, leaf_factor, leaf_want = [0], [], []
     for index, surface in enumerate(scene.surfaces):
         mat = surface.material
         front = 1.0 if surface.front == "positive" else -1.0
@@ -125,34 +136,40 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
             # no traced factors; its row keeps surface indices the same in both tracers
             patch_surfaces.append(_patch_surface(surface, index, front))
             factorizations.append(None)
+            surf_kind.append(SURF_SURFACE)
+            region_prog_start.append(len(region_prog))
             surf_poly_start.append(len(degree))
             clip_kind.append(CLIP_NONE)
             clip_params.append([0.0] * 6)
             sign.append(1.0)
             materials.append([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front])
             continue
-        fz = factor(surface.polynomial)
+        if isinstance(surface, RegionSurface):
+            fz, program = _region_program(surface, len(leaf_want), leaf_start, leaf_factor,
+                                          leaf_want)
+            region_prog.extend(program)
+        else:
+            fz = factor(surface.polynomial)
+        region_prog_start.append(len(region_prog))
+        surf_kind.append(SURF_REGION if isinstance(surface, RegionSurface) else SURF_SURFACE)
         factorizations.append(fz)
         for f, m in fz.factors:
-            try:
-                exps, coefs = polynomial_to_arrays(f, normalized=True)
-            except OverflowError:
-                raise SceneError("a coefficient is too large for double precision (above "
-                                 "1.8e308); rescale the equation", surface.loc.path,
-                                 surface.loc.line, surface.loc.field) from None
-            norm = np.abs(coefs).max()
-            if norm == 0 or not np.isfinite(norm):
-                raise SceneError("coefficients vanish when rounded to double precision; "
-                                 "rescale the equation", surface.loc.path, surface.loc.line,
-                                 surface.loc.field)
+            exps, coefs = _factor_arrays(f, surface)
             exps_parts.append(exps)
-            coef_parts.append(coefs / norm)  # a positive scale keeps every sign
+            coef_parts.append(coefs)
             poly_start.append(poly_start[-1] + len(coefs))
             degree.append(f.total_degree())
             mult.append(m)
             poly_surface.append(index)
+        if isinstance(surface, RegionSurface):  # the cap: a poly without terms
+            poly_start.append(poly_start[-1])
+            degree.append(0)
+            mult.append(0)
+            poly_surface.append(index)
         surf_poly_start.append(len(degree))
         poly_color.extend(_factor_color_rows(surface, fz))
+        if isinstance(surface, RegionSurface):
+            poly_color.append(list(surface.cap_color) + list(surface.cap_color))
         c = surface.clip
         clip_kind.append(CLIP_KINDS[c.kind])
         if c.kind == "box":
@@ -195,11 +212,83 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         poly_color=np.asarray(poly_color, dtype=np.float64).reshape(-1, COLOR_WIDTH),
         light_kind=np.asarray(light_kind, dtype=np.int64),
         light_data=np.asarray(light_data, dtype=np.float64).reshape(-1, LIGHT_WIDTH),
+        surf_kind=np.asarray(surf_kind, dtype=np.int64),
+        region_prog_start=np.asarray(region_prog_start, dtype=np.int64),
+        region_prog=np.asarray(region_prog, dtype=np.int64).reshape(-1, 2),
+        leaf_start=np.asarray(leaf_start, dtype=np.int64),
+        leaf_factor=np.asarray(leaf_factor, dtype=np.int64),
+        leaf_want=np.asarray(leaf_want, dtype=np.float64),
         scale=scale,
         shadow_offset=config.SHADOW_OFFSET_RELATIVE * scale,
         factorizations=factorizations,
         patches=pack(patch_surfaces, scale) if patch_surfaces else None,
     )
+
+
+def _factor_arrays(f, surface) -> tuple[np.ndarray, np.ndarray]:
+    """A traced factor's term table, coefficients scaled to max-norm 1 (signs kept)."""
+    try:
+        exps, coefs = polynomial_to_arrays(f, normalized=True)
+    except OverflowError:
+        raise SceneError("a coefficient is too large for double precision (above 1.8e308); "
+                         "rescale the equation", surface.loc.path, surface.loc.line,
+                         surface.loc.field) from None
+    norm = np.abs(coefs).max()
+    if norm == 0 or not np.isfinite(norm):
+        raise SceneError("coefficients vanish when rounded to double precision; rescale the "
+                         "equation", surface.loc.path, surface.loc.line, surface.loc.field)
+    return exps, coefs / norm  # a positive scale keeps every sign
+
+
+_OPCODES = {"not": R_NOT, "and": R_AND, "or": R_OR, "xor": R_XOR}
+
+
+def _region_program(surface: RegionSurface, first_leaf: int, leaf_start: list,
+                    leaf_factor: list, leaf_want: list) -> tuple[Factorization, list]:
+    """The region's distinct odd-multiplicity factors (as a Factorization listing them) and
+    its boolean tree in postfix; appends its leaves to the leaf tables.
+
+    A leaf ``c * prod f_i^m_i < 0`` holds where the product of the signs of its factors of odd
+    multiplicity equals -sign(c) (> 0: +sign(c)); factors of even multiplicity change no sign
+    (their zero set has no volume) and are not traced.
+    """
+    traced: list = []
+    program: list = []
+    leaf_index = first_leaf
+
+    def emit(node) -> None:
+        nonlocal leaf_index
+        if isinstance(node, Leaf):
+            fz = factor(node.polynomial)
+            for f, m in fz.factors:
+                if m % 2 == 1:
+                    if f not in traced:
+                        traced.append(f)
+                    leaf_factor.append(traced.index(f))
+            leaf_start.append(len(leaf_factor))
+            leaf_want.append(float(node.sign) * (1.0 if fz.content > 0 else -1.0))
+            program.append([R_LEAF, leaf_index])
+            leaf_index += 1
+            return
+        for child in node.children:
+            emit(child)
+        program.append([_OPCODES[node.op], 0])
+
+    emit(surface.condition)
+    loc = surface.loc
+    if not traced:
+        raise SceneError("no inequality here changes sign anywhere (every factor has even "
+                         "multiplicity), so the region is empty or everything", loc.path,
+                         loc.line, loc.field)
+    if len(traced) > config.MAX_REGION_FACTORS:
+        raise SceneError(f"the inequalities have {len(traced)} distinct factors; a region may "
+                         f"have at most {config.MAX_REGION_FACTORS}", loc.path, loc.line,
+                         loc.field)
+    total = sum(f.total_degree() for f in traced)
+    if total > config.MAX_REGION_ROOTS:
+        raise SceneError(f"the factors' degrees add up to {total}; a region may have at most "
+                         f"{config.MAX_REGION_ROOTS}", loc.path, loc.line, loc.field)
+    return Factorization(content=Fraction(1), factors=tuple((f, 1) for f in traced)), program
 
 
 def _section_arrays(section) -> SectionArrays:

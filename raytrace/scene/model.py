@@ -85,6 +85,21 @@ class AlgebraicSurface:
 
 
 @dataclass(frozen=True)
+class RegionSurface:
+    """The solid where a boolean tree of inequalities holds, cut by its clip volume; the
+    cut faces ("caps") are drawn in ``cap_color``."""
+
+    condition: object  # algebra.region.Leaf | Node
+    source: str  # the condition text
+    clip: Clip
+    material: Material
+    cap_color: Vec3
+    loc: FileLoc
+    name: str = ""
+    front: str = "positive"  # a solid is seen from outside: always its front
+
+
+@dataclass(frozen=True)
 class Section:
     """A plane rectangle coloured by the sign of a polynomial, its zero curve drawn."""
 
@@ -118,4 +133,4 @@ class Scene:
     camera: Camera
     image: ImageSettings
     lights: tuple[Light, ...]
-    surfaces: tuple[AlgebraicSurface | ParametricSurface, ...]
+    surfaces: tuple[AlgebraicSurface | RegionSurface | ParametricSurface, ...]

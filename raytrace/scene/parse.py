@@ -16,7 +16,17 @@ from typing import Any
 from .. import config
 from ..algebra import ExpressionError, from_terms, parse_polynomial
 from ..errors import SceneError
-from .model import AlgebraicSurface, Camera, Clip, FileLoc, ImageSettings, Light, Material, Scene
+from .model import (
+    AlgebraicSurface,
+    Camera,
+    Clip,
+    FileLoc,
+    ImageSettings,
+    Light,
+    Material,
+    RegionSurface,
+    Scene,
+)
 from .toml_lines import Path, key_lines, line_of
 
 _MISSING = object()
@@ -355,10 +365,12 @@ def _surface(ctx: _Context, data: Any, index: int):
     from . import parse_patches  # (imports this module: a cycle at load time otherwise)
 
     kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
-        "type", choices=("algebraic", "interpolated", "pencils", "bundles")
+        "type", choices=("algebraic", "region", "interpolated", "pencils", "bundles")
         + tuple(parse_patches.FAMILIES))
     if kind == "bundles":
         return _bundles(ctx, data, path)
+    if kind == "region":
+        return _region(ctx, data, path)
     if kind == "interpolated":
         return _interpolated(ctx, data, path)
     if kind == "pencils":
@@ -393,6 +405,35 @@ def _surface(ctx: _Context, data: Any, index: int):
         polynomial=poly, source=source, clip=_clip(ctx, t), material=_material(t),
         loc=ctx.loc(path + (field,)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")))
+
+
+_REGION_KEYS = ("type", "name", "condition", "clip", "color", "factor_colors", "cap_color",
+                "ambient", "diffuse", "specular", "shininess")
+
+
+def _region(ctx: _Context, data: Any, path: Path) -> RegionSurface:
+    """A solid: where a boolean tree of inequalities holds, inside a clip box or sphere."""
+    from ..algebra.region import parse_condition
+
+    t = _Table(ctx, data, path, _REGION_KEYS)
+    if not t.has("condition"):
+        raise ctx.error(path, 'a region needs condition = "...", an inequality such as '
+                              '"x^2 + y^2 + z^2 < 1" or a tree of them joined by and, or, '
+                              'xor, not')
+    text = t.string("condition")
+    try:
+        tree = parse_condition(text)
+    except ExpressionError as exc:
+        raise t.error("condition", str(exc)) from None
+    if not t.has("clip"):
+        raise ctx.error(path, "a region is a solid and needs a clip volume to cut it open: "
+                              "clip = { box = [[x0, y0, z0], [x1, y1, z1]] } or clip = "
+                              "{ sphere = { center = [x, y, z], radius = r } }")
+    material = _material(t)
+    return RegionSurface(
+        condition=tree, source=text, clip=_clip(ctx, t), material=material,
+        cap_color=t.color("cap_color", [min(1.0, 0.5 + 0.5 * c) for c in material.color]),
+        loc=ctx.loc(path + ("condition",)), name=t.string("name", ""))
 
 
 _INTERPOLATED_KEYS = tuple(k for k in _SURFACE_KEYS if k not in ("equation", "coefficients")) \

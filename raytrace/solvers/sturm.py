@@ -423,21 +423,29 @@ def has_root(g, n, seq, degs):
 
 
 @njit(cache=True)
-def _all_roots(g, n, seq, degs, out):
+def all_roots(g, n, seq, degs, out):
+    """Distinct roots of g in (0, 1], ascending, into ``out`` (as many as fit).
+
+    Returns (roots stored, distinct roots Sturm counts, square-free) - the last two as
+    :func:`first_root`. A root the count claims but the search rejects as made up by
+    rounding (see ``_next_root``) is not stored, so the first value can be the smaller.
+    """
     n = trim_degree(g, n)
     if n <= 0:
-        return 0
+        return 0, 0, True
     m = build_sturm(g, n, seq, degs)
-    lo, vlo = 0.0, sign_changes(seq, degs, m, 0.0)
+    simple = degs[m - 1] == 0
+    v0 = sign_changes(seq, degs, m, 0.0)
     v1 = sign_changes(seq, degs, m, 1.0)
+    lo, vlo = 0.0, v0
     count = 0
-    while count < out.shape[0]:
+    while count < out.shape[0] and vlo - v1 > 0:
         r, lo, vlo = _next_root(g, n, seq, degs, m, lo, vlo, 1.0, v1)
         if r < 0.0:
             break
         out[count] = r
         count += 1
-    return count
+    return count, max(v0 - v1, 0), simple
 
 
 def _as_coefficients(coefficients) -> np.ndarray:
@@ -471,7 +479,7 @@ def real_roots(coefficients, lo: float = 0.0, hi: float = 1.0) -> np.ndarray:
     g = _to_unit_interval(_as_coefficients(coefficients), float(lo), float(hi))
     seq, degs = new_scratch()
     out = np.empty(MAXD + 1)
-    count = _all_roots(g, g.size - 1, seq, degs, out)
+    count = all_roots(g, g.size - 1, seq, degs, out)[0]
     return lo + out[:count] * (hi - lo)
 
 

@@ -15,10 +15,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.clip import clip_interval
-from ..geometry.implicit import compose, evaluate, gradient, new_compose_scratch, polish_root
+from ..geometry.implicit import evaluate, gradient, polish_root
 from ..layout import (
     C_ASPECT,
     C_FAR,
@@ -39,107 +38,18 @@ from ..layout import (
     M_FRONT,
     M_SHININESS,
     M_SPECULAR,
+    SURF_REGION,
 )
-from ..solvers.sturm import certainly_no_root, first_root, has_root, new_scratch
+from .region import cap_normal, region_hit
+from .roots import new_trace_scratch, ray_root
 
 
 def geometry_tuple(a):
     """The arrays of a SceneArrays in the order the kernels unpack them."""
     return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
             a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
-            a.light_kind, a.light_data, a.poly_color)
-
-
-_MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
-_CONDITION = config.SUBDIVIDE_CONDITION
-
-
-@njit(cache=True)
-def new_trace_scratch():
-    g, gy, gz = new_compose_scratch()
-    seq, degs = new_scratch()
-    stack = np.zeros((_MAX_DEPTH + 2, 2))
-    depth = np.zeros(_MAX_DEPTH + 2, dtype=np.int64)
-    return g, gy, gz, seq, degs, np.zeros(3), np.zeros(3), np.zeros(3), stack, depth
-
-
-@njit(cache=True)
-def _ill_conditioned(g, n):
-    """Whether g's coefficients dwarf its values on [0, 1] (its Sturm sequence would be
-    rounding noise): the sum of |coefficients| against the largest of |g| at 0, 1/2, 1."""
-    size = 0.0
-    for i in range(n + 1):
-        size += abs(g[i])
-    v0 = abs(g[0])
-    v1 = 0.0
-    vh = 0.0
-    for i in range(n, -1, -1):
-        v1 += g[i]
-        vh = vh * 0.5 + g[i]
-    value = max(v0, abs(v1), abs(vh))
-    return size > _CONDITION * value
-
-
-@njit(cache=True)
-def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
-             any_root):
-    """The first root of one polynomial on the ray in (t0, t1].
-
-    The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
-    coefficients prove it has no root there, that is the answer. Where the composed
-    polynomial is ill-conditioned (high degree, long interval: x^20 on a ray through a box
-    three times the surface's size has coefficients 1e9 times its values), the interval is
-    halved, nearest half first, and each half composed anew from f: on a shorter interval the
-    high-order terms shrink as span^k and the Sturm sequence is sound again. A count whose
-    parity contradicts the signs at the ends also halves the interval.
-
-    Returns (t or inf, distinct roots counted, length of the piece the root was found on).
-    With ``count_all`` every piece is counted; with ``any_root`` the first root ends it.
-    """
-    g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
-                                   scratch[5], scratch[6])
-    stack, depth = scratch[8], scratch[9]
-    stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
-    top = 1
-    best = np.inf
-    piece = t1 - t0
-    count = 0
-    while top > 0:
-        top -= 1
-        a, b, level = stack[top, 0], stack[top, 1], depth[top]
-        span = b - a
-        o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
-        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
-        n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
-        if certainly_no_root(g, n):
-            continue
-        split = level < _MAX_DEPTH and n > 2 and _ill_conditioned(g, n)
-        if not split and any_root:
-            if has_root(g, n, seq, degs):
-                return a, 1, span
-            continue
-        if not split:
-            root, c, simple = first_root(g, n, seq, degs)
-            # with only simple roots, Sturm's count has the parity of the sign change between
-            # the ends; if not, rounding broke the sequence: halve the interval, try again
-            g1 = 0.0
-            for i in range(n + 1):
-                g1 += g[i]
-            split = (simple and level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
-                     and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
-        if split:
-            mid = a + 0.5 * span
-            stack[top, 0], stack[top, 1], depth[top] = mid, b, level + 1  # far half later
-            stack[top + 1, 0], stack[top + 1, 1], depth[top + 1] = a, mid, level + 1
-            top += 2
-            continue
-        count += c
-        if root >= 0.0 and best == np.inf:
-            best = a + root * span
-            piece = span
-            if not count_all:
-                break
-    return best, count, piece
+            a.light_kind, a.light_data, a.poly_color, a.surf_kind, a.region_prog_start,
+            a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want)
 
 
 @njit(cache=True)
@@ -169,6 +79,13 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
         t0, t1 = _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, hi, geo, scratch)
         if not t0 < t1:
             continue
+        if geo[14][s] == SURF_REGION:
+            t, p, piece, count = region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo,
+                                            scratch, False)
+            nroots += count
+            if t < best_t:
+                best_t, best_p, best_piece = t, p, piece
+            continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
             t, count, piece = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy,
                                        oz, dx, dy, dz, t0, t1, scratch, count_all, False)
@@ -177,7 +94,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_t = t
                 best_p = p
                 best_piece = piece
-    if best_p >= 0:  # full double precision for the winning hit only
+    if best_p >= 0 and geo[4][best_p] > 0:  # full precision for the winning hit (not caps)
         best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1], ox, oy, oz,
                              dx, dy, dz, best_t, 1e-6 * best_piece, scratch[7])
     return best_t, best_p, nroots
@@ -190,6 +107,11 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     for s in range(surf_poly_start.shape[0] - 1):
         t0, t1 = _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch)
         if not t0 < t1:
+            continue
+        if geo[14][s] == SURF_REGION:
+            if region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, True)[0] \
+                    < np.inf:
+                return True
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
             t, _, _ = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
@@ -204,18 +126,26 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     """Unit normal at a hit on ``poly``, pointing to the side where the surface's f > 0.
 
     The gradient of the factor that was hit (never of the product, which vanishes on a
-    factor of multiplicity > 1), times the sign of the other factors there.
+    factor of multiplicity > 1), times the sign of the other factors there. On a region (a
+    solid) the normal points out of the solid: towards the ray's origin, where it came from;
+    on a region's cap it is the clip volume's normal.
     """
     poly_start, exps, coefs, poly_mult, poly_surface = geo[0], geo[1], geo[2], geo[4], geo[5]
     surf_poly_start, surf_sign = geo[6], geo[9]
+    s = poly_surface[poly]
     p = scratch[7]
     p[0], p[1], p[2] = px, py, pz
-    gx, gy, gz = gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], p)
+    if poly_mult[poly] == 0:
+        gx, gy, gz = cap_normal(geo[7][s], geo[8][s], px, py, pz)
+    else:
+        gx, gy, gz = gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], p)
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)
     if not (norm > 0.0 and norm < np.inf):  # the gradient vanishes only at a singular point
         gx, gy, gz = -dx, -dy, -dz
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    s = poly_surface[poly]
+    if geo[14][s] == SURF_REGION:
+        k = (-1.0 if gx * dx + gy * dy + gz * dz > 0.0 else 1.0) / norm
+        return gx * k, gy * k, gz * k
     sign = surf_sign[s]
     for q in range(surf_poly_start[s], surf_poly_start[s + 1]):
         if q != poly and poly_mult[q] % 2 == 1:

@@ -1,0 +1,137 @@
+"""Solid regions along a ray: exact inside/outside tracking from every root of every factor.
+
+A region is a boolean tree of inequalities ``f_i < 0`` / ``> 0`` inside a clip volume. Along a
+ray only the signs of its distinct odd-multiplicity factors matter, and each factor's sign is
+constant between consecutive roots of that factor. So every root of every factor on the clip
+interval is found (Sturm, tracer/roots.py), each factor's sign is read once per gap between
+its *own* roots (at the gap's midpoint, far from that factor's zeros, so rounding cannot flip
+it even where another factor's root is close by), and the events are swept in order: the
+first event where the tree turns true is the hit; a tree already true where the ray enters
+the clip volume is a hit on the cap.
+
+Region data in the geometry tuple (see kernels.geometry_tuple): geo[14] surface kind,
+geo[15] program start per surface, geo[16] program rows (opcode, leaf), geo[17] leaf start,
+geo[18] leaf factors (local indices), geo[19] leaf wanted sign. A region surface's traced
+polys are its factors followed by one term-less "cap" poly (multiplicity 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+from ..geometry.implicit import evaluate
+from ..layout import CLIP_BOX, CLIP_SPHERE, R_AND, R_LEAF, R_NOT, R_OR, R_XOR
+from .roots import ray_roots
+
+
+@njit(cache=True)
+def _tree_value(s, geo, fsign, fstart, fcur, stack):
+    """The region's boolean tree with each factor at its current own-segment sign."""
+    prog_start, prog, leaf_start, leaf_factor, leaf_want = geo[15], geo[16], geo[17], geo[18], \
+        geo[19]
+    top = 0
+    for r in range(prog_start[s], prog_start[s + 1]):
+        op = prog[r, 0]
+        if op == R_LEAF:
+            leaf = prog[r, 1]
+            sign = 1.0
+            for q in range(leaf_start[leaf], leaf_start[leaf + 1]):
+                k = leaf_factor[q]
+                sign *= fsign[fstart[k] + k + fcur[k]]
+            stack[top] = 1 if sign == leaf_want[leaf] else 0
+            top += 1
+        elif op == R_NOT:
+            stack[top - 1] = 1 - stack[top - 1]
+        else:
+            a, b = stack[top - 2], stack[top - 1]
+            top -= 1
+            if op == R_AND:
+                stack[top - 1] = a & b
+            elif op == R_OR:
+                stack[top - 1] = a | b
+            elif op == R_XOR:
+                stack[top - 1] = a ^ b
+    return stack[0] == 1
+
+
+@njit(cache=True)
+def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
+    """Where the ray first enters region s inside its clip interval (t0, t1].
+
+    Returns (t or inf, traced poly hit (a factor, or the cap poly when the ray is inside the
+    solid where it enters the clip volume), piece length for polishing, roots seen). With
+    ``shadow`` any inside stretch is a hit (t is then its start).
+    """
+    poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
+    events, fsign, fstart, fcur, stack, point = (scratch[11], scratch[12], scratch[13],
+                                                 scratch[14], scratch[15], scratch[7])
+    p0 = surf_poly_start[s]
+    nf = surf_poly_start[s + 1] - 1 - p0  # the last poly is the cap
+    pos = 0
+    for k in range(nf):
+        fstart[k] = pos
+        p = p0 + k
+        if pos < events.shape[0]:  # (the builder bounds the total degree: always true)
+            _, stored, _ = ray_roots(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz,
+                                     dx, dy, dz, t0, t1, scratch, False, False, events[pos:])
+            pos += stored
+    fstart[nf] = pos
+    for k in range(nf):
+        p = p0 + k
+        m = fstart[k + 1] - fstart[k]
+        for j in range(m + 1):
+            lo = t0 if j == 0 else events[fstart[k] + j - 1]
+            hi = t1 if j == m else events[fstart[k] + j]
+            mid = 0.5 * (lo + hi)
+            point[0], point[1], point[2] = ox + mid * dx, oy + mid * dy, oz + mid * dz
+            v = evaluate(exps, coefs, poly_start[p], poly_start[p + 1], point)
+            fsign[fstart[k] + k + j] = 1.0 if v >= 0.0 else -1.0
+        fcur[k] = 0
+    inside = _tree_value(s, geo, fsign, fstart, fcur, stack)
+    cap = surf_poly_start[s + 1] - 1
+    if inside and (shadow or t0 > tmin):
+        return t0, cap, t1 - t0, pos
+    while True:
+        t_next = np.inf
+        for k in range(nf):
+            if fstart[k] + fcur[k] < fstart[k + 1]:
+                t_next = min(t_next, events[fstart[k] + fcur[k]])
+        if not t_next < t1:
+            return np.inf, -1, 0.0, pos
+        first = -1
+        for k in range(nf):
+            while fstart[k] + fcur[k] < fstart[k + 1] and events[fstart[k] + fcur[k]] == t_next:
+                fcur[k] += 1
+                if first < 0:
+                    first = k
+        now = _tree_value(s, geo, fsign, fstart, fcur, stack)
+        if now and not inside:
+            return t_next, p0 + first, t1 - t0, pos
+        inside = now
+
+
+@njit(cache=True)
+def cap_normal(kind, params, px, py, pz):
+    """Outward unit normal of the clip volume's boundary at a point on it."""
+    if kind == CLIP_SPHERE:
+        nx, ny, nz = px - params[0], py - params[1], pz - params[2]
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        return nx / norm, ny / norm, nz / norm
+    if kind == CLIP_BOX:
+        best, axis, side = np.inf, 0, -1.0
+        p = (px, py, pz)
+        for a in range(3):
+            extent = params[a + 3] - params[a]
+            lo = abs(p[a] - params[a]) / extent
+            hi = abs(p[a] - params[a + 3]) / extent
+            if lo < best:
+                best, axis, side = lo, a, -1.0
+            if hi < best:
+                best, axis, side = hi, a, 1.0
+        return (side if axis == 0 else 0.0, side if axis == 1 else 0.0,
+                side if axis == 2 else 0.0)
+    return 0.0, 0.0, 1.0

@@ -1,0 +1,145 @@
+"""Roots of one polynomial along one ray: the interval mapped to [0, 1], composed exactly,
+split where the composition is ill-conditioned, solved by Sturm sequences.
+
+Shared by the scene kernels (tracer/kernels.py: nearest hit, shadow rays) and the solid
+regions (tracer/region.py: every root, to track inside and outside).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .. import config
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+from ..geometry.implicit import compose, new_compose_scratch
+from ..solvers.sturm import all_roots, certainly_no_root, first_root, has_root, new_scratch
+
+#: room for the roots of one region along one ray (all its factors together)
+MAX_REGION_ROOTS = config.MAX_REGION_ROOTS
+MAX_REGION_FACTORS = config.MAX_REGION_FACTORS
+MAX_REGION_LEAVES = config.MAX_REGION_LEAVES
+
+_MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
+_CONDITION = config.SUBDIVIDE_CONDITION
+
+
+@njit(cache=True)
+def new_trace_scratch():
+    g, gy, gz = new_compose_scratch()
+    seq, degs = new_scratch()
+    stack = np.zeros((_MAX_DEPTH + 2, 2))
+    depth = np.zeros(_MAX_DEPTH + 2, dtype=np.int64)
+    # 10: one piece's roots; 11-16: a region's roots by factor, own-segment signs, cursors,
+    # and the boolean stack (tracer/region.py)
+    return (g, gy, gz, seq, degs, np.zeros(3), np.zeros(3), np.zeros(3), stack, depth,
+            np.zeros(config.MAX_DEGREE + 1), np.zeros(MAX_REGION_ROOTS),
+            np.zeros(MAX_REGION_ROOTS + MAX_REGION_FACTORS),
+            np.zeros(MAX_REGION_FACTORS + 1, dtype=np.int64),
+            np.zeros(MAX_REGION_FACTORS, dtype=np.int64),
+            np.zeros(MAX_REGION_LEAVES, dtype=np.int64))
+
+
+@njit(cache=True)
+def _ill_conditioned(g, n):
+    """Whether g's coefficients dwarf its values on [0, 1] (its Sturm sequence would be
+    rounding noise): the sum of |coefficients| against the largest of |g| at 0, 1/2, 1."""
+    size = 0.0
+    for i in range(n + 1):
+        size += abs(g[i])
+    v0 = abs(g[0])
+    v1 = 0.0
+    vh = 0.0
+    for i in range(n, -1, -1):
+        v1 += g[i]
+        vh = vh * 0.5 + g[i]
+    value = max(v0, abs(v1), abs(vh))
+    return size > _CONDITION * value
+
+
+@njit(cache=True)
+def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
+             any_root):
+    """The first root of one polynomial on the ray in (t0, t1].
+
+    Returns (t or inf, distinct roots counted, length of the piece the root was found on).
+    With ``count_all`` every piece is counted; with ``any_root`` the first root ends it.
+    See :func:`ray_roots` for how the interval is solved.
+    """
+    return ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch,
+                     count_all, any_root, scratch[10][:0])
+
+
+@njit(cache=True)
+def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
+              any_root, out):
+    """Roots of one polynomial on the ray in (t0, t1]; every one of them if ``out`` has room.
+
+    The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
+    coefficients prove it has no root there, that is the answer. Where the composed
+    polynomial is ill-conditioned (high degree, long interval: x^20 on a ray through a box
+    three times the surface's size has coefficients 1e9 times its values), the interval is
+    halved, nearest half first, and each half composed anew from f: on a shorter interval the
+    high-order terms shrink as span^k and the Sturm sequence is sound again. A count whose
+    parity contradicts the signs at the ends also halves the interval.
+
+    With an empty ``out`` returns (first t or inf, distinct roots counted, piece length) as
+    :func:`ray_root`. With room in ``out``, every distinct root is stored there in ascending
+    order (as many as fit) and the middle value is how many were stored.
+    """
+    g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
+                                   scratch[5], scratch[6])
+    stack, depth, piece_roots = scratch[8], scratch[9], scratch[10]
+    collect = out.shape[0] > 0
+    stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
+    top = 1
+    best = np.inf
+    piece = t1 - t0
+    count = 0
+    stored = 0
+    found = 0
+    while top > 0:
+        top -= 1
+        a, b, level = stack[top, 0], stack[top, 1], depth[top]
+        span = b - a
+        o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
+        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
+        n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
+        if certainly_no_root(g, n):
+            continue
+        split = level < _MAX_DEPTH and n > 2 and _ill_conditioned(g, n)
+        if not split and any_root:
+            if has_root(g, n, seq, degs):
+                return a, 1, span
+            continue
+        if not split:
+            if collect:
+                found, c, simple = all_roots(g, n, seq, degs, piece_roots)
+                root = piece_roots[0] if found > 0 else -1.0
+            else:
+                root, c, simple = first_root(g, n, seq, degs)
+            # with only simple roots, Sturm's count has the parity of the sign change between
+            # the ends; if not, rounding broke the sequence: halve the interval, try again
+            g1 = 0.0
+            for i in range(n + 1):
+                g1 += g[i]
+            split = (simple and level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
+                     and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
+        if split:
+            mid = a + 0.5 * span
+            stack[top, 0], stack[top, 1], depth[top] = mid, b, level + 1  # far half later
+            stack[top + 1, 0], stack[top + 1, 1], depth[top + 1] = a, mid, level + 1
+            top += 2
+            continue
+        count += c
+        if collect:
+            for k in range(found):
+                if stored < out.shape[0]:
+                    out[stored] = a + piece_roots[k] * span
+                    stored += 1
+        if root >= 0.0 and best == np.inf:
+            best = a + root * span
+            piece = span
+            if not (count_all or collect):
+                break
+    return best, stored if collect else count, piece
