@@ -298,11 +298,36 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
     print(f"  representation: {surface.note}")
     if surface.loops:
         print(f"  trimmed: {len(surface.loops)} loop(s)")
+    if surface.parametrization is not None:
+        _info_base_points(surface.parametrization)
     lines = continuity.report(list(surface.pieces), size_of(surface))
     print(lines[0])
     if verbose:
         for line in lines[1:]:
             print(line)
+
+
+def _info_base_points(par) -> None:
+    from .algebra.implicitize import ImplicitizationError, base_points, format_point
+
+    if par.generic_degree > 72:  # (resultants of that degree take long; say so, not hang)
+        print(f"  base points: not computed (generic implicit degree {par.generic_degree})")
+        return
+    try:
+        bp = base_points(par)
+    except ImplicitizationError as exc:
+        print(f"  base points: {exc}")
+        return
+    where = "S, T, U" if par.kind == "triangle" else "(s0 : s1), (t0 : t1)"
+    degree = f"degree {par.degree[0]}" if par.kind == "triangle" else \
+        f"degree {par.degree[0]} x {par.degree[1]}"
+    print(f"  rational parametrization of {degree}: {len(bp.points)} base point(s) in "
+          f"homogeneous parameters {where}, complex and at infinity included")
+    for point in bp.points:
+        print(f"    {format_point(point)}")
+    g = bp.generic_degree
+    print(f"  implicit degree {bp.formula} = {g} - {bp.r} = {bp.implicit_degree}"
+          " (if the parametrization is one-to-one)")
 
 
 def _cmd_gallery(args: argparse.Namespace) -> int:

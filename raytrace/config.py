@@ -102,3 +102,7 @@ PATCH_FALLBACK_CELLS = 4096
 #: At a pole (S_u x S_v = 0, e.g. the teapot's lid) the normal is taken this far (in the
 #: sub-patch's parameters) towards its centre: the limit normal, to rounding.
 PATCH_POLE_NUDGE = 1e-6
+
+#: Highest implicit degree `type = "implicitized"` searches (the null space has
+#: (d+1)(d+2)(d+3)/6 unknowns; a bicubic patch's degree 18 would be 1330).
+IMPLICITIZE_MAX_DEGREE = 6

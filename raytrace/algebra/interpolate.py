@@ -45,31 +45,48 @@ def interpolate(points: list[tuple[Fraction, Fraction, Fraction]],
     fq = [tuple(flint.fmpq(c.numerator, c.denominator) for c in p) for p in points]
     rows = [[b(*p) for b in basis] for p in fq]
     m = flint.fmpq_mat(len(rows), len(basis), [v for r in rows for v in r])
-    rref, rank = m.rref()
-    if rank == len(basis):
+    coeffs, rank = null_vector(m)
+    if coeffs is None:
         raise InterpolationError(f"{len(points)} points impose {rank} independent conditions on "
                                  f"{len(basis)} coefficients: no surface of this degree passes "
                                  "through all of them; remove points or raise the degree")
-    pivots = []
-    row = 0
-    for col in range(len(basis)):
-        if row < rank and rref[row, col] != 0:
-            pivots.append(col)
-            row += 1
-    free = [c for c in range(len(basis)) if c not in pivots]
-    f = free[0]  # null vector: the free coefficient 1, pivots from the echelon rows
-    coeffs = [flint.fmpq(0)] * len(basis)
-    coeffs[f] = flint.fmpq(1)
-    for r, col in enumerate(pivots):
-        coeffs[col] = -rref[r, f]
     poly = CONTEXT.constant(0)
     for c, b in zip(coeffs, basis):
         if c != 0:
             poly = poly + c * b
     if poly.is_zero():
         raise InterpolationError("the basis polynomials are dependent; no surface found")
-    # scale to integer coefficients with no common factor (readable in `raytrace info`) when
-    # they stay short; otherwise so that the largest coefficient is 1 (still exact)
+    poly = tidy(poly)
+    residual = _residual(poly, points)
+    return Interpolant(poly, len(basis) - rank, rank, residual)
+
+
+def null_vector(m: flint.fmpq_mat) -> tuple[list | None, int]:
+    """(a non-zero exact solution of m c = 0 or None if only c = 0, rank of m).
+
+    FLINT's reduced row echelon form; the first free column is set to 1.
+    """
+    rref, rank = m.rref()
+    ncols = m.ncols()
+    if rank == ncols:
+        return None, rank
+    pivots = []
+    row = 0
+    for col in range(ncols):
+        if row < rank and rref[row, col] != 0:
+            pivots.append(col)
+            row += 1
+    f = next(c for c in range(ncols) if c not in pivots)
+    coeffs = [flint.fmpq(0)] * ncols
+    coeffs[f] = flint.fmpq(1)
+    for r, col in enumerate(pivots):
+        coeffs[col] = -rref[r, f]
+    return coeffs, rank
+
+
+def tidy(poly: Polynomial) -> Polynomial:
+    """Scale to integer coefficients with no common factor (readable in `raytrace info`) when
+    they stay short; otherwise so that the largest coefficient is 1 (still exact)."""
     den = 1
     for c in poly.coeffs():
         den = den * int(c.q) // _gcd(den, int(c.q))
@@ -79,12 +96,9 @@ def interpolate(points: list[tuple[Fraction, Fraction, Fraction]],
         g = _gcd(g, abs(int(c.p)))
     scaled = scaled * flint.fmpq(1, g)
     if max(len(str(abs(int(c.p)))) for c in scaled.coeffs()) <= 30:
-        poly = scaled
-    else:
-        big = max(scaled.coeffs(), key=lambda c: abs(int(c.p)))
-        poly = scaled * flint.fmpq(1, 1) / big
-    residual = _residual(poly, points)
-    return Interpolant(poly, len(free), rank, residual)
+        return scaled
+    big = max(scaled.coeffs(), key=lambda c: abs(int(c.p)))
+    return scaled / big
 
 
 def _gcd(a: int, b: int) -> int:

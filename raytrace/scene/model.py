@@ -125,6 +125,10 @@ class ParametricSurface:
     shading: str = "phong"  # or "zebra", "isophotes", "gaussian", "mean"
     note: str = "exact"  # how the Bezier pieces represent the surface (sweeps: to what error)
     section: Section | None = None  # for type = "section": what colours the plane
+    # the exact rational map (algebra.implicitize.Parametrization) where the family has one
+    # (one Bezier patch, a triangle, power-basis expressions, three bundles): base points,
+    # implicitization
+    parametrization: object = None
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from fractions import Fraction
 from typing import Any
 
 from .. import config
-from ..algebra import ExpressionError, from_terms, parse_polynomial
+from ..algebra import ExpressionError, from_terms, gens, parse_polynomial
 from ..errors import SceneError
 from .model import (
     AlgebraicSurface,
@@ -365,12 +365,15 @@ def _surface(ctx: _Context, data: Any, index: int):
     from . import parse_patches  # (imports this module: a cycle at load time otherwise)
 
     kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
-        "type", choices=("algebraic", "region", "interpolated", "pencils", "bundles")
+        "type", choices=("algebraic", "region", "interpolated", "implicitized", "pencils",
+                         "bundles")
         + tuple(parse_patches.FAMILIES))
     if kind == "bundles":
         return _bundles(ctx, data, path)
     if kind == "region":
         return _region(ctx, data, path)
+    if kind == "implicitized":
+        return _implicitized(ctx, data, path)
     if kind == "interpolated":
         return _interpolated(ctx, data, path)
     if kind == "pencils":
@@ -553,6 +556,52 @@ def _bundles(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
         construction="three bundles of planes: det [[Ps Pt Pu], [P's P't P'u], [P''s P''t P''u]]")
+
+
+def _implicitized(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+    """The implicit equation of a rational patch (``patch = { type = ..., ... }``), moved by
+    ``offset``: the whole algebraic surface the patch is a piece of."""
+    from ..algebra.implicitize import ImplicitizationError, implicitize
+    from . import parse_patches
+
+    t = _Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS if k not in (
+        "equation", "coefficients")) + ("patch", "offset"))
+    if not t.has("patch"):
+        raise ctx.error(path, 'an implicitized surface needs patch = { type = "bilinear", ... } '
+                              "(any patch with one rational parametrization)")
+    raw = t.raw("patch")
+    if not isinstance(raw, dict):
+        raise t.error("patch", f"must be a table, not {_type_name(raw)}")
+    sub = path + ("patch",)
+    kind = _Table(ctx, {"type": raw.get("type")}, sub, ("type",)).string(
+        "type", choices=tuple(parse_patches.FAMILIES))
+    pt = _Table(ctx, raw, sub, ("type",) + parse_patches.FAMILY_KEYS[kind])
+    patch = parse_patches.parse_patch_surface(ctx, pt, kind, Material())
+    if patch.parametrization is None:
+        raise t.error(("patch", "type"), f"a {kind} surface here is not one rational patch; "
+                                         "use bezier (one patch), bilinear, plane, triangular, "
+                                         "rational or bundle_patch")
+    try:
+        found = implicitize(patch.parametrization)
+    except ImplicitizationError as exc:
+        raise t.error("patch", str(exc)) from None
+    poly = found.polynomial
+    if t.has("offset"):
+        dx, dy, dz = (Fraction(repr(float(v))) for v in t.vec3("offset"))
+        x, y, z = gens()
+        poly = poly.compose(x - _fq(dx), y - _fq(dy), z - _fq(dz))
+    note = (f"implicitized {kind} patch: degree {found.degree} (base points predict "
+            f"{found.predicted}), null space of dimension {found.nullity}")
+    return AlgebraicSurface(
+        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
+        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        construction=note)
+
+
+def _fq(value: Fraction):
+    import flint
+    return flint.fmpq(value.numerator, value.denominator)
 
 
 def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:

@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import config
 from ..algebra import ExpressionError, parse_polynomial
+from ..algebra import implicitize as implicit
 from ..algebra.numeric import parse_function
 from ..patches import constructions as cons
 from ..patches import curves as cv
@@ -386,7 +387,8 @@ def _triangular(ctx, t):
                 raise t.error(("weights", k), "weights must be positive")
         hrows.append(homogeneous(pts, w))
     _degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
-    return [Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)]
+    return [Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)], "exact", implicit.from_triangle(
+        hrows, n)
 
 
 def _plane(ctx, t):
@@ -474,13 +476,14 @@ def _catmull_rom(ctx, t):
 
 
 def _rational(ctx, t):
-    polys = []
+    polys, exact = [], []
     for key in ("x", "y", "z", "w"):
         text = t.string(key, "1" if key == "w" else None)
         try:
             poly = parse_polynomial(text, "st")
         except ExpressionError as exc:
             raise t.error(key, str(exc)) from None
+        exact.append(poly)
         terms = {}
         for exps, c in zip(poly.monoms(), poly.coeffs()):
             if exps[2] or max(exps[0], exps[1]) > config.PATCH_MAX_DEGREE:
@@ -490,8 +493,9 @@ def _rational(ctx, t):
     if not polys[3]:
         raise t.error("w", "the denominator is zero")
     try:
-        return cons.rational_patch(polys[:3], polys[3], _range(t, "s_range", [-1.0, 1.0]),
-                                   _range(t, "t_range", [-1.0, 1.0]))
+        pieces = cons.rational_patch(polys[:3], polys[3], _range(t, "s_range", [-1.0, 1.0]),
+                                     _range(t, "t_range", [-1.0, 1.0]))
+        return pieces, "exact", implicit.from_expressions(exact)
     except cons.ConstructionError as exc:
         raise t.error("w", str(exc)) from None
 
@@ -632,7 +636,8 @@ def parse_bundles(t: _Table, key: str = "planes") -> list:
 
 def _bundle_patch(ctx, t):
     _, forms = cons.bundle_forms(parse_bundles(t))
-    return [Piece(cons.bundle_patch(forms), kind=TRIANGLE)]
+    return [Piece(cons.bundle_patch(forms), kind=TRIANGLE)], "exact", implicit.from_forms(
+        forms, 3)
 
 
 FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
@@ -738,9 +743,13 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         pieces = FAMILIES[kind](ctx, t)
     except cons.ConstructionError as exc:
         raise t.error((), str(exc)) from None
-    note = "exact"
-    if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error)
-        pieces, note = pieces
+    note, parametrization = "exact", None
+    if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error[,
+        # the exact rational parametrization])
+        pieces, note, parametrization = (pieces + (None,))[:3]
+    if parametrization is None and len(pieces) == 1 and pieces[0].kind != TRIANGLE and \
+            tuple(pieces[0].domain) == (0.0, 1.0, 0.0, 1.0):
+        parametrization = implicit.from_tensor(pieces[0].cp)  # one Bezier patch
     for p in pieces:
         if not np.all(np.isfinite(p.cp)):
             raise t.error((), "the surface's control points overflow double precision; "
@@ -768,7 +777,8 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         front=t.string("front", "positive", choices=("positive", "negative")),
         shading=("section" if kind == "section" else
                  t.string("shading", "phong", choices=SHADINGS)), note=note,
-        section=_section_data(t) if kind == "section" else None)
+        section=_section_data(t) if kind == "section" else None,
+        parametrization=parametrization)
 
 
 def size_of(surface: ParametricSurface) -> float:
