@@ -28,7 +28,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
-SCENES = ["torus", "reducible_cubic", "kummer", "clebsch", "barth_sextic"]
+SCENES = ["torus", "figure_1", "kummer", "clebsch", "barth_sextic"]
 
 
 def compile_seconds(cache: str) -> float:

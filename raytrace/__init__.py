@@ -1,7 +1,7 @@
 """raytrace: exact ray tracing of algebraic surfaces of any degree.
 
 >>> import raytrace
->>> scene = raytrace.load_scene("scenes/reducible_cubic.toml")
+>>> scene = raytrace.load_scene("scenes/figure_1.toml")
 >>> image = raytrace.render(scene, width=160, height=120)
 >>> image["Z"].shape
 (120, 160)

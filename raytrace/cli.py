@@ -77,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
             out right. Scenes are TOML files; see the README for every key."""),
         epilog=textwrap.dedent("""\
             examples:
-              raytrace render scenes/reducible_cubic.toml -o cubic.exr --preview cubic.png
+              raytrace render scenes/figure_1.toml -o cubic.exr --preview cubic.png
               raytrace render scenes/torus.toml --width 160 --height 120 --samples 1
               raytrace info scenes/kummer.toml
               raytrace compare new.exr golden_images/torus.exr --diff diff.exr"""))

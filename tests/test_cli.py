@@ -11,7 +11,7 @@ import pytest
 
 from conftest import ROOT, SCENES
 
-GOOD = open(os.path.join(SCENES, "reducible_cubic.toml")).read()
+GOOD = open(os.path.join(SCENES, "figure_1.toml")).read()
 
 
 def run(*args, cwd=None):
@@ -112,7 +112,7 @@ def test_bad_flags(tmp_path):
 
 
 def test_render_info_compare(tmp_path):
-    scene = os.path.join(SCENES, "reducible_cubic.toml")
+    scene = os.path.join(SCENES, "figure_1.toml")
     out, png = tmp_path / "c.exr", tmp_path / "c.png"
     proc = run("render", scene, "-o", str(out), "--preview", str(png), "--width", "40",
                "--height", "30", "--samples", "1")
@@ -137,7 +137,7 @@ def test_render_info_compare(tmp_path):
     other = tmp_path / "d.exr"
     assert run("render", scene, "-o", str(other), "--width", "40", "--height", "30",
                "--samples", "1", "--quiet").returncode == 0
-    moved = os.path.join(SCENES, "perturbed_cubic.toml")
+    moved = os.path.join(SCENES, "figure_3a.toml")
     assert run("render", moved, "-o", str(other), "--width", "40", "--height", "30",
                "--quiet").returncode == 0
     diff = run("compare", str(out), str(other), "--diff", str(tmp_path / "diff.exr"))
@@ -152,7 +152,7 @@ def test_help_teaches():
 
 
 def test_pixel_debug(tmp_path):
-    scene = os.path.join(SCENES, "reducible_cubic.toml")
+    scene = os.path.join(SCENES, "figure_1.toml")
     proc = run("render", scene, "--pixel", "160,120", "--width", "320", "--height", "240")
     assert proc.returncode == 0, proc.stderr
     assert "hit surface[0]" in proc.stdout
