@@ -76,9 +76,8 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
         fstart[k] = pos
         p = p0 + k
         if pos < events.shape[0]:  # (the builder bounds the total degree: always true)
-            _, stored, _ = ray_roots(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz,
-                                     dx, dy, dz, t0, t1, scratch, False, False, events[pos:])
-            pos += stored
+            pos += ray_roots(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
+                             dz, t0, t1, scratch, events[pos:])
     fstart[nf] = pos
     for k in range(nf):
         p = p0 + k

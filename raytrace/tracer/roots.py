@@ -62,19 +62,6 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
              any_root):
     """The first root of one polynomial on the ray in (t0, t1].
 
-    Returns (t or inf, distinct roots counted, length of the piece the root was found on).
-    With ``count_all`` every piece is counted; with ``any_root`` the first root ends it.
-    See :func:`ray_roots` for how the interval is solved.
-    """
-    return ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch,
-                     count_all, any_root, scratch[10][:0])
-
-
-@njit(cache=True)
-def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
-              any_root, out):
-    """Roots of one polynomial on the ray in (t0, t1]; every one of them if ``out`` has room.
-
     The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
     coefficients prove it has no root there, that is the answer. Where the composed
     polynomial is ill-conditioned (high degree, long interval: x^20 on a ray through a box
@@ -83,21 +70,17 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
     high-order terms shrink as span^k and the Sturm sequence is sound again. A count whose
     parity contradicts the signs at the ends also halves the interval.
 
-    With an empty ``out`` returns (first t or inf, distinct roots counted, piece length) as
-    :func:`ray_root`. With room in ``out``, every distinct root is stored there in ascending
-    order (as many as fit) and the middle value is how many were stored.
+    Returns (t or inf, distinct roots counted, length of the piece the root was found on).
+    With ``count_all`` every piece is counted; with ``any_root`` the first root ends it.
     """
     g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
                                    scratch[5], scratch[6])
-    stack, depth, piece_roots = scratch[8], scratch[9], scratch[10]
-    collect = out.shape[0] > 0
+    stack, depth = scratch[8], scratch[9]
     stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
     top = 1
     best = np.inf
     piece = t1 - t0
     count = 0
-    stored = 0
-    found = 0
     while top > 0:
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
@@ -113,11 +96,7 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
                 return a, 1, span
             continue
         if not split:
-            if collect:
-                found, c, simple = all_roots(g, n, seq, degs, piece_roots)
-                root = piece_roots[0] if found > 0 else -1.0
-            else:
-                root, c, simple = first_root(g, n, seq, degs)
+            root, c, simple = first_root(g, n, seq, degs)
             # with only simple roots, Sturm's count has the parity of the sign change between
             # the ends; if not, rounding broke the sequence: halve the interval, try again
             g1 = 0.0
@@ -132,14 +111,50 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
             top += 2
             continue
         count += c
-        if collect:
-            for k in range(found):
-                if stored < out.shape[0]:
-                    out[stored] = a + piece_roots[k] * span
-                    stored += 1
         if root >= 0.0 and best == np.inf:
             best = a + root * span
             piece = span
-            if not (count_all or collect):
+            if not count_all:
                 break
-    return best, stored if collect else count, piece
+    return best, count, piece
+
+
+@njit(cache=True)
+def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, out):
+    """Every distinct root of one polynomial on the ray in (t0, t1], ascending, into ``out``
+    (as many as fit); returns how many were stored. Solved as :func:`ray_root` does (kept
+    apart from it: the extra branches cost the nearest-hit search 20-40% in the benchmark)."""
+    g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
+                                   scratch[5], scratch[6])
+    stack, depth, piece_roots = scratch[8], scratch[9], scratch[10]
+    stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
+    top = 1
+    stored = 0
+    while top > 0:
+        top -= 1
+        a, b, level = stack[top, 0], stack[top, 1], depth[top]
+        span = b - a
+        o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
+        d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
+        n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
+        if certainly_no_root(g, n):
+            continue
+        split = level < _MAX_DEPTH and n > 2 and _ill_conditioned(g, n)
+        if not split:
+            found, c, simple = all_roots(g, n, seq, degs, piece_roots)
+            g1 = 0.0  # the parity check of ray_root
+            for i in range(n + 1):
+                g1 += g[i]
+            split = (simple and level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
+                     and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
+        if split:
+            mid = a + 0.5 * span
+            stack[top, 0], stack[top, 1], depth[top] = mid, b, level + 1  # far half later
+            stack[top + 1, 0], stack[top + 1, 1], depth[top + 1] = a, mid, level + 1
+            top += 2
+            continue
+        for k in range(found):
+            if stored < out.shape[0]:
+                out[stored] = a + piece_roots[k] * span
+                stored += 1
+    return stored
