@@ -15,6 +15,7 @@ from typing import Any
 
 from .. import config
 from ..algebra import ExpressionError, from_terms, gens, parse_polynomial
+from ..algebra.poly import constant
 from ..errors import SceneError
 from .model import (
     AlgebraicSurface,
@@ -589,7 +590,7 @@ def _implicitized(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
     if t.has("offset"):
         dx, dy, dz = (Fraction(repr(float(v))) for v in t.vec3("offset"))
         x, y, z = gens()
-        poly = poly.compose(x - _fq(dx), y - _fq(dy), z - _fq(dz))
+        poly = poly.compose(x - constant(dx), y - constant(dy), z - constant(dz))
     note = (f"implicitized {kind} patch: degree {found.degree} (base points predict "
             f"{found.predicted}), null space of dimension {found.nullity}")
     return AlgebraicSurface(
@@ -597,11 +598,6 @@ def _implicitized(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
         construction=note)
-
-
-def _fq(value: Fraction):
-    import flint
-    return flint.fmpq(value.numerator, value.denominator)
 
 
 def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
