@@ -498,11 +498,17 @@ def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
             f"{len(basis)} coefficients, null space of dimension {result.nullity}"
             + (" (not unique: the first basis vector is drawn)" if result.nullity > 1 else "")
             + f"; largest residual {result.residual:.1e}")
+    return _computed(ctx, t, path, poly, note)
+
+
+def _computed(ctx: _Context, t: _Table, path: Path, poly, construction: str) -> AlgebraicSurface:
+    """An algebraic surface whose equation a construction computed (interpolation, pencils,
+    bundles, implicitization): the common keys read from ``t``, ``construction`` for info."""
     return AlgebraicSurface(
         polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
-        construction=note)
+        construction=construction)
 
 
 def _pencils(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
@@ -535,11 +541,7 @@ def _pencils(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         shape = "intersecting axes: a cone"
     else:
         shape = "skew axes: a hyperbolic paraboloid or hyperboloid"
-    return AlgebraicSurface(
-        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
-        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
-        front=t.string("front", "positive", choices=("positive", "negative")),
-        construction=f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
+    return _computed(ctx, t, path, poly, f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
 
 
 def _bundles(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
@@ -552,11 +554,8 @@ def _bundles(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
     poly, _ = bundle_forms(parse_bundles(t))
     if poly.is_zero() or poly.is_constant():
         raise t.error("planes", "the bundles are degenerate: their determinant is constant")
-    return AlgebraicSurface(
-        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
-        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
-        front=t.string("front", "positive", choices=("positive", "negative")),
-        construction="three bundles of planes: det [[Ps Pt Pu], [P's P't P'u], [P''s P''t P''u]]")
+    return _computed(ctx, t, path, poly, "three bundles of planes: det [[Ps Pt Pu], "
+                                         "[P's P't P'u], [P''s P''t P''u]]")
 
 
 def _implicitized(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
@@ -593,11 +592,7 @@ def _implicitized(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         poly = poly.compose(x - constant(dx), y - constant(dy), z - constant(dz))
     note = (f"implicitized {kind} patch: degree {found.degree} (base points predict "
             f"{found.predicted}), null space of dimension {found.nullity}")
-    return AlgebraicSurface(
-        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
-        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
-        front=t.string("front", "positive", choices=("positive", "negative")),
-        construction=note)
+    return _computed(ctx, t, path, poly, note)
 
 
 def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
