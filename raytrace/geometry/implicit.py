@@ -40,7 +40,11 @@ def _times_linear(p, deg, a, b, times):
 
 @njit(cache=True)
 def compose(exps, coefs, start, end, o, d, out, gy, gz):
-    """Fill ``out`` with g(s) = f(o + s d); return deg g (coefficients above it are zero)."""
+    """Fill ``out`` with g(s) = f(o + s d); return deg g (coefficients above it are zero).
+
+    ``gy`` and ``gz`` must be all zero on entry and are left so: each is cleared only as far
+    as it was used (clearing the whole MAX_DEGREE buffers per term group cost more than the
+    arithmetic for low degrees)."""
     ox, oy, oz = o[0], o[1], o[2]
     dx, dy, dz = d[0], d[1], d[2]
     for q in range(out.shape[0]):
@@ -50,14 +54,10 @@ def compose(exps, coefs, start, end, o, d, out, gy, gz):
     prev_i = -1
     while t < end:
         i = exps[t, 0]
-        for q in range(gy.shape[0]):
-            gy[q] = 0.0
         gy_deg = 0
         prev_j = -1
         while t < end and exps[t, 0] == i:
             j = exps[t, 1]
-            for q in range(gz.shape[0]):
-                gz[q] = 0.0
             gz_deg = 0
             prev_k = -1
             while t < end and exps[t, 0] == i and exps[t, 1] == j:
@@ -72,6 +72,7 @@ def compose(exps, coefs, start, end, o, d, out, gy, gz):
                 gy_deg = _times_linear(gy, gy_deg, oy, dy, prev_j - j)
             for q in range(gz_deg + 1):
                 gy[q] += gz[q]
+                gz[q] = 0.0
             if gz_deg > gy_deg:
                 gy_deg = gz_deg
             prev_j = j
@@ -80,6 +81,7 @@ def compose(exps, coefs, start, end, o, d, out, gy, gz):
             deg = _times_linear(out, deg, ox, dx, prev_i - i)
         for q in range(gy_deg + 1):
             out[q] += gy[q]
+            gy[q] = 0.0
         if gy_deg > deg:
             deg = gy_deg
         prev_i = i

@@ -53,12 +53,14 @@ def geometry_tuple(a):
 
 
 @njit(cache=True)
-def _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
-    """The part of (tmin, tmax] of the ray inside surface s's clip volume; (1, 0) if none."""
-    o, d = scratch[5], scratch[6]
+def _surface_interval(kind, params, ox, oy, oz, dx, dy, dz, tmin, tmax, o, d):
+    """The part of (tmin, tmax] of the ray inside a clip volume; (1, 0) if none.
+
+    Takes the arrays it needs, not the geometry and scratch tuples: passing those tuples to
+    a call costs a reference-count update per array, measured at a third of closest_hit."""
     o[0], o[1], o[2] = ox, oy, oz
     d[0], d[1], d[2] = dx, dy, dz
-    return clip_interval(geo[7][s], geo[8][s], o, d, tmin, tmax)
+    return clip_interval(kind, params, o, d, tmin, tmax)
 
 
 @njit(cache=True)
@@ -76,7 +78,8 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     nroots = 0
     for s in range(surf_poly_start.shape[0] - 1):
         hi = tmax if count_all or best_t > tmax else best_t
-        t0, t1 = _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, hi, geo, scratch)
+        t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, hi,
+                                   scratch[5], scratch[6])
         if not t0 < t1:
             continue
         if geo[14][s] == SURF_REGION:
@@ -105,7 +108,8 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
     poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
     for s in range(surf_poly_start.shape[0] - 1):
-        t0, t1 = _surface_interval(s, ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch)
+        t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, tmax,
+                                   scratch[5], scratch[6])
         if not t0 < t1:
             continue
         if geo[14][s] == SURF_REGION:
@@ -329,6 +333,11 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
             rgba[j, i, 3] = hits / samples
 
 
+#: rays per parallel task in the batch kernels: one scratch allocation serves them all (a
+#: scratch per ray made the 300k-ray batch slower than the whole fused render)
+_CHUNK = 256
+
+
 @njit(parallel=True, cache=True)
 def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_out, normal_out,
                    roots_out):
@@ -337,30 +346,34 @@ def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_
     With ``count_all`` every surface's roots are counted over its whole interval (the
     diagnostic); otherwise the search stops at the nearest hit.
     """
-    for r in prange(origins.shape[0]):
+    n = origins.shape[0]
+    for c in prange((n + _CHUNK - 1) // _CHUNK):
         scratch = new_trace_scratch()
-        ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
-        dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
-        t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo, scratch,
-                                     count_all)
-        t_out[r] = t
-        poly_out[r] = poly
-        roots_out[r] = count
-        if poly >= 0:
-            nx, ny, nz = oriented_normal(ox + t * dx, oy + t * dy, oz + t * dz, dx, dy, dz,
-                                         poly, geo, scratch)
-            normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = nx, ny, nz
-        else:
-            normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = 0.0, 0.0, 0.0
+        for r in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
+            ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
+            dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
+            t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo, scratch,
+                                         count_all)
+            t_out[r] = t
+            poly_out[r] = poly
+            roots_out[r] = count
+            if poly >= 0:
+                nx, ny, nz = oriented_normal(ox + t * dx, oy + t * dy, oz + t * dz, dx, dy, dz,
+                                             poly, geo, scratch)
+                normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = nx, ny, nz
+            else:
+                normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = 0.0, 0.0, 0.0
 
 
 @njit(parallel=True, cache=True)
 def occluded_rays(origins, directions, tmax, geo, out):
     """Whether each ray meets an algebraic surface in (0, tmax] (shadow rays, wavefront)."""
-    for r in prange(origins.shape[0]):
+    n = origins.shape[0]
+    for c in prange((n + _CHUNK - 1) // _CHUNK):
         scratch = new_trace_scratch()
-        out[r] = any_hit(origins[r, 0], origins[r, 1], origins[r, 2], directions[r, 0],
-                         directions[r, 1], directions[r, 2], 0.0, tmax[r], geo, scratch)
+        for r in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
+            out[r] = any_hit(origins[r, 0], origins[r, 1], origins[r, 2], directions[r, 0],
+                             directions[r, 1], directions[r, 2], 0.0, tmax[r], geo, scratch)
 
 
 @njit(parallel=True, cache=True)
