@@ -16,6 +16,7 @@ from .scene.model import Scene
 from .scene.parse import check_image_size
 from .scene.parse import load_scene as _load_scene
 from .tracer import kernels
+from .tracer.exact import resolve_batch
 from .tracer.pipeline import RenderResult, render_arrays
 
 
@@ -76,6 +77,8 @@ class Hits:
     uv: np.ndarray | None = None  # float64 (n, 2), patch parameters of patch hits (else 0)
     patch: np.ndarray | None = None  # int64 (n,), patch number within its surface, else -1
     undecided: np.ndarray | None = None  # int64 (n,), patch cells the fallback left undecided
+    resolved: np.ndarray | None = None  # bool (n,), re-solved exactly (double precision could
+    # not decide the algebraic hit: tracer/exact.py)
 
     @property
     def hit(self) -> np.ndarray:
@@ -113,8 +116,10 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     poly = np.empty(n, dtype=np.int64)
     normal = np.empty((n, 3))
     roots = np.empty(n, dtype=np.int64)
+    doubt = np.zeros(n, dtype=np.bool_)
     kernels.intersect_rays(o, d, lo, hi, kernels.geometry_tuple(arrays), True, t, poly, normal,
-                           roots)
+                           roots, doubt)
+    resolve_batch(arrays, o, d, lo, hi, t, poly, normal, doubt)
     if arrays.poly_surface.size:
         surface = np.where(poly >= 0, arrays.poly_surface[np.maximum(poly, 0)], -1)
         first = arrays.surf_poly_start[np.maximum(surface, 0)]
@@ -142,7 +147,7 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
         patch[won] = p_patch[won]
         undecided = ph.undecided
     return Hits(t=t, surface=surface, normal=normal, roots=roots, factor=factor_index, uv=uv,
-                patch=patch, undecided=undecided)
+                patch=patch, undecided=undecided, resolved=doubt)
 
 
 def patch_tracer(arrays: SceneArrays):

@@ -36,6 +36,10 @@ TRIM_RELATIVE = 1e-14
 #: the terms that produced it is zero: the sequence ends there (g has a multiple root).
 STURM_ZERO_ULPS = 32.0
 
+#: ... and one within this factor of that test is a near miss: the ray may have a multiple or
+#: clustered root double precision cannot resolve, so the tracer re-solves it exactly.
+STURM_NEAR_FACTOR = 1e4
+
 #: Shadow rays leave the surface at this distance, relative to the scene's size.
 SHADOW_OFFSET_RELATIVE = 1e-7
 

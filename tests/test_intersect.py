@@ -165,18 +165,20 @@ def test_coefficient_table_is_the_same_surface():
     assert hits.t[0] == pytest.approx(3.0 - 0.75, rel=1e-14)
 
 
+# (the tube radius is 1/2, not 0.4: the float ray z = 0.4 passes 2e-17 above a torus of exact
+# tube radius 2/5, and the exact re-solve of doubtful rays rightly calls it a miss)
 @pytest.mark.parametrize("origin, direction, t_first, roots", [
     # along the top of the tube, tangent at x = -1 and x = +1 (two double roots)
-    ([-3.0, 0.0, 0.4], [1.0, 0.0, 0.0], 2.0, 2),
-    # tangent to the inner equator at (0.6, 0, 0) from inside the tube: the simple root where
+    ([-3.0, 0.0, 0.5], [1.0, 0.0, 0.0], 2.0, 2),
+    # tangent to the inner equator at (0.5, 0, 0) from inside the tube: the simple root where
     # the ray enters comes first (a double root at the end of an isolating interval once hid it)
-    ([0.6, -3.0, 0.0], [0.0, 1.0, 0.0], 3.0 - float(np.sqrt(1.96 - 0.36)), 3),
-    # tangent to the outer equator at (1.4, 0, 0): a lone double root, to full precision
-    ([1.4, -3.0, 0.0], [0.0, 1.0, 0.0], 3.0, 1),
+    ([0.5, -3.0, 0.0], [0.0, 1.0, 0.0], 3.0 - float(np.sqrt(2.25 - 0.25)), 3),
+    # tangent to the outer equator at (1.5, 0, 0): a lone double root, to full precision
+    ([1.5, -3.0, 0.0], [0.0, 1.0, 0.0], 3.0, 1),
 ])
 def test_tangent_rays_of_a_torus(origin, direction, t_first, roots):
-    sc = scene("(x^2 + y^2 + z^2 + 1 - 0.16)^2 - 4*(x^2 + y^2)",
-               "{ sphere = { center = [0, 0, 0], radius = 1.5 } }")
+    sc = scene("(x^2 + y^2 + z^2 + 1 - 0.25)^2 - 4*(x^2 + y^2)",
+               "{ sphere = { center = [0, 0, 0], radius = 1.6 } }")
     hits = raytrace.intersect(sc, [origin], [direction], 0.0, 10.0)
     assert hits.t[0] == pytest.approx(t_first, abs=1e-12)
     assert hits.roots[0] == roots

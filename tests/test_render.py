@@ -45,7 +45,7 @@ def test_channels_and_background():
                       image="width = 40\nheight = 30\nsamples = 1\nbackground = [0.1, 0.2, 0.3]")
     image = raytrace.render(parse_scene_text(text))
     assert list(image) == ["R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z",
-                           "id.surface", "diag.roots"]
+                           "id.surface", "diag.roots", "diag.resolved"]
     miss = image["id.surface"] == -1
     assert miss[0, 0] and not miss[15, 20]
     assert image["R"][0, 0] == pytest.approx(0.1) and image["B"][0, 0] == pytest.approx(0.3)

@@ -27,6 +27,7 @@ from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 MAXD = config.MAX_DEGREE
 _TRIM = config.TRIM_RELATIVE
 _ZERO = config.STURM_ZERO_ULPS
+_NEAR = config.STURM_NEAR_FACTOR
 _EPS = np.finfo(np.float64).eps
 
 
@@ -134,7 +135,13 @@ def build_sturm(g, n, seq, degs):
     the size of the terms that produced it. This local test was measured against a running
     error bound carried through the whole sequence: the running bound declared false common
     factors, hence lost roots, far more often; the local test can miss an exact double root
-    next to other roots (a grazing ray), which costs at most a silhouette pixel."""
+    next to other roots (a grazing ray), which costs at most a silhouette pixel.
+
+    So the test's near misses are reported: ``degs[-1]`` is set to 1 when a remainder kept as
+    non-zero was within ``STURM_NEAR_FACTOR`` of the zero test (a root pair or a multiple root
+    closer than double precision resolves: the count may be off by a double root), else 0.
+    The tracer re-solves such rays exactly."""
+    degs[degs.shape[0] - 1] = 0
     for i in range(n + 1):
         seq[0, i] = g[i]
     degs[0] = n
@@ -169,8 +176,12 @@ def build_sturm(g, n, seq, degs):
             dr -= 1
         if dr < 0:
             break  # zero remainder: seq[m-1] is gcd(g, g'), g has multiple roots
+        rmax = 0.0
         for i in range(dr + 1):
+            rmax = max(rmax, abs(r[i]))
             r[i] = -r[i]
+        if rmax <= _NEAR * tol:
+            degs[degs.shape[0] - 1] = 1
         degs[m] = dr
         _normalize(r, dr)
         m += 1

@@ -67,15 +67,18 @@ def _surface_interval(kind, params, ox, oy, oz, dx, dy, dz, tmin, tmax, o, d):
 def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     """Nearest root of any surface on the ray in (tmin, tmax].
 
-    Returns (t, traced polynomial index or -1, distinct real roots seen). With ``count_all``
-    every surface is searched over its whole interval (exact root counts for the diagnostic
-    channel); otherwise the interval shrinks to the best hit so far.
+    Returns (t, traced polynomial index or -1, distinct real roots seen, doubt). With
+    ``count_all`` every surface is searched over its whole interval (exact root counts for the
+    diagnostic channel); otherwise the interval shrinks to the best hit so far. ``doubt``: some
+    polynomial's search before the answer was not decidable in double precision (see
+    roots.ray_root); the caller re-solves the ray exactly.
     """
     poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
     best_t = np.inf
     best_p = -1
     best_piece = 0.0
     nroots = 0
+    doubt_from = np.inf  # where the earliest doubtful search began
     for s in range(surf_poly_start.shape[0] - 1):
         hi = tmax if count_all or best_t > tmax else best_t
         t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, hi,
@@ -90,9 +93,12 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_t, best_p, best_piece = t, p, piece
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            t, count, piece = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy,
-                                       oz, dx, dy, dz, t0, t1, scratch, count_all, False)
+            t, count, piece, doubt = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox,
+                                              oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
+                                              False)
             nroots += count
+            if doubt and t0 < doubt_from:
+                doubt_from = t0
             if t < best_t:
                 best_t = t
                 best_p = p
@@ -100,7 +106,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     if best_p >= 0 and geo[4][best_p] > 0:  # full precision for the winning hit (not caps)
         best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1], ox, oy, oz,
                              dx, dy, dz, best_t, 1e-6 * best_piece, scratch[7])
-    return best_t, best_p, nroots
+    return best_t, best_p, nroots, doubt_from < best_t
 
 
 @njit(cache=True)
@@ -118,8 +124,8 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
                 return True
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            t, _, _ = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
-                               dz, t0, t1, scratch, False, True)
+            t, _, _, _ = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz, dx,
+                                  dy, dz, t0, t1, scratch, False, True)
             if t < np.inf:
                 return True
     return False
@@ -276,11 +282,13 @@ def sample_offset(i, j, k, samples):
 
 @njit(parallel=True, cache=True)
 def render_rows(row0, nrows, width, height, samples, cam, background, geo, shadow_offset,
-                rgba, zbuf, nbuf, pbuf, sid, roots):
+                rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
     """Render rows row0 .. row0 + nrows - 1 into the (height, width, ...) channel buffers.
 
     AOVs (Z, N, P, id, roots) come from the ray through the pixel centre; R, G, B average the
     stratified samples (the centre ray itself when samples == 1) and A is their coverage.
+    ``doubt`` marks pixels where some ray was not decidable in double precision; the caller
+    renders those again with exact root isolation (tracer/exact.py).
     """
     near = cam[C_NEAR]
     far = cam[C_FAR]
@@ -290,8 +298,10 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
         scratch = new_trace_scratch()
         for i in range(width):
             ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + 0.5, j + 0.5)
-            t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo, scratch, True)
+            t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo, scratch,
+                                                 True)
             roots[j, i] = count
+            doubt[j, i] = 1.0 if unsure else 0.0
             if poly >= 0:
                 cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
                                                shadow_offset, far, scratch)
@@ -316,8 +326,10 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
             for k in range(samples):
                 fu, fv = sample_offset(i, j, k, samples)
                 ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
-                t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo, scratch,
-                                             False)
+                t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo,
+                                                     scratch, False)
+                if unsure:
+                    doubt[j, i] = 1.0
                 if poly >= 0:
                     cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
                                                    shadow_offset, far, scratch)
@@ -340,11 +352,12 @@ _CHUNK = 256
 
 @njit(parallel=True, cache=True)
 def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_out, normal_out,
-                   roots_out):
+                   roots_out, doubt_out):
     """Closest hits of arbitrary rays (the ``raytrace.intersect`` API, wavefront renders).
 
     With ``count_all`` every surface's roots are counted over its whole interval (the
-    diagnostic); otherwise the search stops at the nearest hit.
+    diagnostic); otherwise the search stops at the nearest hit. ``doubt_out`` marks rays to
+    re-solve exactly (see closest_hit).
     """
     n = origins.shape[0]
     for c in prange((n + _CHUNK - 1) // _CHUNK):
@@ -352,8 +365,9 @@ def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_
         for r in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
             ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
             dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
-            t, poly, count = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo, scratch,
-                                         count_all)
+            t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo,
+                                                 scratch, count_all)
+            doubt_out[r] = unsure
             t_out[r] = t
             poly_out[r] = poly
             roots_out[r] = count

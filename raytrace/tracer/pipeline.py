@@ -12,11 +12,12 @@ import numpy as np
 from .. import config
 from ..arrays import SceneArrays
 from ..errors import RaytraceError
+from ..layout import C_FAR, C_NEAR
 from . import kernels
 
 #: Channels in the order they are written; EXR layer.channel names.
 CHANNELS = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
-            "diag.roots")
+            "diag.roots", "diag.resolved")
 
 
 class RenderResult(dict):
@@ -71,9 +72,10 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     pbuf = np.zeros((h, w, 3), dtype=np.float32)
     sid = np.zeros((h, w), dtype=np.float32)
     roots = np.zeros((h, w), dtype=np.float32)
+    doubt = np.zeros((h, w), dtype=np.float32)
     geo = kernels.geometry_tuple(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
-            rgba, zbuf, nbuf, pbuf, sid, roots)
+            rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
 
     start = time.perf_counter()
     kernels.render_rows(0, 0, *args)  # compiles (or loads from cache) without rendering
@@ -84,17 +86,57 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
             nrows = min(config.ROWS_PER_BLOCK, h - row0)
             kernels.render_rows(row0, nrows, *args)
             advance(nrows)
+    for j, i in zip(*np.nonzero(doubt)):
+        _render_pixel_exactly(arrays, geo, int(i), int(j), rgba, zbuf, nbuf, pbuf, sid)
     done = time.perf_counter()
 
     result = RenderResult()
     planes = [rgba[..., 0], rgba[..., 1], rgba[..., 2], rgba[..., 3], zbuf, nbuf[..., 0],
-              nbuf[..., 1], nbuf[..., 2], pbuf[..., 0], pbuf[..., 1], pbuf[..., 2], sid, roots]
+              nbuf[..., 1], nbuf[..., 2], pbuf[..., 0], pbuf[..., 1], pbuf[..., 2], sid, roots,
+              doubt]
     for name, plane in zip(CHANNELS, planes):
         result[name] = np.ascontiguousarray(plane)
     result.compile_seconds = compiled - start
     result.render_seconds = done - compiled
     result.threads = used
     return result
+
+
+def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, nbuf, pbuf,
+                          sid) -> None:
+    """Pixel (i, j) again, every ray's hit re-solved exactly (tracer/exact.py): the pixels the
+    kernel marked as not decidable in double precision. Shading is the kernel's own."""
+    from .exact import closest_hit_exact
+
+    cam, w, h, samples = arrays.camera, arrays.width, arrays.height, arrays.samples
+    near, far = cam[C_NEAR], cam[C_FAR]
+    scratch = kernels.new_trace_scratch()
+
+    def trace(sx: float, sy: float):
+        ray = kernels.camera_ray(cam, w, h, sx, sy)
+        t, poly, _, _ = kernels.closest_hit(*ray, near, far, geo, scratch, False)
+        t, poly = closest_hit_exact(arrays, ray[:3], ray[3:], near, far, t, poly)
+        if poly < 0:
+            return ray, t, poly, tuple(arrays.background) + (0.0, 0.0, 0.0)
+        return ray, t, poly, kernels.shade(*ray, t, poly, geo, arrays.shadow_offset, far,
+                                           scratch)
+
+    ray, t, poly, shaded = trace(i + 0.5, j + 0.5)
+    hit = poly >= 0
+    zbuf[j, i] = t if hit else np.inf
+    nbuf[j, i] = shaded[3:] if hit else 0.0
+    pbuf[j, i] = [ray[a] + t * ray[a + 3] for a in range(3)] if hit else 0.0
+    sid[j, i] = arrays.poly_surface[poly] if hit else -1
+    if samples == 1:
+        rgba[j, i] = list(shaded[:3]) + [1.0 if hit else 0.0]
+        return
+    total, hits = np.zeros(3), 0
+    for k in range(samples):
+        fu, fv = kernels.sample_offset(i, j, k, samples)
+        _, _, poly, shaded = trace(i + fu, j + fv)
+        total += shaded[:3]
+        hits += poly >= 0
+    rgba[j, i] = list(total / samples) + [hits / samples]
 
 
 def _render_with_patches(arrays: SceneArrays, used: int, progress: bool) -> RenderResult:

@@ -70,8 +70,12 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
     high-order terms shrink as span^k and the Sturm sequence is sound again. A count whose
     parity contradicts the signs at the ends also halves the interval.
 
-    Returns (t or inf, distinct roots counted, length of the piece the root was found on).
-    With ``count_all`` every piece is counted; with ``any_root`` the first root ends it.
+    Returns (t or inf, distinct roots counted, length of the piece the root was found on,
+    doubt). With ``count_all`` every piece is counted; with ``any_root`` the first root ends
+    it. ``doubt`` says double precision may have decided wrongly on the way to the answer: a
+    piece up to the one holding t had a multiple or clustered root (its Sturm sequence ended at
+    a non-constant gcd), or was still ill-conditioned or parity-inconsistent when it could be
+    halved no more. Such rays are re-solved exactly (tracer/exact.py).
     """
     g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
                                    scratch[5], scratch[6])
@@ -81,6 +85,7 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
     best = np.inf
     piece = t1 - t0
     count = 0
+    doubt = False
     while top > 0:
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
@@ -90,10 +95,11 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
         n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
         if certainly_no_root(g, n):
             continue
-        split = level < _MAX_DEPTH and n > 2 and _ill_conditioned(g, n)
+        ill = n > 2 and _ill_conditioned(g, n)
+        split = ill and level < _MAX_DEPTH
         if not split and any_root:
             if has_root(g, n, seq, degs):
-                return a, 1, span
+                return a, 1, span, False
             continue
         if not split:
             root, c, simple = first_root(g, n, seq, degs)
@@ -102,8 +108,12 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
             g1 = 0.0
             for i in range(n + 1):
                 g1 += g[i]
-            split = (simple and level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
-                     and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
+            odd = (simple and g[0] != 0.0 and g1 != 0.0
+                   and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
+            split = odd and level < _MAX_DEPTH
+            near = degs[degs.shape[0] - 1] == 1  # (see sturm.build_sturm)
+            if not split and best == np.inf and (ill or odd or near or (c > 0 and not simple)):
+                doubt = True
         if split:
             mid = a + 0.5 * span
             stack[top, 0], stack[top, 1], depth[top] = mid, b, level + 1  # far half later
@@ -116,7 +126,7 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
             piece = span
             if not count_all:
                 break
-    return best, count, piece
+    return best, count, piece, doubt
 
 
 @njit(cache=True)

@@ -36,6 +36,7 @@ from ..layout import (
     SHADE_ZEBRA,
 )
 from . import kernels
+from .exact import resolve_batch
 from .patch_walk import PatchTracer
 from .pipeline import progress_bar
 
@@ -61,6 +62,7 @@ class HitBatch:
         self.patch = np.full(n, -1, dtype=np.int64)
         self.curvature = np.zeros((n, 2))
         self.undecided = np.zeros(n)
+        self.resolved = np.zeros(n)  # algebraic hits re-solved exactly (tracer/exact.py)
         self.psurf = np.full(n, -1, dtype=np.int64)  # index among the patch surfaces
 
     @property
@@ -76,8 +78,11 @@ def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, direc
     if arrays.poly_degree.size:
         poly = np.empty(n, dtype=np.int64)
         roots = np.empty(n, dtype=np.int64)
+        doubt = np.zeros(n, dtype=np.bool_)
         kernels.intersect_rays(origins, directions, tmin, tmax, kernels.geometry_tuple(arrays),
-                               count_all, out.t, poly, out.normal, roots)
+                               count_all, out.t, poly, out.normal, roots, doubt)
+        resolve_batch(arrays, origins, directions, tmin, tmax, out.t, poly, out.normal, doubt)
+        out.resolved = doubt.astype(np.float64)
         out.roots = roots.astype(np.float64)
         hit = poly >= 0
         p = poly[hit]
@@ -306,7 +311,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     tracer = PatchTracer(arrays.patches)
     ranges = curvature_ranges(arrays, tracer)
     names = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
-             "diag.roots") + PATCH_CHANNELS
+             "diag.roots", "diag.resolved") + PATCH_CHANNELS
     planes = {name: np.zeros((h, w), dtype=np.float32) for name in names}
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
     extra = samples if samples > 1 else 0
@@ -336,6 +341,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
                 put(f"P.{axis}", np.where(hit, pos[:, k], 0.0))
             put("id.surface", centre.surface.astype(np.float64))
             put("diag.roots", centre.roots)
+            put("diag.resolved", centre.resolved)
             put("uv.U", centre.uv[:, 0])
             put("uv.V", centre.uv[:, 1])
             put("id.patch", centre.patch.astype(np.float64))

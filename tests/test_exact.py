@@ -1,0 +1,102 @@
+"""Rays double precision cannot decide are re-solved exactly (tracer/exact.py).
+
+Exactly tangent rays make the ray polynomial a perfect square or give it a double root beside a
+complex pair (the case tests/test_sturm.py pins as lost 104 times in 1000 by floating Sturm
+sequences alone). Their exact answers are known in closed form here. The torus has dyadic
+radii (1 and 1/2) so that the tangent rays are exact in double precision: with a tube radius of
+0.4 the float ray z = 0.4 passes 2e-17 above the torus, and exact arithmetic rightly says miss.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import raytrace
+from conftest import scene_text
+from raytrace.scene.parse import parse_scene_text
+
+TORUS = ('[[surface]]\nequation = "(x^2 + y^2 + z^2 + 1 - 0.25)^2 - 4*(x^2 + y^2)"\n'
+         'clip = { box = [[-2.0, -2.0, -1.0], [2.0, 2.0, 1.0]] }')
+
+
+def tangent_rays():
+    """Rays exactly tangent to the torus (tube radius 1/2 around the unit circle), with the
+    exact first root: along the top/bottom circles z = +-1/2 (f = (x^2 + c^2 - 1)^2 on the
+    line y = c), and along the outer equator (f = x^2 (x^2 + 3) on y = +-3/2)."""
+    rays = []
+    for z in (0.5, -0.5):
+        for c in (0.0, 0.25, 0.5, -0.75):
+            rays.append(((-5.0, c, z), (1.0, 0.0, 0.0), 5.0 - math.sqrt(1.0 - c * c)))
+            rays.append(((c, 5.0, z), (0.0, -1.0, 0.0), 5.0 - math.sqrt(1.0 - c * c)))
+    for y in (1.5, -1.5):
+        rays.append(((-5.0, y, 0.0), (1.0, 0.0, 0.0), 5.0))
+        rays.append(((y, -5.0, 0.0), (0.0, 1.0, 0.0), 5.0))
+    return rays
+
+
+def test_tangent_rays_hit_where_exact_arithmetic_says():
+    arrays = raytrace.prepare(parse_scene_text(scene_text(TORUS)))
+    rays = tangent_rays()
+    o = np.array([r[0] for r in rays])
+    d = np.array([r[1] for r in rays])
+    expected = np.array([r[2] for r in rays])
+    hits = raytrace.intersect(arrays, o, d, 0.0, 20.0)
+    assert hits.hit.all()
+    assert np.max(np.abs(hits.t - expected)) < 1e-9
+    assert hits.resolved.sum() >= len(rays) // 2  # the mechanism engaged
+
+
+def test_ordinary_rays_are_not_resolved_again():
+    arrays = raytrace.prepare(parse_scene_text(scene_text(TORUS)))
+    rng = np.random.default_rng(5)
+    o = np.tile([0.0, -6.0, 0.3], (500, 1))
+    d = rng.uniform(-0.3, 0.3, size=(500, 3)) + [0.0, 1.0, 0.0]
+    hits = raytrace.intersect(arrays, o, d, 0.0, 20.0)
+    assert hits.hit.sum() > 100
+    assert hits.resolved.sum() == 0
+
+
+def test_render_marks_and_fixes_a_tangent_pixel():
+    """An orthographic 1 x 2 image whose pixels' centre rays are exactly tangent to the
+    torus' top and bottom circles (z = +-0.5 x 1): diag.resolved says so and Z is exact."""
+    camera = ('position = [-5.0, 0.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, 1.0]\n'
+              'projection = "orthographic"\nheight = 2.0')
+    image = "width = 1\nheight = 2\nsamples = 1"
+    r = raytrace.render(parse_scene_text(scene_text(TORUS, camera=camera, image=image)))
+    assert r["diag.resolved"].tolist() == [[1.0], [1.0]]
+    assert r["A"].tolist() == [[1.0], [1.0]]
+    assert np.all(np.abs(r["Z"] - 4.0) < 1e-6)  # Z is stored as float32
+
+
+def test_double_roots_beside_other_roots_are_found():
+    """The case floating Sturm sequences can lose (tests/test_sturm.py pins the rate): a ray
+    whose polynomial has an exact double root at k/64 beside 0-3 simple roots and 0-2 complex
+    pairs (dyadic, so exact in double precision). Surface c(x) + y^2 + z^2 = 0, ray along the
+    x axis: the kernel flags these rays and the exact re-solve finds every double root."""
+    from fractions import Fraction
+
+    from numpy.polynomial import polynomial as P
+
+    rng = np.random.default_rng(0)
+    lost, flagged, cases = 0, 0, 150
+    for _ in range(cases):
+        ks = rng.choice(np.arange(1, 64), size=4, replace=False)
+        c = P.polypow([-ks[0] / 64, 1.0], 2)
+        for kk in ks[1:1 + rng.integers(0, 4)]:
+            c = P.polymul(c, [-kk / 64, 1.0])
+        for _ in range(rng.integers(0, 3)):
+            re, im = rng.integers(-8, 24) / 16, rng.integers(1, 16) / 16
+            c = P.polymul(c, [re * re + im * im, -2 * re, 1.0])
+        terms = " + ".join(f"({Fraction(float(v))})*x^{i}" for i, v in enumerate(c))
+        arrays = raytrace.prepare(parse_scene_text(scene_text(
+            f'[[surface]]\nequation = "{terms} + y^2 + z^2"\n'
+            'clip = { box = [[-0.5, -1, -1], [1.5, 1, 1]] }')))
+        h = raytrace.intersect(arrays, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], 0.0, 1.0)
+        first = ks[0] / 64  # (a smaller simple root may come first)
+        lost += not (h.hit[0] and h.t[0] <= first + 1e-9)
+        flagged += bool(h.resolved[0])
+    print(f"double roots: {cases} cases, {flagged} re-solved exactly, {lost} lost")
+    assert lost == 0
+    assert flagged >= 0.9 * cases
