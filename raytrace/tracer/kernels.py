@@ -16,7 +16,6 @@ import numpy as np
 from numba import njit, prange
 
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from ..geometry.bvh import candidates
 from ..geometry.clip import clip_interval
 from ..geometry.implicit import evaluate, gradient, polish_root
 from ..layout import (
@@ -50,17 +49,7 @@ def geometry_tuple(a):
     return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
             a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
             a.light_kind, a.light_data, a.poly_color, a.surf_kind, a.region_prog_start,
-            a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want, a.bvh_lo, a.bvh_hi,
-            a.bvh_child, a.bvh_start, a.bvh_count, a.bvh_items, a.surf_box_lo, a.surf_box_hi,
-            a.unbounded)
-
-
-@njit(cache=True)
-def _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
-    """The surfaces the ray may meet, by entry distance, into scratch[16] / scratch[17]."""
-    return candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo[20], geo[21], geo[22], geo[23],
-                      geo[24], geo[25], geo[26], geo[27], geo[28], scratch[16], scratch[17],
-                      scratch[18])
+            a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want)
 
 
 @njit(cache=True)
@@ -90,11 +79,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     best_piece = 0.0
     nroots = 0
     doubt_from = np.inf  # where the earliest doubtful search began
-    cand_s, cand_t = scratch[16], scratch[17]
-    for c in range(_candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch)):
-        if cand_t[c] > best_t and not count_all:
-            break  # (candidates come by entry distance: none further can be nearer)
-        s = cand_s[c]
+    for s in range(surf_poly_start.shape[0] - 1):
         hi = tmax if count_all or best_t > tmax else best_t
         t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, hi,
                                    scratch[5], scratch[6])
@@ -128,9 +113,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
 def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
     poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
-    cand_s = scratch[16]
-    for c in range(_candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch)):
-        s = cand_s[c]
+    for s in range(surf_poly_start.shape[0] - 1):
         t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, tmax,
                                    scratch[5], scratch[6])
         if not t0 < t1:
