@@ -40,6 +40,7 @@ from ..layout import (
     M_SPECULAR,
     SURF_REGION,
 )
+from .borrow import borrowed, keep_alive
 from .region import cap_normal, region_hit
 from .roots import new_trace_scratch, ray_root
 
@@ -292,10 +293,12 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
     """
     near = cam[C_NEAR]
     far = cam[C_FAR]
+    geo = borrowed(geo)  # (see tracer/borrow.py: no reference counting per call)
     poly_surface = geo[5]
     for r in prange(nrows):
         j = row0 + r
-        scratch = new_trace_scratch()
+        owner = new_trace_scratch()
+        scratch = borrowed(owner)
         for i in range(width):
             ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + 0.5, j + 0.5)
             t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo, scratch,
@@ -343,6 +346,7 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
             rgba[j, i, 1] = ag / samples
             rgba[j, i, 2] = ab / samples
             rgba[j, i, 3] = hits / samples
+        keep_alive(owner)
 
 
 #: rays per parallel task in the batch kernels: one scratch allocation serves them all (a
@@ -360,8 +364,10 @@ def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_
     re-solve exactly (see closest_hit).
     """
     n = origins.shape[0]
+    geo = borrowed(geo)
     for c in prange((n + _CHUNK - 1) // _CHUNK):
-        scratch = new_trace_scratch()
+        owner = new_trace_scratch()
+        scratch = borrowed(owner)
         for r in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
             ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
             dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
@@ -377,17 +383,21 @@ def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_
                 normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = nx, ny, nz
             else:
                 normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = 0.0, 0.0, 0.0
+        keep_alive(owner)
 
 
 @njit(parallel=True, cache=True)
 def occluded_rays(origins, directions, tmax, geo, out):
     """Whether each ray meets an algebraic surface in (0, tmax] (shadow rays, wavefront)."""
     n = origins.shape[0]
+    geo = borrowed(geo)
     for c in prange((n + _CHUNK - 1) // _CHUNK):
-        scratch = new_trace_scratch()
+        owner = new_trace_scratch()
+        scratch = borrowed(owner)
         for r in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
             out[r] = any_hit(origins[r, 0], origins[r, 1], origins[r, 2], directions[r, 0],
                              directions[r, 1], directions[r, 2], 0.0, tmax[r], geo, scratch)
+        keep_alive(owner)
 
 
 @njit(parallel=True, cache=True)

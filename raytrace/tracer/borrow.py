@@ -1,0 +1,53 @@
+"""Borrowed array views: the hot kernels' arrays without reference counting.
+
+Numba counts references to every array with atomic increments and decrements, and it emits
+them for every array a function receives or takes out of a tuple - here the geometry tuple
+(about 20 arrays) and the scratch tuple (16), on every call of the per-ray functions. The
+arrays are shared by both threads, so those atomics also bounce a cache line between the
+cores. Measured on the torus at 640x480: the closest-hit search took twice as long as its
+arithmetic (0.27 s against 0.14 s on one core) before the views were borrowed.
+
+A borrowed view has the same data, shape and strides but no owner (meminfo and parent are
+NULL), so Numba's increments and decrements do nothing. It is only valid while the owner
+lives: kernels borrow at their entry from arrays their caller holds, and scratch allocated
+inside a parallel loop is kept alive by :func:`keep_alive` at the end of the loop body.
+"""
+
+from __future__ import annotations
+
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+
+
+def _strip(context, builder, array_type, value):
+    """``value`` (an array struct) with its meminfo and parent set to NULL."""
+    array = context.make_array(array_type)(context, builder, value)
+    array.meminfo = cgutils.get_null_value(array.meminfo.type)
+    array.parent = cgutils.get_null_value(array.parent.type)
+    return array._getvalue()
+
+
+@intrinsic
+def borrowed(typingctx, arrays):
+    """A tuple of arrays as borrowed views (same types, no reference counting)."""
+    if not isinstance(arrays, types.BaseTuple) or not all(
+            isinstance(item, types.Array) for item in arrays):
+        return None
+
+    def codegen(context, builder, signature, args):
+        (tuple_type,), (value,) = signature.args, args
+        items = [_strip(context, builder, item_type, builder.extract_value(value, k))
+                 for k, item_type in enumerate(tuple_type)]
+        return context.make_tuple(builder, tuple_type, items)
+
+    return arrays(arrays), codegen
+
+
+@njit(cache=True)
+def keep_alive(owner):
+    """A use of ``owner``: Numba releases a variable after its last use, so calling this at
+    the end of a loop body keeps the arrays that borrowed views point into alive until then."""
+    return len(owner)
