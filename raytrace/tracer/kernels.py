@@ -53,7 +53,7 @@ def geometry_tuple(a):
             a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _surface_interval(kind, params, ox, oy, oz, dx, dy, dz, tmin, tmax, o, d):
     """The part of (tmin, tmax] of the ray inside a clip volume; (1, 0) if none.
 
@@ -64,7 +64,7 @@ def _surface_interval(kind, params, ox, oy, oz, dx, dy, dz, tmin, tmax, o, d):
     return clip_interval(kind, params, o, d, tmin, tmax)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     """Nearest root of any surface on the ray in (tmin, tmax].
 
@@ -110,7 +110,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     return best_t, best_p, nroots, doubt_from < best_t
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
     poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
@@ -132,7 +132,7 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     """Unit normal at a hit on ``poly``, pointing to the side where the surface's f > 0.
 
@@ -166,7 +166,7 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     return gx * k, gy * k, gz * k
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
     """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays."""
     poly_surface, material, light_kind, light_data = geo[5], geo[10], geo[11], geo[12]
@@ -281,6 +281,61 @@ def sample_offset(i, j, k, samples):
     return (k + ju) / samples, (((k * step) % samples) + jv) / samples
 
 
+@njit(cache=True)
+def _render_row(j, width, height, samples, cam, background, geo, shadow_offset, rgba, zbuf,
+                nbuf, pbuf, sid, roots, doubt):
+    """Row j of :func:`render_rows`. Every ray of a pixel goes through one call site of
+    closest_hit and shade (ray -1 is the centre ray): both are inlined here (Numba IR), and
+    one call site each keeps compilation short."""
+    near = cam[C_NEAR]
+    far = cam[C_FAR]
+    geo = borrowed(geo)  # (see tracer/borrow.py: no reference counting per call)
+    owner = new_trace_scratch()
+    scratch = borrowed(owner)
+    extra = samples if samples > 1 else 0  # stratified samples besides the centre ray
+    for i in range(width):
+        ar = 0.0
+        ag = 0.0
+        ab = 0.0
+        hits = 0
+        doubt[j, i] = 0.0
+        for k in range(-1, extra):
+            fu, fv = (0.5, 0.5) if k < 0 else sample_offset(i, j, k, samples)
+            ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
+            t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo,
+                                                 scratch, k < 0)
+            if unsure:
+                doubt[j, i] = 1.0
+            cr, cg, cb = background[0], background[1], background[2]
+            nx, ny, nz = 0.0, 0.0, 0.0
+            if poly >= 0:
+                cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
+                                               shadow_offset, far, scratch)
+            if k < 0:
+                roots[j, i] = count
+                zbuf[j, i] = t if poly >= 0 else np.inf
+                nbuf[j, i, 0], nbuf[j, i, 1], nbuf[j, i, 2] = nx, ny, nz
+                if poly >= 0:
+                    pbuf[j, i, 0] = ox + t * dx
+                    pbuf[j, i, 1] = oy + t * dy
+                    pbuf[j, i, 2] = oz + t * dz
+                    sid[j, i] = geo[5][poly]
+                else:
+                    pbuf[j, i, 0], pbuf[j, i, 1], pbuf[j, i, 2] = 0.0, 0.0, 0.0
+                    sid[j, i] = -1
+            if k >= 0 or extra == 0:
+                ar += cr
+                ag += cg
+                ab += cb
+                hits += 1 if poly >= 0 else 0
+        n = max(extra, 1)
+        rgba[j, i, 0] = ar / n
+        rgba[j, i, 1] = ag / n
+        rgba[j, i, 2] = ab / n
+        rgba[j, i, 3] = hits / n
+    keep_alive(owner)
+
+
 @njit(parallel=True, cache=True)
 def render_rows(row0, nrows, width, height, samples, cam, background, geo, shadow_offset,
                 rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
@@ -290,68 +345,44 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
     stratified samples (the centre ray itself when samples == 1) and A is their coverage.
     ``doubt`` marks pixels where some ray was not decidable in double precision; the caller
     renders those again with exact root isolation (tracer/exact.py).
+
+    The parallel loop only calls a serial function per row: Numba's IR inlining of the hit
+    search inside a parallel loop body produced wrong hits (measured: roots at negative t in
+    intersect_rays); inside a serial function it is sound and tested.
     """
-    near = cam[C_NEAR]
-    far = cam[C_FAR]
-    geo = borrowed(geo)  # (see tracer/borrow.py: no reference counting per call)
-    poly_surface = geo[5]
     for r in prange(nrows):
-        j = row0 + r
-        owner = new_trace_scratch()
-        scratch = borrowed(owner)
-        for i in range(width):
-            ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + 0.5, j + 0.5)
-            t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo, scratch,
-                                                 True)
-            roots[j, i] = count
-            doubt[j, i] = 1.0 if unsure else 0.0
-            if poly >= 0:
-                cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
-                                               shadow_offset, far, scratch)
-                zbuf[j, i] = t
-                nbuf[j, i, 0], nbuf[j, i, 1], nbuf[j, i, 2] = nx, ny, nz
-                pbuf[j, i, 0], pbuf[j, i, 1], pbuf[j, i, 2] = ox + t * dx, oy + t * dy, oz + t * dz
-                sid[j, i] = poly_surface[poly]
-            else:
-                cr, cg, cb = background[0], background[1], background[2]
-                zbuf[j, i] = np.inf
-                nbuf[j, i, 0], nbuf[j, i, 1], nbuf[j, i, 2] = 0.0, 0.0, 0.0
-                pbuf[j, i, 0], pbuf[j, i, 1], pbuf[j, i, 2] = 0.0, 0.0, 0.0
-                sid[j, i] = -1
-            if samples == 1:
-                rgba[j, i, 0], rgba[j, i, 1], rgba[j, i, 2] = cr, cg, cb
-                rgba[j, i, 3] = 1.0 if poly >= 0 else 0.0
-                continue
-            ar = 0.0
-            ag = 0.0
-            ab = 0.0
-            hits = 0
-            for k in range(samples):
-                fu, fv = sample_offset(i, j, k, samples)
-                ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
-                t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo,
-                                                     scratch, False)
-                if unsure:
-                    doubt[j, i] = 1.0
-                if poly >= 0:
-                    cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
-                                                   shadow_offset, far, scratch)
-                    hits += 1
-                else:
-                    cr, cg, cb = background[0], background[1], background[2]
-                ar += cr
-                ag += cg
-                ab += cb
-            rgba[j, i, 0] = ar / samples
-            rgba[j, i, 1] = ag / samples
-            rgba[j, i, 2] = ab / samples
-            rgba[j, i, 3] = hits / samples
-        keep_alive(owner)
+        _render_row(row0 + r, width, height, samples, cam, background, geo, shadow_offset,
+                    rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
 
 
 #: rays per parallel task in the batch kernels: one scratch allocation serves them all (a
 #: scratch per ray made the 300k-ray batch slower than the whole fused render)
 _CHUNK = 256
+
+
+@njit(cache=True)
+def _intersect_chunk(first, last, origins, directions, tmin, tmax, geo, count_all, t_out,
+                     poly_out, normal_out, roots_out, doubt_out):
+    """Rays first .. last - 1 of :func:`intersect_rays`."""
+    geo = borrowed(geo)
+    owner = new_trace_scratch()
+    scratch = borrowed(owner)
+    for r in range(first, last):
+        ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
+        dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
+        t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo,
+                                             scratch, count_all)
+        doubt_out[r] = unsure
+        t_out[r] = t
+        poly_out[r] = poly
+        roots_out[r] = count
+        if poly >= 0:
+            nx, ny, nz = oriented_normal(ox + t * dx, oy + t * dy, oz + t * dz, dx, dy, dz,
+                                         poly, geo, scratch)
+            normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = nx, ny, nz
+        else:
+            normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = 0.0, 0.0, 0.0
+    keep_alive(owner)
 
 
 @njit(parallel=True, cache=True)
@@ -363,41 +394,32 @@ def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_
     diagnostic); otherwise the search stops at the nearest hit. ``doubt_out`` marks rays to
     re-solve exactly (see closest_hit).
     """
-    n = origins.shape[0]
+    nrays = origins.shape[0]
+    for chunk in prange((nrays + _CHUNK - 1) // _CHUNK):
+        _intersect_chunk(chunk * _CHUNK, min(nrays, (chunk + 1) * _CHUNK), origins, directions,
+                         tmin, tmax, geo, count_all, t_out, poly_out, normal_out, roots_out,
+                         doubt_out)
+
+
+@njit(cache=True)
+def _occluded_chunk(first, last, origins, directions, tmax, geo, out):
+    """Rays first .. last - 1 of :func:`occluded_rays`."""
     geo = borrowed(geo)
-    for c in prange((n + _CHUNK - 1) // _CHUNK):
-        owner = new_trace_scratch()
-        scratch = borrowed(owner)
-        for r in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
-            ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
-            dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
-            t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo,
-                                                 scratch, count_all)
-            doubt_out[r] = unsure
-            t_out[r] = t
-            poly_out[r] = poly
-            roots_out[r] = count
-            if poly >= 0:
-                nx, ny, nz = oriented_normal(ox + t * dx, oy + t * dy, oz + t * dz, dx, dy, dz,
-                                             poly, geo, scratch)
-                normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = nx, ny, nz
-            else:
-                normal_out[r, 0], normal_out[r, 1], normal_out[r, 2] = 0.0, 0.0, 0.0
-        keep_alive(owner)
+    owner = new_trace_scratch()
+    scratch = borrowed(owner)
+    for r in range(first, last):
+        out[r] = any_hit(origins[r, 0], origins[r, 1], origins[r, 2], directions[r, 0],
+                         directions[r, 1], directions[r, 2], 0.0, tmax[r], geo, scratch)
+    keep_alive(owner)
 
 
 @njit(parallel=True, cache=True)
 def occluded_rays(origins, directions, tmax, geo, out):
     """Whether each ray meets an algebraic surface in (0, tmax] (shadow rays, wavefront)."""
-    n = origins.shape[0]
-    geo = borrowed(geo)
-    for c in prange((n + _CHUNK - 1) // _CHUNK):
-        owner = new_trace_scratch()
-        scratch = borrowed(owner)
-        for r in range(c * _CHUNK, min(n, (c + 1) * _CHUNK)):
-            out[r] = any_hit(origins[r, 0], origins[r, 1], origins[r, 2], directions[r, 0],
-                             directions[r, 1], directions[r, 2], 0.0, tmax[r], geo, scratch)
-        keep_alive(owner)
+    nrays = origins.shape[0]
+    for chunk in prange((nrays + _CHUNK - 1) // _CHUNK):
+        _occluded_chunk(chunk * _CHUNK, min(nrays, (chunk + 1) * _CHUNK), origins, directions,
+                        tmax, geo, out)
 
 
 @njit(parallel=True, cache=True)

@@ -57,7 +57,7 @@ def _ill_conditioned(g, n):
     return size > _CONDITION * value
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
              any_root):
     """The first root of one polynomial on the ray in (t0, t1].
