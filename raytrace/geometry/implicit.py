@@ -99,39 +99,57 @@ def evaluate(exps, coefs, start, end, p):
 
 
 @njit(cache=True)
-def gradient(exps, coefs, start, end, p):
-    """(df/dx, df/dy, df/dz) at p."""
+def new_power_scratch():
+    """Power tables x^i, y^i, z^i (one row each) for :func:`value_and_gradient`."""
+    return np.zeros((3, MAXD + 1))
+
+
+@njit(cache=True, inline="always")
+def value_and_gradient(exps, coefs, start, end, x, y, z, powers):
+    """(f, df/dx, df/dy, df/dz) at (x, y, z) in one pass over the terms.
+
+    The powers come from tables built once per call (``powers``: see new_power_scratch), not
+    from ``x ** i`` per term: this is the polish and the normal of every hit."""
+    top = 0
+    for t in range(start, end):
+        top = max(top, exps[t, 0], exps[t, 1], exps[t, 2])
+    px, py, pz = powers[0], powers[1], powers[2]
+    px[0], py[0], pz[0] = 1.0, 1.0, 1.0
+    for i in range(1, top + 1):
+        px[i] = px[i - 1] * x
+        py[i] = py[i - 1] * y
+        pz[i] = pz[i - 1] * z
+    f = 0.0
     gx = 0.0
     gy = 0.0
     gz = 0.0
-    x, y, z = p[0], p[1], p[2]
     for t in range(start, end):
         i, j, k = exps[t, 0], exps[t, 1], exps[t, 2]
         c = coefs[t]
-        xi = x**i
-        yj = y**j
-        zk = z**k
+        yz = py[j] * pz[k]
+        f += c * px[i] * yz
         if i > 0:
-            gx += c * i * x ** (i - 1) * yj * zk
+            gx += c * i * px[i - 1] * yz
         if j > 0:
-            gy += c * j * xi * y ** (j - 1) * zk
+            gy += c * j * px[i] * py[j - 1] * pz[k]
         if k > 0:
-            gz += c * k * xi * yj * z ** (k - 1)
-    return gx, gy, gz
+            gz += c * k * px[i] * py[j] * pz[k - 1]
+    return f, gx, gy, gz
 
 
-@njit(cache=True)
-def polish_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t, max_step, p):
+@njit(cache=True, inline="always")
+def polish_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t, max_step, powers):
     """Newton on F(t) = f(o + t d) with f evaluated directly at the point.
 
     The composed polynomial g(s) loses precision for high degrees (its coefficients can be
     1e12 times its values near a root); f at a point does not. Steps larger than ``max_step``
-    are refused, so the polish never moves to another root.
+    are refused, so the polish never moves to another root. Newton converges quadratically
+    from the Sturm root, so once a step is below 1e-6 of ``max_step`` (1e-12 of the piece the
+    root was isolated on) the next one would be below rounding: stop there.
     """
     for _ in range(4):
-        p[0], p[1], p[2] = ox + t * dx, oy + t * dy, oz + t * dz
-        f = evaluate(exps, coefs, start, end, p)
-        gx, gy, gz = gradient(exps, coefs, start, end, p)
+        f, gx, gy, gz = value_and_gradient(exps, coefs, start, end, ox + t * dx, oy + t * dy,
+                                           oz + t * dz, powers)
         df = gx * dx + gy * dy + gz * dz
         if not (df != 0.0 and abs(f) < np.inf and abs(df) < np.inf):
             break
@@ -139,6 +157,6 @@ def polish_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t, max_step, p)
         if abs(step) > max_step:
             break
         t -= step
-        if abs(step) <= 2.2e-16 * abs(t):
+        if abs(step) <= 1e-6 * max_step or abs(step) <= 2.2e-16 * abs(t):
             break
     return t

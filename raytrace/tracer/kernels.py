@@ -17,7 +17,7 @@ from numba import njit, prange
 
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.clip import clip_interval
-from ..geometry.implicit import evaluate, gradient, polish_root
+from ..geometry.implicit import evaluate, polish_root, value_and_gradient
 from ..layout import (
     C_ASPECT,
     C_FAR,
@@ -106,7 +106,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_piece = piece
     if best_p >= 0 and geo[4][best_p] > 0:  # full precision for the winning hit (not caps)
         best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1], ox, oy, oz,
-                             dx, dy, dz, best_t, 1e-6 * best_piece, scratch[7])
+                             dx, dy, dz, best_t, 1e-6 * best_piece, scratch[16])
     return best_t, best_p, nroots, doubt_from < best_t
 
 
@@ -149,7 +149,8 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     if poly_mult[poly] == 0:
         gx, gy, gz = cap_normal(geo[7][s], geo[8][s], px, py, pz)
     else:
-        gx, gy, gz = gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], p)
+        _, gx, gy, gz = value_and_gradient(exps, coefs, poly_start[poly], poly_start[poly + 1],
+                                           px, py, pz, scratch[16])
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)
     if not (norm > 0.0 and norm < np.inf):  # the gradient vanishes only at a singular point
         gx, gy, gz = -dx, -dy, -dz

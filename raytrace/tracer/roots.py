@@ -12,7 +12,7 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from ..geometry.implicit import compose, new_compose_scratch
+from ..geometry.implicit import compose, new_compose_scratch, new_power_scratch
 from ..solvers.sturm import all_roots, certainly_no_root, first_root, has_root, new_scratch
 
 #: room for the roots of one region along one ray (all its factors together)
@@ -30,14 +30,14 @@ def new_trace_scratch():
     seq, degs = new_scratch()
     stack = np.zeros((_MAX_DEPTH + 2, 2))
     depth = np.zeros(_MAX_DEPTH + 2, dtype=np.int64)
-    # 10: one piece's roots; 11-16: a region's roots by factor, own-segment signs, cursors,
-    # and the boolean stack (tracer/region.py)
+    # 10: one piece's roots; 11-15: a region's roots by factor, own-segment signs, cursors,
+    # and the boolean stack (tracer/region.py); 16: power tables (polish, normals)
     return (g, gy, gz, seq, degs, np.zeros(3), np.zeros(3), np.zeros(3), stack, depth,
             np.zeros(config.MAX_DEGREE + 1), np.zeros(MAX_REGION_ROOTS),
             np.zeros(MAX_REGION_ROOTS + MAX_REGION_FACTORS),
             np.zeros(MAX_REGION_FACTORS + 1, dtype=np.int64),
             np.zeros(MAX_REGION_FACTORS, dtype=np.int64),
-            np.zeros(MAX_REGION_LEAVES, dtype=np.int64))
+            np.zeros(MAX_REGION_LEAVES, dtype=np.int64), new_power_scratch())
 
 
 @njit(cache=True)
