@@ -10,7 +10,7 @@ from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..layout import CLIP_BOX, CLIP_SPHERE
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def clip_interval(kind, params, o, d, t0, t1):
     """The part of [t0, t1] where o + t d is inside the clip volume; (1, 0) if empty.
 
@@ -36,19 +36,18 @@ def clip_interval(kind, params, o, d, t0, t1):
         fx = o[0] - params[0]
         fy = o[1] - params[1]
         fz = o[2] - params[2]
-        a = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-        b = fx * d[0] + fy * d[1] + fz * d[2]
+        inv_a = 1.0 / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        tm = -(fx * d[0] + fy * d[1] + fz * d[2]) * inv_a
         # c via the perpendicular distance: better than |f|^2 - r^2 for far-away origins
-        px = fx - b / a * d[0]
-        py = fy - b / a * d[1]
-        pz = fz - b / a * d[2]
+        px = fx + tm * d[0]
+        py = fy + tm * d[1]
+        pz = fz + tm * d[2]
         h = params[3] * params[3] - (px * px + py * py + pz * pz)
         if h < 0.0:
             return 1.0, 0.0
-        root = math.sqrt(a * h)
-        tm = -b / a
-        ta = tm - root / a
-        tb = tm + root / a
+        half = math.sqrt(h * inv_a)  # half the chord, in units of t
+        ta = tm - half
+        tb = tm + half
         if ta > t0:
             t0 = ta
         if tb < t1:

@@ -293,10 +293,12 @@ def _split_point(g, n, a, b):
 
 
 @njit(cache=True)
-def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
+def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi, refine=True):
     """Smallest root in (lo, hi] given the sign-change counts there.
 
     Returns (root or -1.0, next_lo, v_next_lo): where a search for the next root starts.
+    Without ``refine`` a root bracketed by a sign change of g is returned as the end of its
+    isolating interval (enough to know it exists: shadow rays).
     """
     while vlo - vhi > 0:
         a, va, b, vb = lo, vlo, hi, vhi
@@ -313,6 +315,8 @@ def _next_root(g, n, seq, degs, m, lo, vlo, hi, vhi):
         if gb == 0.0:
             return b, b, vb
         if ga != 0.0 and (ga > 0.0) != (gb > 0.0):
+            if not refine:
+                return b, b, vb
             return _refine_bracketed(g, n, a, b, ga), b, vb
         root = _unbracketed_root(g, n, seq, degs, m, a, va, b, vb)
         # a root without a sign change is real only where g is lost in rounding noise;
@@ -430,7 +434,7 @@ def has_root(g, n, seq, degs):
     v1 = sign_changes(seq, degs, m, 1.0)
     if v0 - v1 <= 0:
         return False
-    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1)[0] >= 0.0
+    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1, False)[0] >= 0.0
 
 
 @njit(cache=True)
