@@ -104,8 +104,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--threads", type=_positive_int,
                    help="worker threads (default: all cores); the image does not depend on it")
     r.add_argument("--preview", metavar="PNG", help="also write an 8-bit sRGB PNG preview")
-    r.add_argument("--float", dest="full_float", action="store_true",
-                   help="store every channel as 32-bit float (default: colour and normals half)")
+    r.add_argument("--half", action="store_true",
+                   help="store colour, coverage and normals as half floats (a file about half "
+                        "the size; default: every channel 32-bit float)")
+    r.add_argument("--float", action="store_true", help=argparse.SUPPRESS)  # the old default
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
     r.add_argument("--max-memory", type=_memory, default=config.DEFAULT_MAX_IMAGE_BYTES,
                    metavar="SIZE", help="refuse images whose buffers exceed SIZE (default 8G)")
@@ -185,7 +187,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     }
     if result.legend:  # the colour scale of curvature maps: value shown fully red / blue
         metadata["raytrace:legend"] = json.dumps(result.legend, sort_keys=True)
-    write_exr(output, result, metadata, full_float=args.full_float)
+    write_exr(output, result, metadata, half=args.half)
     if args.preview:
         write_png(args.preview, result.rgb)
     if not args.quiet:

@@ -182,10 +182,10 @@ def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch):
     assert quiet.returncode == 0 and quiet.stderr == ""
 
 
-def test_float_flag_stores_every_channel_as_float(tmp_path):
+def test_half_flag_stores_colour_as_half_and_depth_as_float(tmp_path):
     import OpenImageIO as oiio
     scene = os.path.join(SCENES, "torus.toml")
-    for flag, expect in (([], "half"), (["--float"], "float")):
+    for flag, expect in (([], "float"), (["--half"], "half"), (["--float"], "float")):
         out = tmp_path / f"f{len(flag)}.exr"
         assert run("render", scene, "-o", str(out), "--width", "16", "--height", "12",
                    "--quiet", *flag).returncode == 0

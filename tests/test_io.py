@@ -25,7 +25,7 @@ def channels(h=6, w=8):
 def test_mixed_half_and_float_channels_round_trip(tmp_path):
     path = str(tmp_path / "a.exr")
     data = channels()
-    write_exr(path, data, {"raytrace:version": "test"})
+    write_exr(path, data, {"raytrace:version": "test"}, half=True)
     back, meta = read_exr(path)
     assert meta["raytrace:version"] == "test" and meta["compression"] == "zip"
     for name in ("R", "G", "B", "A"):  # half: 11 significant bits
@@ -37,7 +37,7 @@ def test_mixed_half_and_float_channels_round_trip(tmp_path):
     assert report.passed and report.max_error == 0.0
     other = str(tmp_path / "b.exr")
     data["G"][1, 1] += 0.5
-    write_exr(other, data, {})
+    write_exr(other, data, {}, half=True)
     report = compare_images(path, other, channels=("G",), failpercent=0.0)
     assert not report.passed and report.max_pixel == (1, 1)
     assert report.max_error == pytest.approx(0.5, abs=2e-3)

@@ -40,15 +40,15 @@ def _times_linear(p, deg, a, b, times):
 
 @njit(cache=True)
 def compose(exps, coefs, start, end, o, d, out, gy, gz):
-    """Fill ``out`` with g(s) = f(o + s d); return deg g (coefficients above it are zero).
+    """Fill ``out`` with g(s) = f(o + s d); return deg g.
 
-    ``gy`` and ``gz`` must be all zero on entry and are left so: each is cleared only as far
-    as it was used (clearing the whole MAX_DEGREE buffers per term group cost more than the
-    arithmetic for low degrees)."""
+    Only out[0..deg] is written (entries above are left as they were: every reader stops at
+    the returned degree). ``gy`` and ``gz`` must be all zero on entry and are left so: each is
+    cleared only as far as it was used (clearing whole MAX_DEGREE buffers per call cost more
+    than the arithmetic for low degrees)."""
     ox, oy, oz = o[0], o[1], o[2]
     dx, dy, dz = d[0], d[1], d[2]
-    for q in range(out.shape[0]):
-        out[q] = 0.0
+    out[0] = 0.0
     deg = 0
     t = start
     prev_i = -1
@@ -79,6 +79,8 @@ def compose(exps, coefs, start, end, o, d, out, gy, gz):
         gy_deg = _times_linear(gy, gy_deg, oy, dy, prev_j)
         if prev_i >= 0:
             deg = _times_linear(out, deg, ox, dx, prev_i - i)
+        for q in range(deg + 1, gy_deg + 1):  # out is unset above deg: extend it
+            out[q] = 0.0
         for q in range(gy_deg + 1):
             out[q] += gy[q]
             gy[q] = 0.0

@@ -8,24 +8,27 @@ import OpenImageIO as oiio
 from ..errors import OutputError
 from .paths import atomic_target
 
-#: Channels kept in 32-bit float even when the colour channels are half.
+#: Channels kept in 32-bit float even with ``half`` (write_exr).
 FLOAT_CHANNELS = ("Z", "P.X", "P.Y", "P.Z", "id.surface", "diag.roots", "uv.U", "uv.V",
                   "id.patch", "curv.K", "curv.H", "diag.undecided")
 
 
 def write_exr(path: str, channels: dict[str, np.ndarray], metadata: dict[str, object],
-              full_float: bool = False) -> None:
+              half: bool = False) -> None:
     """Write ``channels`` (name -> (h, w) array) to ``path`` with zip compression.
 
-    Colour and normals are half unless ``full_float``; depth, position, ids and diagnostics
-    are always float. Metadata values become string/float/int header attributes.
+    Every channel is 32-bit float, unless ``half``: then colour, coverage and normals are
+    half (a file about half the size). Float is the default because OpenImageIO converts
+    mixed per-channel formats slowly (1280x960, 14 channels: 0.37 s mixed, 0.23 s float).
+    Metadata values become string/float/int header attributes.
     """
     names = list(channels)
     h, w = channels[names[0]].shape
     spec = oiio.ImageSpec(w, h, len(names), oiio.TypeFloat)
     spec.channelnames = tuple(names)
-    spec.channelformats = tuple(
-        oiio.TypeFloat if full_float or n in FLOAT_CHANNELS else oiio.TypeHalf for n in names)
+    if half:
+        spec.channelformats = tuple(
+            oiio.TypeFloat if n in FLOAT_CHANNELS else oiio.TypeHalf for n in names)
     spec.alpha_channel = names.index("A") if "A" in names else -1
     spec.z_channel = names.index("Z") if "Z" in names else -1
     spec.attribute("compression", "zip")
@@ -36,7 +39,9 @@ def write_exr(path: str, channels: dict[str, np.ndarray], metadata: dict[str, ob
             spec.attribute(key, oiio.TypeInt, value)
         else:
             spec.attribute(key, str(value))
-    pixels = np.stack([np.asarray(channels[n], dtype=np.float32) for n in names], axis=-1)
+    pixels = np.empty((h, w, len(names)), dtype=np.float32)
+    for k, name in enumerate(names):
+        pixels[..., k] = channels[name]
     _write(path, spec, pixels, "EXR")
 
 

@@ -168,6 +168,22 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
 
 
 @njit(cache=True, inline='always')
+def _power(x, e):
+    """x ** e for x in (0, 1]: by squaring when e is a small whole number (shininess usually
+    is; libm's pow was 3% of a render), else pow."""
+    if e == int(e) and 0.0 <= e <= 1024.0:
+        n = int(e)
+        result = 1.0
+        while n > 0:
+            if n & 1:
+                result *= x
+            x *= x
+            n >>= 1
+        return result
+    return x ** e
+
+
+@njit(cache=True, inline='always')
 def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
     """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays."""
     poly_surface, material, light_kind, light_data = geo[5], geo[10], geo[11], geo[12]
@@ -215,7 +231,7 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
         if hn > 0.0:
             ndh = (nx * hx + ny * hy + nz * hz) / hn
             if ndh > 0.0:
-                spec = m[M_SPECULAR] * ndh ** m[M_SHININESS]
+                spec = m[M_SPECULAR] * _power(ndh, m[M_SHININESS])
         kd = m[M_DIFFUSE] * ndl
         r += (kd * color[base] + spec) * ld[3]
         gr += (kd * color[base + 1] + spec) * ld[4]
