@@ -7,7 +7,8 @@ beside POV-Ray 3.7 in the same run where POV-Ray can render the scene.
   grid, as in tests/test_certified.py) lowered by 1e-3, k = 1 .. 18, at 320x240;
 * image size: the torus scene at 160x120 .. 1280x960;
 * surfaces: n separate spheres (each its own clipped surface) in a grid, n = 1 .. 100, at
-  320x240. Each ray tests every surface's clip volume (no hierarchy: see the README).
+  320x240. Rays find their candidate surfaces through the bounding-volume hierarchy over
+  clip boxes (geometry/bvh.py) once a scene has more than bvh.FEW of them.
 
 Times are the median render time after compilation (both cores, shadows from both lights).
 Prints Markdown tables.

@@ -43,6 +43,16 @@ class SceneArrays:
     leaf_start: np.ndarray  # int64 (NL + 1,): each leaf's factors, local to its surface
     leaf_factor: np.ndarray  # int64
     leaf_want: np.ndarray  # float64 (NL,): the product of factor signs that makes it true
+    # bounding-volume hierarchy over the clipped algebraic surfaces (geometry/bvh.py)
+    bvh_lo: np.ndarray  # float64 (M, 3) node boxes
+    bvh_hi: np.ndarray
+    bvh_child: np.ndarray  # int64 (M,): first child of an inner node
+    bvh_start: np.ndarray  # int64 (M,): a leaf's first item
+    bvh_count: np.ndarray  # int64 (M,): a leaf's item count (0: inner node)
+    bvh_items: np.ndarray  # int64: surface indices
+    surf_box_lo: np.ndarray  # float64 (NS, 3): each surface's clip box (spheres: bounded)
+    surf_box_hi: np.ndarray
+    unbounded: np.ndarray  # int64: algebraic surfaces without a clip (tested by every ray)
     scale: float
     shadow_offset: float
     factorizations: list = field(default_factory=list)  # algebra.Factorization per surface

@@ -62,6 +62,10 @@ SUBDIVIDE_CONDITION = 1e3
 #: At most this many halvings of one ray interval (2^depth pieces at the very most).
 MAX_SUBDIVISION_DEPTH = 12
 
+#: At most this many algebraic surfaces in one scene (each ray's list of candidate surfaces
+#: from the bounding-volume hierarchy lives in a fixed-size scratch array).
+MAX_SURFACES = 4096
+
 # -- solid regions (type = "region") ---------------------------------------------------------
 
 #: Room for the roots of all of one region's factors along one ray, for its distinct

@@ -19,7 +19,8 @@ from numba.core import config as numba_config
 _PACKAGE = os.path.dirname(os.path.abspath(__file__))
 #: The modules whose code or constants end up in compiled kernels.
 KERNEL_SOURCES = ("config.py", "layout.py", "solvers/sturm.py", "geometry/implicit.py",
-                  "geometry/clip.py", "tracer/roots.py", "tracer/borrow.py",
+                  "geometry/clip.py", "geometry/bvh.py", "tracer/roots.py",
+                  "tracer/borrow.py",
                   "tracer/region.py", "tracer/kernels.py", "tracer/patch_kernels.py")
 
 

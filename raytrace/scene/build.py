@@ -17,6 +17,7 @@ from ..algebra import Factorization, factor, polynomial_to_arrays
 from ..algebra.region import Leaf
 from ..arrays import SceneArrays, SectionArrays
 from ..errors import SceneError
+from ..geometry import bvh
 from ..layout import (
     CAMERA_WIDTH,
     CLIP_BOX,
@@ -193,6 +194,12 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         rgb = [v * light.intensity for v in light.color]
         light_data.append(list(vec) + rgb + [1.0 if light.shadows else 0.0])
 
+    box_lo, box_hi, bounded, unbounded = _surface_boxes(scene, clip_kind, clip_params)
+    if len(bounded) + len(unbounded) > config.MAX_SURFACES:
+        raise SceneError(f"the scene has {len(bounded) + len(unbounded)} algebraic surfaces; "
+                         f"at most {config.MAX_SURFACES} are supported", scene.path, None, None)
+    tree = bvh.build(box_lo[bounded], box_hi[bounded])
+    items = np.asarray(bounded, dtype=np.int64)[tree[5]] if bounded else tree[5]
     return SceneArrays(
         width=width, height=height, samples=samples,
         camera=camera_array(cam, width, height, near, far),
@@ -218,11 +225,35 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         leaf_start=np.asarray(leaf_start, dtype=np.int64),
         leaf_factor=np.asarray(leaf_factor, dtype=np.int64),
         leaf_want=np.asarray(leaf_want, dtype=np.float64),
+        bvh_lo=tree[0], bvh_hi=tree[1], bvh_child=tree[2], bvh_start=tree[3],
+        bvh_count=tree[4], bvh_items=items, surf_box_lo=box_lo, surf_box_hi=box_hi,
+        unbounded=np.asarray(unbounded, dtype=np.int64),
         scale=scale,
         shadow_offset=config.SHADOW_OFFSET_RELATIVE * scale,
         factorizations=factorizations,
         patches=pack(patch_surfaces, scale) if patch_surfaces else None,
     )
+
+
+def _surface_boxes(scene: Scene, clip_kind: list, clip_params: list):
+    """Each surface's clip box (a sphere's bounding box), which clipped algebraic surfaces
+    go into the hierarchy and which unclipped ones every ray must test."""
+    n = len(scene.surfaces)
+    lo, hi = np.zeros((n, 3)), np.zeros((n, 3))
+    bounded, unbounded = [], []
+    for s, surface in enumerate(scene.surfaces):
+        if isinstance(surface, ParametricSurface):
+            continue  # traced by the patch tracer
+        p = clip_params[s]
+        if clip_kind[s] == CLIP_BOX:
+            lo[s], hi[s] = p[:3], p[3:6]
+        elif clip_kind[s] == CLIP_SPHERE:
+            lo[s], hi[s] = np.subtract(p[:3], p[3]), np.add(p[:3], p[3])
+        else:
+            unbounded.append(s)
+            continue
+        bounded.append(s)
+    return lo, hi, bounded, unbounded
 
 
 def _factor_arrays(f, surface) -> tuple[np.ndarray, np.ndarray]:

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+from ..geometry.bvh import FEW, candidates
 from ..geometry.clip import clip_interval
 from ..geometry.implicit import evaluate, polish_root, value_and_gradient
 from ..layout import (
@@ -50,7 +51,17 @@ def geometry_tuple(a):
     return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
             a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
             a.light_kind, a.light_data, a.poly_color, a.surf_kind, a.region_prog_start,
-            a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want)
+            a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want, a.bvh_lo, a.bvh_hi,
+            a.bvh_child, a.bvh_start, a.bvh_count, a.bvh_items, a.surf_box_lo, a.surf_box_hi,
+            a.unbounded)
+
+
+@njit(cache=True, inline='always')
+def _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
+    """The surfaces the ray may meet, by entry distance, into scratch[17] / scratch[18]."""
+    return candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo[20], geo[21], geo[22], geo[23],
+                      geo[24], geo[25], geo[26], geo[27], geo[28], scratch[17], scratch[18],
+                      scratch[19])
 
 
 @njit(cache=True, inline='always')
@@ -80,7 +91,14 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     best_piece = 0.0
     nroots = 0
     doubt_from = np.inf  # where the earliest doubtful search began
-    for s in range(surf_poly_start.shape[0] - 1):
+    cand_s, cand_t = scratch[17], scratch[18]
+    few = geo[25].shape[0] <= FEW  # (then every surface is tested, in order: no tree walk)
+    nsurf = surf_poly_start.shape[0] - 1
+    for c in range(nsurf if few else _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo,
+                                                   scratch)):
+        if not few and cand_t[c] > best_t and not count_all:
+            break  # (candidates come by entry distance: none further can be nearer)
+        s = c if few else cand_s[c]
         hi = tmax if count_all or best_t > tmax else best_t
         t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, hi,
                                    scratch[5], scratch[6])
@@ -114,7 +132,12 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
 def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
     poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
-    for s in range(surf_poly_start.shape[0] - 1):
+    cand_s = scratch[17]
+    few = geo[25].shape[0] <= FEW  # (see closest_hit)
+    nsurf = surf_poly_start.shape[0] - 1
+    for c in range(nsurf if few else _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo,
+                                                   scratch)):
+        s = c if few else cand_s[c]
         t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, tmax,
                                    scratch[5], scratch[6])
         if not t0 < t1:

@@ -31,13 +31,16 @@ def new_trace_scratch():
     stack = np.zeros((_MAX_DEPTH + 2, 2))
     depth = np.zeros(_MAX_DEPTH + 2, dtype=np.int64)
     # 10: one piece's roots; 11-15: a region's roots by factor, own-segment signs, cursors,
-    # and the boolean stack (tracer/region.py); 16: power tables (polish, normals)
+    # and the boolean stack (tracer/region.py); 16: power tables (polish, normals);
+    # 17-19: the ray's candidate surfaces and their entry distances, the BVH stack
     return (g, gy, gz, seq, degs, np.zeros(3), np.zeros(3), np.zeros(3), stack, depth,
             np.zeros(config.MAX_DEGREE + 1), np.zeros(MAX_REGION_ROOTS),
             np.zeros(MAX_REGION_ROOTS + MAX_REGION_FACTORS),
             np.zeros(MAX_REGION_FACTORS + 1, dtype=np.int64),
             np.zeros(MAX_REGION_FACTORS, dtype=np.int64),
-            np.zeros(MAX_REGION_LEAVES, dtype=np.int64), new_power_scratch())
+            np.zeros(MAX_REGION_LEAVES, dtype=np.int64), new_power_scratch(),
+            np.zeros(config.MAX_SURFACES, dtype=np.int64), np.zeros(config.MAX_SURFACES),
+            np.zeros(128, dtype=np.int64))
 
 
 @njit(cache=True)
