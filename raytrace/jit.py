@@ -40,3 +40,21 @@ def cache_dir() -> str:
 
 
 numba_config.CACHE_DIR = cache_dir()
+
+
+def is_cached(*functions: str) -> bool:
+    """Whether Numba's cache holds compiled code for every ``module.function`` named (e.g.
+    ``"kernels.render_rows"``): if not, the next render compiles them first (tens of seconds)."""
+    import glob
+
+    folder = cache_dir()
+    return all(glob.glob(os.path.join(folder, "*", f"{name}-*.nbi")) for name in functions)
+
+
+def compile_notice(*functions: str) -> str | None:
+    """The line to show before a render that will compile kernels, or None when cached."""
+    if is_cached(*functions):
+        return None
+    return ("raytrace: compiling the render kernels for this machine (once per install or "
+            "upgrade: about 35 s on 2 cores, 12 s more for patches; cached in "
+            f"{cache_dir()})")

@@ -12,7 +12,8 @@ import numpy as np
 from .. import config
 from ..arrays import SceneArrays
 from ..errors import RaytraceError
-from ..layout import C_FAR, C_NEAR
+from ..jit import compile_notice
+from ..layout import C_FAR, C_NEAR, SURF_REGION
 from . import kernels
 
 #: Channels in the order they are written; EXR layer.channel names.
@@ -78,6 +79,9 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
             rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
 
     start = time.perf_counter()
+    notice = compile_notice("kernels.render_rows", "kernels._render_row") if progress else None
+    if notice:
+        print(notice, file=sys.stderr, flush=True)
     kernels.render_rows(0, 0, *args)  # compiles (or loads from cache) without rendering
     compiled = time.perf_counter()
 
@@ -86,7 +90,11 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
             nrows = min(config.ROWS_PER_BLOCK, h - row0)
             kernels.render_rows(row0, nrows, *args)
             advance(nrows)
-    for j, i in zip(*np.nonzero(doubt)):
+    exact_compile = 0.0
+    doubtful = np.nonzero(doubt)
+    if doubtful[0].size:
+        exact_compile = _compile_exact_path(arrays, geo)
+    for j, i in zip(*doubtful):
         _render_pixel_exactly(arrays, geo, int(i), int(j), rgba, zbuf, nbuf, pbuf, sid)
     done = time.perf_counter()
 
@@ -96,10 +104,24 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
               doubt]
     for name, plane in zip(CHANNELS, planes):
         result[name] = np.ascontiguousarray(plane)
-    result.compile_seconds = compiled - start
-    result.render_seconds = done - compiled
+    result.compile_seconds = compiled - start + exact_compile
+    result.render_seconds = done - compiled - exact_compile
     result.threads = used
     return result
+
+
+def _compile_exact_path(arrays: SceneArrays, geo) -> float:
+    """Compile (or load) the kernels the exact re-render calls from Python, on a ray that
+    misses everything; returns the seconds it took (reported as compile time, not render)."""
+    start = time.perf_counter()
+    scratch = kernels.new_trace_scratch()
+    cam = arrays.camera
+    kernels.camera_ray(cam, arrays.width, arrays.height, 0.5, 0.5)
+    if np.any(arrays.surf_kind == SURF_REGION):  # (see _render_pixel_exactly)
+        kernels.closest_hit(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, geo, scratch, False)
+    if arrays.poly_start.size > 1:
+        kernels.shade(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0, geo, 0.0, 0.0, scratch)
+    return time.perf_counter() - start
 
 
 def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, nbuf, pbuf,
@@ -111,10 +133,13 @@ def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, 
     cam, w, h, samples = arrays.camera, arrays.width, arrays.height, arrays.samples
     near, far = cam[C_NEAR], cam[C_FAR]
     scratch = kernels.new_trace_scratch()
+    regions = bool(np.any(arrays.surf_kind == SURF_REGION))
 
     def trace(sx: float, sy: float):
         ray = kernels.camera_ray(cam, w, h, sx, sy)
-        t, poly, _, _ = kernels.closest_hit(*ray, near, far, geo, scratch, False)
+        t, poly = np.inf, -1
+        if regions:  # the kernel's answer is a candidate for regions (not re-solved exactly)
+            t, poly, _, _ = kernels.closest_hit(*ray, near, far, geo, scratch, False)
         t, poly = closest_hit_exact(arrays, ray[:3], ray[3:], near, far, t, poly)
         if poly < 0:
             return ray, t, poly, tuple(arrays.background) + (0.0, 0.0, 0.0)

@@ -10,11 +10,13 @@ algebraic surfaces only keep the fused per-pixel kernel (``pipeline.render_rows`
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import numpy as np
 
 from ..arrays import SceneArrays
+from ..jit import compile_notice
 from ..layout import (
     C_FAR,
     C_NEAR,
@@ -308,6 +310,10 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     seconds, extra metadata)."""
     w, h, samples = arrays.width, arrays.height, arrays.samples
     start = time.perf_counter()
+    notice = compile_notice("kernels.intersect_rays", "patch_kernels.hull_hits") \
+        if progress else None
+    if notice:
+        print(notice, file=sys.stderr, flush=True)
     tracer = PatchTracer(arrays.patches)
     ranges = curvature_ranges(arrays, tracer)
     names = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
