@@ -3,8 +3,9 @@
     python benchmarks/bench_algebraic.py [--width 640 --height 480 --repeat 3]
 
 For each scene: Numba compile time (cold: empty cache, in a fresh process; warm: loading the
-cache), the median render time over --repeat runs (after compilation, both cores), primary
-rays per second, peak memory of the process, the whole-process time of ``raytrace render``
+cache), the median render time over --repeat runs (after compilation, both cores; each
+interleaved with a POV-Ray run, so machine noise hits both alike), primary
+rays per second, peak memory of the process, the median whole-process time of ``raytrace render``
 with a warm cache, and POV-Ray's trace time for the same surface, camera, lights and size
 (``polynomial ... sturm``, +WT2, no antialiasing), with the ratio. Prints a Markdown table.
 """
@@ -83,21 +84,26 @@ def main() -> None:
     for name in args.scenes:
         path = os.path.join(ROOT, "scenes", f"{name}.toml")
         scene = raytrace.load_scene(path)
-        times = [raytrace.render(scene, args.width, args.height, 1).render_seconds
-                 for _ in range(args.repeat)]
+        pov_text = scene_to_pov(scene, args.width, args.height) if have_povray else ""
+        times, pov = [], []
+        for _ in range(args.repeat):  # interleaved, so machine noise hits both programs alike
+            times.append(raytrace.render(scene, args.width, args.height, 1).render_seconds)
+            if have_povray:
+                pov.append(povray_trace_seconds(pov_text, args.width, args.height))
         ours = statistics.median(times)
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "raytrace", "render", path, "-o",
-                        os.path.join(cache, "out.exr"), "--width", str(args.width),
-                        "--height", str(args.height), "--samples", "1", "--quiet"],
-                       check=True, cwd=ROOT)
-        process = time.perf_counter() - start
+        processes = []
+        for _ in range(args.repeat):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "raytrace", "render", path, "-o",
+                            os.path.join(cache, "out.exr"), "--width", str(args.width),
+                            "--height", str(args.height), "--samples", "1", "--quiet"],
+                           check=True, cwd=ROOT)
+            processes.append(time.perf_counter() - start)
+        process = statistics.median(processes)
         row = {"scene": name, "degree": max(s.polynomial.total_degree()
                                             for s in scene.surfaces),
                "ours": ours, "rays": args.width * args.height / ours, "process": process}
         if have_povray:
-            pov = [povray_trace_seconds(scene_to_pov(scene, args.width, args.height),
-                                        args.width, args.height) for _ in range(args.repeat)]
             row["pov"] = statistics.median(p[0] for p in pov)
             row["pov_process"] = statistics.median(p[1] for p in pov)
         rows.append(row)

@@ -26,14 +26,17 @@ def new_compose_scratch():
     return np.zeros(MAXD + 2), np.zeros(MAXD + 2), np.zeros(MAXD + 2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _times_linear(p, deg, a, b, times):
     """p <- p * (a + b s)^times, in place; returns the new degree."""
     for _ in range(times):
-        p[deg + 1] = b * p[deg]
-        for k in range(deg, 0, -1):
-            p[k] = a * p[k] + b * p[k - 1]
-        p[0] = a * p[0]
+        prev = p[0]
+        p[0] = a * prev
+        for k in range(1, deg + 1):
+            cur = p[k]
+            p[k] = a * cur + b * prev
+            prev = cur
+        p[deg + 1] = b * prev
         deg += 1
     return deg
 

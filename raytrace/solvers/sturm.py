@@ -50,7 +50,7 @@ def _binomials(n: int) -> np.ndarray:
 _BINOMIAL = _binomials(MAXD + 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def certainly_no_root(g, n):
     """True when g provably has no root in [0, 1]: every Bernstein coefficient of g on [0, 1]
     has the same sign, beyond its rounding error (g lies in their convex hull).
@@ -76,7 +76,7 @@ def certainly_no_root(g, n):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _horner(p, n, s):
     v = p[n]
     for i in range(n - 1, -1, -1):
@@ -84,7 +84,7 @@ def _horner(p, n, s):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _horner_d(p, n, s):
     v = p[n]
     dv = 0.0
@@ -94,7 +94,7 @@ def _horner_d(p, n, s):
     return v, dv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def trim_degree(p, n):
     """Degree of ``p`` after dropping leading coefficients negligible on [0, 1]; -1 if p ~ 0."""
     norm = 0.0
@@ -109,7 +109,7 @@ def trim_degree(p, n):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _normalize(row, n):
     """Scale to max-norm in [0.5, 1) by a power of two and return the factor: exact, so every
     sign is kept and seq[0] vanishes exactly where g does."""
