@@ -3,8 +3,8 @@
     python benchmarks/bench_algebraic.py [--width 640 --height 480 --repeat 3]
 
 For each scene: Numba compile time (cold: empty cache, in a fresh process; warm: loading the
-cache), the median render time over --repeat runs (after compilation, both cores; each
-interleaved with a POV-Ray run, so machine noise hits both alike), primary
+cache), the median render time over --repeat runs (after compilation and one untimed
+render, both cores), primary
 rays per second, peak memory of the process, the median whole-process time of ``raytrace render``
 with a warm cache, and POV-Ray's trace time for the same surface, camera, lights and size
 (``polynomial ... sturm``, +WT2, no antialiasing), with the ratio. Prints a Markdown table.
@@ -85,11 +85,16 @@ def main() -> None:
         path = os.path.join(ROOT, "scenes", f"{name}.toml")
         scene = raytrace.load_scene(path)
         pov_text = scene_to_pov(scene, args.width, args.height) if have_povray else ""
-        times, pov = [], []
-        for _ in range(args.repeat):  # interleaved, so machine noise hits both programs alike
-            times.append(raytrace.render(scene, args.width, args.height, 1).render_seconds)
-            if have_povray:
-                pov.append(povray_trace_seconds(pov_text, args.width, args.height))
+        # one untimed full-size render first (fresh buffers from the kernel), then the timed
+        # renders back to back, then POV-Ray's runs. Alternating single raytrace and POV-Ray
+        # runs was tried: each render right after a POV-Ray process came out 20-50% slower
+        # and scattered (0.19-0.31 s for a torus that renders in 0.18 s back to back), while
+        # POV-Ray's own times did not move.
+        raytrace.render(scene, args.width, args.height, 1)
+        times = [raytrace.render(scene, args.width, args.height, 1).render_seconds
+                 for _ in range(args.repeat)]
+        pov = [povray_trace_seconds(pov_text, args.width, args.height)
+               for _ in range(args.repeat)] if have_povray else []
         ours = statistics.median(times)
         processes = []
         for _ in range(args.repeat):
