@@ -6,6 +6,10 @@ for the winning hit. Every pixel is a pure function of the scene arrays and its 
 the image is the same bytes whatever the thread count or block size.
 
 ``geo`` is the tuple made by :func:`geometry_tuple` from a SceneArrays (the order matters).
+
+Speed (README, "Kernel structure"): the per-ray functions are inlined (``inline='always'``)
+into serial per-row / per-chunk functions, which the parallel loops call (never inline into
+a prange body: that compiled to wrong hits), and work on borrowed views (tracer/borrow.py).
 """
 
 from __future__ import annotations
@@ -68,8 +72,7 @@ def _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
 def _surface_interval(kind, params, ox, oy, oz, dx, dy, dz, tmin, tmax, o, d):
     """The part of (tmin, tmax] of the ray inside a clip volume; (1, 0) if none.
 
-    Takes the arrays it needs, not the geometry and scratch tuples: passing those tuples to
-    a call costs a reference-count update per array, measured at a third of closest_hit."""
+    (The ray is written into ``o`` and ``d``, scratch vectors, for clip_interval.)"""
     o[0], o[1], o[2] = ox, oy, oz
     d[0], d[1], d[2] = dx, dy, dz
     return clip_interval(kind, params, o, d, tmin, tmax)
