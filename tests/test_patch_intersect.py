@@ -265,3 +265,74 @@ def test_patch_scene_renders_with_uv_and_patch_channels():
     assert np.all(r["id.patch"][hit] >= 0) and np.all(r["id.patch"][~hit] == -1)
     assert np.all((r["uv.U"][hit] >= 0) & (r["uv.U"][hit] <= 1))
     assert len(np.unique(r["id.patch"][hit])) > 10
+
+
+def bezier_grid(net, n):
+    """Points of a bicubic net on an (n+1) x (n+1) parameter grid, by math.comb Bernstein."""
+    g = np.linspace(0, 1, n + 1)
+    basis = np.array([[math.comb(3, i) * s ** i * (1 - s) ** (3 - i) for i in range(4)]
+                      for s in g])
+    return np.einsum("ui,ijk,vj->uvk", basis, net, basis)
+
+
+def test_teapot_image_against_a_dense_tessellation_per_pixel(teapot):
+    """Goal: no missed or invented pixel outside a band of one pixel around silhouettes.
+
+    Reference: Embree (a different code path from the tracer's hull walk) on a 96 x 96
+    tessellation per patch (chordal error 2.3e-4, 2% of a pixel's footprint at 640x480).
+    A pixel is in the band when any of its 8 neighbours has the other reference coverage.
+    Inside the band we measure (and bound) how often the two disagree, in coverage or depth
+    (the tessellation's chords can stick out of a saddle-shaped part: one such pixel, where the
+    exact rim passes 3e-6 beside the ray, was checked by direct distance minimization).
+    """
+    from embreex import mesh_construction, rtcore_scene
+
+    from raytrace.tracer import kernels
+    arrays, nets = teapot
+    width, height = 640, 480
+    n = 96
+    verts, tris = [], []
+    fine = [bezier_grid(net, 2 * n) for net in nets]  # the chordal error at cell centres
+    chord = max(np.linalg.norm(f[1::2, 1::2] - 0.25 * (f[:-1:2, :-1:2] + f[2::2, :-1:2]
+                                                       + f[:-1:2, 2::2] + f[2::2, 2::2]),
+                               axis=-1).max() for f in fine)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    for k, net in enumerate(nets):
+        verts.append(bezier_grid(net, n).reshape(-1, 3))
+        a, b, c, d = (x + k * (n + 1) ** 2 for x in
+                      (idx[:-1, :-1], idx[1:, :-1], idx[:-1, 1:], idx[1:, 1:]))
+        tris += [np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)]
+    emb = rtcore_scene.EmbreeScene(robust=True)
+    mesh_construction.TriangleMesh(emb, np.concatenate(verts).astype(np.float32),
+                                   np.concatenate(tris).astype(np.int32))
+    prepared = raytrace.prepare(os.path.join(SCENES, "teapot.toml"), width, height, 1)
+    o = np.empty((width * height, 3))
+    d = np.empty((width * height, 3))
+    kernels.camera_rays(prepared.camera, width, height, 1, 0, height, o, d)
+    out = emb.run(o.astype(np.float32), d.astype(np.float32), output=1)
+    ref = (out["primID"] >= 0).reshape(height, width)
+    ref_t = out["tfar"].reshape(height, width)
+    image = raytrace.render(os.path.join(SCENES, "teapot.toml"), width, height, 1)
+    ours = image["id.surface"] >= 0
+    # the band: a neighbour differs in coverage, or in depth by more than ~10 pixel
+    # footprints (an occluding contour in front of another part of the teapot)
+    pad = np.pad(ref, 1, mode="edge")
+    pad_t = np.pad(np.where(ref, ref_t, 0.0), 1, mode="edge")
+    band = np.zeros_like(ref)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            near = pad[1 + dy:1 + dy + height, 1 + dx:1 + dx + width]
+            near_t = pad_t[1 + dy:1 + dy + height, 1 + dx:1 + dx + width]
+            band |= (near != ref) | (ref & near & (np.abs(near_t - ref_t) > 0.1))
+    cos = np.abs(image["N.X"] * d[:, 0].reshape(height, width)
+                 + image["N.Y"] * d[:, 1].reshape(height, width)
+                 + image["N.Z"] * d[:, 2].reshape(height, width))
+    tol = 4 * chord / np.maximum(cos, 0.05) + 1e-5  # float32 Embree and Z: 1e-6 relative
+    wrong = (ours != ref) | (ours & ref & (np.abs(image["Z"] - ref_t) > tol))
+    outside = wrong & ~band
+    assert not outside.any(), f"{outside.sum()} pixels disagree outside the one-pixel band"
+    inside = wrong & band
+    print(f"teapot {width}x{height}: chordal error {chord:.1e}, {ref.sum()} covered pixels, "
+          f"band {band.sum()}, disagreeing inside the band {inside.sum()} "
+          f"({inside.sum() / band.sum():.2%})")
+    assert inside.sum() <= 0.02 * band.sum()
