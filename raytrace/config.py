@@ -40,6 +40,13 @@ STURM_ZERO_ULPS = 32.0
 #: clustered root double precision cannot resolve, so the tracer re-solves it exactly.
 STURM_NEAR_FACTOR = 1e4
 
+#: A doubtful piece's root is proved to lie within this fraction of the piece (solvers/
+#: certify.py) before the exact re-solve is skipped (a piece lies inside its clip volume, so
+#: this is below the 1e-9 of the scene's size the tests demand); the proof gives up after
+#: this many sub-intervals.
+CERTIFY_WINDOW = 1e-10
+CERTIFY_BUDGET = 400
+
 #: Shadow rays leave the surface at this distance, relative to the scene's size.
 SHADOW_OFFSET_RELATIVE = 1e-7
 

@@ -110,7 +110,7 @@ def test_every_hit_certified(name):
                 np.isfinite(t_exact) and abs(hits.t[i] - t_exact) > 1e-9 * size):
             wrong.append((i, float(hits.t[i]), t_exact))
     print(f"{name}: {RAYS} rays, {hit_count} certified hits, {band} in the undecidable band, "
-          f"{len(wrong)} wrong")
+          f"{len(wrong)} wrong; {int(hits.resolved.sum())} rays re-solved exactly by the tracer")
     assert not wrong, wrong[:5]
 
 

@@ -74,17 +74,20 @@ def test_double_roots_beside_other_roots_are_found():
     """The case floating Sturm sequences can lose (tests/test_sturm.py pins the rate): a ray
     whose polynomial has an exact double root at k/64 beside 0-3 simple roots and 0-2 complex
     pairs (dyadic, so exact in double precision). Surface c(x) + y^2 + z^2 = 0, ray along the
-    x axis: the kernel flags these rays and the exact re-solve finds every double root."""
+    x axis: the kernel flags these rays and the exact re-solve finds every double root. Where
+    a simple root comes first, the certifier (solvers/certify.py) may prove it instead; where
+    the double root comes first no sign change can prove it, so the ray must be re-solved."""
     from fractions import Fraction
 
     from numpy.polynomial import polynomial as P
 
     rng = np.random.default_rng(0)
-    lost, flagged, cases = 0, 0, 150
+    lost, flagged, cases, double_first, unflagged_double_first = 0, 0, 150, 0, 0
     for _ in range(cases):
         ks = rng.choice(np.arange(1, 64), size=4, replace=False)
         c = P.polypow([-ks[0] / 64, 1.0], 2)
-        for kk in ks[1:1 + rng.integers(0, 4)]:
+        simple = ks[1:1 + rng.integers(0, 4)]
+        for kk in simple:
             c = P.polymul(c, [-kk / 64, 1.0])
         for _ in range(rng.integers(0, 3)):
             re, im = rng.integers(-8, 24) / 16, rng.integers(1, 16) / 16
@@ -97,6 +100,11 @@ def test_double_roots_beside_other_roots_are_found():
         first = ks[0] / 64  # (a smaller simple root may come first)
         lost += not (h.hit[0] and h.t[0] <= first + 1e-9)
         flagged += bool(h.resolved[0])
-    print(f"double roots: {cases} cases, {flagged} re-solved exactly, {lost} lost")
+        if all(kk > ks[0] for kk in simple):
+            double_first += 1
+            unflagged_double_first += not h.resolved[0]
+    print(f"double roots: {cases} cases, {flagged} re-solved exactly, {lost} lost; "
+          f"{double_first} with the double root first, {unflagged_double_first} of them "
+          f"not re-solved")
     assert lost == 0
-    assert flagged >= 0.9 * cases
+    assert unflagged_double_first == 0 and double_first > 30

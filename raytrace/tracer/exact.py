@@ -2,8 +2,9 @@
 
 The kernels flag a ray (``doubt``) when a Sturm sequence on its way to the answer ended at a
 non-constant gcd (a multiple or clustered root: tangent rays, rays through singular points),
-or when a piece was still ill-conditioned or parity-inconsistent after the last halving. For
-those rays only, f(o + t d) is composed exactly over Q (a float64 origin and direction are
+or when a piece was still ill-conditioned or parity-inconsistent after the last halving, and
+the certifier (solvers/certify.py) could not prove the kernel's answer anyway. For those rays
+only, f(o + t d) is composed exactly over Q (a float64 origin and direction are
 exact rationals), its square-free part's real roots isolated with FLINT/Arb, and the smallest
 root in the clip interval taken. The result is what exact arithmetic says about the rounded
 ray; the count of such rays is the ``diag.resolved`` channel.

@@ -57,7 +57,7 @@ def geometry_tuple(a):
             a.light_kind, a.light_data, a.poly_color, a.surf_kind, a.region_prog_start,
             a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want, a.bvh_lo, a.bvh_hi,
             a.bvh_child, a.bvh_start, a.bvh_count, a.bvh_items, a.surf_box_lo, a.surf_box_hi,
-            a.unbounded)
+            a.unbounded, np.abs(a.coefs))
 
 
 @njit(cache=True, inline='always')
@@ -115,9 +115,9 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_t, best_p, best_piece = t, p, piece
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            t, count, piece, doubt = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox,
-                                              oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
-                                              False)
+            t, count, piece, doubt = ray_root(exps, coefs, geo[29], poly_start[p],
+                                              poly_start[p + 1], ox, oy, oz, dx, dy, dz, t0, t1,
+                                              scratch, count_all, False)
             nroots += count
             if doubt and t0 < doubt_from:
                 doubt_from = t0
@@ -151,8 +151,8 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
                 return True
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            t, _, _, _ = ray_root(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz, dx,
-                                  dy, dz, t0, t1, scratch, False, True)
+            t, _, _, _ = ray_root(exps, coefs, geo[29], poly_start[p], poly_start[p + 1], ox,
+                                  oy, oz, dx, dy, dz, t0, t1, scratch, False, True)
             if t < np.inf:
                 return True
     return False

@@ -13,6 +13,7 @@ from numba import njit
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.implicit import compose, new_compose_scratch, new_power_scratch
+from ..solvers.certify import certify_first_root, new_certify_scratch
 from ..solvers.sturm import all_roots, certainly_no_root, first_root, has_root, new_scratch
 
 #: room for the roots of one region along one ray (all its factors together)
@@ -22,6 +23,7 @@ MAX_REGION_LEAVES = config.MAX_REGION_LEAVES
 
 _MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
 _CONDITION = config.SUBDIVIDE_CONDITION
+_EPS = np.finfo(np.float64).eps
 
 
 @njit(cache=True)
@@ -32,7 +34,9 @@ def new_trace_scratch():
     depth = np.zeros(_MAX_DEPTH + 2, dtype=np.int64)
     # 10: one piece's roots; 11-15: a region's roots by factor, own-segment signs, cursors,
     # and the boolean stack (tracer/region.py); 16: power tables (polish, normals);
-    # 17-19: the ray's candidate surfaces and their entry distances, the BVH stack
+    # 17-19: the ray's candidate surfaces and their entry distances, the BVH stack;
+    # 20-24: a doubtful piece's error bounds, |o|, |d| and the certifier's stack (certify.py)
+    rows, info = new_certify_scratch()
     return (g, gy, gz, seq, degs, np.zeros(3), np.zeros(3), np.zeros(3), stack, depth,
             np.zeros(config.MAX_DEGREE + 1), np.zeros(MAX_REGION_ROOTS),
             np.zeros(MAX_REGION_ROOTS + MAX_REGION_FACTORS),
@@ -40,7 +44,27 @@ def new_trace_scratch():
             np.zeros(MAX_REGION_FACTORS, dtype=np.int64),
             np.zeros(MAX_REGION_LEAVES, dtype=np.int64), new_power_scratch(),
             np.zeros(config.MAX_SURFACES, dtype=np.int64), np.zeros(config.MAX_SURFACES),
-            np.zeros(128, dtype=np.int64))
+            np.zeros(128, dtype=np.int64), np.zeros(config.MAX_DEGREE + 2), np.zeros(3),
+            np.zeros(3), rows, info)
+
+
+@njit(cache=True)
+def _certified(exps, abs_coefs, start, end, g, n, root, scratch):
+    """Whether certify.py proves the piece's first root (``root`` in [0, 1], or -1 for none)
+    for every polynomial within the composition's error bound of g.
+
+    The bound: the composition run on |c|, |o|, |d| (no cancellation) times the number of
+    rounding steps a coefficient passes through (the nested Horner scheme's multiplications
+    and additions, and the rounding of the piece's o and d)."""
+    bound, ao, ad = scratch[20], scratch[21], scratch[22]
+    o2, d2 = scratch[5], scratch[6]
+    for a in range(3):
+        ao[a], ad[a] = abs(o2[a]), abs(d2[a])
+    m = compose(exps, abs_coefs, start, end, ao, ad, bound, scratch[1], scratch[2])
+    steps = 2.0 * (end - start) + 4.0 * m + 16.0
+    for i in range(n + 1):
+        bound[i] = bound[i] * steps * _EPS if i <= m else 0.0
+    return certify_first_root(g, bound, n, root, scratch[23], scratch[24])
 
 
 @njit(cache=True)
@@ -61,8 +85,8 @@ def _ill_conditioned(g, n):
 
 
 @njit(cache=True, inline='always')
-def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, count_all,
-             any_root):
+def ray_root(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch,
+             count_all, any_root):
     """The first root of one polynomial on the ray in (t0, t1].
 
     The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
@@ -78,7 +102,8 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
     it. ``doubt`` says double precision may have decided wrongly on the way to the answer: a
     piece up to the one holding t had a multiple or clustered root (its Sturm sequence ended at
     a non-constant gcd), or was still ill-conditioned or parity-inconsistent when it could be
-    halved no more. Such rays are re-solved exactly (tracer/exact.py).
+    halved no more, and the certifier (solvers/certify.py, with ``abs_coefs`` = |coefs|)
+    could not prove the answer anyway. Such rays are re-solved exactly (tracer/exact.py).
     """
     g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
                                    scratch[5], scratch[6])
@@ -115,8 +140,9 @@ def ray_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, c
                    and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
             split = odd and level < _MAX_DEPTH
             near = degs[degs.shape[0] - 1] == 1  # (see sturm.build_sturm)
-            if not split and best == np.inf and (ill or odd or near or (c > 0 and not simple)):
-                doubt = True
+            if (not split and best == np.inf and not doubt
+                    and (ill or odd or near or (c > 0 and not simple))):
+                doubt = not _certified(exps, abs_coefs, start, end, g, n, root, scratch)
         if split:
             mid = a + 0.5 * span
             stack[top, 0], stack[top, 1], depth[top] = mid, b, level + 1  # far half later
