@@ -194,20 +194,64 @@ def test_half_flag_stores_colour_as_half_and_depth_as_float(tmp_path):
         assert formats["R"] == expect and formats["Z"] == "float"
 
 
-def test_terminated_render_leaves_previous_file(tmp_path):
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
+def test_interrupted_render_leaves_previous_file(tmp_path, signame):
     import signal
     import time
     out = tmp_path / "out.exr"
     out.write_bytes(b"previous render")
+    # SIGINT is ignored in children of non-interactive shells (CI); Ctrl-C's default is wanted
     proc = subprocess.Popen([sys.executable, "-m", "raytrace", "render",
                              os.path.join(SCENES, "degree20.toml"), "-o", str(out), "--width",
                              "1280", "--height", "960", "--quiet"],
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(3.0)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(getattr(signal, signame))
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted" in err
+    assert out.read_bytes() == b"previous render"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr"]
+
+
+class TileFailure(RuntimeError):
+    pass
+
+
+@pytest.mark.parametrize("scene, target", [
+    ("torus", "raytrace.tracer.kernels.render_rows"),
+    ("showcase", "raytrace.tracer.patch_walk.PatchTracer._walk"),
+])
+def test_exception_in_a_tile_leaves_previous_file(tmp_path, monkeypatch, scene, target):
+    """A bug that raises midway through the image (the third block of rows, or a patch walk
+    on a worker thread) must not leave a partial EXR or touch the existing one."""
+    import importlib
+
+    from raytrace import cli
+    module_name, _, attr = target.rpartition(".")
+    try:
+        owner = importlib.import_module(module_name)
+    except ModuleNotFoundError:  # a method: module.Class.method
+        module_name, _, cls = module_name.rpartition(".")
+        owner = getattr(importlib.import_module(module_name), cls)
+    original = getattr(owner, attr)
+    calls = []
+
+    def failing(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise TileFailure("injected failure in a tile")
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(owner, attr, failing)
+    out = tmp_path / "out.exr"
+    preview = tmp_path / "out.png"
+    out.write_bytes(b"previous render")
+    with pytest.raises(TileFailure):
+        cli.main(["render", os.path.join(SCENES, f"{scene}.toml"), "-o", str(out),
+                  "--preview", str(preview), "--width", "64", "--height", "48", "--quiet"])
+    assert len(calls) == 3
     assert out.read_bytes() == b"previous render"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr"]
 

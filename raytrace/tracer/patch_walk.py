@@ -85,7 +85,7 @@ class PatchTracer:
         directions = np.ascontiguousarray(directions, dtype=np.float64)
         tmin = np.ascontiguousarray(tmin, dtype=np.float64)
         tmax = np.ascontiguousarray(tmax, dtype=np.float64)
-        best_t = tmax.copy() if not any_hit else tmax.copy()
+        best_t = tmax.copy()
         out = (best_t, np.full(n, -1, dtype=np.int64), np.zeros(n), np.zeros(n),
                np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
         # rays interleaved between threads (neighbouring pixels cost alike)
