@@ -196,21 +196,53 @@ def test_half_flag_stores_colour_as_half_and_depth_as_float(tmp_path):
 
 @pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
 def test_interrupted_render_leaves_previous_file(tmp_path, signame):
+    """The signal comes once the progress bar (on a pseudo-terminal) shows rendered rows."""
+    import fcntl
+    import pty
+    import select
     import signal
+    import struct
+    import termios
     import time
     out = tmp_path / "out.exr"
     out.write_bytes(b"previous render")
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # tqdm's width
     # SIGINT is ignored in children of non-interactive shells (CI); Ctrl-C's default is wanted
     proc = subprocess.Popen([sys.executable, "-m", "raytrace", "render",
                              os.path.join(SCENES, "degree20.toml"), "-o", str(out), "--width",
-                             "1280", "--height", "960", "--quiet"],
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                             "1280", "--height", "960"],
+                            stderr=slave, stdout=subprocess.DEVNULL, cwd=ROOT,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(3.0)
+    os.close(slave)
+    text = ""
+
+    def read(seconds):
+        nonlocal text
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ready, _, _ = select.select([master], [], [], 0.1)
+            if ready:
+                try:
+                    chunk = os.read(master, 4096).decode(errors="replace")
+                except OSError:  # the child closed the terminal
+                    return
+                if not chunk:
+                    return
+                text += chunk
+            if proc.poll() is not None and not ready:
+                return
+            if "row" in text and "/960 [" in text and " 0/960" not in text.split("\r")[-1]:
+                return
+
+    read(300)  # (a cold cache compiles first)
+    assert "/960 [" in text, text
     proc.send_signal(getattr(signal, signame))
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and "interrupted" in err
+    proc.wait(timeout=120)
+    read(2)
+    os.close(master)
+    assert proc.returncode == 130, text
+    assert "Traceback" not in text and "interrupted" in text
     assert out.read_bytes() == b"previous render"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr"]
 
