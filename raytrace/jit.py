@@ -13,20 +13,37 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
+import threading
 
 from numba.core import config as numba_config
 
 _PACKAGE = os.path.dirname(os.path.abspath(__file__))
-#: The modules whose code or constants end up in compiled kernels.
-KERNEL_SOURCES = ("config.py", "layout.py", "solvers/sturm.py", "geometry/implicit.py",
-                  "geometry/clip.py", "geometry/bvh.py", "tracer/roots.py",
-                  "tracer/borrow.py",
-                  "tracer/region.py", "tracer/kernels.py", "tracer/patch_kernels.py")
+#: Modules whose constants are compiled into kernels without defining any themselves.
+_CONSTANT_SOURCES = ("config.py", "layout.py")
+_KERNEL_MARKERS = (b"@njit", b"@overload", b"@intrinsic")
+
+
+def kernel_sources() -> list[str]:
+    """Every module whose code or constants end up in compiled kernels (found, not listed:
+    a new kernel module must not be forgotten)."""
+    found = []
+    for folder, _, files in os.walk(_PACKAGE):
+        for name in files:
+            if not name.endswith(".py"):
+                continue
+            path = os.path.join(folder, name)
+            relative = os.path.relpath(path, _PACKAGE).replace(os.sep, "/")
+            with open(path, "rb") as handle:
+                text = handle.read()
+            if relative in _CONSTANT_SOURCES or any(m in text for m in _KERNEL_MARKERS):
+                found.append(relative)
+    return sorted(found)
 
 
 def kernel_hash() -> str:
     digest = hashlib.sha256()
-    for name in KERNEL_SOURCES:
+    for name in kernel_sources():
         with open(os.path.join(_PACKAGE, name), "rb") as handle:
             digest.update(name.encode() + b"\0" + handle.read())
     return digest.hexdigest()[:16]
@@ -42,19 +59,31 @@ def cache_dir() -> str:
 numba_config.CACHE_DIR = cache_dir()
 
 
-def is_cached(*functions: str) -> bool:
-    """Whether Numba's cache holds compiled code for every ``module.function`` named (e.g.
-    ``"kernels.render_rows"``): if not, the next render compiles them first (tens of seconds)."""
-    import glob
+class CompileNotice:
+    """Says on stderr that kernels are being compiled, if what runs between :meth:`start` and
+    :meth:`stop` takes longer than ``after`` seconds.
 
-    folder = cache_dir()
-    return all(glob.glob(os.path.join(folder, "*", f"{name}-*.nbi")) for name in functions)
+    A load from the cache takes about 0.2 s, a compilation tens of seconds, so the delay tells
+    them apart without reading Numba's cache index (which cannot say whether *this* scene's
+    specialization - with or without solid regions - is in it)."""
 
+    def __init__(self, enabled: bool, after: float = 2.0) -> None:
+        self._timer = None
+        if enabled:
+            self._timer = threading.Timer(after, self._say)
+            self._timer.daemon = True
 
-def compile_notice(*functions: str) -> str | None:
-    """The line to show before a render that will compile kernels, or None when cached."""
-    if is_cached(*functions):
-        return None
-    return ("raytrace: compiling the render kernels for this machine (once per install or "
-            "upgrade: about 35 s on 2 cores, 12 s more for patches; cached in "
-            f"{cache_dir()})")
+    @staticmethod
+    def _say() -> None:
+        print("raytrace: compiling the render kernels for this machine (once per install or "
+              "upgrade: about 30 s on 2 cores; as long again for the first scene with solid "
+              f"regions, 12 s for the first with patches; cached in {cache_dir()})", file=sys.stderr, flush=True)
+
+    def start(self) -> None:
+        if self._timer is not None:
+            self._timer.start()
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None

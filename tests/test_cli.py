@@ -298,3 +298,22 @@ def test_gallery_renders_every_scene_given_and_writes_the_page(tmp_path):
     assert "| `torus` | ![torus](torus.png) |" in page and "Figure 2b" in page
     assert (tmp_path / "torus.png").stat().st_size > 0
     assert (tmp_path / "figure_2b.png").stat().st_size > 0
+
+
+def test_compile_notice_only_when_compiling_is_slow(capsys):
+    """The notice comes when what it watches outlasts its delay (a compilation), not for a
+    cache load, and never after it was stopped."""
+    import time
+
+    from raytrace.jit import CompileNotice
+    slow = CompileNotice(True, after=0.05)
+    slow.start()
+    time.sleep(0.5)
+    slow.stop()
+    assert "compiling the render kernels" in capsys.readouterr().err
+    for enabled in (True, False):
+        fast = CompileNotice(enabled, after=0.2)
+        fast.start()
+        fast.stop()
+    time.sleep(0.4)
+    assert capsys.readouterr().err == ""

@@ -32,14 +32,16 @@ def _strip(context, builder, array_type, value):
 
 @intrinsic
 def borrowed(typingctx, arrays):
-    """A tuple of arrays as borrowed views (same types, no reference counting)."""
+    """A tuple of arrays as borrowed views (same types, no reference counting); None entries
+    (absent optional data) pass through."""
     if not isinstance(arrays, types.BaseTuple) or not all(
-            isinstance(item, types.Array) for item in arrays):
+            isinstance(item, (types.Array, types.NoneType)) for item in arrays):
         return None
 
     def codegen(context, builder, signature, args):
         (tuple_type,), (value,) = signature.args, args
         items = [_strip(context, builder, item_type, builder.extract_value(value, k))
+                 if isinstance(item_type, types.Array) else builder.extract_value(value, k)
                  for k, item_type in enumerate(tuple_type)]
         return context.make_tuple(builder, tuple_type, items)
 

@@ -46,16 +46,21 @@ from ..layout import (
     SURF_REGION,
 )
 from .borrow import borrowed, keep_alive
-from .region import cap_normal, region_hit
+from .region import cap_normal, region_hit_if_any
 from .roots import new_trace_scratch, ray_root
 
 
 def geometry_tuple(a):
-    """The arrays of a SceneArrays in the order the kernels unpack them."""
+    """The arrays of a SceneArrays in the order the kernels unpack them.
+
+    Without solid regions, geo[15:20] are None: the kernels then compile without the region
+    code (tracer/region.py: region_hit_if_any)."""
+    regions = bool(np.any(a.surf_kind == SURF_REGION))
+    region = ((a.region_prog_start, a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want)
+              if regions else (None,) * 5)
     return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
             a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
-            a.light_kind, a.light_data, a.poly_color, a.surf_kind, a.region_prog_start,
-            a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want, a.bvh_lo, a.bvh_hi,
+            a.light_kind, a.light_data, a.poly_color, a.surf_kind, *region, a.bvh_lo, a.bvh_hi,
             a.bvh_child, a.bvh_start, a.bvh_count, a.bvh_items, a.surf_box_lo, a.surf_box_hi,
             a.unbounded, np.abs(a.coefs))
 
@@ -108,8 +113,8 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
         if not t0 < t1:
             continue
         if geo[14][s] == SURF_REGION:
-            t, p, piece, count = region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo,
-                                            scratch, False)
+            t, p, piece, count = region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1,
+                                                   geo, scratch, False)
             nroots += count
             if t < best_t:
                 best_t, best_p, best_piece = t, p, piece
@@ -146,8 +151,8 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
         if not t0 < t1:
             continue
         if geo[14][s] == SURF_REGION:
-            if region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, True)[0] \
-                    < np.inf:
+            if region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch,
+                                 True)[0] < np.inf:
                 return True
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):

@@ -12,7 +12,7 @@ import numpy as np
 from .. import config
 from ..arrays import SceneArrays
 from ..errors import RaytraceError
-from ..jit import compile_notice
+from ..jit import CompileNotice
 from ..layout import C_FAR, C_NEAR, SURF_REGION
 from . import kernels
 
@@ -79,10 +79,12 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
             rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
 
     start = time.perf_counter()
-    notice = compile_notice("kernels.render_rows", "kernels._render_row") if progress else None
-    if notice:
-        print(notice, file=sys.stderr, flush=True)
-    kernels.render_rows(0, 0, *args)  # compiles (or loads from cache) without rendering
+    notice = CompileNotice(progress)
+    notice.start()
+    try:
+        kernels.render_rows(0, 0, *args)  # compiles (or loads from cache) without rendering
+    finally:
+        notice.stop()
     compiled = time.perf_counter()
 
     with progress_bar(h, progress) as advance:

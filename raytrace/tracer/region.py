@@ -12,7 +12,9 @@ the clip volume is a hit on the cap.
 Region data in the geometry tuple (see kernels.geometry_tuple): geo[14] surface kind,
 geo[15] program start per surface, geo[16] program rows (opcode, leaf), geo[17] leaf start,
 geo[18] leaf factors (local indices), geo[19] leaf wanted sign. A region surface's traced
-polys are its factors followed by one term-less "cap" poly (multiplicity 0).
+polys are its factors followed by one term-less "cap" poly (multiplicity 0). A scene without
+regions has None in geo[15]; :func:`region_hit_if_any` then compiles to nothing (the region
+code is a quarter of the kernels' compile time).
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.implicit import evaluate
@@ -134,3 +137,21 @@ def cap_normal(kind, params, px, py, pz):
         return (side if axis == 0 else 0.0, side if axis == 1 else 0.0,
                 side if axis == 2 else 0.0)
     return 0.0, 0.0, 1.0
+
+
+def region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
+    """:func:`region_hit` in kernels; chosen at compile time from geo[15]'s type: a scene
+    whose tuple holds None there (no regions) compiles a stub that never hits."""
+    raise NotImplementedError("only callable from Numba code")
+
+
+@overload(region_hit_if_any, jit_options={"cache": True})
+def _region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
+    if isinstance(geo[15], types.NoneType):
+        def no_regions(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
+            return np.inf, np.int64(-1), 0.0, np.int64(0)
+        return no_regions
+
+    def with_regions(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
+        return region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow)
+    return with_regions

@@ -10,13 +10,12 @@ algebraic surfaces only keep the fused per-pixel kernel (``pipeline.render_rows`
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
 
 from ..arrays import SceneArrays
-from ..jit import compile_notice
+from ..jit import CompileNotice
 from ..layout import (
     C_FAR,
     C_NEAR,
@@ -310,62 +309,64 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     seconds, extra metadata)."""
     w, h, samples = arrays.width, arrays.height, arrays.samples
     start = time.perf_counter()
-    notice = compile_notice("kernels.intersect_rays", "patch_kernels.hull_hits") \
-        if progress else None
-    if notice:
-        print(notice, file=sys.stderr, flush=True)
     tracer = PatchTracer(arrays.patches)
-    ranges = curvature_ranges(arrays, tracer)
+    notice = CompileNotice(progress)  # (the first block of rows compiles the kernels)
     names = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
              "diag.roots", "diag.resolved") + PATCH_CHANNELS
     planes = {name: np.zeros((h, w), dtype=np.float32) for name in names}
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
     extra = samples if samples > 1 else 0
     compiled = None
-    with progress_bar(h, progress) as advance:
-        for row0 in range(0, h, rows_per_block):
-            nrows = min(rows_per_block, h - row0)
-            npix = nrows * w
-            count = npix * (1 + extra)
-            o = np.empty((count, 3))
-            d = np.empty((count, 3))
-            kernels.camera_rays(arrays.camera, w, h, samples, row0, nrows, o, d)
-            tmin = np.full(count, near)
-            tmax = np.full(count, far)
-            centre = closest_hits(arrays, tracer, o[:npix], d[:npix], tmin[:npix],
-                                  tmax[:npix], True)
-            rgb_c = shade_hits(arrays, tracer, centre, o[:npix], d[:npix], ranges)
-            if compiled is None:
-                compiled = time.perf_counter()
-            rows = slice(row0, row0 + nrows)
-            hit = centre.hit
-            put = lambda name, v: planes[name].__setitem__(rows, v.reshape(nrows, w))  # noqa
-            pos = o[:npix] + np.where(hit, centre.t, 0.0)[:, None] * d[:npix]
-            put("Z", np.where(hit, centre.t, np.inf))
-            for k, axis in enumerate("XYZ"):
-                put(f"N.{axis}", centre.normal[:, k])
-                put(f"P.{axis}", np.where(hit, pos[:, k], 0.0))
-            put("id.surface", centre.surface.astype(np.float64))
-            put("diag.roots", centre.roots)
-            put("diag.resolved", centre.resolved)
-            put("uv.U", centre.uv[:, 0])
-            put("uv.V", centre.uv[:, 1])
-            put("id.patch", centre.patch.astype(np.float64))
-            put("curv.K", np.where(centre.patch >= 0, centre.curvature[:, 0], 0.0))
-            put("curv.H", np.where(centre.patch >= 0, centre.curvature[:, 1], 0.0))
-            put("diag.undecided", centre.undecided)
-            if extra:
-                sh = closest_hits(arrays, tracer, o[npix:], d[npix:], tmin[npix:], tmax[npix:],
-                                  False)
-                rgb_s = shade_hits(arrays, tracer, sh, o[npix:], d[npix:], ranges)
-                rgb = rgb_s.reshape(npix, extra, 3).mean(axis=1)
-                alpha = sh.hit.reshape(npix, extra).mean(axis=1)
-            else:
-                rgb, alpha = rgb_c, hit.astype(np.float64)
-            for k, name in enumerate("RGB"):
-                put(name, rgb[:, k])
-            put("A", alpha)
-            advance(nrows)
+    notice.start()
+    try:
+        ranges = curvature_ranges(arrays, tracer)
+        with progress_bar(h, progress) as advance:
+            for row0 in range(0, h, rows_per_block):
+                nrows = min(rows_per_block, h - row0)
+                npix = nrows * w
+                count = npix * (1 + extra)
+                o = np.empty((count, 3))
+                d = np.empty((count, 3))
+                kernels.camera_rays(arrays.camera, w, h, samples, row0, nrows, o, d)
+                tmin = np.full(count, near)
+                tmax = np.full(count, far)
+                centre = closest_hits(arrays, tracer, o[:npix], d[:npix], tmin[:npix],
+                                      tmax[:npix], True)
+                rgb_c = shade_hits(arrays, tracer, centre, o[:npix], d[:npix], ranges)
+                if compiled is None:
+                    compiled = time.perf_counter()
+                    notice.stop()
+                rows = slice(row0, row0 + nrows)
+                hit = centre.hit
+                put = lambda name, v: planes[name].__setitem__(rows, v.reshape(nrows, w))  # noqa
+                pos = o[:npix] + np.where(hit, centre.t, 0.0)[:, None] * d[:npix]
+                put("Z", np.where(hit, centre.t, np.inf))
+                for k, axis in enumerate("XYZ"):
+                    put(f"N.{axis}", centre.normal[:, k])
+                    put(f"P.{axis}", np.where(hit, pos[:, k], 0.0))
+                put("id.surface", centre.surface.astype(np.float64))
+                put("diag.roots", centre.roots)
+                put("diag.resolved", centre.resolved)
+                put("uv.U", centre.uv[:, 0])
+                put("uv.V", centre.uv[:, 1])
+                put("id.patch", centre.patch.astype(np.float64))
+                put("curv.K", np.where(centre.patch >= 0, centre.curvature[:, 0], 0.0))
+                put("curv.H", np.where(centre.patch >= 0, centre.curvature[:, 1], 0.0))
+                put("diag.undecided", centre.undecided)
+                if extra:
+                    sh = closest_hits(arrays, tracer, o[npix:], d[npix:], tmin[npix:], tmax[npix:],
+                                      False)
+                    rgb_s = shade_hits(arrays, tracer, sh, o[npix:], d[npix:], ranges)
+                    rgb = rgb_s.reshape(npix, extra, 3).mean(axis=1)
+                    alpha = sh.hit.reshape(npix, extra).mean(axis=1)
+                else:
+                    rgb, alpha = rgb_c, hit.astype(np.float64)
+                for k, name in enumerate("RGB"):
+                    put(name, rgb[:, k])
+                put("A", alpha)
+                advance(nrows)
+    finally:
+        notice.stop()  # (also when the first block raised)
     done = time.perf_counter()
     shown = {int(i): int(m) for i, m in zip(arrays.patches.surf_index,
                                             arrays.patches.surf_shading)}
