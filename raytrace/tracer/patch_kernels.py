@@ -19,6 +19,7 @@ from numba import njit, prange
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+from .borrow import borrowed, keep_alive
 
 _MAXD = config.PATCH_MAX_DEGREE + 1
 _ITER = config.PATCH_NEWTON_ITERATIONS
@@ -41,12 +42,13 @@ def patch_tuple(p):
 
 @njit(cache=True)
 def new_patch_scratch():
-    """Per-thread work arrays: basis values (3 x 2 rows) and cells for the fallback."""
+    """Per-thread work arrays: basis values (3 x 2 rows), cells for the fallback, trim curve
+    work, the ray as two planes, and a point with its derivatives (6 x 4)."""
     basis = np.zeros((6, _MAXD))
     cell = np.zeros((3, _MAXD, _MAXD, 4))
     stack = np.zeros((4 * _FB_DEPTH + 8, 5))
     trim = np.zeros((2 * 64 + 4, 2, _MAXD))
-    return basis, cell, stack, trim
+    return basis, cell, stack, trim, np.zeros(8), np.zeros((6, 4))
 
 
 @njit(cache=True)
@@ -515,7 +517,7 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, ou
     start = sub_start[sub]
     basis = scratch[0]
     ax, ay, az, bx, by, bz = ray_planes(dx, dy, dz)
-    ray = np.empty(8)
+    ray = scratch[4]
     ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
     ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
     if points_miss(sub_cp, start, (m + 1) * (n + 1), ray, ox, oy, oz, dx, dy, dz, tmin, best):
@@ -668,9 +670,14 @@ def hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub, be
     """For each ray index in ``rays`` that hit hull box ``box[k]`` at ``t_hull[k]``: look for a
     nearer surface hit in that sub-patch, and in every overlapping box whose exit lies within
     the re-cast offset of t_hull (a face Embree may have hidden behind this one); keep the
-    best (one thread, no GIL)."""
-    scratch = new_patch_scratch()
-    out = np.empty((6, 4))
+    best (one thread, no GIL).
+
+    The tuples are borrowed (tracer/borrow.py): reference counting on them was 43% of the
+    teapot's render time."""
+    owner = new_patch_scratch()
+    scratch = borrowed(owner)
+    out = scratch[5]
+    pgeo = borrowed(pgeo)
     frames, nbr_start, nbr = pgeo[13], pgeo[14], pgeo[15]
     for k in range(rays.shape[0]):
         r = rays[k]
@@ -698,13 +705,16 @@ def hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub, be
                 best_sub[r] = sub
                 best_a[r] = a
                 best_b[r] = b
+    keep_alive(owner)
 
 
 @njit(nogil=True, cache=True)
 def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvature):
     """Normal, (u, v), patch id and curvature of each found hit."""
-    scratch = new_patch_scratch()
-    out = np.empty((6, 4))
+    owner = new_patch_scratch()
+    scratch = borrowed(owner)
+    out = scratch[5]
+    pgeo = borrowed(pgeo)
     for k in range(rays.shape[0]):
         r = rays[k]
         sub = best_sub[r]
@@ -718,16 +728,19 @@ def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvatu
         patch[r] = pgeo[12][pgeo[3][sub]]
         kg, km = patch_curvature(pgeo, sub, a, b, scratch, out)
         curvature[r, 0], curvature[r, 1] = kg, km
+    keep_alive(owner)
 
 
 @njit(nogil=True, cache=True)
 def sample_curvature(subs, a, b, pgeo, out):
     """Gaussian and mean curvature at given sub-patch parameters (curvature legends)."""
-    scratch = new_patch_scratch()
-    ev = np.empty((6, 4))
+    owner = new_patch_scratch()
+    scratch = borrowed(owner)
+    pgeo = borrowed(pgeo)
     for k in range(subs.shape[0]):
-        kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, ev)
+        kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, scratch[5])
         out[k, 0], out[k, 1] = kg, km
+    keep_alive(owner)
 
 
 @njit(parallel=True, cache=True)
