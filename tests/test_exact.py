@@ -108,3 +108,18 @@ def test_double_roots_beside_other_roots_are_found():
           f"not re-solved")
     assert lost == 0
     assert unflagged_double_first == 0 and double_first > 30
+
+
+def test_a_region_ray_tangent_to_its_boundary_is_re_solved():
+    """A ray grazing a solid ball (a double root of its boundary) is flagged by the region
+    sweep and re-solved exactly: the solid is only touched, never entered, so it is a miss;
+    a ray through the ball nearby is an ordinary hit, not re-solved."""
+    text = scene_text('[[surface]]\ntype = "region"\n'
+                      'condition = "x^2 + y^2 + z^2 < 1 and z < 0.5"\n'
+                      'clip = { box = [[-2, -2, -2], [2, 2, 2]] }')
+    arrays = raytrace.prepare(parse_scene_text(text))
+    h = raytrace.intersect(arrays, [[-3.0, -1.0, 0.0], [-3.0, -0.5, 0.0]], [[1.0, 0.0, 0.0]] * 2,
+                           0.0, 10.0)
+    assert h.resolved.tolist() == [True, False]
+    assert not h.hit[0]
+    assert h.hit[1] and abs(h.t[1] - (3.0 - np.sqrt(0.75))) < 1e-12

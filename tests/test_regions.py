@@ -85,8 +85,8 @@ def reference(tree, o, d, t0, t1):
     return np.inf, False
 
 
-@pytest.mark.parametrize("name", list(REGIONS))
-def test_every_entry_matches_exact_reference(name):
+def region_rays(name, count=RAYS):
+    """(arrays, clip, tree, size, origins, directions) for one of REGIONS."""
     import tomllib
 
     condition, clip_text, size = REGIONS[name]
@@ -95,12 +95,18 @@ def test_every_entry_matches_exact_reference(name):
     arrays = raytrace.prepare(parse_scene_text(text))
     clip = tomllib.loads(f"c = {clip_text}")["c"]
     tree = parse_condition(condition)
-    cap = len(arrays.factorizations[0].factors)
     rng = np.random.default_rng(7)
-    u = rng.normal(size=(RAYS, 3))
+    u = rng.normal(size=(count, 3))
     o = 3 * size * u / np.linalg.norm(u, axis=1, keepdims=True)
-    d = size * rng.uniform(-1, 1, size=(RAYS, 3)) - o
+    d = size * rng.uniform(-1, 1, size=(count, 3)) - o
     d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return arrays, clip, tree, size, o, d
+
+
+@pytest.mark.parametrize("name", list(REGIONS))
+def test_every_entry_matches_exact_reference(name):
+    arrays, clip, tree, size, o, d = region_rays(name)
+    cap = len(arrays.factorizations[0].factors)
     hits = raytrace.intersect(arrays, o, d, 0.0, 10 * size)
     wrong, band, entries, caps = [], 0, 0, 0
     for i in range(RAYS):
@@ -123,9 +129,32 @@ def test_every_entry_matches_exact_reference(name):
         if hits.hit[i]:  # the normal faces the ray: the solid is seen from outside
             assert np.dot(hits.normal[i], d[i]) < 0, i
     print(f"{name}: {RAYS} rays, {entries} entries ({caps} through a cap), {band} in the band, "
-          f"{len(wrong)} wrong")
+          f"{len(wrong)} wrong, {int(hits.resolved.sum())} re-solved exactly")
     assert entries > RAYS // 10 and caps > 0
     assert not wrong, wrong[:5]
+
+
+@pytest.mark.parametrize("name", list(REGIONS))
+def test_exact_region_path_matches_the_reference(name):
+    """tracer/exact.py's region sweep (what flagged rays get) against the reference above,
+    on every ray the reference can judge: same entry, same face (cap or factor)."""
+    from raytrace.tracer.exact import closest_hit_exact
+    arrays, clip, tree, size, o, d = region_rays(name, 150)
+    cap = int(arrays.surf_poly_start[1]) - 1
+    judged = 0
+    for i in range(len(o)):
+        t0, t1 = clip_interval(clip, o[i], d[i])
+        if not t0 < t1:
+            continue
+        ref = reference(tree, o[i], d[i], t0, t1)
+        if ref is None:
+            continue
+        judged += 1
+        t, poly = closest_hit_exact(arrays, o[i], d[i], 0.0, 10 * size)
+        assert np.isfinite(t) == np.isfinite(ref[0]), i
+        if np.isfinite(t):
+            assert abs(t - ref[0]) <= 1e-9 * size and (poly == cap) == ref[1], (i, t, ref)
+    assert judged > 50
 
 
 def test_cap_normal_is_the_face_normal_and_factor_normal_is_radial():

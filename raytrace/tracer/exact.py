@@ -9,7 +9,9 @@ exact rationals), its square-free part's real roots isolated with FLINT/Arb, and
 root in the clip interval taken. The result is what exact arithmetic says about the rounded
 ray; the count of such rays is the ``diag.resolved`` channel.
 
-Solid regions keep the kernel's answer (their events are not re-solved here).
+Solid regions are re-solved the same way: every real root of every factor on the clip
+interval, each factor's sign between its own roots evaluated exactly at a rational point, and
+the events swept in order as the kernel does (tracer/region.py).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 
 from ..arrays import SceneArrays
 from ..geometry.clip import clip_interval
-from ..layout import SURF_REGION
+from ..layout import R_AND, R_LEAF, R_NOT, R_OR, R_XOR, SURF_REGION
 
 
 def _q(x: float) -> flint.fmpq:
@@ -44,38 +46,100 @@ def ray_polynomial(poly, origin, direction) -> flint.fmpq_poly:
     return total
 
 
-def first_root(F: flint.fmpq_poly, lo: float, hi: float) -> float:
-    """Smallest real root of F in (lo, hi], or inf; multiple roots count once."""
+def real_roots(F: flint.fmpq_poly, lo: float, hi: float) -> list[float]:
+    """The distinct real roots of F in (lo, hi], ascending (nearest doubles)."""
     if F.degree() < 1:
-        return np.inf
+        return []
     square_free = F / F.gcd(F.derivative())
-    best = np.inf
+    found = []
     for root, _ in square_free.complex_roots():
         if root.imag != 0:  # Arb returns real roots with an exactly zero imaginary part
             continue
         t = float(root.real.mid())
-        if lo < t <= hi and t < best:
-            best = t
-    return best
+        if lo < t <= hi:
+            found.append(t)
+    return sorted(found)
 
 
-def closest_hit_exact(arrays: SceneArrays, origin, direction, tmin: float, tmax: float,
-                      kernel_t: float, kernel_poly: int) -> tuple[float, int]:
-    """(t, traced poly or -1): the nearest hit over the algebraic surfaces, exactly.
+def first_root(F: flint.fmpq_poly, lo: float, hi: float) -> float:
+    """Smallest real root of F in (lo, hi], or inf; multiple roots count once."""
+    roots = real_roots(F, lo, hi)
+    return roots[0] if roots else np.inf
 
-    A region's hit found by the kernel stays a candidate (regions are not re-solved).
-    """
+
+def _sign_between(F: flint.fmpq_poly, lo: float, hi: float) -> float:
+    """The sign of F between two consecutive roots (or interval ends), exactly."""
+    value = F(_q(0.5 * (lo + hi)))
+    if value == 0:  # the midpoint rounded onto a root: roots closer than a double apart
+        value = F(_q(lo) * flint.fmpq(3, 4) + _q(hi) * flint.fmpq(1, 4))
+    return 1.0 if value >= 0 else -1.0
+
+
+def _tree_value(arrays: SceneArrays, s: int, signs: list[float]) -> bool:
+    """Region s's boolean tree with its factors at the given signs (tracer/region.py)."""
+    stack: list[bool] = []
+    for op, leaf in arrays.region_prog[arrays.region_prog_start[s]:
+                                       arrays.region_prog_start[s + 1]]:
+        if op == R_LEAF:
+            sign = 1.0
+            for k in arrays.leaf_factor[arrays.leaf_start[leaf]:arrays.leaf_start[leaf + 1]]:
+                sign *= signs[k]
+            stack.append(sign == arrays.leaf_want[leaf])
+        elif op == R_NOT:
+            stack[-1] = not stack[-1]
+        else:
+            b, a = stack.pop(), stack.pop()
+            stack.append({R_AND: a and b, R_OR: a or b, R_XOR: a != b}[int(op)])
+    return stack[0]
+
+
+def region_hit_exact(arrays: SceneArrays, s: int, fz, origin, direction, tmin: float,
+                     t0: float, t1: float) -> tuple[float, int]:
+    """(t, traced poly or -1): where the ray first enters region s in (t0, t1], exactly."""
+    p0 = int(arrays.surf_poly_start[s])
+    cap = int(arrays.surf_poly_start[s + 1]) - 1
+    polys = [ray_polynomial(f, origin, direction) for f, _ in fz.factors]
+    roots = [real_roots(F, t0, t1) for F in polys]
+    # each factor's sign on each stretch between its own roots
+    signs = []
+    for F, rs in zip(polys, roots):
+        ends = [t0] + rs + [t1]
+        signs.append([_sign_between(F, ends[j], ends[j + 1]) for j in range(len(ends) - 1)])
+    cursor = [0] * len(polys)
+    inside = _tree_value(arrays, s, [signs[k][0] for k in range(len(polys))])
+    if inside and t0 > tmin:
+        return t0, cap
+    for t in sorted({r for rs in roots for r in rs}):
+        first = -1
+        for k, rs in enumerate(roots):
+            while cursor[k] < len(rs) and rs[cursor[k]] == t:
+                cursor[k] += 1
+                first = k if first < 0 else first
+        now = _tree_value(arrays, s, [signs[k][cursor[k]] for k in range(len(polys))])
+        if now and not inside:
+            return t, p0 + first
+        inside = now
+    return np.inf, -1
+
+
+def closest_hit_exact(arrays: SceneArrays, origin, direction, tmin: float,
+                      tmax: float) -> tuple[float, int]:
+    """(t, traced poly or -1): the nearest hit over the algebraic surfaces and solid
+    regions, exactly."""
     best_t, best_p = np.inf, -1
-    if kernel_poly >= 0 and arrays.surf_kind[arrays.poly_surface[kernel_poly]] == SURF_REGION:
-        best_t, best_p = kernel_t, kernel_poly
     o = np.ascontiguousarray(origin, dtype=np.float64)
     d = np.ascontiguousarray(direction, dtype=np.float64)
     for s, fz in enumerate(arrays.factorizations):
-        if fz is None or arrays.surf_kind[s] == SURF_REGION:
+        if fz is None:
             continue
         t0, t1 = clip_interval(arrays.surf_clip_kind[s], arrays.surf_clip[s], o, d, tmin,
                                min(tmax, best_t))
         if not t0 < t1:
+            continue
+        if arrays.surf_kind[s] == SURF_REGION:
+            t, p = region_hit_exact(arrays, s, fz, o, d, tmin, t0, t1)
+            if t < best_t:
+                best_t, best_p = t, p
             continue
         for k, (factor, _) in enumerate(fz.factors):
             t = first_root(ray_polynomial(factor, o, d), t0, t1)
@@ -97,8 +161,7 @@ def resolve_batch(arrays: SceneArrays, origins, directions, tmin, tmax, t, poly,
     scratch = kernels.new_trace_scratch()
     for r in rays:
         o, d = origins[r], directions[r]
-        t[r], poly[r] = closest_hit_exact(arrays, o, d, float(tmin[r]), float(tmax[r]),
-                                          float(t[r]), int(poly[r]))
+        t[r], poly[r] = closest_hit_exact(arrays, o, d, float(tmin[r]), float(tmax[r]))
         if poly[r] >= 0:
             p = o + t[r] * d
             normal[r] = kernels.oriented_normal(p[0], p[1], p[2], d[0], d[1], d[2], int(poly[r]),

@@ -113,9 +113,10 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
         if not t0 < t1:
             continue
         if geo[14][s] == SURF_REGION:
-            t, p, piece, count = region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1,
-                                                   geo, scratch, False)
+            t, p, piece, count, doubt = region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0,
+                                                          t1, geo, scratch, False)
             nroots += count
+            doubt_from = min(doubt_from, doubt)
             if t < best_t:
                 best_t, best_p, best_piece = t, p, piece
             continue

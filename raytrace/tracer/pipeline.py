@@ -13,7 +13,7 @@ from .. import config
 from ..arrays import SceneArrays
 from ..errors import RaytraceError
 from ..jit import CompileNotice
-from ..layout import C_FAR, C_NEAR, SURF_REGION
+from ..layout import C_FAR, C_NEAR
 from . import kernels
 
 #: Channels in the order they are written; EXR layer.channel names.
@@ -119,8 +119,6 @@ def _compile_exact_path(arrays: SceneArrays, geo) -> float:
     scratch = kernels.new_trace_scratch()
     cam = arrays.camera
     kernels.camera_ray(cam, arrays.width, arrays.height, 0.5, 0.5)
-    if np.any(arrays.surf_kind == SURF_REGION):  # (see _render_pixel_exactly)
-        kernels.closest_hit(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, geo, scratch, False)
     if arrays.poly_start.size > 1:
         kernels.shade(0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0, geo, 0.0, 0.0, scratch)
     return time.perf_counter() - start
@@ -135,14 +133,10 @@ def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, 
     cam, w, h, samples = arrays.camera, arrays.width, arrays.height, arrays.samples
     near, far = cam[C_NEAR], cam[C_FAR]
     scratch = kernels.new_trace_scratch()
-    regions = bool(np.any(arrays.surf_kind == SURF_REGION))
 
     def trace(sx: float, sy: float):
         ray = kernels.camera_ray(cam, w, h, sx, sy)
-        t, poly = np.inf, -1
-        if regions:  # the kernel's answer is a candidate for regions (not re-solved exactly)
-            t, poly, _, _ = kernels.closest_hit(*ray, near, far, geo, scratch, False)
-        t, poly = closest_hit_exact(arrays, ray[:3], ray[3:], near, far, t, poly)
+        t, poly = closest_hit_exact(arrays, ray[:3], ray[3:], near, far)
         if poly < 0:
             return ray, t, poly, tuple(arrays.background) + (0.0, 0.0, 0.0)
         return ray, t, poly, kernels.shade(*ray, t, poly, geo, arrays.shadow_offset, far,

@@ -66,8 +66,10 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
     """Where the ray first enters region s inside its clip interval (t0, t1].
 
     Returns (t or inf, traced poly hit (a factor, or the cap poly when the ray is inside the
-    solid where it enters the clip volume), piece length for polishing, roots seen). With
-    ``shadow`` any inside stretch is a hit (t is then its start).
+    solid where it enters the clip volume), piece length for polishing, roots seen, where the
+    first piece double precision could not decide begins (inf if none; the caller has such
+    rays re-solved exactly, tracer/exact.py)). With ``shadow`` any inside stretch is a hit
+    (t is then its start).
     """
     poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
     events, fsign, fstart, fcur, stack, point = (scratch[11], scratch[12], scratch[13],
@@ -75,12 +77,15 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
     p0 = surf_poly_start[s]
     nf = surf_poly_start[s + 1] - 1 - p0  # the last poly is the cap
     pos = 0
+    doubt_from = np.inf
     for k in range(nf):
         fstart[k] = pos
         p = p0 + k
         if pos < events.shape[0]:  # (the builder bounds the total degree: always true)
-            pos += ray_roots(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
-                             dz, t0, t1, scratch, events[pos:])
+            stored, doubt = ray_roots(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz,
+                                      dx, dy, dz, t0, t1, scratch, events[pos:])
+            pos += stored
+            doubt_from = min(doubt_from, doubt)
     fstart[nf] = pos
     for k in range(nf):
         p = p0 + k
@@ -96,14 +101,14 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
     inside = _tree_value(s, geo, fsign, fstart, fcur, stack)
     cap = surf_poly_start[s + 1] - 1
     if inside and (shadow or t0 > tmin):
-        return t0, cap, t1 - t0, pos
+        return t0, cap, t1 - t0, pos, doubt_from
     while True:
         t_next = np.inf
         for k in range(nf):
             if fstart[k] + fcur[k] < fstart[k + 1]:
                 t_next = min(t_next, events[fstart[k] + fcur[k]])
         if not t_next < t1:
-            return np.inf, -1, 0.0, pos
+            return np.inf, -1, 0.0, pos, doubt_from
         first = -1
         for k in range(nf):
             while fstart[k] + fcur[k] < fstart[k + 1] and events[fstart[k] + fcur[k]] == t_next:
@@ -112,7 +117,7 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
                     first = k
         now = _tree_value(s, geo, fsign, fstart, fcur, stack)
         if now and not inside:
-            return t_next, p0 + first, t1 - t0, pos
+            return t_next, p0 + first, t1 - t0, pos, doubt_from
         inside = now
 
 
@@ -149,7 +154,7 @@ def region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, sha
 def _region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
     if isinstance(geo[15], types.NoneType):
         def no_regions(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
-            return np.inf, np.int64(-1), 0.0, np.int64(0)
+            return np.inf, np.int64(-1), 0.0, np.int64(0), np.inf
         return no_regions
 
     def with_regions(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):

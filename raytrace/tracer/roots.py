@@ -161,14 +161,17 @@ def ray_root(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
 @njit(cache=True)
 def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, out):
     """Every distinct root of one polynomial on the ray in (t0, t1], ascending, into ``out``
-    (as many as fit); returns how many were stored. Solved as :func:`ray_root` does (kept
-    apart from it: the extra branches cost the nearest-hit search 20-40% in the benchmark)."""
+    (as many as fit); returns (how many were stored, where the first piece double precision
+    could not decide begins, or inf: see :func:`ray_root`'s ``doubt``). Solved as
+    :func:`ray_root` does (kept apart from it: the extra branches cost the nearest-hit search
+    20-40% in the benchmark)."""
     g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
                                    scratch[5], scratch[6])
     stack, depth, piece_roots = scratch[8], scratch[9], scratch[10]
     stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
     top = 1
     stored = 0
+    doubt_from = np.inf
     while top > 0:
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
@@ -184,8 +187,13 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
             g1 = 0.0  # the parity check of ray_root
             for i in range(n + 1):
                 g1 += g[i]
-            split = (simple and level < _MAX_DEPTH and g[0] != 0.0 and g1 != 0.0
-                     and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
+            odd = (simple and g[0] != 0.0 and g1 != 0.0
+                   and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
+            split = odd and level < _MAX_DEPTH
+            near = degs[degs.shape[0] - 1] == 1
+            ill = n > 2 and _ill_conditioned(g, n)
+            if not split and (ill or odd or near or (c > 0 and not simple)) and a < doubt_from:
+                doubt_from = a
         if split:
             mid = a + 0.5 * span
             stack[top, 0], stack[top, 1], depth[top] = mid, b, level + 1  # far half later
@@ -196,4 +204,4 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
             if stored < out.shape[0]:
                 out[stored] = a + piece_roots[k] * span
                 stored += 1
-    return stored
+    return stored, doubt_from
