@@ -80,22 +80,25 @@ def main() -> None:
     import raytrace
 
     have_povray = shutil.which("povray") is not None and not args.no_povray
-    rows = []
-    for name in args.scenes:
-        path = os.path.join(ROOT, "scenes", f"{name}.toml")
-        scene = raytrace.load_scene(path)
-        pov_text = scene_to_pov(scene, args.width, args.height) if have_povray else ""
-        # one untimed full-size render first (fresh buffers from the kernel), then the timed
-        # renders back to back, then POV-Ray's runs. Alternating single raytrace and POV-Ray
-        # runs was tried: each render right after a POV-Ray process came out 20-50% slower
-        # and scattered (0.19-0.31 s for a torus that renders in 0.18 s back to back), while
-        # POV-Ray's own times did not move.
+    # Three phases, each back to back: every raytrace render (one untimed full-size render
+    # per scene first), then every POV-Ray run, then every whole raytrace process. Renders
+    # timed right after a POV-Ray or raytrace process came out 20-50% slower and scattered on
+    # this VM (0.19-0.31 s for a torus that renders in 0.18 s back to back), while POV-Ray's
+    # own times did not move; so no render is timed right after another process.
+    scenes = {name: raytrace.load_scene(os.path.join(ROOT, "scenes", f"{name}.toml"))
+              for name in args.scenes}
+    renders = {}
+    for name, scene in scenes.items():
         raytrace.render(scene, args.width, args.height, 1)
-        times = [raytrace.render(scene, args.width, args.height, 1).render_seconds
-                 for _ in range(args.repeat)]
-        pov = [povray_trace_seconds(pov_text, args.width, args.height)
-               for _ in range(args.repeat)] if have_povray else []
-        ours = statistics.median(times)
+        renders[name] = [raytrace.render(scene, args.width, args.height, 1).render_seconds
+                         for _ in range(args.repeat)]
+    pov = {name: [povray_trace_seconds(scene_to_pov(scene, args.width, args.height),
+                                       args.width, args.height) for _ in range(args.repeat)]
+           for name, scene in scenes.items()} if have_povray else {}
+    rows = []
+    for name, scene in scenes.items():
+        path = os.path.join(ROOT, "scenes", f"{name}.toml")
+        ours = statistics.median(renders[name])
         processes = []
         for _ in range(args.repeat):
             start = time.perf_counter()
@@ -109,8 +112,8 @@ def main() -> None:
                                             for s in scene.surfaces),
                "ours": ours, "rays": args.width * args.height / ours, "process": process}
         if have_povray:
-            row["pov"] = statistics.median(p[0] for p in pov)
-            row["pov_process"] = statistics.median(p[1] for p in pov)
+            row["pov"] = statistics.median(p[0] for p in pov[name])
+            row["pov_process"] = statistics.median(p[1] for p in pov[name])
         rows.append(row)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 

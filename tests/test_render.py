@@ -81,6 +81,18 @@ def test_same_bytes_for_any_thread_count():
         assert a[name].tobytes() == b[name].tobytes() == c[name].tobytes(), name
 
 
+def test_patch_scenes_same_bytes_for_any_thread_count_and_block_size():
+    """The wavefront path (patches, and the implicit Clebsch cubic beside them in the
+    showcase): Embree walk split over 1 or 2 threads, rows in blocks of 16 or 5."""
+    from raytrace.tracer.wavefront import render_wavefront
+    arrays = raytrace.prepare(f"{__import__('conftest').SCENES}/showcase.toml", 48, 36, 2)
+    a = render_wavefront(arrays, threads=1)[0]
+    b = render_wavefront(arrays, threads=2, rows_per_block=5)[0]
+    c = render_wavefront(arrays, threads=2)[0]
+    for name in a:
+        assert a[name].tobytes() == b[name].tobytes() == c[name].tobytes(), name
+
+
 def test_each_factor_in_its_own_colour():
     # ambient light only, ambient weight 1: a pixel's colour is its factor's colour exactly
     lights = '[[light]]\ntype = "ambient"\nintensity = 1.0'

@@ -363,14 +363,14 @@ def _render_row(j, width, height, samples, cam, background, geo, shadow_offset, 
             if k < 0:
                 roots[j, i] = count
                 zbuf[j, i] = t if poly >= 0 else np.inf
-                nbuf[j, i, 0], nbuf[j, i, 1], nbuf[j, i, 2] = nx, ny, nz
+                nbuf[0, j, i], nbuf[1, j, i], nbuf[2, j, i] = nx, ny, nz
                 if poly >= 0:
-                    pbuf[j, i, 0] = ox + t * dx
-                    pbuf[j, i, 1] = oy + t * dy
-                    pbuf[j, i, 2] = oz + t * dz
+                    pbuf[0, j, i] = ox + t * dx
+                    pbuf[1, j, i] = oy + t * dy
+                    pbuf[2, j, i] = oz + t * dz
                     sid[j, i] = geo[5][poly]
                 else:
-                    pbuf[j, i, 0], pbuf[j, i, 1], pbuf[j, i, 2] = 0.0, 0.0, 0.0
+                    pbuf[0, j, i], pbuf[1, j, i], pbuf[2, j, i] = 0.0, 0.0, 0.0
                     sid[j, i] = -1
             if k >= 0 or extra == 0:
                 ar += cr
@@ -378,17 +378,18 @@ def _render_row(j, width, height, samples, cam, background, geo, shadow_offset, 
                 ab += cb
                 hits += 1 if poly >= 0 else 0
         n = max(extra, 1)
-        rgba[j, i, 0] = ar / n
-        rgba[j, i, 1] = ag / n
-        rgba[j, i, 2] = ab / n
-        rgba[j, i, 3] = hits / n
+        rgba[0, j, i] = ar / n
+        rgba[1, j, i] = ag / n
+        rgba[2, j, i] = ab / n
+        rgba[3, j, i] = hits / n
     keep_alive(owner)
 
 
 @njit(parallel=True, cache=True)
 def render_rows(row0, nrows, width, height, samples, cam, background, geo, shadow_offset,
                 rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
-    """Render rows row0 .. row0 + nrows - 1 into the (height, width, ...) channel buffers.
+    """Render rows row0 .. row0 + nrows - 1 into the channel buffers: (height, width) planes,
+    and (4 | 3, height, width) for RGBA, N and P (each channel contiguous).
 
     AOVs (Z, N, P, id, roots) come from the ray through the pixel centre; R, G, B average the
     stratified samples (the centre ray itself when samples == 1) and A is their coverage.

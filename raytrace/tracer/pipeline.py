@@ -67,10 +67,10 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     if arrays.patches is not None:
         return _render_with_patches(arrays, used, progress)
     w, h, samples = arrays.width, arrays.height, arrays.samples
-    rgba = np.zeros((h, w, 4), dtype=np.float32)
+    rgba = np.zeros((4, h, w), dtype=np.float32)  # planes: each channel contiguous
     zbuf = np.zeros((h, w), dtype=np.float32)
-    nbuf = np.zeros((h, w, 3), dtype=np.float32)
-    pbuf = np.zeros((h, w, 3), dtype=np.float32)
+    nbuf = np.zeros((3, h, w), dtype=np.float32)
+    pbuf = np.zeros((3, h, w), dtype=np.float32)
     sid = np.zeros((h, w), dtype=np.float32)
     roots = np.zeros((h, w), dtype=np.float32)
     doubt = np.zeros((h, w), dtype=np.float32)
@@ -101,9 +101,8 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     done = time.perf_counter()
 
     result = RenderResult()
-    planes = [rgba[..., 0], rgba[..., 1], rgba[..., 2], rgba[..., 3], zbuf, nbuf[..., 0],
-              nbuf[..., 1], nbuf[..., 2], pbuf[..., 0], pbuf[..., 1], pbuf[..., 2], sid, roots,
-              doubt]
+    planes = [rgba[0], rgba[1], rgba[2], rgba[3], zbuf, nbuf[0], nbuf[1], nbuf[2], pbuf[0],
+              pbuf[1], pbuf[2], sid, roots, doubt]
     for name, plane in zip(CHANNELS, planes):
         result[name] = np.ascontiguousarray(plane)
     result.compile_seconds = compiled - start + exact_compile
@@ -145,11 +144,11 @@ def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, 
     ray, t, poly, shaded = trace(i + 0.5, j + 0.5)
     hit = poly >= 0
     zbuf[j, i] = t if hit else np.inf
-    nbuf[j, i] = shaded[3:] if hit else 0.0
-    pbuf[j, i] = [ray[a] + t * ray[a + 3] for a in range(3)] if hit else 0.0
+    nbuf[:, j, i] = shaded[3:] if hit else 0.0
+    pbuf[:, j, i] = [ray[a] + t * ray[a + 3] for a in range(3)] if hit else 0.0
     sid[j, i] = arrays.poly_surface[poly] if hit else -1
     if samples == 1:
-        rgba[j, i] = list(shaded[:3]) + [1.0 if hit else 0.0]
+        rgba[:, j, i] = list(shaded[:3]) + [1.0 if hit else 0.0]
         return
     total, hits = np.zeros(3), 0
     for k in range(samples):
@@ -157,13 +156,14 @@ def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, 
         _, _, poly, shaded = trace(i + fu, j + fv)
         total += shaded[:3]
         hits += poly >= 0
-    rgba[j, i] = list(total / samples) + [hits / samples]
+    rgba[:, j, i] = list(total / samples) + [hits / samples]
 
 
 def _render_with_patches(arrays: SceneArrays, used: int, progress: bool) -> RenderResult:
     from .wavefront import render_wavefront
 
-    planes, compile_s, render_s, legend = render_wavefront(arrays, progress=progress)
+    planes, compile_s, render_s, legend = render_wavefront(arrays, progress=progress,
+                                                           threads=used)
     result = RenderResult()
     for name, plane in planes.items():
         result[name] = np.ascontiguousarray(plane)

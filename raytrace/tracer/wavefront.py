@@ -304,12 +304,13 @@ def curvature_ranges(arrays: SceneArrays, tracer: PatchTracer | None) -> dict:
     return out
 
 
-def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block: int = 16):
+def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block: int = 16,
+                     threads: int | None = None):
     """Render a scene that has patches; returns (planes dict, compile seconds, render
-    seconds, extra metadata)."""
+    seconds, extra metadata). ``threads``: the patch walk's threads (default: up to 2)."""
     w, h, samples = arrays.width, arrays.height, arrays.samples
     start = time.perf_counter()
-    tracer = PatchTracer(arrays.patches)
+    tracer = PatchTracer(arrays.patches, threads=threads)
     notice = CompileNotice(progress)  # (the first block of rows compiles the kernels)
     names = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
              "diag.roots", "diag.resolved") + PATCH_CHANNELS
