@@ -41,8 +41,8 @@ _LEVELS = 40
 
 @njit(cache=True)
 def new_certify_scratch():
-    """Rows of Bernstein coefficients for the subdivision stack, and their bounds."""
-    return np.zeros((_LEVELS + 2, MAXD + 1)), np.zeros((_LEVELS + 2, 3))
+    """Rows of Bernstein coefficients for the subdivision stack, and (error bound, level)."""
+    return np.zeros((_LEVELS + 2, MAXD + 1)), np.zeros((_LEVELS + 2, 2))
 
 
 @njit(cache=True)

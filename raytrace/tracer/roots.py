@@ -181,7 +181,8 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
         n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
         if certainly_no_root(g, n):
             continue
-        split = level < _MAX_DEPTH and n > 2 and _ill_conditioned(g, n)
+        ill = n > 2 and _ill_conditioned(g, n)
+        split = ill and level < _MAX_DEPTH
         if not split:
             found, c, simple = all_roots(g, n, seq, degs, piece_roots)
             g1 = 0.0  # the parity check of ray_root
@@ -191,7 +192,6 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
                    and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
             split = odd and level < _MAX_DEPTH
             near = degs[degs.shape[0] - 1] == 1
-            ill = n > 2 and _ill_conditioned(g, n)
             if not split and (ill or odd or near or (c > 0 and not simple)) and a < doubt_from:
                 doubt_from = a
         if split:
