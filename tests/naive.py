@@ -1,7 +1,8 @@
 """Plain-Python references for the kernels, kept independent of them (stumpy's naive.py).
 
 Everything here is exact: floats are converted to the rationals they are, polynomials are
-FLINT ``fmpq_poly`` and real roots are isolated by an exact Sturm sequence over Q.
+FLINT ``fmpq_poly`` and real roots are isolated by an exact Sturm sequence over Q. (Except
+``singular_points``: plain float Newton, used only to aim rays at nodes.)
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 from fractions import Fraction
 
 import flint
+import numpy as np
 
 
 def q(x) -> flint.fmpq:
@@ -111,3 +113,48 @@ def first_root_reference(poly_factors, origin, direction, lo, hi):
         if roots and roots[0] < best:
             best, which = roots[0], n
     return best, which
+
+
+def singular_points(poly, size: float, seed: int = 0, starts: int = 400) -> list:
+    """Points where f and its gradient vanish (nodes), in the cube |x|, |y|, |z| <= size.
+
+    Newton on grad f = 0 (the Hessian from the exact partial derivatives) from random starts;
+    a critical point is kept when f vanishes there too, and duplicates are merged. ``poly`` is
+    a FLINT fmpq_mpoly in x, y, z. Independent of the tracer (plain floats)."""
+    terms = [(tuple(int(e) for e in m), float(c)) for m, c in zip(poly.monoms(), poly.coeffs())]
+
+    def derivative(ts, axis):
+        out = []
+        for e, c in ts:
+            if e[axis]:
+                e2 = list(e)
+                e2[axis] -= 1
+                out.append((tuple(e2), c * e[axis]))
+        return out
+
+    grad = [derivative(terms, a) for a in range(3)]
+    hess = [[derivative(grad[a], b) for b in range(3)] for a in range(3)]
+
+    def value(ts, p):
+        return sum(c * p[0] ** e[0] * p[1] ** e[1] * p[2] ** e[2] for e, c in ts)
+
+    scale = sum(abs(c) * size ** sum(e) for e, c in terms)
+    rng = np.random.default_rng(seed)
+    found: list = []
+    for p in rng.uniform(-size, size, (starts, 3)):
+        for _ in range(60):
+            g = np.array([value(grad[a], p) for a in range(3)])
+            h = np.array([[value(hess[a][b], p) for b in range(3)] for a in range(3)])
+            try:
+                step = np.linalg.solve(h, g)
+            except np.linalg.LinAlgError:
+                break
+            p = p - step
+            if not np.all(np.abs(p) <= 2 * size):
+                break
+            if np.linalg.norm(step) < 1e-15 * size:
+                break
+        if (np.all(np.abs(p) <= size) and abs(value(terms, p)) < 1e-12 * scale
+                and all(np.linalg.norm(p - f) > 1e-9 * size for f in found)):
+            found.append(p)
+    return found

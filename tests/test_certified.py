@@ -11,35 +11,40 @@ first root lies within 1e-9 of the clip boundary. The band is counted and report
 
 from __future__ import annotations
 
+import zlib
+
 import flint
 import numpy as np
 import pytest
 
 import raytrace
 from conftest import scene_text
-from naive import exact_real_roots, q, ray_polynomial
+from naive import exact_real_roots, q, ray_polynomial, singular_points
 from raytrace.scene.parse import parse_scene_text
 
 PHI2 = "2.6180339887498948482"
 SPHERES = " * ".join(f"((x - {i % 3 - 1})^2 + (y - {(i // 3) % 3 - 1})^2 + (z - {i // 9 - 0.5})^2"
                      f" - 0.1)" for i in range(18))
 SURFACES = {
-    # name: (equation, half size of the clip box, singular points to aim at)
-    "torus": ("(x^2 + y^2 + z^2 + 1 - 0.16)^2 - 4*(x^2 + y^2)", 1.5, []),
-    "reducible cubic": ("(x + 3)*(x^2 + y^2 + z^2 - 1)", 4.0, [[-3.0, 0.0, 0.0]]),
-    "perturbed cubic": ("(x + 3)*(x^2 + y^2 + z^2 - 1) - 3", 4.0, []),
-    "cayley": ("4*(x^2 + y^2 + z^2) + 16*x*y*z - 1", 2.0,
-               [[0.5, 0.5, 0.5], [0.5, -0.5, -0.5], [-0.5, 0.5, -0.5], [-0.5, -0.5, 0.5]]),
-    "clebsch": ("x^3 + y^3 + z^3 + 1 - (x + y + z + 1)^3", 3.0, []),
+    # name: (equation, half size of the clip box); rays are also aimed at and near every node
+    # (singular point) in the box, found by naive.singular_points
+    "torus": ("(x^2 + y^2 + z^2 + 1 - 0.16)^2 - 4*(x^2 + y^2)", 1.5),
+    "reducible cubic": ("(x + 3)*(x^2 + y^2 + z^2 - 1)", 4.0),
+    "perturbed cubic": ("(x + 3)*(x^2 + y^2 + z^2 - 1) - 3", 4.0),
+    "cayley": ("4*(x^2 + y^2 + z^2) + 16*x*y*z - 1", 2.0),  # 4 nodes
+    "clebsch": ("x^3 + y^3 + z^3 + 1 - (x + y + z + 1)^3", 3.0),
     "kummer": ("(x^2 + y^2 + z^2 - 1.69)^2 - 407/131*(1 + x + y + z)*(1 + x - y - z)*"
-               "(1 - x + y - z)*(1 - x - y + z)", 3.0, []),
-    "double sphere": ("(x^2 + y^2 + z^2 - 1)^2", 1.5, []),
+               "(1 - x + y - z)*(1 - x - y + z)", 3.0),  # 16 nodes
+    "double sphere": ("(x^2 + y^2 + z^2 - 1)^2", 1.5),
     "barth": (f"4*({PHI2}*x^2 - y^2)*({PHI2}*y^2 - z^2)*({PHI2}*z^2 - x^2) - "
-              "4.2360679774997896964*(x^2 + y^2 + z^2 - 1)^2", 2.0, [[0.0, 0.0, 0.0]]),
-    "18 spheres (degree 36)": (SPHERES, 2.0, []),
-    "torus 1e-4": ("(x^2 + y^2 + z^2 + 1e-8 - 0.16e-8)^2 - 4e-8*(x^2 + y^2)", 1.5e-4, []),
-    "torus 1e6": ("(x^2 + y^2 + z^2 + 1e12 - 0.16e12)^2 - 4e12*(x^2 + y^2)", 1.5e6, []),
+              "4.2360679774997896964*(x^2 + y^2 + z^2 - 1)^2", 2.0),  # 50 affine nodes
+    "18 spheres (degree 36)": (SPHERES, 2.0),
+    "torus 1e-4": ("(x^2 + y^2 + z^2 + 1e-8 - 0.16e-8)^2 - 4e-8*(x^2 + y^2)", 1.5e-4),
+    "torus 1e6": ("(x^2 + y^2 + z^2 + 1e12 - 0.16e12)^2 - 4e12*(x^2 + y^2)", 1.5e6),
 }
+NODES = {"cayley": 4, "kummer": 16, "barth": 50}  # how many the node search must find
+# (Barth: 65 nodes in projective space, 15 of them on the plane at infinity; a search in a
+# box of half size 8 with 6000 starts finds the same 50, all within 1.62 of the origin)
 RAYS = 1500
 
 
@@ -49,10 +54,10 @@ def rays(rng, size, specials, n):
     targets = size * rng.uniform(-1, 1, size=(n, 3))
     k = 0
     for s in specials:  # a tenth of the rays go through or very near each singular point
-        m = n // (10 * max(len(specials), 1))
+        m = max(4, n // (10 * max(len(specials), 1)))
         jitter = size * 10.0 ** rng.uniform(-12, -3, size=(m, 1)) * rng.normal(size=(m, 3))
         jitter[: m // 4] = 0.0  # exactly through the node
-        targets[k:k + m] = np.asarray(s) * (size / abs(size)) + jitter
+        targets[k:k + m] = np.asarray(s) + jitter
         k += m
     d = targets - origins
     return origins, d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -85,15 +90,19 @@ def undecidable(polys, t0, t1, t_first):
 
 @pytest.mark.parametrize("name", list(SURFACES))
 def test_every_hit_certified(name):
-    equation, size, specials = SURFACES[name]
+    equation, size = SURFACES[name]
     clip = f"{{ box = [[-{size!r}, -{size!r}, -{size!r}], [{size!r}, {size!r}, {size!r}]] }}"
     scene = parse_scene_text(scene_text(f'[[surface]]\nequation = "{equation}"\nclip = {clip}'))
     arrays = raytrace.prepare(scene)
     factors = [f for f, _ in arrays.factorizations[0].factors]
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    # (quadric factors here are spheres: no nodes to look for)
+    specials = [p for f in factors if f.total_degree() > 2
+                for p in singular_points(f, size, starts=3000)]
+    assert len(specials) == NODES.get(name, 0), (name, len(specials))
+    rng = np.random.default_rng(zlib.crc32(name.encode()))  # (hash() differs per process)
     o, d = rays(rng, size, specials, RAYS)
     hits = raytrace.intersect(arrays, o, d, 0.0, 10 * size)
-    wrong, band, hit_count = [], 0, 0
+    wrong, band, hit_count, band_wrong = [], 0, 0, []
     for i in range(RAYS):
         t0, t1 = box_interval(o[i], d[i], size)
         if not t0 < t1:
@@ -104,14 +113,42 @@ def test_every_hit_certified(name):
         t_exact = min((r[0] for r in firsts if r), default=np.inf)
         if undecidable(polys, t0, t1, t_exact):
             band += 1
+            if not plausible_in_band(polys, t0, t1, hits.hit[i], hits.t[i]):
+                band_wrong.append((i, float(hits.t[i]), t_exact))
             continue
         hit_count += np.isfinite(t_exact)
         if np.isfinite(t_exact) != hits.hit[i] or (
                 np.isfinite(t_exact) and abs(hits.t[i] - t_exact) > 1e-9 * size):
             wrong.append((i, float(hits.t[i]), t_exact))
-    print(f"{name}: {RAYS} rays, {hit_count} certified hits, {band} in the undecidable band, "
-          f"{len(wrong)} wrong; {int(hits.resolved.sum())} rays re-solved exactly by the tracer")
+    print(f"{name}: {RAYS} rays, {hit_count} certified hits, {band} in the undecidable band "
+          f"({len(band_wrong)} implausible there), {len(wrong)} wrong; "
+          f"{int(hits.resolved.sum())} rays re-solved exactly by the tracer")
     assert not wrong, wrong[:5]
+    assert not band_wrong, band_wrong[:5]
+
+
+def plausible_in_band(polys, t0, t1, hit, t):
+    """The weaker claim inside the band: a hit lies on an exact root or on a near-tangency
+    (a complex pair within 1e-6 of the span of the axis), and every root the tracer passed
+    over before it is part of such a cluster (a root pair or complex pair within 1e-6 of the
+    span); a miss passes over clustered roots only."""
+    span = t1 - t0
+    close = 1e-6 * span
+    real, near = [], []
+    for F in polys:
+        for r, _ in F.complex_roots():
+            z = complex(r.real.mid(), r.imag.mid())
+            if t0 - close <= z.real <= t1 + close:
+                (real if z.imag == 0.0 else near).append(z)
+    candidates = [z.real for z in real] + [z.real for z in near if abs(z.imag) < close]
+    if hit and not any(abs(t - c) <= close for c in candidates):
+        return False
+    limit = t - close if hit else t1
+    for z in real:
+        if t0 < z.real < limit and not any(
+                w is not z and abs(w - z) < close for w in real + near):
+            return False  # an isolated root passed over
+    return True
 
 
 def test_what_the_band_excludes():
@@ -121,6 +158,14 @@ def test_what_the_band_excludes():
     G = flint.fmpq_poly([q(v) for v in np.polynomial.polynomial.polyfromroots(
         [0.3, 0.3 + 1e-8, 0.7])])
     assert undecidable([G], 0.0, 1.0, 0.3)
+    # inside the band: a hit must be on a root, and only clustered roots may be passed over
+    assert plausible_in_band([G], 0.0, 1.0, True, 0.7)  # the tangent pair passed over
+    assert plausible_in_band([G], 0.0, 1.0, True, 0.3)
+    assert not plausible_in_band([G], 0.0, 1.0, True, 0.5)  # no root there
+    H = flint.fmpq_poly([q(v) for v in np.polynomial.polynomial.polyfromroots(
+        [0.2, 0.5, 0.5 + 1e-8])])
+    assert not plausible_in_band([H], 0.0, 1.0, True, 0.5)  # passed over the isolated 0.2
+    assert not plausible_in_band([H], 0.0, 1.0, False, np.inf)  # a miss passes over 0.2
 
 
 def test_irreducible_degree_36():
