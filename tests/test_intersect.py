@@ -7,7 +7,7 @@ import pytest
 
 import raytrace
 from conftest import scene_text
-from naive import first_root_reference
+from naive import first_root_reference, singular_points
 from raytrace.scene.parse import parse_scene_text
 
 
@@ -100,15 +100,16 @@ def test_clip_sphere_limits_the_surface():
 
 
 HARD = {
-    "cayley": ("4*(x^2 + y^2 + z^2) + 16*x*y*z - 1", 2.0, [[0.5, 0.5, 0.5], [-0.5, -0.5, 0.5]]),
+    # (nodes: "nodes" aims at the first three that naive.singular_points finds)
+    "cayley": ("4*(x^2 + y^2 + z^2) + 16*x*y*z - 1", 2.0, [[-0.5, -0.5, -0.5], [0.5, 0.5, -0.5]]),
     "kummer": ("(x^2 + y^2 + z^2 - 1.69)^2 - 407/131*(1 + x + y + z)*(1 + x - y - z)*"
-               "(1 - x + y - z)*(1 - x - y + z)", 3.0, [[0, 0, 0]]),
+               "(1 - x + y - z)*(1 - x - y + z)", 3.0, "nodes"),
     "whitney": ("x^2 - y^2*z", 1.5, [[0.0, 0.0, -0.5], [0.0, 0.0, 0.5]]),
     "torus": ("(x^2 + y^2 + z^2 + 1 - 0.16)^2 - 4*(x^2 + y^2)", 1.5, [[1.0, 0.0, 0.0]]),
     "degree20": ("x^20 + y^20 + z^20 - 1", 1.5, [[1.0, 1.0, 1.0], [1.0, 0.0, 0.0]]),
     "barth": ("4*(2.6180339887498948482*x^2 - y^2)*(2.6180339887498948482*y^2 - z^2)*"
               "(2.6180339887498948482*z^2 - x^2) - 4.2360679774997896964*(x^2 + y^2 + z^2 - 1)^2",
-              2.0, [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]),
+              2.0, "nodes"),
     "clebsch": ("x^3 + y^3 + z^3 + 1 - (x + y + z + 1)^3", 3.0, [[0.0, 0.0, -1.0]]),
     "torus_1e-4": ("(x^2 + y^2 + z^2 + 1e-8 - 0.16e-8)^2 - 4e-8*(x^2 + y^2)", 1.5e-4,
                    [[1e-4, 0.0, 0.0]]),
@@ -125,6 +126,9 @@ def test_hard_surfaces_against_exact_roots(name):
     sc = scene(equation, box)
     arrays = raytrace.prepare(sc)
     factors = [f for f, _ in arrays.factorizations[0].factors]
+    if specials == "nodes":
+        specials = singular_points(factors[0], size, starts=300)[:3]
+        assert len(specials) == 3
     rng = np.random.default_rng(7)
     # exact isolation of degree 20 over Q is slow: fewer rays for the high degrees
     count = 60 if arrays.max_degree <= 6 else 24
