@@ -79,6 +79,8 @@ class Hits:
     undecided: np.ndarray | None = None  # int64 (n,), patch cells the fallback left undecided
     resolved: np.ndarray | None = None  # bool (n,), re-solved exactly (double precision could
     # not decide the algebraic hit: tracer/exact.py)
+    in_band: np.ndarray | None = None  # bool (n,), a patch hit decided in the band: the ray
+    # passes within config.PATCH_BAND of the scene size of the surface there (tracer/patch_cells)
 
     @property
     def hit(self) -> np.ndarray:
@@ -130,6 +132,7 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     uv = np.zeros((n, 2))
     patch = np.full(n, -1, dtype=np.int64)
     undecided = np.zeros(n, dtype=np.int64)
+    in_band = np.zeros(n, dtype=np.bool_)
     if arrays.patches is not None:
         # the patch tracer works in unit directions; t is converted back to the caller's units
         length = np.linalg.norm(d, axis=1)
@@ -146,8 +149,9 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
         uv[won] = p_uv[won]
         patch[won] = p_patch[won]
         undecided = ph.undecided
+        in_band = won & (ph.in_band > 0)
     return Hits(t=t, surface=surface, normal=normal, roots=roots, factor=factor_index, uv=uv,
-                patch=patch, undecided=undecided, resolved=doubt)
+                patch=patch, undecided=undecided, resolved=doubt, in_band=in_band)
 
 
 def patch_tracer(arrays: SceneArrays):

@@ -101,8 +101,7 @@ class PatchArrays:
     box_frame: np.ndarray  # float64 (S, 15): world centre, axes (3 x 3), half extents
     box_nbr_start: np.ndarray  # int64 (S + 1,): boxes overlapping each box (CSR)
     box_nbr: np.ndarray  # int64 (E,)
-    sub_cone: np.ndarray  # float64 (S,): half-angle bounding each sub-patch's normals ...
-    sub_normal: np.ndarray  # float64 (S, 3): ... around its centre normal
+    sub_wide: np.ndarray  # float64 like sub_cp: each net over [-1/16, 17/16]^2 (the root cell)
     scene_scale: float
     surf_material: np.ndarray  # float64 (NS, MATERIAL_WIDTH)
     surf_color: np.ndarray  # float64 (NS, COLOR_WIDTH)

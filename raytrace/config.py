@@ -110,9 +110,17 @@ PATCH_NEWTON_MARGIN = 0.5
 #: scene's size (the "hit points lie on the surface to 1e-9" promise, with room to spare).
 PATCH_NEWTON_TOLERANCE = 1e-12
 
-#: The subdivision fallback (when Newton fails from both seeds): deepest level and most cells.
-PATCH_FALLBACK_DEPTH = 16
-PATCH_FALLBACK_CELLS = 4096
+#: The certified cell search in a sub-patch (tracer/patch_cells.py): deepest level of cells,
+#: and most cells per sub-patch and ray (a ray that reached it would count as undecided; none
+#: has in any scene or test) ...
+PATCH_CELL_DEPTH = 96  # splits and interval Newton steps, each at least halving a cell
+PATCH_CELL_LIMIT = 400000
+
+#: ... and the band, relative to the scene's size: a cell smaller than this in space that the
+#: control net cannot cull and the Krawczyk test cannot decide holds the ray within this
+#: distance of the surface (a ray through a pole, or touching a silhouette): its centre is the
+#: hit. Far above the rounding of the projected control points (about 1e-14 of the size).
+PATCH_BAND = 1e-12
 
 #: At a pole (S_u x S_v = 0, e.g. the teapot's lid) the normal is taken this far (in the
 #: sub-patch's parameters) towards its centre: the limit normal, to rounding.

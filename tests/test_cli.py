@@ -253,7 +253,7 @@ class TileFailure(RuntimeError):
 
 @pytest.mark.parametrize("scene, target", [
     ("torus", "raytrace.tracer.kernels.render_rows"),
-    ("showcase", "raytrace.tracer.patch_walk.PatchTracer._walk"),
+    ("showcase", "raytrace.tracer.patch_walk.PatchTracer.query"),
 ])
 def test_exception_in_a_tile_leaves_previous_file(tmp_path, monkeypatch, scene, target):
     """A bug that raises midway through the image (the third block of rows, or a patch walk

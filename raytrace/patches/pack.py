@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..arrays import PatchArrays
+from .bezier import split
 from .hull import hull_mesh, refine_all
 
 AFFINE, TRIANGLE = 0, 1
@@ -33,6 +34,23 @@ class PatchSurface:
     shading: int = 0
     index: int = 0  # the surface's index in the scene
     section: object = None  # SectionArrays of a section plane
+
+
+def widened(nets: list[np.ndarray], margin: float = 1.0 / 16.0) -> list[np.ndarray]:
+    """Each net reparameterized to [-margin, 1 + margin]^2 (de Casteljau extrapolates): the
+    widened root cell of the certified cell search (tracer/patch_cells.py), once per scene."""
+    out: list[np.ndarray] = [None] * len(nets)
+    by_shape: dict[tuple, list[int]] = {}
+    for i, c in enumerate(nets):
+        by_shape.setdefault(c.shape, []).append(i)
+    lo, hi = -margin, 1.0 + margin
+    for idx in by_shape.values():
+        c = np.stack([nets[i] for i in idx])
+        for axis in (1, 2):
+            c = split(split(c, hi, axis)[0], lo / hi, axis)[1]
+        for k, i in enumerate(idx):
+            out[i] = c[k]
+    return out
 
 
 def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
@@ -80,19 +98,12 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         hull_vertices=mesh.vertices, hull_triangles=mesh.triangles,
         hull_centre=mesh.centre, hull_scale=mesh.scale, scene_scale=float(scene_scale),
         box_frame=mesh.frames, box_nbr_start=mesh.neighbour_start, box_nbr=mesh.neighbours,
-        sub_cone=np.zeros(len(subs)), sub_normal=np.zeros((len(subs), 3)),
+        sub_wide=np.ascontiguousarray(np.concatenate(
+            [c.reshape(-1, 4) for c in widened(subs)]) if subs else np.zeros((0, 4))),
         surf_material=np.asarray([s.material for s in surfaces], dtype=np.float64),
         surf_color=np.asarray([s.color for s in surfaces], dtype=np.float64),
         surf_shading=np.asarray([s.shading for s in surfaces], dtype=i64),
         surf_index=np.asarray([s.index for s in surfaces], dtype=i64),
         sections={i: s.section for i, s in enumerate(surfaces) if s.section is not None},
     )
-    _measure_cones(arrays)
     return arrays
-
-
-def _measure_cones(arrays: PatchArrays) -> None:
-    """Fill ``sub_cone``: the spread of each sub-patch's normals (Numba, once per scene)."""
-    from ..tracer import patch_kernels as pk
-
-    pk.normal_cones(pk.patch_tuple(arrays), 6, arrays.sub_cone, arrays.sub_normal)

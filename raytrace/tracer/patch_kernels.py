@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
@@ -24,8 +24,6 @@ from .borrow import borrowed, keep_alive
 _MAXD = config.PATCH_MAX_DEGREE + 1
 _ITER = config.PATCH_NEWTON_ITERATIONS
 _MARGIN = config.PATCH_NEWTON_MARGIN
-_FB_DEPTH = config.PATCH_FALLBACK_DEPTH
-_FB_CELLS = config.PATCH_FALLBACK_CELLS
 _NUDGE = config.PATCH_POLE_NUDGE
 _ZERO = 64 * 2.0 ** -52  # rounding allowance of a projected control point, relative
 
@@ -37,7 +35,7 @@ def patch_tuple(p):
     return (p.sub_cp, p.sub_start, p.sub_deg, p.sub_piece, p.sub_dom, p.piece_kind,
             p.piece_domain, p.piece_surface, p.surf_loop_start, p.loop_seg_start,
             p.seg_cp_start, p.seg_cp, p.piece_patch, p.box_frame, p.box_nbr_start, p.box_nbr,
-            p.sub_cone, p.sub_normal)
+            p.sub_wide)
 
 
 @njit(cache=True)
@@ -45,8 +43,8 @@ def new_patch_scratch():
     """Per-thread work arrays: basis values (3 x 2 rows), cells for the fallback, trim curve
     work, the ray as two planes, and a point with its derivatives (6 x 4)."""
     basis = np.zeros((6, _MAXD))
-    cell = np.zeros((3, _MAXD, _MAXD, 4))
-    stack = np.zeros((4 * _FB_DEPTH + 8, 5))
+    cell = np.zeros((1, 1, 1, 4))  # (unused slots: the cell search has its own, patch_cells)
+    stack = np.zeros((1, 5))
     trim = np.zeros((2 * 64 + 4, 2, _MAXD))
     return basis, cell, stack, trim, np.zeros(8), np.zeros((6, 4))
 
@@ -138,6 +136,7 @@ def newton(cp, start, m, n, a, b, lo_a, hi_a, lo_b, hi_b, ray, tol, basis, out):
     prev = np.inf
     worse = 0
     done = 0
+    step = np.inf
     for _ in range(_ITER):
         evaluate(cp, start, m, n, a, b, 1, basis, out)
         w = out[0, 3]
@@ -148,7 +147,9 @@ def newton(cp, start, m, n, a, b, lo_a, hi_a, lo_b, hi_b, ray, tol, basis, out):
         res = math.sqrt(f1 * f1 + f2 * f2) / w
         if res <= tol:
             done += 1
-            if done >= 2:  # one more step after reaching the tolerance: full precision
+            # steps past the tolerance until they stop shrinking: full precision (a grazing
+            # ray's t moves by the residual over the sine of its angle)
+            if done >= 2 and (step <= 1e-15 or done >= 5):
                 return True, a, b
         if res >= prev:
             worse += 1
@@ -166,6 +167,7 @@ def newton(cp, start, m, n, a, b, lo_a, hi_a, lo_b, hi_b, ray, tol, basis, out):
             return done > 0, a, b
         da = (f1 * j22 - f2 * j12) / det
         db = (j11 * f2 - j21 * f1) / det
+        step = abs(da) + abs(db)
         a -= da
         b -= db
         if not (lo_a <= a <= hi_a and lo_b <= b <= hi_b):
@@ -317,22 +319,6 @@ def _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out):
 
 
 @njit(cache=True)
-def _extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
-    """Control points of the sub-patch restricted to [a0, a1] x [b0, b1], row-major like
-    cp, in the flat view of cell[2] (returned); cell[0] and cell[1] are work space."""
-    c = cell[2].reshape((_MAXD * _MAXD, 4))
-    stride = n + 1
-    for r in range((m + 1) * stride):
-        for k in range(4):
-            c[r, k] = cp[start + r, k]
-    for j in range(n + 1):  # along a: keep [a0, a1] by two de Casteljau splits per column
-        _segment_line(c, m, j, a0, a1, 0, stride, cell[1])
-    for i in range(m + 1):
-        _segment_line(c, n, i, b0, b1, 1, stride, cell[1])
-    return c
-
-
-@njit(cache=True)
 def _keep_part(line, deg, t, left, work):
     """de Casteljau at t on line[0..deg] in place, keeping the part before t (left) or after."""
     for q in range(deg + 1):
@@ -355,10 +341,10 @@ def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
         r = i * stride + fixed if axis == 0 else fixed * stride + i
         for k in range(4):
             line[i, k] = c[r, k]
-    if t1 < 1.0:
-        _keep_part(line, deg, t1, True, tmp[1])  # [0, t1]
-    if t0 > 0.0:
-        _keep_part(line, deg, t0 / t1 if t1 > 0.0 else 0.0, False, tmp[1])  # then [t0, t1]
+    if t1 != 1.0:
+        _keep_part(line, deg, t1, True, tmp[1])  # [0, t1] (extrapolated when t1 > 1)
+    if t0 != 0.0:
+        _keep_part(line, deg, t0 / t1, False, tmp[1])  # then [t0, t1]
     for i in range(deg + 1):
         r = i * stride + fixed if axis == 0 else fixed * stride + i
         for k in range(4):
@@ -454,150 +440,6 @@ def box_interval(frame, ox, oy, oz, dx, dy, dz, grow):
 
 
 @njit(cache=True)
-def subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, out):
-    """The fallback: nearest hit on sub-patch ``sub`` by culling cells with the projected
-    control net and running Newton in every cell that survives. Returns (t, a, b, undecided):
-    undecided counts cells at the deepest level that could neither be culled nor solved."""
-    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
-    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
-    start = sub_start[sub]
-    basis, cell, stack = scratch[0], scratch[1], scratch[2]
-    best_t, best_a, best_b = best, -1.0, -1.0
-    undecided = 0
-    top = 1
-    stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3], stack[0, 4] = 0.0, 1.0, 0.0, 1.0, 0.0
-    cells = 0
-    while top > 0 and cells < _FB_CELLS:
-        top -= 1
-        a0, a1, b0, b1, depth = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3], \
-            stack[top, 4]
-        cells += 1
-        c = _extract_cell(sub_cp, start, m, n, a0, a1, b0, b1, cell)
-        if points_miss(c, 0, (m + 1) * (n + 1), ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
-            continue
-        if depth >= 2:
-            ha, hb = 0.5 * (a1 - a0), 0.5 * (b1 - b0)
-            ok, a, b = newton(sub_cp, start, m, n, a0 + ha, b0 + hb, a0 - 0.2 * ha,
-                              a1 + 0.2 * ha, b0 - 0.2 * hb, b1 + 0.2 * hb, ray, tol, basis, out)
-            if ok:
-                # a flat cell meets the ray once: a solution in it settles the cell, whether
-                # or not it is a hit we keep (behind the origin, beyond the best, trimmed)
-                t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best_t, scratch, out)
-                if t < best_t:
-                    best_t, best_a, best_b = t, a, b
-                if a0 <= a <= a1 and b0 <= b <= b1:
-                    continue
-        if depth >= _FB_DEPTH or top + 4 > stack.shape[0]:
-            undecided += 1
-            continue
-        am, bm = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
-        d1 = depth + 1.0
-        for q in range(4):
-            lo_a = a0 if q % 2 == 0 else am
-            hi_a = am if q % 2 == 0 else a1
-            lo_b = b0 if q < 2 else bm
-            hi_b = bm if q < 2 else b1
-            stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3], stack[top, 4] = \
-                lo_a, hi_a, lo_b, hi_b, d1
-            top += 1
-    if top > 0:
-        undecided += top
-    return best_t, best_a, best_b, undecided
-
-
-@njit(cache=True)
-def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, scratch, out):
-    """Nearest hit of the ray on sub-patch ``sub`` in (tmin, best): Newton from the control
-    point nearest the ray, then from the centre, then the subdivision fallback.
-
-    Returns (t, a, b, undecided); t = inf when there is none nearer than ``best``.
-    """
-    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
-    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
-    start = sub_start[sub]
-    basis = scratch[0]
-    ax, ay, az, bx, by, bz = ray_planes(dx, dy, dz)
-    ray = scratch[4]
-    ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
-    ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
-    if points_miss(sub_cp, start, (m + 1) * (n + 1), ray, ox, oy, oz, dx, dy, dz, tmin, best):
-        return np.inf, -1.0, -1.0, 0  # the control net proves the ray misses it
-    # seed 1: the control point closest to the ray line
-    best_d = np.inf
-    sa, sb = 0.5, 0.5
-    for i in range(m + 1):
-        for j in range(n + 1):
-            row = start + i * (n + 1) + j
-            x, y, z, w = sub_cp[row, 0], sub_cp[row, 1], sub_cp[row, 2], sub_cp[row, 3]
-            f1 = (ray[0] * x + ray[1] * y + ray[2] * z) / w - ray[3]
-            f2 = (ray[4] * x + ray[5] * y + ray[6] * z) / w - ray[7]
-            d = f1 * f1 + f2 * f2
-            if d < best_d:
-                best_d = d
-                sa, sb = i / m, j / n
-    lo, hi = -_MARGIN, 1.0 + _MARGIN
-    found_t, found_a, found_b = np.inf, -1.0, -1.0
-    graph = _graph_like(pgeo, sub, dx, dy, dz)
-    for attempt in range(2):
-        a0, b0 = (sa, sb) if attempt == 0 else (0.5, 0.5)
-        ok, a, b = newton(sub_cp, start, m, n, a0, b0, lo, hi, lo, hi, ray, tol, basis, out)
-        if not ok:
-            continue
-        inside = -1e-9 <= a <= 1.0 + 1e-9 and -1e-9 <= b <= 1.0 + 1e-9
-        t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out)
-        if graph or (inside and _single_crossing(pgeo, sub, out, dx, dy, dz)):
-            # the ray's only crossing of this sub-patch (or, converged outside it, of its
-            # neighbour): a hit if in range and not trimmed, else there is none (e.g. a shadow
-            # ray leaving the surface it starts on)
-            return t, a, b, 0
-        if t < np.inf:
-            # a genuine hit, but the ray may cross this sub-patch nearer too (the point is
-            # outside it, or the ray is too close to tangent for one crossing to be certain)
-            found_t, found_a, found_b = t, a, b
-            break
-    if graph and found_t == np.inf:
-        # seen along the ray the sub-patch is a graph over its projection, on which Newton
-        # converges from anywhere: failing from both seeds, the ray does not meet it
-        return np.inf, -1.0, -1.0, 0
-    t, a, b, und = subdivide_hit(pgeo, sub, ray, ox, oy, oz, dx, dy, dz, tmin,
-                                 min(best, found_t), tol, scratch, out)
-    if t < found_t:
-        return t, a, b, und
-    return found_t, found_a, found_b, und
-
-
-@njit(cache=True)
-def _graph_like(pgeo, sub, dx, dy, dz):
-    """Whether every normal of sub-patch ``sub`` is more than a safe angle away from
-    perpendicular to the ray (its centre normal's angle to the ray plus the measured spread of
-    its normals stays below 90 degrees): then the ray meets it at most once, and the
-    projection along the ray is a near-affine map on which Newton cannot lose a crossing."""
-    c = pgeo[17][sub]
-    cos = abs(c[0] * dx + c[1] * dy + c[2] * dz)
-    if not cos > 0.0:
-        return False
-    return math.acos(min(cos, 1.0)) + pgeo[16][sub] < 0.5 * math.pi - 0.1
-
-
-@njit(cache=True)
-def _single_crossing(pgeo, sub, out, dx, dy, dz):
-    """Whether the ray can cross sub-patch ``sub`` only once, judged at a hit whose derivatives
-    are in ``out``: the angle between the ray and the hit's normal plus twice the spread of the
-    sub-patch's normals (``sub_cone``, measured when it was built, with margin) stays below
-    90 degrees, so no normal of the sub-patch is perpendicular to the ray."""
-    w = out[0, 3]
-    px, py, pz = out[0, 0] / w, out[0, 1] / w, out[0, 2] / w
-    ux, uy, uz = out[1, 0] - px * out[1, 3], out[1, 1] - py * out[1, 3], out[1, 2] - pz * out[1, 3]
-    vx, vy, vz = out[2, 0] - px * out[2, 3], out[2, 1] - py * out[2, 3], out[2, 2] - pz * out[2, 3]
-    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
-    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
-    if not norm > 0.0:
-        return False
-    c = min(abs(nx * dx + ny * dy + nz * dz) / norm, 1.0)
-    return math.acos(c) + 2.0 * pgeo[16][sub] < 0.5 * math.pi - 0.05
-
-
-@njit(cache=True)
 def patch_normal(pgeo, sub, a, b, scratch, out):
     """Unit S_a x S_b at (a, b) (same orientation as S_u x S_v); at a pole, the limit normal
     taken a little way towards the sub-patch's centre."""
@@ -665,50 +507,6 @@ def patch_curvature(pgeo, sub, a, b, scratch, out):
 
 
 @njit(nogil=True, cache=True)
-def hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub, best_a, best_b,
-              undecided, tol, offset, pgeo, any_hit):
-    """For each ray index in ``rays`` that hit hull box ``box[k]`` at ``t_hull[k]``: look for a
-    nearer surface hit in that sub-patch, and in every overlapping box whose exit lies within
-    the re-cast offset of t_hull (a face Embree may have hidden behind this one); keep the
-    best (one thread, no GIL).
-
-    The tuples are borrowed (tracer/borrow.py): reference counting on them was 43% of the
-    teapot's render time."""
-    owner = new_patch_scratch()
-    scratch = borrowed(owner)
-    out = scratch[5]
-    pgeo = borrowed(pgeo)
-    frames, nbr_start, nbr = pgeo[13], pgeo[14], pgeo[15]
-    for k in range(rays.shape[0]):
-        r = rays[k]
-        if any_hit and best_sub[r] >= 0:
-            continue
-        ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
-        dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
-        b0 = box[k]
-        th = t_hull[k]
-        for q in range(nbr_start[b0] - 1, nbr_start[b0 + 1]):
-            sub = b0
-            if q >= nbr_start[b0]:
-                sub = nbr[q]
-                t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, 0.0)
-                # a box is lost only if its exit face hides in (th, th + offset], the stretch
-                # the re-cast skips (its entry, if hidden too, is lost with it); a visible
-                # exit reports itself. One offset either side covers float32 rounding.
-                if not (t_in <= t_out and th - offset <= t_out <= th + 2.0 * offset):
-                    continue
-            t, a, b, und = hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin[r],
-                                        best_t[r], tol, scratch, out)
-            undecided[r] += und
-            if t < best_t[r]:
-                best_t[r] = t
-                best_sub[r] = sub
-                best_a[r] = a
-                best_b[r] = b
-    keep_alive(owner)
-
-
-@njit(nogil=True, cache=True)
 def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvature):
     """Normal, (u, v), patch id and curvature of each found hit."""
     owner = new_patch_scratch()
@@ -741,28 +539,6 @@ def sample_curvature(subs, a, b, pgeo, out):
         kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, scratch[5])
         out[k, 0], out[k, 1] = kg, km
     keep_alive(owner)
-
-
-@njit(parallel=True, cache=True)
-def normal_cones(pgeo, grid, cone, centre):
-    """Half-angle of the cone of each sub-patch's normals around its centre normal, from a
-    grid x grid sample (the uniqueness test of ``_single_crossing`` uses it, with margin);
-    pi/2 where a normal vanishes (poles: no claim is made there)."""
-    for sub in prange(pgeo[2].shape[0]):
-        scratch = new_patch_scratch()
-        out = np.empty((6, 4))
-        cx, cy, cz = patch_normal(pgeo, sub, 0.5, 0.5, scratch, out)
-        centre[sub, 0], centre[sub, 1], centre[sub, 2] = cx, cy, cz
-        worst = 0.0
-        for i in range(grid + 1):
-            for j in range(grid + 1):
-                nx, ny, nz = patch_normal(pgeo, sub, i / grid, j / grid, scratch, out)
-                c = nx * cx + ny * cy + nz * cz
-                if nx == 0.0 and ny == 0.0 and nz == 0.0:
-                    worst = 0.5 * math.pi
-                else:
-                    worst = max(worst, math.acos(max(-1.0, min(1.0, c))))
-        cone[sub] = min(0.5 * math.pi, 1.5 * worst + 0.02)
 
 
 @njit(cache=True)

@@ -1,23 +1,32 @@
-"""Ray queries against patches: Embree finds hull boxes in order of distance, Numba solves.
+"""Ray queries against patches: Embree finds hull boxes in order of distance, the certified
+cell search (patch_cells) finds the crossing in each.
 
 Embree returns only the nearest hull hit, so each ray is re-cast from just past its last hull
 hit (a fixed offset in the normalized frame, below the boxes' padding, so no box is skipped)
 with tfar cut to the best surface hit found so far: the walk ends for a ray as soon as no hull
-box starts before its best hit. Rays are split between two threads; embreex and the nogil Numba
-kernels both release the GIL, so both cores work.
+box starts before its best hit. The whole walk of a ray runs in one compiled function, which
+calls Embree's ``rtcIntersect1`` itself (tracer/embree.py); rays are spread over the threads
+in interleaved chunks, so neighbouring pixels (which cost alike) land on different threads.
 """
 
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
+import numba
 import numpy as np
+from numba import njit, prange
 
 from .. import config
 from ..patches.hull import TRIANGLES_PER_BOX
+from . import embree
+from . import patch_cells as pc
 from . import patch_kernels as pk
+from .borrow import borrowed, keep_alive
+
+_CHUNKS = 64  # interleaved chunks of rays per query (load balance between threads)
+_VISITED = 64  # sub-patches remembered per ray (a sub-patch is never searched twice)
 
 
 @dataclass
@@ -26,55 +35,24 @@ class PatchHits:
     sub: np.ndarray  # int64 (n,), sub-patch index, -1 on a miss
     a: np.ndarray  # sub-patch parameters of the hit
     b: np.ndarray
-    undecided: np.ndarray  # int64 (n,), fallback cells left undecided (diagnostic)
+    undecided: np.ndarray  # int64 (n,), cells left when the cell limit was reached (diagnostic)
     hull_steps: np.ndarray  # int64 (n,), hull boxes visited
+    in_band: np.ndarray  # int64 (n,), > 0 where the hit is a band decision (patch_cells)
 
 
 class PatchTracer:
     """Closest-hit and any-hit queries of rays against every patch of a scene."""
 
     def __init__(self, patches, threads: int | None = None) -> None:
-        from embreex import mesh_construction, rtcore_scene
-
         self.patches = patches
         self.pgeo = pk.patch_tuple(patches)
-        self.centre = patches.hull_centre
-        self.scale = patches.hull_scale
-        self.scene = rtcore_scene.EmbreeScene(robust=True)  # watertight: no leaks at box edges
-        mesh_construction.TriangleMesh(self.scene, patches.hull_vertices,
-                                       patches.hull_triangles)
-        self.threads = threads or min(2, os.cpu_count() or 1)
+        self.frame = np.array([*patches.hull_centre, patches.hull_scale], dtype=np.float64)
+        self.embree = embree.EmbreeTriangles(patches.hull_vertices, patches.hull_triangles)
+        self.threads = max(1, min(threads or 2, numba.config.NUMBA_NUM_THREADS,
+                                  os.cpu_count() or 1))
         self.tol = config.PATCH_NEWTON_TOLERANCE * patches.scene_scale
-
-    def _walk(self, origins, directions, tmin, tmax, any_hit, sel, out):
-        best_t, best_sub, best_a, best_b, undecided, steps = out
-        o32 = np.empty((sel.size, 3), dtype=np.float32)
-        d32 = directions[sel].astype(np.float32)
-        t_cur = tmin[sel].copy()  # world t from which the next hull box is searched
-        active = np.arange(sel.size)
-        offset = config.PATCH_RECAST_OFFSET * self.scale
-        while active.size:
-            rays = sel[active]
-            o32 = ((origins[rays] + t_cur[active, None] * directions[rays] - self.centre)
-                   / self.scale).astype(np.float32)
-            far = (np.minimum(best_t[rays], tmax[rays]) - t_cur[active]) / self.scale
-            far = np.where(np.isfinite(far), far, 3.0e38).astype(np.float32)
-            res = self.scene.run(o32, np.ascontiguousarray(d32[active]), dists=far, output=1)
-            hit = res["geomID"] >= 0
-            active = active[hit]
-            if not active.size:
-                break
-            rays = sel[active]
-            t_hull = t_cur[active] + res["tfar"][hit].astype(np.float64) * self.scale
-            box = (res["primID"][hit] // TRIANGLES_PER_BOX).astype(np.int64)
-            steps[rays] += 1
-            pk.hull_hits(rays, origins, directions, t_hull, box, tmin, best_t, best_sub,
-                         best_a, best_b, undecided, self.tol, offset, self.pgeo, any_hit)
-            t_cur[active] = t_hull + offset
-            keep = t_cur[active] < np.minimum(best_t[rays], tmax[rays])
-            if any_hit:
-                keep &= best_sub[rays] < 0
-            active = active[keep]
+        self.band = config.PATCH_BAND * patches.scene_scale
+        self.offset = config.PATCH_RECAST_OFFSET * patches.hull_scale
 
     def query(self, origins: np.ndarray, directions: np.ndarray, tmin: np.ndarray,
               tmax: np.ndarray, any_hit: bool = False) -> PatchHits:
@@ -85,22 +63,20 @@ class PatchTracer:
         directions = np.ascontiguousarray(directions, dtype=np.float64)
         tmin = np.ascontiguousarray(tmin, dtype=np.float64)
         tmax = np.ascontiguousarray(tmax, dtype=np.float64)
-        best_t = tmax.copy()
-        out = (best_t, np.full(n, -1, dtype=np.int64), np.zeros(n), np.zeros(n),
-               np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
-        # rays interleaved between threads (neighbouring pixels cost alike)
-        parts = [np.arange(k, n, self.threads, dtype=np.int64) for k in range(self.threads)]
-        if self.threads == 1 or n < 256:
-            self._walk(origins, directions, tmin, tmax, any_hit, np.arange(n), out)
-        else:
-            with ThreadPoolExecutor(self.threads) as pool:
-                jobs = [pool.submit(self._walk, origins, directions, tmin, tmax, any_hit, p,
-                                    out) for p in parts]
-                for job in jobs:
-                    job.result()
-        best_t, best_sub = out[0], out[1]
-        best_t = np.where(best_sub >= 0, best_t, np.inf)
-        return PatchHits(best_t, best_sub, out[2], out[3], out[4], out[5])
+        hits = PatchHits(tmax.copy(), np.full(n, -1, dtype=np.int64), np.zeros(n),
+                         np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+                         np.zeros(n, dtype=np.int64))
+        previous = numba.get_num_threads()
+        numba.set_num_threads(self.threads)
+        try:
+            walk_rays(origins, directions, tmin, tmax, any_hit, self.embree.intersect,
+                      self.embree.scene, self.frame, self.offset, self.tol, self.band,
+                      self.pgeo, hits.t, hits.sub, hits.a, hits.b, hits.undecided,
+                      hits.hull_steps, hits.in_band)
+        finally:
+            numba.set_num_threads(previous)
+        hits.t = np.where(hits.sub >= 0, hits.t, np.inf)
+        return hits
 
     def details(self, hits: PatchHits):
         """(normal (n, 3), uv (n, 2), patch id (n,), curvature (n, 2)) of the hits."""
@@ -112,3 +88,105 @@ class PatchTracer:
         rays = np.flatnonzero(hits.sub >= 0).astype(np.int64)
         pk.hit_details(rays, hits.sub, hits.a, hits.b, self.pgeo, normal, uv, patch, curvature)
         return normal, uv, patch, curvature
+
+
+@njit(parallel=True, cache=True)
+def walk_rays(origins, directions, tmin, tmax, any_hit, intersect, scene, frame, offset, tol,
+              band, pgeo, best_t, best_sub, best_a, best_b, undecided, steps, in_band):
+    """The walk of every ray (see the module docstring); results in the last seven arrays
+    (``best_t`` starts as tmax). Each chunk of interleaved rays runs serially."""
+    n = origins.shape[0]
+    chunks = min(_CHUNKS, n)
+    for c in prange(chunks):
+        _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, scene,
+                    frame, offset, tol, band, pgeo, best_t, best_sub, best_a, best_b,
+                    undecided, steps, in_band)
+
+
+@njit(cache=True)
+def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
+                offset, tol, band, pgeo, best_t, best_sub, best_a, best_b, undecided, steps,
+                in_band):
+    owner = pk.new_patch_scratch()
+    scratch = borrowed(owner)
+    cell_owner = pc.new_cell_scratch()
+    cells = borrowed(cell_owner)
+    out = scratch[5]
+    pg = borrowed(pgeo)
+    frames, nbr_start, nbr = pg[13], pg[14], pg[15]
+    buffer = np.zeros(embree.RAYHIT_WORDS + 4, dtype=np.float32)
+    shift = ((16 - buffer.ctypes.data % 16) % 16) // 4  # RTCRayHit is 16-byte aligned
+    rh = buffer[shift:shift + embree.RAYHIT_WORDS]
+    words = rh.view(np.uint32)
+    address = rh.ctypes.data
+    visited = np.empty(_VISITED, dtype=np.int64)
+    cx, cy, cz, scale = frame[0], frame[1], frame[2], frame[3]
+    for r in range(c, origins.shape[0], chunks):
+        ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
+        dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
+        lo, best = tmin[r], best_t[r]
+        sub_best, a_best, b_best = -1, 0.0, 0.0
+        t_cur = lo
+        seen = 0
+        count = 0
+        while True:
+            rh[0] = (ox + t_cur * dx - cx) / scale
+            rh[1] = (oy + t_cur * dy - cy) / scale
+            rh[2] = (oz + t_cur * dz - cz) / scale
+            rh[3] = 0.0
+            rh[4], rh[5], rh[6], rh[7] = dx, dy, dz, 0.0
+            far = (min(best, tmax[r]) - t_cur) / scale
+            rh[embree.W_TFAR] = far if far < 3.0e38 else 3.0e38
+            words[embree.W_MASK] = embree.INVALID_ID
+            words[embree.W_ID] = 0
+            words[embree.W_FLAGS] = 0
+            words[embree.W_GEOM] = embree.INVALID_ID
+            words[embree.W_INST] = embree.INVALID_ID
+            embree.intersect1(intersect, scene, address)
+            if words[embree.W_GEOM] == embree.INVALID_ID:
+                break
+            th = t_cur + np.float64(rh[embree.W_TFAR]) * scale
+            box = np.int64(words[embree.W_PRIM]) // TRIANGLES_PER_BOX
+            count += 1
+            for q in range(nbr_start[box] - 1, nbr_start[box + 1]):
+                sub = box
+                if q >= nbr_start[box]:
+                    sub = nbr[q]
+                    t_in, t_out = pk.box_interval(frames[sub], ox, oy, oz, dx, dy, dz, 0.0)
+                    # a box is lost if the ray is in it somewhere in (th, th + offset], the
+                    # stretch the re-cast skips: its entry may hide there, and its exit lie
+                    # beyond the best hit so far, where the re-cast no longer looks. One offset
+                    # either side covers float32 rounding.
+                    if not (t_in <= t_out and t_in <= th + 2.0 * offset
+                            and t_out >= th - offset):
+                        continue
+                # a sub-patch searched once needs no second search: its nearest crossing in
+                # (tmin, best) was found, and best only shrinks
+                known = False
+                for k in range(min(seen, _VISITED)):
+                    if visited[k] == sub:
+                        known = True
+                        break
+                if known:
+                    continue
+                visited[seen % _VISITED] = sub
+                seen += 1
+                t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best,
+                                                   tol, band, any_hit, scratch, cells, out)
+                undecided[r] += und
+                if t < best:
+                    best, sub_best, a_best, b_best = t, sub, a, b
+                    in_band[r] = nb
+                    if any_hit:
+                        break
+            if any_hit and sub_best >= 0:
+                break
+            t_cur = th + offset
+            if not t_cur < min(best, tmax[r]):
+                break
+        steps[r] = count
+        if sub_best >= 0:
+            best_t[r], best_sub[r], best_a[r], best_b[r] = best, sub_best, a_best, b_best
+    keep_alive(owner)
+    keep_alive(cell_owner)
+    keep_alive(buffer)

@@ -1,0 +1,399 @@
+"""The certified search for a ray's nearest crossing of one sub-patch.
+
+A sub-patch is searched as a tree of parameter cells, nearest first. Each cell is
+
+* culled when its control net proves that the ray misses it (the convex hull, seen along the
+  ray, does not hold the ray, or lies wholly before ``tmin`` or beyond the best hit);
+* decided by the Krawczyk test of interval analysis (Krawczyk 1969; Moore, Kearfott and Cloud,
+  *Introduction to Interval Analysis*, ch. 8) applied to F(a, b) = (f1, f2), the two plane
+  conditions of the ray (see patch_kernels): with Y the inverse Jacobian at the cell's centre
+  m and J(X) an enclosure of the Jacobian over the cell X (from the Bernstein coefficients of
+  the partial derivatives), K(X) = m - Y F(m) + (I - Y J(X)) (X - m). If K(X) misses X, F has
+  no zero in X; if K(X) lies inside X, F has exactly one zero in X, which Newton then finds to
+  full precision;
+* or split in four, unless it is already smaller than ``band`` in space: then the ray passes
+  within ``band`` of the surface there and the cell's centre is taken as the hit (a "band"
+  decision, counted: this is where double precision cannot tell a touching ray from a
+  crossing one, e.g. a ray through a pole or tangent at a silhouette).
+
+Every cell therefore ends culled, proven empty, proven to hold one crossing, or in the band:
+nothing is guessed. Cells are widened by 1/16 of their width on each side before the test, so
+a crossing on the border between two cells lies inside one of them (Krawczyk needs interior
+zeros). Intervals are widened by a bound on the rounding of the projected control points.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .. import config
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+from .patch_kernels import (
+    _MAXD,
+    _accept,
+    _basis,
+    _segment_line,
+    evaluate,
+    newton,
+    points_miss,
+    ray_planes,
+)
+
+_WIDEN = 1.0 / 16.0  # each side, in cell widths
+_DEPTH = config.PATCH_CELL_DEPTH
+_CELLS = config.PATCH_CELL_LIMIT
+_ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, relative (as
+# points_miss: the dot products and about 24 de Casteljau steps of extraction, each within
+# 2 ulp of the magnitudes involved)
+
+
+@njit(cache=True)
+def new_cell_scratch():
+    """Work arrays of the cell search: the cell stack (a0, a1, b0, b1, depth, and an estimate
+    of t that only orders the search),
+    three nets (two work, one result) and the projected net (f1, f2, t w, w)."""
+    stack = np.zeros((4 * _DEPTH + 8, 6))
+    cell = np.zeros((3, _MAXD, _MAXD, 4))
+    proj = np.zeros((4, _MAXD * _MAXD))
+    return stack, cell, proj
+
+
+@njit(cache=True)
+def extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
+    """Control points of the sub-patch reparameterized to [a0, a1] x [b0, b1] (which may
+    reach past [0, 1]: de Casteljau extrapolates), row-major like cp, in the flat view of
+    cell[2] (returned); cell[0] and cell[1] are work space."""
+    c = cell[2].reshape((_MAXD * _MAXD, 4))
+    stride = n + 1
+    for r in range((m + 1) * stride):
+        for k in range(4):
+            c[r, k] = cp[start + r, k]
+    if a0 != 0.0 or a1 != 1.0:
+        for j in range(n + 1):
+            _segment_line(c, m, j, a0, a1, 0, stride, cell[1])
+    if b0 != 0.0 or b1 != 1.0:
+        for i in range(m + 1):
+            _segment_line(c, n, i, b0, b1, 1, stride, cell[1])
+    return c
+
+
+@njit(cache=True)
+def _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
+    """proj rows 0-3 = f1, f2, t w, w of each control point; returns (rounding allowance of
+    f1 and f2, spatial diameter of the net)."""
+    do = dx * ox + dy * oy + dz * oz
+    worst = 0.0
+    lo_x = lo_y = lo_z = np.inf
+    hi_x = hi_y = hi_z = -np.inf
+    for row in range(count):
+        x, y, z, w = c[row, 0], c[row, 1], c[row, 2], c[row, 3]
+        proj[0, row] = ray[0] * x + ray[1] * y + ray[2] * z - ray[3] * w
+        proj[1, row] = ray[4] * x + ray[5] * y + ray[6] * z - ray[7] * w
+        proj[2, row] = dx * x + dy * y + dz * z - do * w
+        proj[3, row] = w
+        e = abs(x) + abs(y) + abs(z) + (abs(ray[3]) + abs(ray[7])) * w
+        worst = max(worst, e)
+        px, py, pz = x / w, y / w, z / w
+        lo_x, hi_x = min(lo_x, px), max(hi_x, px)
+        lo_y, hi_y = min(lo_y, py), max(hi_y, py)
+        lo_z, hi_z = min(lo_z, pz), max(hi_z, pz)
+    diameter = math.sqrt((hi_x - lo_x) ** 2 + (hi_y - lo_y) ** 2 + (hi_z - lo_z) ** 2)
+    return _ROUND * worst, diameter
+
+
+@njit(cache=True)
+def _net_lengths(c, m, n):
+    """Longest control polygon of the net along a and along b (in space)."""
+    stride = n + 1
+    len_a = len_b = 0.0
+    for j in range(n + 1):
+        total = 0.0
+        for i in range(m):
+            p, q = c[i * stride + j], c[(i + 1) * stride + j]
+            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
+                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
+        len_a = max(len_a, total)
+    for i in range(m + 1):
+        total = 0.0
+        for j in range(n):
+            p, q = c[i * stride + j], c[i * stride + j + 1]
+            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
+                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
+        len_b = max(len_b, total)
+    return len_a, len_b
+
+
+@njit(cache=True)
+def _interval_product(y, lo, hi):
+    """The interval y * [lo, hi] as (low, high)."""
+    p, q = y * lo, y * hi
+    return (p, q) if p <= q else (q, p)
+
+
+@njit(cache=True)
+def krawczyk(proj, m, n, err, basis):
+    """The Krawczyk test of the projected net on its own (local) square [0, 1]^2.
+
+    Returns (verdict, s, r, rs, rr): verdict -1 = no zero of F in the cell, 1 = exactly one;
+    0 = undecided. Every zero in the cell lies in K = [s - rs, s + rs] x [r - rr, r + rr]
+    (the mean value theorem), whatever the verdict."""
+    if m < 1 or n < 1:
+        return 0, 0.5, 0.5, 1.0, 1.0
+    stride = n + 1
+    # enclosure of the Jacobian over the cell: ranges of the derivative nets' coefficients
+    l11 = l21 = l12 = l22 = np.inf
+    h11 = h21 = h12 = h22 = -np.inf
+    for i in range(m):
+        for j in range(n + 1):
+            r0 = i * stride + j
+            v1 = m * (proj[0, r0 + stride] - proj[0, r0])
+            v2 = m * (proj[1, r0 + stride] - proj[1, r0])
+            l11, h11 = min(l11, v1), max(h11, v1)
+            l21, h21 = min(l21, v2), max(h21, v2)
+    for i in range(m + 1):
+        for j in range(n):
+            r0 = i * stride + j
+            v1 = n * (proj[0, r0 + 1] - proj[0, r0])
+            v2 = n * (proj[1, r0 + 1] - proj[1, r0])
+            l12, h12 = min(l12, v1), max(h12, v1)
+            l22, h22 = min(l22, v2), max(h22, v2)
+    ej = 2.0 * max(m, n) * err
+    l11, l21, l12, l22 = l11 - ej, l21 - ej, l12 - ej, l22 - ej
+    h11, h21, h12, h22 = h11 + ej, h21 + ej, h12 + ej, h22 + ej
+    # F and its Jacobian at the centre
+    _basis(m, 0.5, 1, basis[0], basis[1], basis[2])
+    _basis(n, 0.5, 1, basis[3], basis[4], basis[5])
+    f1 = f2 = j11 = j12 = j21 = j22 = 0.0
+    for i in range(m + 1):
+        bi, dbi = basis[0, i], basis[1, i]
+        for j in range(n + 1):
+            bj, dbj = basis[3, j], basis[4, j]
+            g1, g2 = proj[0, i * stride + j], proj[1, i * stride + j]
+            f1 += bi * bj * g1
+            f2 += bi * bj * g2
+            j11 += dbi * bj * g1
+            j21 += dbi * bj * g2
+            j12 += bi * dbj * g1
+            j22 += bi * dbj * g2
+    det = j11 * j22 - j12 * j21
+    if det == 0.0 or not math.isfinite(det):
+        return 0, 0.5, 0.5, 1.0, 1.0
+    y11, y12, y21, y22 = j22 / det, -j12 / det, -j21 / det, j11 / det
+    s = 0.5 - (y11 * f1 + y12 * f2)
+    r = 0.5 - (y21 * f1 + y22 * f2)
+    # M = I - Y J(X), interval entries; K = (s, r) +- (|M| [-1/2, 1/2] + |Y| err)
+    a_lo, a_hi = _interval_product(y11, l11, h11)
+    b_lo, b_hi = _interval_product(y12, l21, h21)
+    m11 = max(abs(1.0 - (a_lo + b_lo)), abs(1.0 - (a_hi + b_hi)))
+    a_lo, a_hi = _interval_product(y11, l12, h12)
+    b_lo, b_hi = _interval_product(y12, l22, h22)
+    m12 = max(abs(a_lo + b_lo), abs(a_hi + b_hi))
+    a_lo, a_hi = _interval_product(y21, l11, h11)
+    b_lo, b_hi = _interval_product(y22, l21, h21)
+    m21 = max(abs(a_lo + b_lo), abs(a_hi + b_hi))
+    a_lo, a_hi = _interval_product(y21, l12, h12)
+    b_lo, b_hi = _interval_product(y22, l22, h22)
+    m22 = max(abs(1.0 - (a_lo + b_lo)), abs(1.0 - (a_hi + b_hi)))
+    slack = 1e-12  # the arithmetic of this test itself
+    rs = 0.5 * (m11 + m12) + (abs(y11) + abs(y12)) * err + slack
+    rr = 0.5 * (m21 + m22) + (abs(y21) + abs(y22)) * err + slack
+    if s + rs < 0.0 or s - rs > 1.0 or r + rr < 0.0 or r - rr > 1.0:
+        return -1, s, r, rs, rr
+    if 0.0 < s - rs and s + rs < 1.0 and 0.0 < r - rr and r + rr < 1.0:
+        return 1, s, r, rs, rr
+    return 0, s, r, rs, rr
+
+
+@njit(cache=True)
+def _projected(proj, m, n, s, r, basis):
+    """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r)."""
+    _basis(m, s, 1, basis[0], basis[1], basis[2])
+    _basis(n, r, 1, basis[3], basis[4], basis[5])
+    stride = n + 1
+    f1 = f2 = w = j11 = j12 = j21 = j22 = 0.0
+    for i in range(m + 1):
+        bi, dbi = basis[0, i], basis[1, i]
+        for j in range(n + 1):
+            bj, dbj = basis[3, j], basis[4, j]
+            g1, g2 = proj[0, i * stride + j], proj[1, i * stride + j]
+            bb = bi * bj
+            f1 += bb * g1
+            f2 += bb * g2
+            w += bb * proj[3, i * stride + j]
+            j11 += dbi * bj * g1
+            j21 += dbi * bj * g2
+            j12 += bi * dbj * g1
+            j22 += bi * dbj * g2
+    return f1, f2, w, j11, j12, j21, j22
+
+
+@njit(cache=True)
+def _solve_unique(proj, m, n, s, r, tol, basis):
+    """The zero of F that the Krawczyk test proved unique in the cell (local [0, 1]^2), from
+    the test's centre (s, r): Newton on the projected net, and where Newton would leave the
+    cell, the simplified iteration with the Jacobian frozen at the start (a contraction on
+    the cell, by the test). Stops once the steps stop shrinking past the tolerance: a grazing
+    ray's t moves by the residual over the sine of its angle. Returns (converged, s, r)."""
+    f1, f2, w, j11, j12, j21, j22 = _projected(proj, m, n, s, r, basis)
+    k11, k12, k21, k22 = j11, j12, j21, j22
+    frozen = False
+    converged = False
+    last = np.inf
+    for _ in range(96):
+        if not frozen:
+            k11, k12, k21, k22 = j11, j12, j21, j22
+        det = k11 * k22 - k12 * k21
+        if det == 0.0 or not math.isfinite(det):
+            return converged, s, r
+        ds = (f1 * k22 - f2 * k12) / det
+        dr = (k11 * f2 - k21 * f1) / det
+        step = abs(ds) + abs(dr)
+        if w > 0.0 and math.sqrt(f1 * f1 + f2 * f2) <= tol * w:
+            converged = True
+        if converged and (step <= 1e-16 or step >= last):
+            return True, s, r  # the steps stopped shrinking: as precise as it gets
+        last = step
+        ns, nr = s - ds, r - dr
+        if not (0.0 <= ns <= 1.0 and 0.0 <= nr <= 1.0):
+            if frozen:
+                ns, nr = min(max(ns, 0.0), 1.0), min(max(nr, 0.0), 1.0)
+            else:
+                frozen = True  # restart the step with the start's Jacobian
+                continue
+        s, r = ns, nr
+        f1, f2, w, j11, j12, j21, j22 = _projected(proj, m, n, s, r, basis)
+    return converged, s, r
+
+
+@njit(cache=True)
+def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_hit,
+                 scratch, cells, out):
+    """Nearest crossing of the ray with sub-patch ``sub`` in (tmin, best), by the certified
+    cell search of this module. Returns (t, a, b, undecided, in_band): t = inf when there is
+    none nearer than ``best``; ``undecided`` counts cells left when the cell limit was reached
+    (0 in every scene measured); ``in_band`` counts band decisions. With ``any_hit`` the search
+    stops at the first crossing found (shadow rays)."""
+    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
+    start = sub_start[sub]
+    count = (m + 1) * (n + 1)
+    basis = scratch[0]
+    stack, cell, proj = cells
+    ax, ay, az, bx, by, bz = ray_planes(dx, dy, dz)
+    ray = scratch[4]
+    ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
+    ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
+    if points_miss(sub_cp, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+        return np.inf, -1.0, -1.0, 0, 0  # the control net proves the ray misses it
+    best_t, best_a, best_b = best, -1.0, -1.0
+    in_band = 0
+    stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, 1.0, 0.0, 1.0
+    stack[0, 4], stack[0, 5] = 0.0, -np.inf
+    top = 1
+    visited = 0
+    while top > 0:
+        if visited >= _CELLS:
+            return best_t if best_a >= 0.0 else np.inf, best_a, best_b, top, in_band
+        top -= 1
+        a0, a1, b0, b1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3]
+        depth = int(stack[top, 4])
+        visited += 1
+        wa, wb = _WIDEN * (a1 - a0), _WIDEN * (b1 - b0)
+        lo_a, hi_a, lo_b, hi_b = a0 - wa, a1 + wa, b0 - wb, b1 + wb
+        if depth == 0:  # the widened root net, made once per scene (patches/pack.py)
+            c = pgeo[16][start:start + count]
+        else:
+            c = extract_cell(sub_cp, start, m, n, lo_a, hi_a, lo_b, hi_b, cell)
+        if points_miss(c, 0, count, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
+            continue
+        err, diameter = _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj)
+        if diameter <= band or depth >= _DEPTH:
+            # the ray passes within ``band`` of this piece of surface: its centre is the hit
+            am, bm = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
+            evaluate(sub_cp, start, m, n, am, bm, 1, basis, out)
+            t = _accept(pgeo, sub, am, bm, ox, oy, oz, dx, dy, dz, tmin, best_t, scratch, out)
+            if t < best_t:
+                best_t, best_a, best_b = t, am, bm
+                in_band += 1
+                if any_hit:
+                    break
+            continue
+        verdict, s, r, rs, rr = krawczyk(proj, m, n, err, basis)
+        if verdict < 0:
+            continue
+        if verdict == 0 and depth < _DEPTH and top < stack.shape[0]:
+            # interval Newton: every zero of the cell lies in K, so where K cuts the cell
+            # down to less than half, K's part of it is searched instead (no zero is lost)
+            ks0, ks1 = max(s - rs, 0.0), min(s + rs, 1.0)
+            kr0, kr1 = max(r - rr, 0.0), min(r + rr, 1.0)
+            if (ks1 - ks0) * (kr1 - kr0) < 0.25:  # (then it shrinks even once widened)
+                stack[top, 0] = lo_a + (hi_a - lo_a) * ks0
+                stack[top, 1] = lo_a + (hi_a - lo_a) * ks1
+                stack[top, 2] = lo_b + (hi_b - lo_b) * kr0
+                stack[top, 3] = lo_b + (hi_b - lo_b) * kr1
+                stack[top, 4] = depth + 1.0
+                top += 1
+                continue
+        if verdict > 0:
+            ok, s, r = _solve_unique(proj, m, n, s, r, tol, basis)
+            if ok:
+                a = lo_a + (hi_a - lo_a) * s
+                b = lo_b + (hi_b - lo_b) * r
+                # polish on the sub-patch's own net: the cell's net carries the rounding of
+                # its extraction, which a grazing ray would turn into an error in t
+                good, pa, pb = newton(sub_cp, start, m, n, a, b, lo_a, hi_a, lo_b, hi_b, ray,
+                                      tol, basis, out)
+                if good:
+                    a, b = pa, pb
+                else:
+                    evaluate(sub_cp, start, m, n, a, b, 1, basis, out)
+                # the cell's only crossing: a hit if in range, in the piece and not trimmed
+                t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best_t, scratch,
+                            out)
+                if t < best_t:
+                    best_t, best_a, best_b = t, a, b
+                    if any_hit:
+                        break
+                continue
+        # split across the longer direction in space (both when within a factor 2): at a
+        # pole, cells along the collapsed edge are never split along it, so only a few of
+        # them stay near a ray that passes close by
+        if top + 4 > stack.shape[0]:
+            return best_t if best_a >= 0.0 else np.inf, best_a, best_b, top + 1, in_band
+        len_a, len_b = _net_lengths(c, m, n)
+        split_a = len_a >= 0.5 * len_b
+        split_b = len_b >= 0.5 * len_a
+        am = 0.5 * (a0 + a1) if split_a else a1
+        bm = 0.5 * (b0 + b1) if split_b else b1
+        mn = m * (n + 1)
+        t00 = proj[2, 0] / proj[3, 0]
+        t10 = proj[2, mn] / proj[3, mn]
+        t01 = proj[2, n] / proj[3, n]
+        t11 = proj[2, mn + n] / proj[3, mn + n]
+        base = top
+        for q in range(4):
+            qa, qb = q % 2, q // 2
+            if (qa == 1 and not split_a) or (qb == 1 and not split_b):
+                continue
+            ca0, ca1 = (a0, am) if qa == 0 else (am, a1)
+            cb0, cb1 = (b0, bm) if qb == 0 else (bm, b1)
+            # t at the child's centre, bilinear in the corners' t: orders the search only
+            sa = 0.5 * (ca0 + ca1 - 2.0 * a0) / (a1 - a0)
+            sb = 0.5 * (cb0 + cb1 - 2.0 * b0) / (b1 - b0)
+            est = ((1.0 - sa) * (1.0 - sb) * t00 + sa * (1.0 - sb) * t10
+                   + (1.0 - sa) * sb * t01 + sa * sb * t11)
+            k = top  # insertion: far estimates deeper in the stack
+            while k > base and stack[k - 1, 5] < est:
+                for f in range(6):
+                    stack[k, f] = stack[k - 1, f]
+                k -= 1
+            stack[k, 0], stack[k, 1], stack[k, 2], stack[k, 3] = ca0, ca1, cb0, cb1
+            stack[k, 4] = depth + 1.0
+            stack[k, 5] = est
+            top += 1
+    if best_a < 0.0:
+        return np.inf, -1.0, -1.0, 0, in_band
+    return best_t, best_a, best_b, 0, in_band

@@ -1,0 +1,233 @@
+"""No holes: the patch tracer against surfaces whose hits are known in closed form.
+
+The exact NURBS unit sphere (9 x 5 rational net, two collapsed edges: the poles) in random
+orientations, and a cone of revolution (apex: a collapsed edge) and a cylinder, traced by
+100,000 seeded rays each, aimed at the hard places: within 1e-7..1e-2 of a pole or the
+apex, grazing (0.001 to 10 degrees from tangent), shallow lens-shaped chords, and anywhere.
+References are the quadratic formula of the quadric, evaluated in numpy, and where that and
+the tracer disagree, the same roots in 256-bit ball arithmetic (python-flint; no code shared
+with the tracer). Claims: no ray that crosses the surface misses it, none that misses it hits, and
+|t - t_true| < 1e-9 of the size, for every ray outside the band; the band (rays the certified
+cell search decided as passing within config.PATCH_BAND of the surface) is counted and printed,
+and no cell is left undecided.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from flint import arb, ctx
+
+import raytrace
+from conftest import scene_text
+from raytrace.scene.parse import parse_scene_text
+
+W = 0.7071067811865476
+RING = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0)]
+RING_W = [1, W, 1, W, 1, W, 1, W, 1]
+
+
+def unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def rotation(rng):
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q *= np.sign(np.diag(r))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def nurbs_sphere(rot):
+    rows = [[(rot @ np.array(p, dtype=float)).tolist() for p in
+             ([0, 0, -1], [x, y, -1], [x, y, 0], [x, y, 1], [0, 0, 1])] for x, y in RING]
+    weights = [[a * b for b in (1, W, 1, W, 1)] for a in RING_W]
+    return raytrace.prepare(parse_scene_text(scene_text(
+        '[[surface]]\ntype = "nurbs"\ndegree = [2, 2]\n'
+        'knots_u = [0, 0, 0, 0.25, 0.25, 0.5, 0.5, 0.75, 0.75, 1, 1, 1]\n'
+        f'knots_v = [0, 0, 0, 0.5, 0.5, 1, 1, 1]\ncontrol_points = {rows}\n'
+        f'weights = {weights}\n')))
+
+
+def revolved(profile):
+    return raytrace.prepare(parse_scene_text(scene_text(
+        f'[[surface]]\ntype = "revolution"\nprofile = {profile}\n')))
+
+
+def sphere_exact(o, d):
+    b = np.einsum("ij,ij->i", o, d)
+    disc = b * b - (np.einsum("ij,ij->i", o, o) - 1)
+    return disc > 0, -b - np.sqrt(np.maximum(disc, 0))
+
+
+def cone_exact(o, d):
+    """First crossing of the cone x^2 + y^2 = (1 - z)^2 with 0 <= z <= 1 (apex (0, 0, 1))."""
+    a = d[:, 0] ** 2 + d[:, 1] ** 2 - d[:, 2] ** 2
+    b = o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1] + (1 - o[:, 2]) * d[:, 2]
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - (1 - o[:, 2]) ** 2
+    return _first_in_slab(o, d, a, b, c, 0.0, 1.0)
+
+
+def cylinder_exact(o, d):
+    """First crossing of x^2 + y^2 = 1 with 0 <= z <= 2."""
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1]
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - 1
+    return _first_in_slab(o, d, a, b, c, 0.0, 2.0)
+
+
+def _first_in_slab(o, d, a, b, c, z0, z1):
+    disc = b * b - a * c
+    ok = (disc > 0) & (a != 0)
+    s = np.sqrt(np.maximum(disc, 0))
+    # the smaller root without cancellation, the other from the product of the roots
+    q = -(b + np.copysign(s, b))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1, r2 = q / np.where(ok, a, 1), c / np.where(q != 0, q, 1)
+    t = np.full(len(o), np.inf)
+    for r in (np.maximum(r1, r2), np.minimum(r1, r2)):  # the nearer one wins if valid
+        z = o[:, 2] + r * d[:, 2]
+        good = ok & (r > 0) & (z >= z0) & (z <= z1)
+        t = np.where(good, r, t)
+    return np.isfinite(t), t
+
+
+def arb_first_root(o, d, kind):
+    """The first crossing of one ray in 256-bit ball arithmetic (python-flint): the
+    reference wherever the double-precision formula is in doubt (grazing rays near an apex
+    lose most of its digits to cancellation)."""
+    old, ctx.prec = ctx.prec, 256
+    try:
+        ox, oy, oz = (arb(float(x)) for x in o)
+        dx, dy, dz = (arb(float(x)) for x in d)
+        if kind == "sphere":
+            a, b, c = dx * dx + dy * dy + dz * dz, ox * dx + oy * dy + oz * dz, \
+                ox * ox + oy * oy + oz * oz - 1
+            zr = None
+        elif kind == "cone":
+            a = dx * dx + dy * dy - dz * dz
+            b = ox * dx + oy * dy + (1 - oz) * dz
+            c = ox * ox + oy * oy - (1 - oz) ** 2
+            zr = (0, 1)
+        else:
+            a, b, c = dx * dx + dy * dy, ox * dx + oy * dy, ox * ox + oy * oy - 1
+            zr = (0, 2)
+        disc = b * b - a * c
+        if not disc > 0:
+            return np.inf
+        roots = sorted(float(r.mid()) for r in ((-b - disc.sqrt()) / a, (-b + disc.sqrt()) / a))
+        for r in roots:
+            z = float(o[2]) + r * float(d[2])
+            if r > 0 and (zr is None or zr[0] <= z <= zr[1]):
+                return r
+        return np.inf
+    finally:
+        ctx.prec = old
+
+
+def rays_at(rng, points, normals, n):
+    """Rays through the given surface points: a third at random incidence, a third grazing
+    (0.001 to 10 degrees from the tangent plane), a third in shallow chords (entering at
+    0.5 to 5 degrees: a lens-shaped chord of depth 1e-4..4e-3)."""
+    k = len(points)
+    d = unit(rng.normal(size=(k, 3)))
+    d = np.where((np.einsum("ij,ij->i", d, normals) > 0)[:, None], -d, d)
+    tangent = unit(np.cross(normals, unit(rng.normal(size=(k, 3)))))
+    kind = rng.integers(0, 3, k)
+    angle = np.radians(np.where(kind == 1, 10 ** rng.uniform(-3, 1, k),
+                                rng.uniform(0.5, 5.0, k)))
+    skim = np.cos(angle)[:, None] * tangent - np.sin(angle)[:, None] * normals
+    d = np.where((kind > 0)[:, None], skim, d)
+    o = points - rng.uniform(0.5, 4.0, k)[:, None] * d
+    return o, d
+
+
+def check(arrays, o, d, exact, size, label, kind):
+    hit, t = exact(o, d)
+    h = raytrace.intersect(arrays, o, d, 0.0, 50.0)
+    # where the tracer and the double-precision formula disagree, the exact root decides
+    doubt = (h.hit != hit) | (hit & h.hit & (np.abs(h.t - t) >= 1e-10 * size))
+    for i in np.flatnonzero(doubt):
+        t[i] = arb_first_root(o[i], d[i], kind)
+        hit[i] = np.isfinite(t[i])
+    band = h.in_band
+    wrong_cover = (h.hit != hit) & ~band
+    wrong_t = hit & h.hit & ~band & (np.abs(h.t - t) >= 1e-9 * size)
+    print(f"{label}: {len(o)} rays, {hit.sum()} crossing, {doubt.sum()} judged by the exact "
+          f"root; in the band {band.sum()} "
+          f"({100 * band.mean():.3f}%), worst |dt| outside it "
+          f"{np.max(np.abs(np.where(hit & h.hit & ~band, h.t - t, 0))):.2e}")
+    assert not np.any(h.undecided), "a cell was left undecided"
+    assert not wrong_cover.any(), (
+        f"{wrong_cover.sum()} rays hit/miss wrongly, e.g. o={o[wrong_cover][0].tolist()} "
+        f"d={d[wrong_cover][0].tolist()}")
+    assert not wrong_t.any(), (
+        f"{wrong_t.sum()} rays at a wrong t, e.g. o={o[wrong_t][0].tolist()} "
+        f"d={d[wrong_t][0].tolist()} t={h.t[wrong_t][0]} true {t[wrong_t][0]}")
+    # in the band the ray passes within PATCH_BAND of the surface: measured, every band ray
+    # here crosses the surface and its t is still within a few 1e-9 of the size
+    crossing_band = band & hit
+    assert np.all(h.hit[band])
+    assert np.all(np.abs(h.t[crossing_band] - t[crossing_band]) < 1e-8 * size)
+    return band.mean()
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_nurbs_sphere_in_random_orientation_has_no_holes(seed):
+    rng = np.random.default_rng(seed)
+    rot = rotation(rng)
+    arrays = nurbs_sphere(rot)
+    n = 25_000  # x 4 orientations
+    pole = rng.choice([-1.0, 1.0], n // 2)
+    eps = 10 ** rng.uniform(-7, -2, n // 2)
+    phi = rng.uniform(0, 2 * np.pi, n // 2)
+    near_pole = np.stack([eps * np.cos(phi), eps * np.sin(phi), pole * np.sqrt(1 - eps ** 2)], 1)
+    anywhere = unit(rng.normal(size=(n - n // 2, 3)))
+    p = np.concatenate([near_pole @ rot.T, anywhere])
+    o, d = rays_at(rng, p, p, n)
+    # and near misses: tangent rays passing 1e-9..1e-3 outside the sphere
+    k = n // 10
+    q = unit(rng.normal(size=(k, 3)))
+    along = unit(np.cross(q, unit(rng.normal(size=(k, 3)))))
+    o[:k] = q * (1 + 10 ** rng.uniform(-9, -3, k))[:, None] - 2.0 * along
+    d[:k] = along
+    band = check(arrays, o, d, sphere_exact, 2.0, f"NURBS sphere, seed {seed}", "sphere")
+    # the band is where a ray both skims the surface and passes a pole: half of these rays
+    # are aimed within 1e-2 of a pole, two thirds of them at 0.001-10 degrees
+    assert band < 0.08
+
+
+def test_the_issue_rays_enter_at_the_first_crossing():
+    arrays = nurbs_sphere(np.eye(3))
+    o = np.array([[1.7928726080194115, 1.133671381701936, 3.1213202061417222],
+                  [-1.4489087044099918, -2.305337618712974, -1.607508329692806]])
+    d = np.array([[-0.5977424446385613, -0.3777617898590546, -0.7071067811865476],
+                  [0.6510798255079718, 0.48502794634335317, 0.5838175674664633]])
+    h = raytrace.intersect(arrays, o, d, 0.0, 20.0)
+    assert np.allclose(h.t, [3.0, 2.95528982], atol=1e-8), h.t
+
+
+def test_cone_of_revolution_has_no_hole_at_its_apex():
+    rng = np.random.default_rng(3)
+    arrays = revolved('{ type = "line", points = [[0, 0, 1], [1, 0, 0]] }')
+    n = 100_000
+    k = n // 2
+    eps = 10 ** rng.uniform(-6, -2, k)  # height below the apex
+    phi = rng.uniform(0, 2 * np.pi, n)
+    z = np.concatenate([1 - eps, rng.uniform(0.02, 0.98, n - k)])
+    r = 1 - z
+    p = np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
+    normal = unit(np.stack([np.cos(phi), np.sin(phi), np.ones(n)], 1))
+    o, d = rays_at(rng, p, normal, n)
+    assert check(arrays, o, d, cone_exact, 2.0, "cone of revolution", "cone") < 0.08
+
+
+def test_cylinder_of_revolution_has_no_holes():
+    rng = np.random.default_rng(4)
+    arrays = revolved('{ type = "line", points = [[1, 0, 0], [1, 0, 2]] }')
+    n = 100_000
+    phi = rng.uniform(0, 2 * np.pi, n)
+    z = rng.uniform(0.01, 1.99, n)
+    p = np.stack([np.cos(phi), np.sin(phi), z], 1)
+    normal = np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], 1)
+    o, d = rays_at(rng, p, normal, n)
+    assert check(arrays, o, d, cylinder_exact, 2.0, "cylinder of revolution", "cylinder") < 0.002
