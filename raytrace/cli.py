@@ -18,8 +18,7 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, like every other user error
-        self.print_usage(sys.stderr)
-        print(f"raytrace: error: {message}", file=sys.stderr)
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
 
 
@@ -110,7 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--float", action="store_true", help=argparse.SUPPRESS)  # the old default
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
     r.add_argument("--max-memory", type=_memory, default=config.DEFAULT_MAX_IMAGE_BYTES,
-                   metavar="SIZE", help="refuse images whose buffers exceed SIZE (default 8G)")
+                   metavar="SIZE", help="refuse images whose buffers exceed SIZE (default "
+                        f"{config.DEFAULT_MAX_IMAGE_BYTES // 2**30}G)")
     r.add_argument("--pixel", type=_pixel, metavar="X,Y",
                    help="debug: trace only pixel X,Y (column, row from the top) and print "
                         "what its centre ray hits; writes no file")
@@ -126,14 +126,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "curvature jump")
 
     g = sub.add_parser("gallery", help="render every scene to a PNG and write a Markdown page",
-                       description="Render each scene (small, one sample per pixel unless "
-                                   "--samples) to OUT/NAME.png and write OUT/README.md: a table "
-                                   "of previews with each scene's opening comment.")
+                       description="Render each scene (small: 240x180, 4 samples per pixel "
+                                   "unless --width, --height, --samples) to OUT/NAME.png and "
+                                   "write OUT/README.md: a table of previews with each scene's "
+                                   "opening comment. Every scene is read before anything is "
+                                   "written, and a page that lists scenes not given is not "
+                                   "replaced (that would drop their rows).")
     g.add_argument("scenes", nargs="+", help="TOML scene files")
     g.add_argument("-o", "--out", default="docs/gallery", help="folder (default docs/gallery)")
-    g.add_argument("--width", type=_positive_int, default=240)
-    g.add_argument("--height", type=_positive_int, default=180)
-    g.add_argument("--samples", type=_positive_int, default=4)
+    g.add_argument("--width", type=_positive_int, default=240, help="pixels (default 240)")
+    g.add_argument("--height", type=_positive_int, default=180, help="pixels (default 180)")
+    g.add_argument("--samples", type=_positive_int, default=4,
+                   help="samples per pixel (default 4)")
 
     c = sub.add_parser(
         "compare", help="compare two images (OpenImageIO ImageBufAlgo.compare)",
@@ -141,17 +145,21 @@ def build_parser() -> argparse.ArgumentParser:
         description=textwrap.dedent("""\
             Compare A and B pixel by pixel, as OpenImageIO's idiff does. A pixel fails when a
             channel differs by more than --fail; the images fail when more than --failpercent
-            of pixels fail or any pixel differs by more than --hardfail.
-            Exit status: 0 pass, 1 fail, 2 error."""))
+            of pixels fail or any pixel differs by more than --hardfail. A NaN against a
+            number, or an infinity against anything else, is an infinite difference; a file
+            that cannot be read completely is an error. Without --channels the channels both
+            images have are compared (the summary names any only one has).
+            Exit status: 0 pass, 1 fail, 2 error (unreadable input, bad --diff)."""))
     c.add_argument("a", metavar="A.exr")
     c.add_argument("b", metavar="B.exr")
     c.add_argument("--fail", type=_nonnegative_float, default=0.004,
                    help="per-pixel fail threshold (default 0.004)")
     c.add_argument("--failpercent", type=_nonnegative_float, default=2.0,
                    help="percent of pixels allowed to fail (default 2)")
-    c.add_argument("--hardfail", type=_nonnegative_float, default=math.inf,
-                   help="fail if any pixel differs by more (default: no limit)")
-    c.add_argument("--channels", help="comma-separated channels to compare (default: all)")
+    c.add_argument("--hardfail", type=_nonnegative_float, default=0.012,
+                   help="fail if any pixel differs by more (default 0.012; inf: no limit)")
+    c.add_argument("--channels", help="comma-separated channels to compare (default: those "
+                                      "both images have)")
     c.add_argument("--diff", metavar="D.exr", help="write |A - B| here")
     return parser
 
@@ -162,17 +170,17 @@ def _default_output(scene_path: str) -> str:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     from . import api
-    from .io.exr import write_exr, write_png
+    from .io.exr import write_exr
     from .io.paths import check_output_path
 
     scene = api.load_scene(args.scene)
     arrays = api.prepare(scene, args.width, args.height, args.samples, args.max_memory)
     if args.pixel is not None:
         return _debug_pixel(arrays, args.pixel)
-    output = args.output or _default_output(args.scene)
-    check_output_path(output, (".exr",), "output")
-    if args.preview:
-        check_output_path(args.preview, (".png",), "preview")
+    output = args.output if args.output is not None else _default_output(args.scene)
+    check_output_path(output, (".exr",), "output", inputs=(args.scene,))
+    if args.preview is not None:
+        check_output_path(args.preview, (".png",), "preview", inputs=(args.scene, output))
     from .tracer.pipeline import render_arrays
     result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)
     settings = {"width": arrays.width, "height": arrays.height, "samples": arrays.samples,
@@ -187,9 +195,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     }
     if result.legend:  # the colour scale of curvature maps: value shown fully red / blue
         metadata["raytrace:legend"] = json.dumps(result.legend, sort_keys=True)
-    write_exr(output, result, metadata, half=args.half)
-    if args.preview:
-        write_png(args.preview, result.rgb)
+    write_exr(output, result, metadata, half=args.half, preview=args.preview)
     if not args.quiet:
         extra = f" and {args.preview}" if args.preview else ""
         print(f"wrote {output}{extra}: {arrays.width}x{arrays.height}, {arrays.samples} "
@@ -362,8 +368,14 @@ def _cmd_gallery(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from .errors import RaytraceError
     from .io.compare import compare_images
-    channels = tuple(c.strip() for c in args.channels.split(",")) if args.channels else None
+    channels = None
+    if args.channels is not None:
+        channels = tuple(c.strip() for c in args.channels.split(","))
+        if not all(channels):
+            raise RaytraceError(f"--channels {args.channels!r}: give channel names separated "
+                                "by commas, e.g. R,G,B,A")
     report = compare_images(args.a, args.b, fail=args.fail, failpercent=args.failpercent,
                             hardfail=args.hardfail, diff=args.diff, channels=channels)
     print(report.summary())

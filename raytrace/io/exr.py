@@ -14,13 +14,15 @@ FLOAT_CHANNELS = ("Z", "P.X", "P.Y", "P.Z", "id.surface", "diag.roots", "uv.U", 
 
 
 def write_exr(path: str, channels: dict[str, np.ndarray], metadata: dict[str, object],
-              half: bool = False) -> None:
+              half: bool = False, what: str = "EXR", preview: str | None = None) -> None:
     """Write ``channels`` (name -> (h, w) array) to ``path`` with zip compression.
 
     Every channel is 32-bit float, unless ``half``: then colour, coverage and normals are
     half (a file about half the size). Float is the default because OpenImageIO converts
     mixed per-channel formats slowly (1280x960, 14 channels: 0.37 s mixed, 0.23 s float).
-    Metadata values become string/float/int header attributes.
+    Metadata values become string/float/int header attributes. With ``preview``, the sRGB
+    PNG of channels R, G, B is written too, and neither file replaces its old one unless both
+    were written completely.
     """
     names = list(channels)
     h, w = channels[names[0]].shape
@@ -42,19 +44,46 @@ def write_exr(path: str, channels: dict[str, np.ndarray], metadata: dict[str, ob
     pixels = np.empty((h, w, len(names)), dtype=np.float32)
     for k, name in enumerate(names):
         pixels[..., k] = channels[name]
-    _write(path, spec, pixels, "EXR")
+    if preview is None:
+        _write(path, spec, pixels, what)
+        return
+    png = _png(np.stack([channels[c] for c in ("R", "G", "B")], axis=-1))
+    with atomic_target(path) as tmp:
+        _write_file(tmp, spec, pixels, what, path)
+        _write(preview, *png, "PNG")  # renamed first; the EXR is renamed as this block ends
 
 
 def _write(path: str, spec: oiio.ImageSpec, pixels: np.ndarray, what: str) -> None:
     """Write one image through OpenImageIO to a temporary file, renamed over ``path``."""
     with atomic_target(path) as tmp:
-        out = oiio.ImageOutput.create(tmp)
-        if out is None or not out.open(tmp, spec):
-            raise OutputError(f"cannot write {what}: {oiio.geterror()}", path)
-        ok = out.write_image(pixels)
-        ok = out.close() and ok
-        if not ok:
-            raise OutputError(f"cannot write {what}: {oiio.geterror()}", path)
+        _write_file(tmp, spec, pixels, what, path)
+
+
+def _write_file(tmp: str, spec: oiio.ImageSpec, pixels: np.ndarray, what: str,
+                path: str) -> None:
+    """Write to ``tmp``; errors name ``path``. OpenImageIO's PNG writer reports a short write
+    (a full disk) only through geterror(), every call returning True: the text is checked."""
+    out = oiio.ImageOutput.create(tmp)
+    if out is None:
+        raise OutputError(f"cannot write {what}: {_reason(oiio.geterror())}", path)
+    ok = out.open(tmp, spec)
+    ok = ok and out.write_image(pixels)
+    errors = out.geterror()
+    ok = out.close() and ok
+    errors = "\n".join(e for e in (errors, out.geterror(), oiio.geterror()) if e)
+    if not ok or errors:
+        raise OutputError(f"cannot write {what}: {_reason(errors)}", path)
+
+
+def _reason(errors: str) -> str:
+    """The first line of OpenImageIO's error text, with the likely cause of a short write."""
+    lines = [line.strip() for line in errors.splitlines() if line.strip()]
+    if not lines:
+        return "the write failed (is the disk full or the folder gone?)"
+    if any("rite error" in line or "could only write" in line or "File output failed" in line
+           for line in lines):
+        return f"the write failed; is the disk full? ({lines[0]})"
+    return lines[0]
 
 
 def read_exr(path: str) -> tuple[dict[str, np.ndarray], dict[str, object]]:
@@ -71,6 +100,10 @@ def read_exr(path: str) -> tuple[dict[str, np.ndarray], dict[str, object]]:
 
 def write_png(path: str, rgb: np.ndarray) -> None:
     """An 8-bit sRGB preview of linear ``rgb`` ((h, w, 3), clamped to [0, 1])."""
+    _write(path, *_png(rgb), "PNG")
+
+
+def _png(rgb: np.ndarray) -> tuple[oiio.ImageSpec, np.ndarray]:
     linear = np.clip(np.nan_to_num(rgb, nan=0.0), 0.0, 1.0)
     srgb = np.where(linear <= 0.0031308, 12.92 * linear,
                     1.055 * np.power(linear, 1 / 2.4) - 0.055)
@@ -78,4 +111,4 @@ def write_png(path: str, rgb: np.ndarray) -> None:
     h, w, _ = data.shape
     spec = oiio.ImageSpec(w, h, 3, oiio.TypeUInt8)
     spec.attribute("oiio:ColorSpace", "sRGB")
-    _write(path, spec, data, "PNG")
+    return spec, data

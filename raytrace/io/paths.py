@@ -3,20 +3,45 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 
 from ..errors import OutputError
 
 
-def check_output_path(path: str, suffixes: tuple[str, ...], what: str) -> None:
-    """Raise OutputError unless ``path`` can be created or replaced as a file."""
+def same_file(a: str, b: str) -> bool:
+    """Whether paths ``a`` and ``b`` name one file (the same path, or links to one inode)."""
+    if os.path.abspath(a) == os.path.abspath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_output_path(path: str, suffixes: tuple[str, ...], what: str,
+                      inputs: tuple[str, ...] = ()) -> None:
+    """Raise OutputError unless ``path`` can be created or replaced as a file.
+
+    ``inputs`` are files the command reads: writing over one of them is refused.
+    """
+    if not path or not path.strip():
+        raise OutputError(f"the {what} file name is empty; give one such as "
+                          f"out{suffixes[0]}", repr(path))
     if not path.lower().endswith(suffixes):
         raise OutputError(f"{what} must end in {' or '.join(suffixes)}", path)
     if os.path.isdir(path):
         raise OutputError(f"is a folder; give a file name for the {what}, e.g. "
                           f"{os.path.join(path, 'out' + suffixes[0])}", path)
+    if os.path.exists(path) and not os.path.isfile(path):
+        raise OutputError(f"exists and is not a regular file; give another {what} name", path)
+    for source in inputs:
+        if same_file(path, source):
+            raise OutputError(f"is also an input of this command ({source}); the {what} would "
+                              f"overwrite it: give another name", path)
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise OutputError(f"the folder {folder} does not exist; create it first", path)
@@ -26,23 +51,45 @@ def check_output_path(path: str, suffixes: tuple[str, ...], what: str) -> None:
         raise OutputError("the existing file is read-only", path)
 
 
+def os_reason(exc: OSError) -> str:
+    """A short reason for a failed write, with a hint for the usual causes."""
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        return "the disk is full; free some space or write elsewhere"
+    if exc.errno == errno.ENOENT:
+        return "the folder has vanished; create it again"
+    return exc.strerror or str(exc)
+
+
 @contextlib.contextmanager
 def atomic_target(path: str) -> Iterator[str]:
     """Yield a temporary path beside ``path``; rename it over ``path`` only on success.
 
-    A failed or interrupted write leaves no partial file and the previous file intact.
+    The temporary file is flushed to disk before the rename (a full disk fails there, not
+    later), and gets the permissions of the file it replaces (or of a new file under the
+    umask). A failed or interrupted write leaves no partial file and the previous file intact.
     """
     folder = os.path.dirname(os.path.abspath(path))
     base, ext = os.path.splitext(os.path.basename(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".partial{ext}", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".partial{ext}", dir=folder)
+    except OSError as exc:
+        raise OutputError(f"cannot write: {os_reason(exc)}", path) from None
     os.close(fd)
     try:
         yield tmp
-        # mkstemp makes the file private (0600); give it the mode a plain open() would have
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
+        try:
+            mode = stat.S_IMODE(os.stat(path).st_mode)
+        except OSError:  # a new file: the mode a plain open() would give (mkstemp's is 0600)
+            umask = os.umask(0)
+            os.umask(umask)
+            mode = 0o666 & ~umask
+        try:
+            with open(tmp, "rb+") as handle:
+                os.fsync(handle.fileno())
+            os.chmod(tmp, mode)
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise OutputError(f"cannot write: {os_reason(exc)}", path) from None
     finally:
-        if os.path.exists(tmp):
+        with contextlib.suppress(OSError):
             os.unlink(tmp)

@@ -1,0 +1,127 @@
+"""Hostile input, round two (issue 14): each case is a wrong answer, a hang or a traceback
+that was found by hand; here each gets its one-line error (exit 2, nothing touched) or its
+right answer. In-process through ``raytrace.cli.main`` unless a real process is the point."""
+
+from __future__ import annotations
+
+import os
+import stat
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+
+from conftest import SCENES, scene_text
+from raytrace.cli import main
+
+FIGURE_1 = os.path.join(SCENES, "figure_1.toml")
+
+
+def cli(capsys, *args) -> tuple[int, str, str]:
+    """Exit status, stdout and stderr of one in-process command."""
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line_error(code: int, err: str, *needles: str) -> None:
+    assert code == 2, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def write_image(path, pixels: np.ndarray, names=("R", "G", "B", "A")) -> None:
+    h, w, c = pixels.shape
+    spec = oiio.ImageSpec(w, h, c, oiio.FLOAT)
+    spec.channelnames = tuple(names)
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), spec) and out.write_image(pixels.astype(np.float32))
+    assert out.close()
+
+
+@pytest.fixture
+def images(tmp_path):
+    """A random RGBA image a.exr and an all-NaN one of the same size, n.exr."""
+    rng = np.random.default_rng(14)
+    a, n = tmp_path / "a.exr", tmp_path / "n.exr"
+    write_image(a, rng.random((60, 80, 4)))
+    write_image(n, np.full((60, 80, 4), np.nan))
+    return a, n
+
+
+# -- compare: no wrong passes ------------------------------------------------------------------
+
+def test_compare_nan_image_fails(capsys, images):
+    a, n = images
+    code, out, _ = cli(capsys, "compare", a, n)
+    assert code == 1 and out.startswith("FAIL") and "max error inf" in out
+    code, out, _ = cli(capsys, "compare", n, n)  # NaN against NaN is no difference
+    assert code == 0 and out.startswith("PASS")
+
+
+def test_compare_one_nan_or_inf_pixel_counts(capsys, tmp_path, images):
+    a, _ = images
+    pixels = oiio.ImageBuf(str(a)).get_pixels(oiio.FLOAT)
+    for bad in (np.nan, np.inf):
+        b = tmp_path / "b.exr"
+        changed = pixels.copy()
+        changed[5, 7, 1] = bad
+        write_image(b, changed)
+        code, out, _ = cli(capsys, "compare", a, b, "--hardfail", "inf")
+        assert code == 0 and "1 pixels" in out  # one pixel of 4800 fails: within 2%
+        code, out, _ = cli(capsys, "compare", a, b)  # default hard limit 0.012
+        assert code == 1 and "at pixel (7, 5)" in out
+
+
+@pytest.mark.parametrize("size", [50, 2000, 0])
+def test_compare_truncated_file_is_an_error(capsys, tmp_path, images, size):
+    a, _ = images
+    t = tmp_path / "t.exr"
+    t.write_bytes(a.read_bytes()[:size])
+    code, _, err = cli(capsys, "compare", a, t)
+    one_line_error(code, err, str(t), "cannot read image")
+
+
+def test_compare_diff_never_overwrites_an_input(capsys, tmp_path, images):
+    a, n = images
+    before = a.read_bytes()
+    for target in (a, tmp_path / "." / "a.exr"):
+        code, _, err = cli(capsys, "compare", a, n, "--diff", target)
+        one_line_error(code, err, "is also an input")
+    os.link(a, tmp_path / "hard.exr")
+    code, _, err = cli(capsys, "compare", n, a, "--diff", tmp_path / "hard.exr")
+    one_line_error(code, err, "is also an input")
+    assert a.read_bytes() == before
+    code, _, err = cli(capsys, "compare", a, a, "--diff", "/nonexistent/d.exr")
+    one_line_error(code, err, "/nonexistent", "does not exist")
+    code, _, err = cli(capsys, "compare", a, a, "--diff", tmp_path / "d.png")
+    one_line_error(code, err, "must end in .exr")
+    code, out, _ = cli(capsys, "compare", a, n, "--diff", tmp_path / "d.exr")
+    assert code == 1 and (tmp_path / "d.exr").exists()
+
+
+def test_compare_fifo_is_an_error_not_a_hang(capsys, tmp_path, images):
+    a, _ = images
+    fifo = tmp_path / "f.exr"
+    os.mkfifo(fifo)
+    code, _, err = cli(capsys, "compare", a, fifo)
+    one_line_error(code, err, "not a regular file")
+
+
+def test_compare_defaults_to_common_channels(capsys, tmp_path, images):
+    a, _ = images
+    pixels = oiio.ImageBuf(str(a)).get_pixels(oiio.FLOAT)
+    b = tmp_path / "b.exr"
+    write_image(b, np.concatenate([pixels, pixels[..., :1]], axis=2),
+                ("R", "G", "B", "A", "diag.resolved"))
+    code, out, _ = cli(capsys, "compare", b, a)
+    assert code == 0 and "diag.resolved only in A" in out
+    code, _, err = cli(capsys, "compare", b, a, "--channels", "diag.resolved")
+    one_line_error(code, err, "no channel 'diag.resolved'")
+    code, _, err = cli(capsys, "compare", b, a, "--channels", "R,,G")
+    one_line_error(code, err, "--channels")
