@@ -125,3 +125,97 @@ def test_compare_defaults_to_common_channels(capsys, tmp_path, images):
     one_line_error(code, err, "no channel 'diag.resolved'")
     code, _, err = cli(capsys, "compare", b, a, "--channels", "R,,G")
     one_line_error(code, err, "--channels")
+
+
+# -- writes: full disk, permissions, inputs never overwritten ------------------------------------
+
+@pytest.fixture
+def full_disk(monkeypatch):
+    """Every image write goes to /dev/full (each write fails with ENOSPC), never renamed."""
+    import contextlib
+
+    from raytrace.io import exr
+
+    @contextlib.contextmanager
+    def to_dev_full(path):
+        yield "/dev/full"
+        raise AssertionError("a failed write must not reach the rename")
+    monkeypatch.setattr(exr, "atomic_target", to_dev_full)
+
+
+@pytest.mark.parametrize("what", ["PNG", "EXR"])
+def test_full_disk_is_a_clear_error(full_disk, what):
+    from raytrace.errors import OutputError
+    from raytrace.io.exr import write_exr, write_png
+
+    rgb = np.random.default_rng(1).random((300, 400, 3)).astype(np.float32)
+    with pytest.raises(OutputError) as err:
+        if what == "PNG":
+            write_png("out.png", rgb)
+        else:
+            write_exr("out.exr", {c: rgb[..., k] for k, c in enumerate("RGB")}, {})
+    assert f"cannot write {what}: the write failed; is the disk full?" in str(err.value)
+
+
+def test_render_keeps_permissions_and_refuses_to_overwrite_inputs(capsys, tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"'))
+    out, png = tmp_path / "o.exr", tmp_path / "o.png"
+    out.write_bytes(b"old")
+    png.write_bytes(b"old")
+    os.chmod(out, 0o600)
+    os.chmod(png, 0o640)
+    assert cli(capsys, "render", scene, "-o", out, "--preview", png, "--quiet")[0] == 0
+    assert stat.S_IMODE(os.stat(out).st_mode) == 0o600 and out.read_bytes() != b"old"
+    assert stat.S_IMODE(os.stat(png).st_mode) == 0o640 and png.read_bytes() != b"old"
+    # a scene file named like an output is not its own output
+    exr_scene = tmp_path / "scene.exr"
+    exr_scene.write_text(scene.read_text())
+    for args in (("-o", exr_scene), ("-o", tmp_path / "x.exr", "--preview", exr_scene)):
+        code, _, err = cli(capsys, "render", exr_scene, *args)
+        one_line_error(code, err, "scene.exr")
+    assert exr_scene.read_text() == scene.read_text()
+    code, _, err = cli(capsys, "render", scene, "-o", "")
+    one_line_error(code, err, "file name is empty")
+    code, _, err = cli(capsys, "render", scene, "-o", out, "--preview", "")
+    one_line_error(code, err, "file name is empty")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o.exr", "o.png", "s.toml",
+                                                          "scene.exr"]
+
+
+def test_failed_preview_replaces_neither_file(capsys, tmp_path, monkeypatch):
+    from raytrace.errors import OutputError
+    from raytrace.io import exr
+
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"'))
+    out, png = tmp_path / "o.exr", tmp_path / "o.png"
+    out.write_bytes(b"old exr")
+    png.write_bytes(b"old png")
+    real = exr._write_file
+
+    def fail_png(tmp, spec, pixels, what, path):
+        if what == "PNG":
+            raise OutputError("cannot write PNG: the write failed; is the disk full?", path)
+        real(tmp, spec, pixels, what, path)
+    monkeypatch.setattr(exr, "_write_file", fail_png)
+    code, _, err = cli(capsys, "render", scene, "-o", out, "--preview", png, "--quiet")
+    one_line_error(code, err, "o.png", "disk full")
+    assert out.read_bytes() == b"old exr" and png.read_bytes() == b"old png"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o.exr", "o.png", "s.toml"]
+
+
+def test_vanished_folder_is_a_clear_error(tmp_path):
+    from raytrace.errors import OutputError
+    from raytrace.io.paths import atomic_target
+
+    folder = tmp_path / "gone"
+    folder.mkdir()
+    with pytest.raises(OutputError) as err:
+        with atomic_target(str(folder / "o.exr")) as tmp:
+            os.unlink(tmp)
+            os.rmdir(folder)
+    assert "folder has vanished" in str(err.value)
+    with pytest.raises(OutputError):
+        with atomic_target(str(folder / "o.exr")):
+            pass

@@ -63,7 +63,7 @@ def _write_file(tmp: str, spec: oiio.ImageSpec, pixels: np.ndarray, what: str,
                 path: str) -> None:
     """Write to ``tmp``; errors name ``path``. OpenImageIO's PNG writer reports a short write
     (a full disk) only through geterror(), every call returning True: the text is checked."""
-    out = oiio.ImageOutput.create(tmp)
+    out = oiio.ImageOutput.create(path)  # the format from the final name's extension
     if out is None:
         raise OutputError(f"cannot write {what}: {_reason(oiio.geterror())}", path)
     ok = out.open(tmp, spec)
@@ -72,7 +72,7 @@ def _write_file(tmp: str, spec: oiio.ImageSpec, pixels: np.ndarray, what: str,
     ok = out.close() and ok
     errors = "\n".join(e for e in (errors, out.geterror(), oiio.geterror()) if e)
     if not ok or errors:
-        raise OutputError(f"cannot write {what}: {_reason(errors)}", path)
+        raise OutputError(f"cannot write {what}: {_reason(errors.replace(tmp, path))}", path)
 
 
 def _reason(errors: str) -> str:
