@@ -19,6 +19,9 @@ MAX_NESTING = 200
 MAX_NUMBER_DIGITS = 400
 MAX_DECIMAL_EXPONENT = 400
 
+#: Deepest nesting of arrays and inline tables in a scene file (a patch net needs 3).
+MAX_TOML_NESTING = 32
+
 #: Largest coefficient size (bits of numerator or denominator) a constant power may produce.
 MAX_COEFFICIENT_BITS = 20_000
 

@@ -219,3 +219,89 @@ def test_vanished_folder_is_a_clear_error(tmp_path):
     with pytest.raises(OutputError):
         with atomic_target(str(folder / "o.exr")):
             pass
+
+
+# -- the grammar: digits, parentheses, sizes ---------------------------------------------------
+
+@pytest.mark.parametrize("text, column", [("x^2 + y^2 + z^2 - 1\u0663", 20), ("x^1\u07c0", 4),
+                                          ("\u0661x + 1", 1), ("x + 1.\u0665", 7),
+                                          ("x + 1e\u0662", 6)])
+def test_non_ascii_digits_are_refused_not_read(text, column):
+    from raytrace.algebra import ExpressionError, parse_polynomial
+    with pytest.raises(ExpressionError) as err:
+        parse_polynomial(text)
+    assert err.value.column == column
+
+
+def test_non_ascii_digits_in_coefficients_and_functions():
+    from raytrace.algebra import ExpressionError
+    from raytrace.algebra.numeric import parse_function
+    from raytrace.errors import SceneError
+    from raytrace.scene.parse import parse_scene_text
+    with pytest.raises(SceneError, match="is not a number"):
+        parse_scene_text(scene_text('[[surface]]\ncoefficients = [["1\u0663", 2, 0, 0], '
+                                    '[-1, 0, 0, 0]]'))
+    with pytest.raises(ExpressionError):
+        parse_function("s + 1\u0663", "s")
+
+
+@pytest.mark.parametrize("text", ["((x < 1))", "not ((x < 1))", "(((x-2)^2 + y^2 < 4))",
+                                  "((x^2 + y^2 + z^2 < 1 and x < 0.5))",
+                                  "not (((x < 1) or ((y > 0))))"])
+def test_redundant_parentheses_in_conditions(text):
+    from raytrace.algebra.region import Leaf, parse_condition
+    tree = parse_condition(text)
+    assert isinstance(tree, Leaf) or tree.op in ("and", "not")
+
+
+@pytest.mark.parametrize("row, message", [
+    ('["1e999999999", 2, 0, 0]', "decimal exponent at most 400"),
+    ('["1e99999999999999999999", 2, 0, 0]', "out of range"),
+    ('["1/0", 2, 0, 0]', "division by zero"),
+    (f'[1{"0" * 5000}, 2, 0, 0]', "4300 digits"),
+    (f'[1{"0" * 4200}, 2, 0, 0]', "no surface"),  # 13,952 bits: accepted (and x^2 alone)
+])
+def test_coefficient_literals_are_sized_before_they_are_built(row, message):
+    import time
+
+    from raytrace.errors import SceneError
+    from raytrace.scene.parse import parse_scene_text
+    start = time.perf_counter()
+    text = scene_text(f"[[surface]]\ncoefficients = [{row}]")
+    if message == "no surface":
+        assert parse_scene_text(text).surfaces[0].polynomial.total_degree() == 2
+    else:
+        with pytest.raises(SceneError, match=message):
+            parse_scene_text(text)
+    assert time.perf_counter() - start < 1.0
+
+
+@pytest.mark.parametrize("text", ["*".join(["1e400"] * 33000), " ".join(["1e400"] * 100) + "x",
+                                  "(x + 1e300)^40", "(x/3 + y/7 + 1e200)^40",
+                                  "+".join(f"1/{p}" for p in range(2, 20000))])
+def test_coefficient_growth_is_refused_by_estimate(text):
+    import time
+
+    from raytrace.algebra import ExpressionError, parse_polynomial
+    start = time.perf_counter()
+    with pytest.raises(ExpressionError, match="bits"):
+        parse_polynomial(text)
+    assert time.perf_counter() - start < 5.0  # (the sum of 1/p: 2 s of FLINT additions)
+
+
+def test_scene_nesting_bom_and_special_files(capsys, tmp_path):
+    from raytrace.errors import SceneError
+    from raytrace.scene.parse import parse_scene_text
+    deep = scene_text('[[surface]]\nequation = "x"\nclip = ' + "[" * 100_000 + "]" * 100_000)
+    with pytest.raises(SceneError, match="nested 100000 deep"):
+        parse_scene_text(deep)
+    bom = "\ufeff" + scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"')
+    assert parse_scene_text(bom).surfaces[0].polynomial.total_degree() == 2
+    # brackets inside strings and comments nest nothing
+    ok = scene_text('[[surface]]\nname = "' + "[" * 50 + '"  # ' + "[" * 50 +
+                    '\nequation = "x^2 + y^2 + z^2 - 1"')
+    assert parse_scene_text(ok).surfaces[0].name == "[" * 50
+    fifo = tmp_path / "f.toml"
+    os.mkfifo(fifo)
+    code, _, err = cli(capsys, "info", fifo)
+    one_line_error(code, err, "f.toml", "not a regular file")

@@ -46,7 +46,8 @@ class _Token:
     column: int
 
 
-_NUMBER = re.compile(r"(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
+# ASCII digits only: \d alone would read "1\u0663" (an Arabic-Indic 3) as 13
+_NUMBER = re.compile(r"(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?", re.ASCII)
 _OPERATORS = ("**", "+", "-", "*", "/", "^", "(", ")", "=")
 
 
@@ -80,7 +81,7 @@ def _tokenize(text: str, variables: str = "xyz") -> list[_Token]:
             i += len(op)
             continue
         if ch.isalpha() or ch == "_":
-            m = re.compile(r"\w+").match(text, i)
+            m = re.compile(r"\w+").match(text, i)  # (only to name the word in the error)
             word = m.group(0) if m else ch
             raise ExpressionError(
                 f"unknown name {word!r}; an equation may use only "
@@ -91,8 +92,13 @@ def _tokenize(text: str, variables: str = "xyz") -> list[_Token]:
     return tokens
 
 
-def _parse_number(literal: str, column: int) -> Fraction:
+def parse_number(literal: str, column: int | None = None) -> Fraction:
+    """The exact value of an ASCII decimal literal such as ``1.5e-3``; its exponent is checked
+    before 10**exponent is built."""
     mantissa, _, exponent = literal.lower().partition("e")
+    if len(exponent) > 12:
+        raise ExpressionError(f"number {literal[:20]!r}... is out of range (decimal exponent "
+                              f"at most {config.MAX_DECIMAL_EXPONENT})", column)
     if exponent and abs(int(exponent)) > config.MAX_DECIMAL_EXPONENT:
         raise ExpressionError(
             f"number {literal!r} is out of range (decimal exponent at most "
@@ -105,6 +111,19 @@ def _parse_number(literal: str, column: int) -> Fraction:
     if exponent:
         value *= Fraction(10) ** int(exponent)
     return value
+
+
+def coefficient_bits(poly: Polynomial) -> int:
+    """The largest size, in bits, of a numerator or denominator of ``poly``'s coefficients."""
+    return max((max(int(c.p).bit_length(), int(c.q).bit_length()) for c in poly.coeffs()),
+               default=0)
+
+
+def _check_bits(bits: int, column: int) -> None:
+    if bits > config.MAX_COEFFICIENT_BITS:
+        raise ExpressionError(
+            f"coefficients would have about {bits} bits (at most "
+            f"{config.MAX_COEFFICIENT_BITS}); use fewer or smaller constants", column)
 
 
 def _constant_value(poly: Polynomial) -> Fraction | None:
@@ -169,6 +188,8 @@ class _Parser:
             op = self._advance()
             rhs = self.product()
             result = result + rhs if op.text == "+" else result - rhs
+            # a sum's coefficients grow by at most the addend's size: checking after is enough
+            _check_bits(coefficient_bits(result), op.column)
         return result
 
     def _starts_atom(self) -> bool:
@@ -191,7 +212,7 @@ class _Parser:
                         "division by a non-constant expression is not a polynomial", op.column)
                 if value == 0:
                     raise ExpressionError("division by zero", op.column)
-                result = result * constant(1 / value)
+                result = self._multiply(result, constant(1 / value), op.column)
             elif self._starts_atom():  # implicit multiplication: 3x, xy, 2(x+1)
                 column = self.tok.column
                 rhs = self.power()
@@ -200,10 +221,13 @@ class _Parser:
                 return result
 
     def _multiply(self, a: Polynomial, b: Polynomial, column: int) -> Polynomial:
+        """``a * b`` once its degree and coefficient size are known to be within limits."""
         degree = max(a.total_degree(), 0) + max(b.total_degree(), 0)
         if degree > config.MAX_DEGREE:
             raise ExpressionError(
                 f"degree {degree} exceeds the supported maximum {config.MAX_DEGREE}", column)
+        terms = min(len(a), len(b))  # (a product coefficient is a sum of at most this many)
+        _check_bits(coefficient_bits(a) + coefficient_bits(b) + terms.bit_length(), column)
         return a * b
 
     def power(self) -> Polynomial:
@@ -219,12 +243,14 @@ class _Parser:
                 f"degree {degree * exponent} exceeds the supported maximum {config.MAX_DEGREE}",
                 op.column)
         value = _constant_value(base)
-        if value is not None and value not in (0, 1, -1):
-            bits = max(abs(value.numerator).bit_length(), value.denominator.bit_length())
-            if bits * exponent > config.MAX_COEFFICIENT_BITS:
+        if value is None or value not in (0, 1, -1):
+            # (a + b)^n: coefficients of n times a's size, times multinomials below terms^n
+            terms = max(len(base), 1)
+            bits = (coefficient_bits(base) + (terms - 1).bit_length()) * exponent
+            if bits > config.MAX_COEFFICIENT_BITS:
                 raise ExpressionError(
-                    f"constant power would have about {bits * exponent} bits "
-                    f"(at most {config.MAX_COEFFICIENT_BITS})", exponent_column)
+                    f"this power's coefficients would have about {bits} bits (at most "
+                    f"{config.MAX_COEFFICIENT_BITS})", exponent_column)
         return base**exponent
 
     def _exponent(self) -> int:
@@ -233,7 +259,7 @@ class _Parser:
         if self._is("-"):
             raise ExpressionError("negative exponents do not give a polynomial", column)
         if self.tok.kind == "num":
-            value = _parse_number(self._advance().text, column)
+            value = parse_number(self._advance().text, column)
         elif self._is("("):
             value = _constant_value(self.atom())
             if value is None:
@@ -253,7 +279,7 @@ class _Parser:
         t = self.tok
         if t.kind == "num":
             self._advance()
-            return constant(_parse_number(t.text, t.column))
+            return constant(parse_number(t.text, t.column))
         if t.kind == "var":
             self._advance()
             return (self.x, self.y, self.z)[self.variables.index(t.text)]

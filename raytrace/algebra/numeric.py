@@ -27,7 +27,7 @@ from .expr import ExpressionError
 _FUNCTIONS: dict[str, Callable] = {"sin": np.sin, "cos": np.cos, "tan": np.tan, "exp": np.exp,
                                    "log": np.log, "sqrt": np.sqrt, "abs": np.abs}
 _TOKEN = re.compile(r"\s*(?:(?P<num>(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?)|(?P<name>[A-Za-z_]\w*)"
-                    r"|(?P<op>\*\*|[-+*/^()]))")
+                    r"|(?P<op>\*\*|[-+*/^()]))", re.ASCII)  # (\d alone: any script's digits)
 
 Fn = Callable[[np.ndarray], np.ndarray]
 

@@ -8,8 +8,9 @@ Grammar (words are case-sensitive; precedence low to high: or, xor, and, not)::
     negation   := 'not' negation | '(' condition ')' | comparison
     comparison := polynomial ('<' | '<=' | '>' | '>=') polynomial
 
-A parenthesis opens a boolean group when a comparison or a word sits directly inside it;
-otherwise it belongs to the polynomial (``(x-2)^2 + y^2 < 4``). Each side is read by
+A parenthesis opens a boolean group when a comparison or a word sits anywhere inside it (a
+polynomial holds neither, so ``((x < 1))`` is a group in a group); otherwise it belongs to the
+polynomial (``(x-2)^2 + y^2 < 4``). Each side is read by
 :func:`raytrace.algebra.parse_polynomial`; nothing is ever evaluated as Python. ``<`` and
 ``<=`` describe the same solid (the boundary has no volume), as do ``>`` and ``>=``.
 """
@@ -140,7 +141,7 @@ class _Parser:
             self.depth -= 1
 
     def _boolean_group(self) -> bool:
-        """Whether the '(' at pos holds a comparison or a word at its own level."""
+        """Whether the '(' at pos holds a comparison or a word before it closes."""
         depth = 0
         for tok in self.toks[self.pos:]:
             if tok.kind == "lp":
@@ -149,7 +150,7 @@ class _Parser:
                 depth -= 1
                 if depth == 0:
                     return False
-            elif tok.kind in ("word", "cmp") and depth == 1:
+            elif tok.kind in ("word", "cmp"):
                 return True
             elif tok.kind == "end":
                 return False

@@ -15,6 +15,7 @@ from typing import Any
 
 from .. import config
 from ..algebra import ExpressionError, from_terms, gens, parse_polynomial
+from ..algebra.expr import parse_number
 from ..algebra.poly import constant
 from ..errors import SceneError
 from .model import (
@@ -28,7 +29,7 @@ from .model import (
     RegionSurface,
     Scene,
 )
-from .toml_lines import Path, key_lines, line_of
+from .toml_lines import Path, key_lines, line_of, nesting_depth
 
 _MISSING = object()
 
@@ -284,7 +285,8 @@ def _clip(ctx: _Context, t: _Table) -> Clip:
                 radius=s.number("radius", minimum=0, exclusive_min=True))
 
 
-_RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*")
+# ASCII digits only (\d alone matches any script's digits)
+_RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*", re.ASCII)
 
 
 def _coefficients(ctx: _Context, t: _Table):
@@ -302,12 +304,20 @@ def _coefficients(ctx: _Context, t: _Table):
             if not _RATIONAL.fullmatch(c) or len(c) > config.MAX_NUMBER_DIGITS:
                 raise t.error(sub + (0,), f"{c!r} is not a number such as 3, -0.25 or '1/3'")
             num, _, den = c.partition("/")
-            if den and Fraction(den.strip()) == 0:
+            try:  # (the exponent is checked before 10**exponent is built)
+                num, den = parse_number(num.strip().lstrip("+")), Fraction(den.strip() or 1)
+            except ExpressionError as exc:
+                raise t.error(sub + (0,), str(exc)) from None
+            if den == 0:
                 raise t.error(sub + (0,), "division by zero")
-            c = Fraction(num.strip()) / (Fraction(den.strip()) if den else 1)
+            c = num / den
         else:
             c = Fraction(_check_number(t, sub + (0,), c)) if not isinstance(c, int) or \
                 isinstance(c, bool) else Fraction(c)
+        bits = max(abs(c.numerator).bit_length(), c.denominator.bit_length())
+        if bits > config.MAX_COEFFICIENT_BITS:
+            raise t.error(sub + (0,), f"a coefficient of {bits} bits is too large (at most "
+                                      f"{config.MAX_COEFFICIENT_BITS})")
         exps = []
         for k in (1, 2, 3):
             e = row[k]
@@ -606,15 +616,19 @@ def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
 
 def parse_scene_text(text: str, path: str = "<string>") -> Scene:
     """Parse scene TOML ``text``; ``path`` is used in error messages."""
+    text = text.removeprefix("\ufeff")  # a byte-order mark: allowed, and says nothing
+    depth, line = nesting_depth(text)
+    if depth > config.MAX_TOML_NESTING:
+        raise SceneError(f"arrays or tables nested {depth} deep (at most "
+                         f"{config.MAX_TOML_NESTING})", path, line)
     try:
         top = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        message = str(exc)
-        m = re.search(r"\(at line (\d+), column (\d+)\)", message)
-        line = int(m.group(1)) if m else None
-        if m:
-            message = message[:m.start()].rstrip() + f" (column {m.group(2)})"
-        raise SceneError(f"TOML syntax error: {message}", path, line) from None
+    except ValueError as exc:  # (an integer of more than 4300 digits is a bare ValueError)
+        if not isinstance(exc, tomllib.TOMLDecodeError):
+            raise SceneError(f"TOML value out of range: {str(exc).split(';')[0]}; write "
+                             "long numbers in a coefficient string with an exponent, e.g. "
+                             '"1e400"', path) from None
+        raise _syntax_error(exc, path) from None
     ctx = _Context(path, text)
     _Table(ctx, top, (), ("camera", "image", "light", "surface"))
     camera = _camera(ctx, top.get("camera", {}))
@@ -632,6 +646,15 @@ def parse_scene_text(text: str, path: str = "<string>") -> Scene:
     return Scene(path=path, camera=camera, image=image, lights=lights, surfaces=surfaces)
 
 
+def _syntax_error(exc: ValueError, path: str) -> SceneError:
+    message = str(exc)
+    m = re.search(r"\(at line (\d+), column (\d+)\)", message)
+    line = int(m.group(1)) if m else None
+    if m:
+        message = message[:m.start()].rstrip() + f" (column {m.group(2)})"
+    return SceneError(f"TOML syntax error: {message}", path, line)
+
+
 def _over_shoulder(camera: Camera) -> tuple:
     view = [b - a for a, b in zip(camera.position, camera.look_at)]
     dist = math.sqrt(sum(v * v for v in view))
@@ -644,6 +667,15 @@ def load_scene(path: str) -> Scene:
 
     Raises :class:`raytrace.errors.SceneError` with file, line and field on any problem.
     """
+    import os
+    import stat
+    try:  # a FIFO or a device would block or never end: only regular files are read
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode) and not stat.S_ISDIR(mode):
+            raise SceneError("is not a regular file (a pipe or a device?); give a scene file",
+                             path)
+    except OSError:
+        pass  # (open() below names the reason)
     try:
         with open(path, "rb") as handle:
             raw = handle.read(64 * 1024 * 1024 + 1)

@@ -8,6 +8,8 @@ accepted, so it can be lenient; anything it cannot place falls back to the neare
 
 from __future__ import annotations
 
+import re
+
 Path = tuple  # of str keys and int array indices
 
 
@@ -161,6 +163,28 @@ class _Scanner:
             if head in self.array_tables:
                 return head + (self.array_tables[head],) + name[cut:]
         return name
+
+
+# strings and comments (skipped whole: brackets inside them nest nothing), or one bracket
+_NESTING_TOKEN = re.compile("|".join((
+    r'"""[\s\S]*?"""', r"'''[\s\S]*?'''",  # multi-line strings
+    r'"(?:[^"\\\n]|\\.)*"', r"'[^'\n]*'",  # one-line strings
+    r"#[^\n]*", r"[\[\]{}]")))
+
+
+def nesting_depth(text: str) -> tuple[int, int]:
+    """The deepest nesting of arrays and inline tables in TOML ``text`` and the line where it
+    is reached, skipping strings and comments: checked before ``tomllib`` recurses into it."""
+    depth = deepest = where = 0
+    for m in _NESTING_TOKEN.finditer(text):
+        ch = m.group()
+        if ch in ("[", "{"):
+            depth += 1
+            if depth > deepest:
+                deepest, where = depth, m.start()
+        elif ch in ("]", "}"):
+            depth = max(depth - 1, 0)
+    return deepest, text.count("\n", 0, where) + 1
 
 
 def key_lines(text: str) -> dict[Path, int]:
