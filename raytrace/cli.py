@@ -339,31 +339,8 @@ def _info_base_points(par) -> None:
 
 
 def _cmd_gallery(args: argparse.Namespace) -> int:
-    from . import api
-    from .io.exr import write_png
-
-    os.makedirs(args.out, exist_ok=True)
-    rows = []
-    for path in sorted(args.scenes):
-        name = os.path.splitext(os.path.basename(path))[0]
-        scene = api.load_scene(path)  # a bad scene stops the gallery with its message
-        image = api.render(scene, args.width, args.height, args.samples)
-        write_png(os.path.join(args.out, f"{name}.png"), image.rgb)
-        with open(path, encoding="utf-8") as handle:
-            comment = []
-            for line in handle:
-                if not line.startswith("#"):
-                    break
-                comment.append(line.lstrip("#").strip())
-        text = " ".join(comment).replace("|", "\\|")
-        rows.append(f"| `{name}` | ![{name}]({name}.png) | {text} |")
-        print(f"{name}: {image.render_seconds:.2f} s", file=sys.stderr)
-    with open(os.path.join(args.out, "README.md"), "w", encoding="utf-8") as handle:
-        handle.write("# Gallery\n\nEvery scene in `scenes/`, rendered by `raytrace gallery "
-                     f"scenes/*.toml -o {args.out}` at {args.width}x{args.height}, "
-                     f"{args.samples} samples per pixel. Made by the command; do not edit by "
-                     "hand.\n\n| scene | preview | what it shows |\n| --- | --- | --- |\n")
-        handle.write("\n".join(rows) + "\n")
+    from .gallery import make_gallery
+    make_gallery(args.scenes, args.out, args.width, args.height, args.samples)
     return EXIT_OK
 
 

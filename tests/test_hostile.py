@@ -305,3 +305,54 @@ def test_scene_nesting_bom_and_special_files(capsys, tmp_path):
     os.mkfifo(fifo)
     code, _, err = cli(capsys, "info", fifo)
     one_line_error(code, err, "f.toml", "not a regular file")
+
+
+# -- gallery: never drops rows, never replaces what it did not make --------------------------------
+
+def test_gallery_keeps_rows_of_scenes_not_given(capsys, tmp_path):
+    torus, fig = (os.path.join(SCENES, n) for n in ("torus.toml", "figure_2b.toml"))
+    small = ("--width", "24", "--height", "18", "--samples", "1")
+    assert cli(capsys, "gallery", torus, fig, "-o", tmp_path, *small)[0] == 0
+    page = tmp_path / "README.md"
+    first = page.read_text()
+    assert first.count("\n| `") == 2
+    torus_png = (tmp_path / "torus.png").read_bytes()
+    # one scene again: the other's row stays
+    assert cli(capsys, "gallery", fig, "-o", tmp_path, *small)[0] == 0
+    assert page.read_text() == first and (tmp_path / "torus.png").read_bytes() == torus_png
+    # at another size the kept rows would lie about theirs: refused, nothing changed
+    code, _, err = cli(capsys, "gallery", fig, "-o", tmp_path, "--width", "30")
+    one_line_error(code, err, "README.md", "1 other scene(s) (torus)", "--width")
+    assert page.read_text() == first
+    # a bad scene among good ones: nothing written at all
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scene_text('[[surface]]\nequation = "x^2 +"'))
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    code, _, err = cli(capsys, "gallery", torus, bad, "-o", tmp_path, *small)
+    one_line_error(code, err, "bad.toml", "surface[0].equation")
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+def test_gallery_refuses_files_and_foreign_pages(capsys, tmp_path):
+    torus = os.path.join(SCENES, "torus.toml")
+    target = tmp_path / "file"
+    target.write_text("mine")
+    code, _, err = cli(capsys, "gallery", torus, "-o", target)
+    one_line_error(code, err, "not a folder")
+    (tmp_path / "README.md").write_text("# My notes\n")
+    code, _, err = cli(capsys, "gallery", torus, "-o", tmp_path)
+    one_line_error(code, err, "not made by raytrace gallery")
+    other = tmp_path / "x"
+    other.mkdir()
+    (other / "torus.toml").write_text(open(torus).read())
+    code, _, err = cli(capsys, "gallery", torus, other / "torus.toml", "-o", tmp_path)
+    one_line_error(code, err, "would both be torus.png")
+    assert (tmp_path / "README.md").read_text() == "# My notes\n" and target.read_text() == "mine"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["README.md", "file", "x"]
+
+
+def test_gallery_help_states_the_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["gallery", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "240x180, 4 samples per pixel" in text and "one sample" not in text
