@@ -19,6 +19,9 @@ MAX_NESTING = 200
 MAX_NUMBER_DIGITS = 400
 MAX_DECIMAL_EXPONENT = 400
 
+#: Largest scene file (tomllib and the line scanner read about 1 MiB a second).
+MAX_SCENE_BYTES = 4 * 1024 * 1024
+
 #: Deepest nesting of arrays and inline tables in a scene file (a patch net needs 3).
 MAX_TOML_NESTING = 32
 
@@ -120,6 +123,17 @@ PATCH_FALLBACK_CELLS = 4096
 #: At a pole (S_u x S_v = 0, e.g. the teapot's lid) the normal is taken this far (in the
 #: sub-patch's parameters) towards its centre: the limit normal, to rounding.
 PATCH_POLE_NUDGE = 1e-6
+
+#: Largest estimated work of an interpolated surface's exact solve, in bit operations (about
+#: 4 s on one core; algebra/interpolate.solve_cost), checked before the solve starts.
+INTERPOLATE_MAX_WORK = 2e9
+
+#: Most numbers in one array of a patch surface (control points, vertices, heights, ...).
+PATCH_MAX_NUMBERS = 1_000_000
+
+#: Largest estimated work of a B-spline/NURBS net's conversion to Bezier pieces (row copies
+#: of Boehm insertion; 7e6 a second; a bicubic 85 x 85 net is about 1e7).
+PATCH_MAX_NET_WORK = 1e7
 
 #: Highest implicit degree `type = "implicitized"` searches (the null space has
 #: (d+1)(d+2)(d+3)/6 unknowns; a bicubic patch's degree 18 would be 1330).

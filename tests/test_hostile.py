@@ -356,3 +356,65 @@ def test_gallery_help_states_the_defaults(capsys):
         main(["gallery", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "240x180, 4 samples per pixel" in text and "one sample" not in text
+
+
+# -- limits by estimate, before the work -------------------------------------------------------------
+
+def _timed_error(text: str, *needles: str, seconds: float = 2.0) -> None:
+    import time
+
+    from raytrace.errors import SceneError
+    from raytrace.scene.parse import parse_scene_text
+    start = time.perf_counter()
+    with pytest.raises(SceneError) as err:
+        parse_scene_text(text, "s.toml")
+    assert time.perf_counter() - start < seconds, str(err.value)
+    for needle in needles:
+        assert needle in str(err.value), str(err.value)
+
+
+def test_interpolation_too_costly_is_refused_first():
+    import random
+    rng = random.Random(14)
+    points = ", ".join(f"[{rng.uniform(-2, 2)!r}, {rng.uniform(-2, 2)!r}, {rng.uniform(-2, 2)!r}]"
+                       for _ in range(454))
+    _timed_error(scene_text(f'[[surface]]\ntype = "interpolated"\ndegree = 12\n'
+                            f"points = [{points}]"),
+                 "surface[0].points", "454 conditions on 455 coefficients", "fewer points")
+
+
+def test_interpolation_with_huge_coefficients_gives_an_answer_not_a_traceback():
+    import random
+
+    from raytrace.scene.parse import parse_scene_text
+    rng = random.Random(6)
+    points = ", ".join(f"[{rng.uniform(-2, 2)!r}, {rng.uniform(-2, 2)!r}, {rng.uniform(-2, 2)!r}]"
+                       for _ in range(83))  # (tidy() once called str() on 5000-digit ints)
+    scene = parse_scene_text(scene_text(f'[[surface]]\ntype = "interpolated"\ndegree = 6\n'
+                                        f"points = [{points}]"))
+    assert scene.surfaces[0].polynomial.total_degree() == 6
+
+
+def _net(n: int) -> str:
+    return "[" + ",".join("[" + ",".join(f"[{i}, {j}, {(i * 7 + j * 3) % 5 * 0.1}]"
+                                         for j in range(n)) + "]" for i in range(n)) + "]"
+
+
+def test_large_nets_are_refused_by_estimate():
+    _timed_error(scene_text(f'[[surface]]\ntype = "bspline"\ncontrol_points = {_net(100)}'),
+                 "a 100 x 100 net of degree 3 x 3", "split it into several surfaces")
+    big = [[[0.0, 0.0, 0.0]] * 2] * 200_000  # (built as a value: the TOML text would be slow)
+    from raytrace.errors import SceneError
+    from raytrace.scene import parse_patches
+    from raytrace.scene.parse import _Context, _Table
+    table = _Table(_Context("s.toml", ""), {"control_points": big}, ("surface", 0),
+                   ("control_points",))
+    with pytest.raises(SceneError, match="about 1200000 numbers"):
+        parse_patches._grid_cp(table)
+
+
+def test_scene_file_size_is_limited(capsys, tmp_path):
+    scene = tmp_path / "big.toml"
+    scene.write_text("# " + "x" * (5 << 20) + "\n")
+    code, _, err = cli(capsys, "info", scene)
+    one_line_error(code, err, "larger than 4 MiB")

@@ -16,6 +16,7 @@ from fractions import Fraction
 
 import flint
 
+from .. import config
 from .poly import CONTEXT, Polynomial, gens
 
 
@@ -37,11 +38,33 @@ def monomial_basis(degree: int) -> list[Polynomial]:
             for k in range(degree + 1 - i - j)]
 
 
+def solve_cost(points: list[tuple[Fraction, Fraction, Fraction]],
+               basis: list[Polynomial]) -> float:
+    """An estimate of the exact elimination's work, in bit operations: rows x columns x rank,
+    times the size of an entry (degree x the points' coordinate bits). Measured: 2e9 takes
+    about 4 s on one core (degree 8, 164 points of random doubles)."""
+    degree = max((max(b.total_degree(), 0) for b in basis), default=0)
+    bits = max((max(abs(c.numerator).bit_length(), c.denominator.bit_length())
+                for p in points for c in p), default=1)
+    rank = min(len(points), len(basis))
+    return float(len(points) * len(basis) * rank * max(degree, 1) * max(bits, 1))
+
+
 def interpolate(points: list[tuple[Fraction, Fraction, Fraction]],
                 basis: list[Polynomial]) -> Interpolant:
-    """The surface of the basis through the points (the first null vector if not unique)."""
+    """The surface of the basis through the points (the first null vector if not unique).
+
+    Refuses (before any work) a system whose exact solve would exceed
+    ``config.INTERPOLATE_MAX_WORK`` (see :func:`solve_cost`)."""
     if not points:
         raise InterpolationError("no points or curves to interpolate")
+    cost = solve_cost(points, basis)
+    if cost > config.INTERPOLATE_MAX_WORK:
+        seconds = cost / config.INTERPOLATE_MAX_WORK * 4
+        raise InterpolationError(
+            f"{len(points)} conditions on {len(basis)} coefficients would take about "
+            f"{seconds:.0f} s to solve exactly (the limit is about 4 s); use fewer points, a "
+            "lower degree, or shorter coordinates (integers or short decimals solve fastest)")
     fq = [tuple(flint.fmpq(c.numerator, c.denominator) for c in p) for p in points]
     rows = [[b(*p) for b in basis] for p in fq]
     m = flint.fmpq_mat(len(rows), len(basis), [v for r in rows for v in r])
@@ -95,7 +118,7 @@ def tidy(poly: Polynomial) -> Polynomial:
     for c in scaled.coeffs():
         g = _gcd(g, abs(int(c.p)))
     scaled = scaled * flint.fmpq(1, g)
-    if max(len(str(abs(int(c.p)))) for c in scaled.coeffs()) <= 30:
+    if max(abs(int(c.p)) for c in scaled.coeffs()) < 10**30:  # (str() of a huge int raises)
         return scaled
     big = max(scaled.coeffs(), key=lambda c: abs(int(c.p)))
     return scaled / big

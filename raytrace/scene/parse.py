@@ -678,15 +678,17 @@ def load_scene(path: str) -> Scene:
         pass  # (open() below names the reason)
     try:
         with open(path, "rb") as handle:
-            raw = handle.read(64 * 1024 * 1024 + 1)
+            raw = handle.read(config.MAX_SCENE_BYTES + 1)
     except FileNotFoundError:
         raise SceneError("no such scene file; check the path", path) from None
     except IsADirectoryError:
         raise SceneError("is a folder, not a scene file", path) from None
     except OSError as exc:
         raise SceneError(f"cannot read the scene file: {exc.strerror}", path) from None
-    if len(raw) > 64 * 1024 * 1024:
-        raise SceneError("scene file is larger than 64 MiB", path)
+    if len(raw) > config.MAX_SCENE_BYTES:
+        raise SceneError(f"scene file is larger than {config.MAX_SCENE_BYTES >> 20} MiB (reading "
+                         "TOML takes about a second per MiB); split large nets or meshes into "
+                         "several surfaces, or raise config.MAX_SCENE_BYTES", path)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

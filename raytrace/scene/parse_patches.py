@@ -76,6 +76,14 @@ def _array(t: _Table, key: str | tuple, depth: int, width: int | None = 3,
     path = (key,) if isinstance(key, str) else key
     if value is None:
         value = t.raw(path[0]) if len(path) == 1 else None
+    count, v = 1, value  # the size its first elements imply, refused before the walk
+    for _ in range(depth + (width is not None)):
+        if not isinstance(v, list) or not v:
+            break
+        count, v = count * len(v), v[0]
+    if count > config.PATCH_MAX_NUMBERS:
+        raise t.error(path, f"about {count} numbers; at most {config.PATCH_MAX_NUMBERS} are "
+                            "accepted in one array (split the surface into several)")
 
     def walk(v, sub, level):
         if level == depth:
@@ -334,6 +342,17 @@ def _nurbs(ctx, t, rational=True):
     p, q = _degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
                                                              min(3, pts.shape[1] - 1))
     periodic = _bools(t, "periodic", 2)
+    # Boehm insertion copies the net per inserted knot: about 15 n^3 row copies for a bicubic
+    # n x n net (measured 7e6 a second); refuse what would take long, before it starts
+    nu, nv = pts.shape[:2]
+    work = nu * p * nu * nv + max(nu - p, 1) * nv * q * (p + 1) * nv
+    if work > config.PATCH_MAX_NET_WORK:
+        seconds = work / 7e6
+        raise t.error("control_points", f"a {nu} x {nv} net of degree {p} x {q} would take "
+                                        f"about {seconds:.0f} s to convert to Bezier pieces "
+                                        f"(the limit is about "
+                                        f"{config.PATCH_MAX_NET_WORK / 7e6:.1f} s); split it "
+                                        "into several surfaces")
     cp = homogeneous(pts, w)
     knots = []
     for axis, (deg, key) in enumerate(((p, "knots_u"), (q, "knots_v"))):
