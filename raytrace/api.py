@@ -72,7 +72,8 @@ class Hits:
     t: np.ndarray  # float64 (n,), inf on a miss
     surface: np.ndarray  # int64 (n,), -1 on a miss
     normal: np.ndarray  # float64 (n, 3), unit: towards f > 0, or S_u x S_v on a patch; 0 on a miss
-    roots: np.ndarray  # int64 (n,), distinct real roots on the ray in (tmin, tmax]
+    roots: np.ndarray  # int64 (n,), distinct real roots on the ray in (tmin, tmax] of the
+    # algebraic surfaces (patches have no polynomial: a ray that only meets patches counts 0)
     factor: np.ndarray  # int64 (n,), index of the traced factor hit within its surface, -1
     uv: np.ndarray | None = None  # float64 (n, 2), patch parameters of patch hits (else 0)
     patch: np.ndarray | None = None  # int64 (n,), patch number within its surface, else -1
@@ -109,9 +110,18 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
         raise ValueError("a direction is the zero vector")
     n = o.shape[0]
     far = arrays.camera[C_FAR]
-    lo = np.broadcast_to(np.asarray(tmin, dtype=np.float64), (n,)).copy()
-    hi = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)).copy()
-    hi = np.where(np.isfinite(hi), hi, far / np.linalg.norm(d, axis=1))
+    # the kernels work in unit directions (a direction of 1e-200 made the interval 1e203 long
+    # and the ray polynomial overflow); t is converted back to the caller's units at the end
+    scale = np.max(np.abs(d), axis=1)
+    length = np.linalg.norm(d / scale[:, None], axis=1) * scale
+    with np.errstate(all="ignore"):  # (a hit's t in the caller's units must be a double)
+        representable = (length > 0) & np.isfinite(length) & np.isfinite(far / length)
+    if not np.all(representable):
+        raise ValueError("a direction's length underflows or overflows double precision")
+    d = d / length[:, None]
+    lo = np.broadcast_to(np.asarray(tmin, dtype=np.float64), (n,)) * length
+    hi = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)) * length
+    hi = np.where(np.isfinite(hi), hi, far)
     t = np.empty(n)
     poly = np.empty(n, dtype=np.int64)
     normal = np.empty((n, 3))
@@ -131,21 +141,19 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     patch = np.full(n, -1, dtype=np.int64)
     undecided = np.zeros(n, dtype=np.int64)
     if arrays.patches is not None:
-        # the patch tracer works in unit directions; t is converted back to the caller's units
-        length = np.linalg.norm(d, axis=1)
-        unit = d / length[:, None]
         tracer = patch_tracer(arrays)
-        ph = tracer.query(o, unit, lo * length, np.minimum(t, hi) * length)
+        ph = tracer.query(o, d, lo, np.minimum(t, hi))
         p_normal, p_uv, p_patch, _ = tracer.details(ph)
         won = ph.sub >= 0
         pa = arrays.patches
-        t[won] = ph.t[won] / length[won]
+        t[won] = ph.t[won]
         surface[won] = pa.surf_index[pa.piece_surface[pa.sub_piece[ph.sub[won]]]]
         normal[won] = p_normal[won]
         factor_index[won] = -1
         uv[won] = p_uv[won]
         patch[won] = p_patch[won]
         undecided = ph.undecided
+    t = t / length  # (inf stays inf)
     return Hits(t=t, surface=surface, normal=normal, roots=roots, factor=factor_index, uv=uv,
                 patch=patch, undecided=undecided, resolved=doubt)
 

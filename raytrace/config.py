@@ -128,6 +128,14 @@ PATCH_POLE_NUDGE = 1e-6
 #: 4 s on one core; algebra/interpolate.solve_cost), checked before the solve starts.
 INTERPOLATE_MAX_WORK = 2e9
 
+#: Largest magnitude of any scene vector (camera, lights, clip volumes, colours): beyond it
+#: squared distances overflow and the camera's frame is meaningless.
+MAX_COORDINATE = 1e12
+
+#: Largest distance of a patch control point from the origin (a unit patch with one point at
+#: 1e10 divides by zero in the curvature sampling; 1e9 still renders).
+PATCH_MAX_COORDINATE = 1e8
+
 #: Most numbers in one array of a patch surface (control points, vertices, heights, ...).
 PATCH_MAX_NUMBERS = 1_000_000
 

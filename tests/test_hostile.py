@@ -418,3 +418,36 @@ def test_scene_file_size_is_limited(capsys, tmp_path):
     scene.write_text("# " + "x" * (5 << 20) + "\n")
     code, _, err = cli(capsys, "info", scene)
     one_line_error(code, err, "larger than 4 MiB")
+
+
+# -- magnitudes double precision cannot trace ------------------------------------------------------
+
+_NET = ("[[[0,0,0],[1,0,0],[2,0,0],[3,0,0]],[[0,1,0],[1,1,{z}],[2,1,0],[3,1,0]],"
+        "[[0,2,0],[1,2,0],[2,2,0],[3,2,0]],[[0,3,0],[1,3,0],[2,3,0],[3,3,0]]]")
+
+
+@pytest.mark.parametrize("kind, z", [("nurbs", "1e10"), ("nurbs", "1e308"), ("bezier", "1e308"),
+                                     ("bezier", "-1e300")])
+def test_huge_patch_coordinates_are_refused_before_any_numerics(kind, z):
+    _timed_error(scene_text(f'[[surface]]\ntype = "{kind}"\ncontrol_points = '
+                            + _NET.format(z=z)), "surface[0]", "rescale the scene")
+
+
+def test_a_far_camera_gets_the_right_message():
+    _timed_error(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"',
+                            camera="position = [0.0, -1e300, 0.0]"),
+                 "camera.position", "rescale the scene")
+
+
+def test_intersect_with_tiny_and_huge_directions():
+    import raytrace
+    from raytrace import api
+    arrays = api.prepare(os.path.join(SCENES, "torus.toml"))
+    ref = raytrace.intersect(arrays, [0, -10, 0.1], [0, 1, 0])
+    assert ref.surface[0] == 0
+    for k in (1e-200, 1e200):
+        hits = raytrace.intersect(arrays, [0, -10, 0.1], [0, k, 0])
+        assert hits.surface[0] == 0 and hits.roots[0] == ref.roots[0]
+        assert hits.t[0] * k == pytest.approx(ref.t[0], rel=1e-12)
+    with pytest.raises(ValueError, match="underflows"):
+        raytrace.intersect(arrays, [0, -10, 0.1], [0, 5e-324, 0])

@@ -176,6 +176,10 @@ def _check_vec3(table: _Table, sub: Path, value: Any, nonzero: bool = False) -> 
         raise table.error(sub, f"must be a list of 3 numbers, e.g. [1.0, 0.0, 0.0], "
                                f"not {_type_name(value)}")
     vec = tuple(_check_number(table, sub + (i,), v) for i, v in enumerate(value))
+    if max(abs(v) for v in vec) > config.MAX_COORDINATE:
+        raise table.error(sub, f"{list(vec)} is beyond {config.MAX_COORDINATE:g}, more than "
+                               "double precision can trace; rescale the scene to smaller "
+                               "numbers")
     if nonzero and not any(vec):
         raise table.error(sub, "must not be the zero vector")
     return vec

@@ -755,6 +755,23 @@ def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
     return loops
 
 
+def _check_magnitude(t: _Table, pieces) -> None:
+    """Refuse control points double precision cannot trace (hull boxes, Newton and curvature
+    lose every digit past ~1e9 x the patch's detail; 1e308 overflows into NaN), before any
+    numerical work on them (an SVD of 1e308 entries never returns)."""
+    limit = config.PATCH_MAX_COORDINATE
+    for p in pieces:
+        cp = p.cp
+        w = cp[..., 3]
+        with np.errstate(all="ignore"):
+            ok = np.all(np.isfinite(cp)) and np.all(w > 0) and \
+                np.all(np.abs(cp[..., :3]) <= limit * w[..., None])
+        if not ok:
+            raise t.error((), f"control points beyond {limit:g} from the origin cannot be "
+                              "traced in double precision; rescale the scene (and the camera) "
+                              "to smaller numbers")
+
+
 def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> ParametricSurface:
     """One [[surface]] of a parametric family (``kind``), validated and converted."""
     path = t.path
@@ -766,6 +783,7 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
     if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error[,
         # the exact rational parametrization])
         pieces, note, parametrization = (pieces + (None,))[:3]
+    _check_magnitude(t, pieces)
     if parametrization is None and len(pieces) == 1 and pieces[0].kind != TRIANGLE and \
             tuple(pieces[0].domain) == (0.0, 1.0, 0.0, 1.0):
         parametrization = implicit.from_tensor(pieces[0].cp)  # one Bezier patch
