@@ -15,8 +15,10 @@ import hashlib
 import os
 import sys
 import threading
+import time
 
 from numba.core import config as numba_config
+from numba.core import event as numba_event
 
 _PACKAGE = os.path.dirname(os.path.abspath(__file__))
 #: Modules whose constants are compiled into kernels without defining any themselves.
@@ -69,12 +71,13 @@ class CompileNotice:
 
     def __init__(self, enabled: bool, after: float = 2.0) -> None:
         self._timer = None
+        self.said = False
         if enabled:
             self._timer = threading.Timer(after, self._say)
             self._timer.daemon = True
 
-    @staticmethod
-    def _say() -> None:
+    def _say(self) -> None:
+        self.said = True
         print("raytrace: compiling the render kernels for this machine (once per install or "
               "upgrade: about 30 s on 2 cores; as long again for the first scene with solid "
               f"regions, 12 s for the first with patches; cached in {cache_dir()})",
@@ -88,3 +91,51 @@ class CompileNotice:
         if self._timer is not None:
             self._timer.cancel()
             self._timer = None
+
+
+class CompileWatch(numba_event.Listener):
+    """While installed (``with CompileWatch(enabled) as watch``), adds up the seconds Numba
+    spends compiling, on any thread and at any stage, in ``watch.seconds``; and says so on
+    stderr (if ``enabled``) once a compilation has run for ``after`` seconds.
+
+    Numba fires "numba:compile" only on a cache miss, so a cache load counts nothing and says
+    nothing however slow the first rows are, and a compile in a later stage is still counted
+    as compile time, not render time. Nested compilations (callees) count once.
+    """
+
+    def __init__(self, enabled: bool, after: float = 1.0) -> None:
+        self.enabled = enabled
+        self.after = after
+        self.seconds = 0.0
+        self._depth = 0
+        self._since = 0.0
+        self._notice: CompileNotice | None = None
+        self._said = False
+
+    def on_start(self, event) -> None:
+        self._depth += 1
+        if self._depth == 1:
+            self._since = time.perf_counter()
+            if self.enabled and not self._said:
+                self._notice = CompileNotice(True, self.after)
+                self._notice.start()
+
+    def on_end(self, event) -> None:
+        self._depth -= 1
+        if self._depth == 0:
+            self.seconds += time.perf_counter() - self._since
+            self._stop_notice()
+
+    def _stop_notice(self) -> None:
+        if self._notice is not None:
+            self._said = self._said or self._notice.said
+            self._notice.stop()
+            self._notice = None
+
+    def __enter__(self) -> CompileWatch:
+        numba_event.register("numba:compile", self)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        numba_event.unregister("numba:compile", self)
+        self._stop_notice()

@@ -451,3 +451,29 @@ def test_intersect_with_tiny_and_huge_directions():
         assert hits.t[0] * k == pytest.approx(ref.t[0], rel=1e-12)
     with pytest.raises(ValueError, match="underflows"):
         raytrace.intersect(arrays, [0, -10, 0.1], [0, 5e-324, 0])
+
+
+# -- the compile notice and the compile time count real compilations only ------------------------
+
+def test_compile_watch_counts_compiles_not_slow_work(capsys):
+    import time
+
+    import numba
+
+    from raytrace.jit import CompileWatch
+    with CompileWatch(True, after=0.05) as watch:
+        time.sleep(0.3)  # slow work (a slow first block of rows, a cache load): no notice
+    assert watch.seconds == 0.0 and capsys.readouterr().err == ""
+
+    def body(x):
+        return x * 2.0 + 1.0
+    fresh = numba.njit(body)  # (not cached: a real compilation)
+    with CompileWatch(True, after=0.0) as watch:
+        time.sleep(0.05)
+        assert fresh(1.0) == 3.0
+    time.sleep(0.1)
+    assert watch.seconds > 0.0
+    assert capsys.readouterr().err.count("compiling the render kernels") == 1
+    with CompileWatch(False) as quiet:
+        assert numba.njit(body)(2.0) == 5.0
+    assert quiet.seconds > 0.0 and capsys.readouterr().err == ""

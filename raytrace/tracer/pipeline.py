@@ -12,7 +12,7 @@ import numpy as np
 from .. import config
 from ..arrays import SceneArrays
 from ..errors import RaytraceError
-from ..jit import CompileNotice
+from ..jit import CompileWatch
 from ..layout import C_FAR, C_NEAR
 from . import kernels
 
@@ -78,35 +78,33 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
             rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
 
-    start = time.perf_counter()
-    notice = CompileNotice(progress)
-    notice.start()
-    try:
+    with CompileWatch(progress) as watch:  # (real compiles, wherever they happen)
+        start = time.perf_counter()
         kernels.render_rows(0, 0, *args)  # compiles (or loads from cache) without rendering
-    finally:
-        notice.stop()
-    compiled = time.perf_counter()
-
-    with progress_bar(h, progress) as advance:
-        for row0 in range(0, h, config.ROWS_PER_BLOCK):
-            nrows = min(config.ROWS_PER_BLOCK, h - row0)
-            kernels.render_rows(row0, nrows, *args)
-            advance(nrows)
-    exact_compile = 0.0
-    doubtful = np.nonzero(doubt > 0.0)  # (a bool mask: 5x faster than nonzero on floats)
-    if doubtful[0].size:
-        exact_compile = _compile_exact_path(arrays, geo)
-    for j, i in zip(*doubtful):
-        _render_pixel_exactly(arrays, geo, int(i), int(j), rgba, zbuf, nbuf, pbuf, sid)
-    done = time.perf_counter()
+        warm = time.perf_counter() - start
+        compiled_in_warm = watch.seconds
+        with progress_bar(h, progress) as advance:
+            for row0 in range(0, h, config.ROWS_PER_BLOCK):
+                nrows = min(config.ROWS_PER_BLOCK, h - row0)
+                kernels.render_rows(row0, nrows, *args)
+                advance(nrows)
+        exact_load = 0.0
+        doubtful = np.nonzero(doubt > 0.0)  # (a bool mask: 5x faster than nonzero on floats)
+        if doubtful[0].size:
+            before = watch.seconds
+            exact_load = _compile_exact_path(arrays, geo) - (watch.seconds - before)
+        for j, i in zip(*doubtful):
+            _render_pixel_exactly(arrays, geo, int(i), int(j), rgba, zbuf, nbuf, pbuf, sid)
+        done = time.perf_counter()
+    compile_seconds = warm + exact_load + (watch.seconds - compiled_in_warm)
 
     result = RenderResult()
     planes = [rgba[0], rgba[1], rgba[2], rgba[3], zbuf, nbuf[0], nbuf[1], nbuf[2], pbuf[0],
               pbuf[1], pbuf[2], sid, roots, doubt]
     for name, plane in zip(CHANNELS, planes):
         result[name] = np.ascontiguousarray(plane)
-    result.compile_seconds = compiled - start + exact_compile
-    result.render_seconds = done - compiled - exact_compile
+    result.compile_seconds = compile_seconds  # (and cache loads)
+    result.render_seconds = max(done - start - compile_seconds, 0.0)
     result.threads = used
     return result
 

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..arrays import SceneArrays
-from ..jit import CompileNotice
+from ..jit import CompileWatch
 from ..layout import (
     C_FAR,
     C_NEAR,
@@ -311,15 +311,13 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     w, h, samples = arrays.width, arrays.height, arrays.samples
     start = time.perf_counter()
     tracer = PatchTracer(arrays.patches, threads=threads)
-    notice = CompileNotice(progress)  # (the first block of rows compiles the kernels)
+    watch = CompileWatch(progress)  # (real compiles, in whichever block they happen)
     names = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
              "diag.roots", "diag.resolved") + PATCH_CHANNELS
     planes = {name: np.zeros((h, w), dtype=np.float32) for name in names}
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
     extra = samples if samples > 1 else 0
-    compiled = None
-    notice.start()
-    try:
+    with watch:
         ranges = curvature_ranges(arrays, tracer)
         with progress_bar(h, progress) as advance:
             for row0 in range(0, h, rows_per_block):
@@ -334,9 +332,6 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
                 centre = closest_hits(arrays, tracer, o[:npix], d[:npix], tmin[:npix],
                                       tmax[:npix], True)
                 rgb_c = shade_hits(arrays, tracer, centre, o[:npix], d[:npix], ranges)
-                if compiled is None:
-                    compiled = time.perf_counter()
-                    notice.stop()
                 rows = slice(row0, row0 + nrows)
                 hit = centre.hit
                 put = lambda name, v: planes[name].__setitem__(rows, v.reshape(nrows, w))  # noqa
@@ -366,12 +361,10 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
                     put(name, rgb[:, k])
                 put("A", alpha)
                 advance(nrows)
-    finally:
-        notice.stop()  # (also when the first block raised)
     done = time.perf_counter()
     shown = {int(i): int(m) for i, m in zip(arrays.patches.surf_index,
                                             arrays.patches.surf_shading)}
     legend = {f"surface {s} {'Gaussian' if c == 0 else 'mean'} curvature": v
               for (s, c), v in ranges.items()
               if shown.get(s) == (SHADE_GAUSSIAN if c == 0 else SHADE_MEAN)}
-    return planes, (compiled or done) - start, done - (compiled or done), legend
+    return planes, watch.seconds, max(done - start - watch.seconds, 0.0), legend
