@@ -31,6 +31,10 @@ MAX_COEFFICIENT_BITS = 20_000
 #: Memory an image may take before we refuse to allocate it (bytes). Raise with --max-memory.
 DEFAULT_MAX_IMAGE_BYTES = 8 * 1024**3
 
+#: Most values (width x height x channels) `raytrace compare` reads from one image (it needs
+#: about 32 bytes of buffers per value: 8 GiB).
+COMPARE_MAX_VALUES = 2**28
+
 #: Largest samples per pixel.
 MAX_SAMPLES = 4096
 
@@ -142,6 +146,11 @@ PATCH_MAX_NUMBERS = 1_000_000
 #: Largest estimated work of a B-spline/NURBS net's conversion to Bezier pieces (row copies
 #: of Boehm insertion; 7e6 a second; a bicubic 85 x 85 net is about 1e7).
 PATCH_MAX_NET_WORK = 1e7
+
+#: Longest trim loop (its crossing check compares every pair of edges: 2048 points take
+#: about 0.5 s) and most holes in one surface.
+PATCH_MAX_TRIM_POINTS = 2048
+PATCH_MAX_TRIM_LOOPS = 64
 
 #: Highest implicit degree `type = "implicitized"` searches (the null space has
 #: (d+1)(d+2)(d+3)/6 unknowns; a bicubic patch's degree 18 would be 1330).

@@ -477,3 +477,35 @@ def test_compile_watch_counts_compiles_not_slow_work(capsys):
     with CompileWatch(False) as quiet:
         assert numba.njit(body)(2.0) == 5.0
     assert quiet.seconds > 0.0 and capsys.readouterr().err == ""
+
+
+def test_compare_refuses_a_header_claiming_a_huge_image(capsys, tmp_path, images):
+    import struct
+    a, _ = images
+    data = bytearray(a.read_bytes())
+    key = b"dataWindow\0box2i\0" + struct.pack("<i", 16)
+    at = data.index(key) + len(key)
+    data[at:at + 16] = struct.pack("<4i", 0, 0, 99_999, 99_999)  # 10^10 pixels, 56 KB file
+    huge = tmp_path / "huge.exr"
+    huge.write_bytes(bytes(data))
+    code, _, err = cli(capsys, "compare", a, huge)
+    one_line_error(code, err, "huge.exr")
+
+
+def test_trim_polygons_round_and_long():
+    import math
+
+    from raytrace.scene.parse import parse_scene_text
+    net = "[[[0,0,0],[1,0,0]],[[0,1,0],[1,1,0]]]"
+
+    def loop(n):
+        return ", ".join(f"[{0.5 + 0.3 * math.cos(2 * math.pi * k / n)!r}, "
+                         f"{0.5 + 0.3 * math.sin(2 * math.pi * k / n)!r}]" for k in range(n))
+    # a round hole of 100 points: its straight edges were once sampled 64 times each, and
+    # rounding between collinear samples read as "the trim loop crosses itself"
+    text = scene_text(f'[[surface]]\ntype = "bezier"\ncontrol_points = {net}\n'
+                      f'trim = {{ holes = [{{ type = "polygon", points = [{loop(100)}] }}] }}')
+    assert len(parse_scene_text(text).surfaces[0].loops) == 2
+    _timed_error(scene_text(f'[[surface]]\ntype = "bezier"\ncontrol_points = {net}\ntrim = '
+                            f'{{ holes = [{{ type = "polygon", points = [{loop(3000)}] }}] }}'),
+                 "trim.holes[0]", "3000 points is too long", seconds=1.0)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import OpenImageIO as oiio
 
+from .. import config
 from ..errors import OutputError
 from .paths import atomic_target, check_output_path, same_file
 
@@ -46,6 +47,12 @@ def _read(path: str) -> tuple[list[str], np.ndarray]:
     if buf.has_error or not buf.spec().nchannels:
         raise OutputError(f"cannot read image: {_reason(buf.geterror()) or 'no such file'}",
                           path)
+    spec = buf.spec()
+    values = spec.width * spec.height * spec.nchannels  # (a header can claim any size)
+    if values > config.COMPARE_MAX_VALUES:
+        raise OutputError(f"is {spec.width}x{spec.height} with {spec.nchannels} channels, more "
+                          f"than compare reads (at most {config.COMPARE_MAX_VALUES} values: "
+                          "about 8 GiB of buffers)", path)
     pixels = buf.get_pixels(oiio.FLOAT)
     if buf.has_error or pixels is None:  # a truncated file reads as zeros plus this error
         raise OutputError(f"cannot read image: {_reason(buf.geterror()) or 'unreadable'} "

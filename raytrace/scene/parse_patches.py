@@ -680,11 +680,19 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
             raise t.error("points", "a polygon loop needs at least 3 points")
         curves = [cv.line(np.append(a, 0), np.append(b, 0))
                   for a, b in zip(pts, np.roll(pts, -1, axis=0))]
+        poly = pts  # (its own vertices: samples along straight edges are collinear, and
+        # rounding made neighbouring ones look crossed)
     else:
         if not isinstance(data, list) or not data:
             raise ctx.error(path, "a trim loop is a list of curve tables in (u, v) joined end "
                                   "to start, or { type = \"polygon\", points = [[u, v], ...] }")
         curves = [parse_curve(ctx, c, path + (i,), dim=2) for i, c in enumerate(data)]
+        poly = None
+    if len(curves) * (1 if poly is not None else 64) > config.PATCH_MAX_TRIM_POINTS:
+        raise ctx.error(path, f"a trim loop of {len(curves)} "
+                              f"{'points' if poly is not None else 'curves'} is too long to "
+                              f"check for crossings (at most {config.PATCH_MAX_TRIM_POINTS} "
+                              "points, or 64 per curve); simplify it")
     segs = []
     for c in curves:
         segs.extend(c.segments)
@@ -696,8 +704,9 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
             raise ctx.error(path + (i,) if len(curves) > 1 else path,
                             f"the trim loop is open: curve {i} ends at {list(np.round(end, 9))}"
                             f" but the next starts at {list(np.round(start, 9))}")
-    poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
-                           for c in curves])
+    if poly is None:
+        poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
+                               for c in curves])
     if _self_intersects(poly):
         raise ctx.error(path, "the trim loop crosses itself; split it into simple loops")
     return [np.stack([s[:, 0], s[:, 1], s[:, 3]], axis=1) for s in segs]
@@ -748,6 +757,9 @@ def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
     holes = tt.raw("holes", [])
     if not isinstance(holes, list):
         raise tt.error("holes", "must be a list of loops")
+    if len(holes) > config.PATCH_MAX_TRIM_LOOPS:
+        raise tt.error("holes", f"{len(holes)} holes; at most {config.PATCH_MAX_TRIM_LOOPS} "
+                                "per surface")
     for i, h in enumerate(holes):
         loops.append(_trim_loop(ctx, h, tt.path + ("holes", i)))
     if not loops:
