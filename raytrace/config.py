@@ -140,6 +140,9 @@ MAX_COORDINATE = 1e12
 #: 1e10 divides by zero in the curvature sampling; 1e9 still renders).
 PATCH_MAX_COORDINATE = 1e8
 
+#: Largest magnitude of a patch parameter range (powers of it up to the degree must fit).
+PATCH_MAX_PARAMETER = 1e6
+
 #: Most numbers in one array of a patch surface (control points, vertices, heights, ...).
 PATCH_MAX_NUMBERS = 1_000_000
 

@@ -43,6 +43,13 @@ def _read(path: str) -> tuple[list[str], np.ndarray]:
     """Channel names and float pixels (h, w, c) of the whole image, or OutputError."""
     if os.path.exists(path) and not os.path.isfile(path):
         raise OutputError("is not a regular file", path)  # a FIFO would block the reader
+    try:
+        return _read_buffer(path)
+    except UnicodeDecodeError:  # corrupt header text or error message, not UTF-8
+        raise OutputError("cannot read image: its header is corrupt", path) from None
+
+
+def _read_buffer(path: str) -> tuple[list[str], np.ndarray]:
     buf = oiio.ImageBuf(path)
     if buf.has_error or not buf.spec().nchannels:
         raise OutputError(f"cannot read image: {_reason(buf.geterror()) or 'no such file'}",

@@ -159,7 +159,11 @@ def _check_number(table: _Table, sub: Path, value: Any, minimum=None, maximum=No
                   exclusive_min=False, exclusive_max=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise table.error(sub, f"must be a number, not {_type_name(value)}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        raise table.error(sub, f"{str(value)[:12]}... is too large for double precision") \
+            from None
     if not math.isfinite(value):
         raise table.error(sub, f"must be a finite number, not {value}")
     if minimum is not None and (value < minimum or (exclusive_min and value == minimum)):

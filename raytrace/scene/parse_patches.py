@@ -145,7 +145,8 @@ def _range(t: _Table, key: str, default=None) -> tuple[float, float]:
     value = t.raw(key, default)
     if not isinstance(value, list) or len(value) != 2:
         raise t.error(key, f"must be [low, high], not {_type_name(value)}")
-    lo, hi = (_check_number(t, (key, i), v) for i, v in enumerate(value))
+    lo, hi = (_check_number(t, (key, i), v, minimum=-config.PATCH_MAX_PARAMETER,
+                            maximum=config.PATCH_MAX_PARAMETER) for i, v in enumerate(value))
     if not lo < hi:
         raise t.error(key, f"is empty: {lo:g} is not below {hi:g}")
     return lo, hi
@@ -788,9 +789,15 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
     """One [[surface]] of a parametric family (``kind``), validated and converted."""
     path = t.path
     try:
-        pieces = FAMILIES[kind](ctx, t)
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            pieces = FAMILIES[kind](ctx, t)
     except cons.ConstructionError as exc:
         raise t.error((), str(exc)) from None
+    except (OverflowError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError):
+        # (the numbers given are finite but their construction is not in double precision)
+        raise t.error((), "building this surface overflows double precision (or divides by "
+                          "zero); rescale its coordinates or parameter ranges to smaller "
+                          "numbers") from None
     note, parametrization = "exact", None
     if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error[,
         # the exact rational parametrization])
