@@ -129,8 +129,9 @@ PATCH_FALLBACK_CELLS = 4096
 PATCH_POLE_NUDGE = 1e-6
 
 #: Largest estimated work of an interpolated surface's exact solve, in bit operations (about
-#: 4 s on one core; algebra/interpolate.solve_cost), checked before the solve starts.
-INTERPOLATE_MAX_WORK = 2e9
+#: 1 s on one core, as long as FLINT's solve may hold off Ctrl-C; algebra/interpolate.
+#: solve_cost), checked before the solve starts.
+INTERPOLATE_MAX_WORK = 5e8
 
 #: Largest magnitude of any scene vector (camera, lights, clip volumes, colours): beyond it
 #: squared distances overflow and the camera's frame is meaningless.

@@ -509,3 +509,32 @@ def test_trim_polygons_round_and_long():
     _timed_error(scene_text(f'[[surface]]\ntype = "bezier"\ncontrol_points = {net}\ntrim = '
                             f'{{ holes = [{{ type = "polygon", points = [{loop(3000)}] }}] }}'),
                  "trim.holes[0]", "3000 points is too long", seconds=1.0)
+
+
+# -- Ctrl-C is answered within a second in the slow stages -----------------------------------------
+
+@pytest.mark.parametrize("stage", ["toml", "nurbs"])
+def test_sigint_during_loading_is_answered_quickly(capsys, tmp_path, stage):
+    import signal
+    import threading
+    import time
+    if stage == "toml":  # tomllib on 3 MiB of numbers: several seconds of pure Python
+        rows = ", ".join("[1.5, 2, 0, 0]" for _ in range(200_000))
+        text = scene_text(f"[[surface]]\ncoefficients = [{rows}]")
+    else:  # Boehm insertion on an 80 x 80 net, within its limit
+        text = scene_text(f'[[surface]]\ntype = "bspline"\ncontrol_points = {_net(80)}')
+    scene = tmp_path / "slow.toml"
+    scene.write_text(text)
+    sent = []
+
+    def interrupt():
+        sent.append(time.perf_counter())
+        os.kill(os.getpid(), signal.SIGINT)
+    timer = threading.Timer(0.4, interrupt)
+    timer.start()
+    try:
+        code, _, err = cli(capsys, "info", scene)
+    finally:
+        timer.cancel()
+    assert sent and code == 130 and "interrupted" in err
+    assert time.perf_counter() - sent[0] < 1.0

@@ -42,7 +42,7 @@ def solve_cost(points: list[tuple[Fraction, Fraction, Fraction]],
                basis: list[Polynomial]) -> float:
     """An estimate of the exact elimination's work, in bit operations: rows x columns x rank,
     times the size of an entry (degree x the points' coordinate bits). Measured: 2e9 takes
-    about 4 s on one core (degree 8, 164 points of random doubles)."""
+    about 4 s on one core (degree 8, 164 points of random doubles); the limit is a quarter."""
     degree = max((max(b.total_degree(), 0) for b in basis), default=0)
     bits = max((max(abs(c.numerator).bit_length(), c.denominator.bit_length())
                 for p in points for c in p), default=1)
@@ -60,10 +60,11 @@ def interpolate(points: list[tuple[Fraction, Fraction, Fraction]],
         raise InterpolationError("no points or curves to interpolate")
     cost = solve_cost(points, basis)
     if cost > config.INTERPOLATE_MAX_WORK:
-        seconds = cost / config.INTERPOLATE_MAX_WORK * 4
+        seconds = cost / 5e8
         raise InterpolationError(
             f"{len(points)} conditions on {len(basis)} coefficients would take about "
-            f"{seconds:.0f} s to solve exactly (the limit is about 4 s); use fewer points, a "
+            f"{seconds:.0f} s to solve exactly (the limit is about "
+            f"{config.INTERPOLATE_MAX_WORK / 5e8:.0f} s); use fewer points, a "
             "lower degree, or shorter coordinates (integers or short decimals solve fastest)")
     fq = [tuple(flint.fmpq(c.numerator, c.denominator) for c in p) for p in points]
     rows = [[b(*p) for b in basis] for p in fq]

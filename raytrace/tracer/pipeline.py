@@ -34,6 +34,11 @@ class RenderResult(dict):
         return np.stack([self["R"], self["G"], self["B"]], axis=-1)
 
 
+#: A block of rows holds at most this many primary rays (about 1 s on 2 cores for a quartic),
+#: unless one row has more: the kernels cannot be interrupted inside a block.
+_MAX_RAYS_PER_BLOCK = 1 << 21
+
+
 def set_threads(threads: int | None) -> int:
     """Use ``threads`` Numba threads (None: all cores); returns the count in use."""
     limit = numba.config.NUMBA_NUM_THREADS
@@ -84,8 +89,10 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
         warm = time.perf_counter() - start
         compiled_in_warm = watch.seconds
         with progress_bar(h, progress) as advance:
-            for row0 in range(0, h, config.ROWS_PER_BLOCK):
-                nrows = min(config.ROWS_PER_BLOCK, h - row0)
+            # Ctrl-C is seen between blocks: fewer rows when each has very many rays
+            block = max(1, min(config.ROWS_PER_BLOCK, _MAX_RAYS_PER_BLOCK // (w * samples)))
+            for row0 in range(0, h, block):
+                nrows = min(block, h - row0)
                 kernels.render_rows(row0, nrows, *args)
                 advance(nrows)
         exact_load = 0.0
