@@ -538,3 +538,45 @@ def test_sigint_during_loading_is_answered_quickly(capsys, tmp_path, stage):
         timer.cancel()
     assert sent and code == 130 and "interrupted" in err
     assert time.perf_counter() - sent[0] < 1.0
+
+
+# -- messages and documentation that matched nothing ----------------------------------------------
+
+@pytest.mark.parametrize("argv", [["render"], ["render", "s.toml", "--width", "0"],
+                                  ["compare", "a.exr"], ["bogus"], [],
+                                  ["render", "s.toml", "--max-memory", "lots"]])
+def test_argparse_errors_are_one_line(capsys, argv):
+    code, out, err = cli(capsys, *argv)
+    one_line_error(code, err, "error:", "--help")
+    assert out == ""
+
+
+def test_readme_synopsis_matches_the_program_defaults():
+    import re
+
+    from raytrace import config
+    from raytrace.cli import build_parser
+    readme = open(os.path.join(os.path.dirname(SCENES), "README.md")).read()
+    subs = build_parser()._subparsers._group_actions[0].choices
+    defaults = {(cmd, a.option_strings[-1]): a.default for cmd, p in subs.items()
+                for a in p._actions if a.option_strings}
+    assert f"--max-memory {config.DEFAULT_MAX_IMAGE_BYTES // 2**30}G" in readme
+    for cmd, flag in (("compare", "--fail"), ("compare", "--failpercent"),
+                      ("compare", "--hardfail"), ("gallery", "--width"),
+                      ("gallery", "--height"), ("gallery", "--samples"),
+                      ("gallery", "--out")):
+        shown = re.search(rf"raytrace {cmd} [^\n]*\n?[^\n]*{flag}\s+([\w./]+)", readme)
+        short = "-o" if flag == "--out" else flag
+        shown = shown or re.search(rf"raytrace {cmd} [^\n]*\[{short} ([\w./]+)", readme)
+        assert shown, (cmd, flag)
+        value = defaults[(cmd, flag)]
+        assert shown.group(1) == (f"{value:g}" if isinstance(value, float) else str(value)), \
+            (cmd, flag, shown.group(1), value)
+
+
+def test_camera_close_to_its_target_is_not_degenerate():
+    from raytrace.scene.build import build_scene
+    from raytrace.scene.parse import parse_scene_text
+    scene = parse_scene_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"',
+                                        camera="position = [0.0, -1e-300, 0.0]"))
+    assert np.all(np.isfinite(build_scene(scene, 8, 6, 1).camera))

@@ -50,6 +50,7 @@ PROJECTIONS = {"perspective": 0, "orthographic": 1}
 
 def _normalize(v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
+    v = v / np.max(np.abs(v))  # (first to unit size: the norm of [1e-300, 0, 0] underflows)
     return v / np.linalg.norm(v)
 
 

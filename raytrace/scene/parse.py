@@ -207,14 +207,14 @@ def _camera(ctx: _Context, data: Any) -> Camera:
         far=t.number("far", None, minimum=0, exclusive_min=True),
     )
     view = [b - a for a, b in zip(cam.position, cam.look_at)]
-    length = math.sqrt(sum(v * v for v in view))
+    length = math.hypot(*view)  # (hypot: no underflow or overflow of the squares)
     if length == 0:
         raise t.error("look_at", "is the same point as camera.position; the camera needs "
                                  "a direction to look in")
-    up_len = math.sqrt(sum(u * u for u in cam.up))
+    up_len = math.hypot(*cam.up)
     cross = (view[1] * cam.up[2] - view[2] * cam.up[1], view[2] * cam.up[0] - view[0] *
              cam.up[2], view[0] * cam.up[1] - view[1] * cam.up[0])
-    if math.sqrt(sum(c * c for c in cross)) <= 1e-9 * length * up_len:
+    if math.hypot(*cross) <= 1e-9 * length * up_len:
         raise t.error("up", f"{list(cam.up)} is parallel to the view direction "
                             f"look_at - position; choose an up vector across it, e.g. "
                             f"[0, 0, 1] or [0, 1, 0]")
