@@ -265,7 +265,7 @@ def test_command_lines(small_exr, argv):
             assert argv[0] == "compare" and all(a.endswith(".exr") for a in added), argv
 
 
-# -- corrupt EXR files ------------------------------------------------------------------------------
+# -- corrupt EXR files ------------------------------------------------------------------------
 
 def _independent_read(path: str):
     import OpenImageIO as oiio

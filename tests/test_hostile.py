@@ -358,7 +358,7 @@ def test_gallery_help_states_the_defaults(capsys):
     assert "240x180, 4 samples per pixel" in text and "one sample" not in text
 
 
-# -- limits by estimate, before the work -------------------------------------------------------------
+# -- limits by estimate, before the work -----------------------------------------------------
 
 def _timed_error(text: str, *needles: str, seconds: float = 2.0) -> None:
     import time
