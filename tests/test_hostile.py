@@ -580,3 +580,11 @@ def test_camera_close_to_its_target_is_not_degenerate():
     scene = parse_scene_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"',
                                         camera="position = [0.0, -1e-300, 0.0]"))
     assert np.all(np.isfinite(build_scene(scene, 8, 6, 1).camera))
+
+
+def test_an_overlong_output_name_is_refused_before_rendering(capsys, tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"'))
+    code, _, err = cli(capsys, "render", scene, "-o", tmp_path / ("a" * 240 + ".exr"))
+    one_line_error(code, err, "too long")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]

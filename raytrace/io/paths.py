@@ -33,6 +33,9 @@ def check_output_path(path: str, suffixes: tuple[str, ...], what: str,
                           f"out{suffixes[0]}", repr(path))
     if not path.lower().endswith(suffixes):
         raise OutputError(f"{what} must end in {' or '.join(suffixes)}", path)
+    if len(os.path.basename(path).encode("utf-8", "surrogateescape")) > 200:
+        # (the temporary name beside it adds about 20 characters to a limit of 255)
+        raise OutputError(f"the {what} file name is too long (at most 200 bytes)", path)
     if os.path.isdir(path):
         raise OutputError(f"is a folder; give a file name for the {what}, e.g. "
                           f"{os.path.join(path, 'out' + suffixes[0])}", path)
