@@ -521,20 +521,23 @@ def test_sigint_during_loading_is_answered_quickly(capsys, tmp_path, stage):
     if stage == "toml":  # tomllib on 3 MiB of numbers: several seconds of pure Python
         rows = ", ".join("[1.5, 2, 0, 0]" for _ in range(200_000))
         text = scene_text(f"[[surface]]\ncoefficients = [{rows}]")
-    else:  # Boehm insertion on an 80 x 80 net, within its limit
-        text = scene_text(f'[[surface]]\ntype = "bspline"\ncontrol_points = {_net(80)}')
+    else:  # Boehm insertion on three 80 x 80 nets, each within its limit
+        text = scene_text(3 * f'[[surface]]\ntype = "bspline"\ncontrol_points = {_net(80)}\n')
     scene = tmp_path / "slow.toml"
     scene.write_text(text)
-    sent = []
+    sent, running = [], threading.Event()
 
     def interrupt():
-        sent.append(time.perf_counter())
-        os.kill(os.getpid(), signal.SIGINT)
+        if running.is_set():  # (never into the test itself, had the work been quicker)
+            sent.append(time.perf_counter())
+            os.kill(os.getpid(), signal.SIGINT)
     timer = threading.Timer(0.4, interrupt)
+    running.set()
     timer.start()
     try:
         code, _, err = cli(capsys, "info", scene)
     finally:
+        running.clear()
         timer.cancel()
     assert sent and code == 130 and "interrupted" in err
     assert time.perf_counter() - sent[0] < 1.0
