@@ -591,3 +591,16 @@ def test_an_overlong_output_name_is_refused_before_rendering(capsys, tmp_path):
     code, _, err = cli(capsys, "render", scene, "-o", tmp_path / ("a" * 240 + ".exr"))
     one_line_error(code, err, "too long")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_compare_a_shifted_copy_fails(capsys, tmp_path, images):
+    a, _ = images
+    buf = oiio.ImageBuf(str(a))
+    spec = oiio.ImageSpec(buf.spec())
+    spec.x, spec.y = 5, 0
+    shifted = tmp_path / "shifted.exr"
+    out = oiio.ImageOutput.create(str(shifted))
+    assert out.open(str(shifted), spec) and out.write_image(buf.get_pixels(oiio.FLOAT))
+    assert out.close()
+    code, text, _ = cli(capsys, "compare", a, shifted)
+    assert code == 1 and "data windows differ" in text

@@ -39,8 +39,9 @@ class CompareReport:
                 f"the fail threshold" + (f"; {self.note}" if self.note else ""))
 
 
-def _read(path: str) -> tuple[list[str], np.ndarray]:
-    """Channel names and float pixels (h, w, c) of the whole image, or OutputError."""
+def _read(path: str) -> tuple[list[str], np.ndarray, tuple[int, int]]:
+    """Channel names, float pixels (h, w, c) of the whole image and the data window's origin,
+    or OutputError."""
     if os.path.exists(path) and not os.path.isfile(path):
         raise OutputError("is not a regular file", path)  # a FIFO would block the reader
     try:
@@ -49,7 +50,7 @@ def _read(path: str) -> tuple[list[str], np.ndarray]:
         raise OutputError("cannot read image: its header is corrupt", path) from None
 
 
-def _read_buffer(path: str) -> tuple[list[str], np.ndarray]:
+def _read_buffer(path: str) -> tuple[list[str], np.ndarray, tuple[int, int]]:
     buf = oiio.ImageBuf(path)
     if buf.has_error or not buf.spec().nchannels:
         raise OutputError(f"cannot read image: {_reason(buf.geterror()) or 'no such file'}",
@@ -67,7 +68,7 @@ def _read_buffer(path: str) -> tuple[list[str], np.ndarray]:
     spec = buf.spec()
     pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width,
                                                           spec.nchannels)
-    return list(spec.channelnames), pixels
+    return list(spec.channelnames), pixels, (spec.x, spec.y)
 
 
 def _reason(text: str) -> str:
@@ -113,8 +114,8 @@ def compare_images(a: str, b: str, fail: float = 0.004, failpercent: float = 2.0
             if same_file(diff, src):
                 raise OutputError(f"is also an input image; write the difference elsewhere, "
                                   f"e.g. {os.path.splitext(diff)[0]}.diff.exr", diff)
-    names_a, pa = _read(a)
-    names_b, pb = _read(b)
+    names_a, pa, origin_a = _read(a)
+    names_b, pb, origin_b = _read(b)
     note = ""
     if channels:
         wanted = list(channels)
@@ -129,9 +130,10 @@ def compare_images(a: str, b: str, fail: float = 0.004, failpercent: float = 2.0
             note = "not compared: " + ", ".join(only)
     A, B = _select(a, names_a, pa, wanted), _select(b, names_b, pb, wanted)
     (ha, wa), (hb, wb) = A.shape[:2], B.shape[:2]
-    if (wa, ha) != (wb, hb):
-        return CompareReport(False, f"sizes differ ({wa}x{ha} vs {wb}x{hb})", math.inf,
-                             (0, 0), math.inf, 0, 0, note)
+    if (wa, ha) != (wb, hb) or origin_a != origin_b:  # (a shifted copy is not the same)
+        return CompareReport(False, f"sizes or data windows differ ({wa}x{ha} at {origin_a} "
+                                    f"vs {wb}x{hb} at {origin_b})", math.inf, (0, 0),
+                             math.inf, 0, 0, note)
     d = pixel_errors(A, B)
     worst = d.max(axis=2) if d.shape[2] else np.zeros((ha, wa))
     pixels = wa * ha
