@@ -10,6 +10,7 @@ import os
 import signal
 import sys
 import textwrap
+import threading
 
 from . import __version__, config
 
@@ -359,17 +360,48 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return EXIT_OK if report.passed else EXIT_FAIL
 
 
-def _terminate(signum, frame) -> None:
-    # SIGTERM unwinds like Ctrl-C, so temporary files are removed and nothing half-written stays
-    raise KeyboardInterrupt
+class _Interrupt:
+    """SIGINT and SIGTERM handler: raises KeyboardInterrupt, so temporary files are removed and
+    nothing half-written stays. Python drops (prints and ignores) an exception raised while a
+    weakref or garbage-collector callback runs, so until :func:`main` has seen the interrupt
+    the signal is sent again every 0.2 s."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._timer: threading.Timer | None = None
+        self._lock = threading.Lock()
+
+    def __call__(self, signum, frame) -> None:
+        if self.seen:  # (a repeat that crossed main's return: nothing left to interrupt)
+            return
+        if self._timer is None:
+            self._timer = threading.Timer(0.2, self._again)
+            self._timer.daemon = True
+            self._timer.start()
+        raise KeyboardInterrupt
+
+    def _again(self) -> None:
+        with self._lock:
+            self._timer = None
+            if not self.seen:
+                os.kill(os.getpid(), signal.SIGINT)
+
+    def done(self) -> None:
+        with self._lock:
+            self.seen = True
+            if self._timer is not None:
+                self._timer.cancel()
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``raytrace`` command."""
     from .errors import RaytraceError
-    signal.signal(signal.SIGTERM, _terminate)
-    args = build_parser().parse_args(argv)
+    interrupt = _Interrupt()
+    installed = threading.current_thread() is threading.main_thread()
+    if installed:
+        previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
+        args = build_parser().parse_args(argv)
         handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare,
                    "gallery": _cmd_gallery}
         return handler[args.command](args)
@@ -377,10 +409,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"raytrace: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
+        interrupt.done()
         print("raytrace: interrupted; no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_FAIL
+    finally:
+        interrupt.done()
+        if installed:
+            for s, handler_ in previous.items():
+                signal.signal(s, handler_)
 
 
 if __name__ == "__main__":
