@@ -10,6 +10,7 @@ import os
 import signal
 import sys
 import textwrap
+import threading
 
 from . import __version__, config
 
@@ -18,8 +19,7 @@ EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, like every other user error
-        self.print_usage(sys.stderr)
-        print(f"raytrace: error: {message}", file=sys.stderr)
+        print(f"{self.prog}: error: {message} (see {self.prog} --help)", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
 
 
@@ -110,7 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--float", action="store_true", help=argparse.SUPPRESS)  # the old default
     r.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
     r.add_argument("--max-memory", type=_memory, default=config.DEFAULT_MAX_IMAGE_BYTES,
-                   metavar="SIZE", help="refuse images whose buffers exceed SIZE (default 8G)")
+                   metavar="SIZE", help="refuse images whose buffers exceed SIZE (default "
+                        f"{config.DEFAULT_MAX_IMAGE_BYTES // 2**30}G)")
     r.add_argument("--pixel", type=_pixel, metavar="X,Y",
                    help="debug: trace only pixel X,Y (column, row from the top) and print "
                         "what its centre ray hits; writes no file")
@@ -126,14 +127,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "curvature jump")
 
     g = sub.add_parser("gallery", help="render every scene to a PNG and write a Markdown page",
-                       description="Render each scene (small, one sample per pixel unless "
-                                   "--samples) to OUT/NAME.png and write OUT/README.md: a table "
-                                   "of previews with each scene's opening comment.")
+                       description="Render each scene (small: 240x180, 4 samples per pixel "
+                                   "unless --width, --height, --samples) to OUT/NAME.png and "
+                                   "write OUT/README.md: a table of previews with each scene's "
+                                   "opening comment. Every scene is read before anything is "
+                                   "written, and a page that lists scenes not given is not "
+                                   "replaced (that would drop their rows).")
     g.add_argument("scenes", nargs="+", help="TOML scene files")
     g.add_argument("-o", "--out", default="docs/gallery", help="folder (default docs/gallery)")
-    g.add_argument("--width", type=_positive_int, default=240)
-    g.add_argument("--height", type=_positive_int, default=180)
-    g.add_argument("--samples", type=_positive_int, default=4)
+    g.add_argument("--width", type=_positive_int, default=240, help="pixels (default 240)")
+    g.add_argument("--height", type=_positive_int, default=180, help="pixels (default 180)")
+    g.add_argument("--samples", type=_positive_int, default=4,
+                   help="samples per pixel (default 4)")
 
     c = sub.add_parser(
         "compare", help="compare two images (OpenImageIO ImageBufAlgo.compare)",
@@ -141,17 +146,21 @@ def build_parser() -> argparse.ArgumentParser:
         description=textwrap.dedent("""\
             Compare A and B pixel by pixel, as OpenImageIO's idiff does. A pixel fails when a
             channel differs by more than --fail; the images fail when more than --failpercent
-            of pixels fail or any pixel differs by more than --hardfail.
-            Exit status: 0 pass, 1 fail, 2 error."""))
+            of pixels fail or any pixel differs by more than --hardfail. A NaN against a
+            number, or an infinity against anything else, is an infinite difference; a file
+            that cannot be read completely is an error. Without --channels the channels both
+            images have are compared (the summary names any only one has).
+            Exit status: 0 pass, 1 fail, 2 error (unreadable input, bad --diff)."""))
     c.add_argument("a", metavar="A.exr")
     c.add_argument("b", metavar="B.exr")
     c.add_argument("--fail", type=_nonnegative_float, default=0.004,
                    help="per-pixel fail threshold (default 0.004)")
     c.add_argument("--failpercent", type=_nonnegative_float, default=2.0,
                    help="percent of pixels allowed to fail (default 2)")
-    c.add_argument("--hardfail", type=_nonnegative_float, default=math.inf,
-                   help="fail if any pixel differs by more (default: no limit)")
-    c.add_argument("--channels", help="comma-separated channels to compare (default: all)")
+    c.add_argument("--hardfail", type=_nonnegative_float, default=0.012,
+                   help="fail if any pixel differs by more (default 0.012; inf: no limit)")
+    c.add_argument("--channels", help="comma-separated channels to compare (default: those "
+                                      "both images have)")
     c.add_argument("--diff", metavar="D.exr", help="write |A - B| here")
     return parser
 
@@ -162,17 +171,17 @@ def _default_output(scene_path: str) -> str:
 
 def _cmd_render(args: argparse.Namespace) -> int:
     from . import api
-    from .io.exr import write_exr, write_png
+    from .io.exr import write_exr
     from .io.paths import check_output_path
 
     scene = api.load_scene(args.scene)
     arrays = api.prepare(scene, args.width, args.height, args.samples, args.max_memory)
     if args.pixel is not None:
         return _debug_pixel(arrays, args.pixel)
-    output = args.output or _default_output(args.scene)
-    check_output_path(output, (".exr",), "output")
-    if args.preview:
-        check_output_path(args.preview, (".png",), "preview")
+    output = args.output if args.output is not None else _default_output(args.scene)
+    check_output_path(output, (".exr",), "output", inputs=(args.scene,))
+    if args.preview is not None:
+        check_output_path(args.preview, (".png",), "preview", inputs=(args.scene, output))
     from .tracer.pipeline import render_arrays
     result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)
     settings = {"width": arrays.width, "height": arrays.height, "samples": arrays.samples,
@@ -187,9 +196,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     }
     if result.legend:  # the colour scale of curvature maps: value shown fully red / blue
         metadata["raytrace:legend"] = json.dumps(result.legend, sort_keys=True)
-    write_exr(output, result, metadata, half=args.half)
-    if args.preview:
-        write_png(args.preview, result.rgb)
+    write_exr(output, result, metadata, half=args.half, preview=args.preview)
     if not args.quiet:
         extra = f" and {args.preview}" if args.preview else ""
         print(f"wrote {output}{extra}: {arrays.width}x{arrays.height}, {arrays.samples} "
@@ -333,54 +340,68 @@ def _info_base_points(par) -> None:
 
 
 def _cmd_gallery(args: argparse.Namespace) -> int:
-    from . import api
-    from .io.exr import write_png
-
-    os.makedirs(args.out, exist_ok=True)
-    rows = []
-    for path in sorted(args.scenes):
-        name = os.path.splitext(os.path.basename(path))[0]
-        scene = api.load_scene(path)  # a bad scene stops the gallery with its message
-        image = api.render(scene, args.width, args.height, args.samples)
-        write_png(os.path.join(args.out, f"{name}.png"), image.rgb)
-        with open(path, encoding="utf-8") as handle:
-            comment = []
-            for line in handle:
-                if not line.startswith("#"):
-                    break
-                comment.append(line.lstrip("#").strip())
-        text = " ".join(comment).replace("|", "\\|")
-        rows.append(f"| `{name}` | ![{name}]({name}.png) | {text} |")
-        print(f"{name}: {image.render_seconds:.2f} s", file=sys.stderr)
-    with open(os.path.join(args.out, "README.md"), "w", encoding="utf-8") as handle:
-        handle.write("# Gallery\n\nEvery scene in `scenes/`, rendered by `raytrace gallery "
-                     f"scenes/*.toml -o {args.out}` at {args.width}x{args.height}, "
-                     f"{args.samples} samples per pixel. Made by the command; do not edit by "
-                     "hand.\n\n| scene | preview | what it shows |\n| --- | --- | --- |\n")
-        handle.write("\n".join(rows) + "\n")
+    from .gallery import make_gallery
+    make_gallery(args.scenes, args.out, args.width, args.height, args.samples)
     return EXIT_OK
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from .errors import RaytraceError
     from .io.compare import compare_images
-    channels = tuple(c.strip() for c in args.channels.split(",")) if args.channels else None
+    channels = None
+    if args.channels is not None:
+        channels = tuple(c.strip() for c in args.channels.split(","))
+        if not all(channels):
+            raise RaytraceError(f"--channels {args.channels!r}: give channel names separated "
+                                "by commas, e.g. R,G,B,A")
     report = compare_images(args.a, args.b, fail=args.fail, failpercent=args.failpercent,
                             hardfail=args.hardfail, diff=args.diff, channels=channels)
     print(report.summary())
     return EXIT_OK if report.passed else EXIT_FAIL
 
 
-def _terminate(signum, frame) -> None:
-    # SIGTERM unwinds like Ctrl-C, so temporary files are removed and nothing half-written stays
-    raise KeyboardInterrupt
+class _Interrupt:
+    """SIGINT and SIGTERM handler: raises KeyboardInterrupt, so temporary files are removed and
+    nothing half-written stays. Python drops (prints and ignores) an exception raised while a
+    weakref or garbage-collector callback runs, so until :func:`main` has seen the interrupt
+    the signal is sent again every 0.2 s."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._timer: threading.Timer | None = None
+        self._lock = threading.Lock()
+
+    def __call__(self, signum, frame) -> None:
+        if self.seen:  # (a repeat that crossed main's return: nothing left to interrupt)
+            return
+        if self._timer is None:
+            self._timer = threading.Timer(0.2, self._again)
+            self._timer.daemon = True
+            self._timer.start()
+        raise KeyboardInterrupt
+
+    def _again(self) -> None:
+        with self._lock:
+            self._timer = None
+            if not self.seen:
+                os.kill(os.getpid(), signal.SIGINT)
+
+    def done(self) -> None:
+        with self._lock:
+            self.seen = True
+            if self._timer is not None:
+                self._timer.cancel()
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``raytrace`` command."""
     from .errors import RaytraceError
-    signal.signal(signal.SIGTERM, _terminate)
-    args = build_parser().parse_args(argv)
+    interrupt = _Interrupt()
+    installed = threading.current_thread() is threading.main_thread()
+    if installed:
+        previous = {s: signal.signal(s, interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
+        args = build_parser().parse_args(argv)
         handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare,
                    "gallery": _cmd_gallery}
         return handler[args.command](args)
@@ -388,10 +409,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"raytrace: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
+        interrupt.done()
         print("raytrace: interrupted; no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_FAIL
+    finally:
+        interrupt.done()
+        if installed:
+            for s, handler_ in previous.items():
+                signal.signal(s, handler_)
 
 
 if __name__ == "__main__":

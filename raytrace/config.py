@@ -19,11 +19,21 @@ MAX_NESTING = 200
 MAX_NUMBER_DIGITS = 400
 MAX_DECIMAL_EXPONENT = 400
 
+#: Largest scene file (tomllib and the line scanner read about 1 MiB a second).
+MAX_SCENE_BYTES = 4 * 1024 * 1024
+
+#: Deepest nesting of arrays and inline tables in a scene file (a patch net needs 3).
+MAX_TOML_NESTING = 32
+
 #: Largest coefficient size (bits of numerator or denominator) a constant power may produce.
 MAX_COEFFICIENT_BITS = 20_000
 
 #: Memory an image may take before we refuse to allocate it (bytes). Raise with --max-memory.
 DEFAULT_MAX_IMAGE_BYTES = 8 * 1024**3
+
+#: Most values (width x height x channels) `raytrace compare` reads from one image (it needs
+#: about 32 bytes of buffers per value: 8 GiB).
+COMPARE_MAX_VALUES = 2**28
 
 #: Largest samples per pixel.
 MAX_SAMPLES = 4096
@@ -125,6 +135,34 @@ PATCH_BAND = 1e-12
 #: At a pole (S_u x S_v = 0, e.g. the teapot's lid) the normal is taken this far (in the
 #: sub-patch's parameters) towards its centre: the limit normal, to rounding.
 PATCH_POLE_NUDGE = 1e-6
+
+#: Largest estimated work of an interpolated surface's exact solve, in bit operations (about
+#: 1 s on one core, as long as FLINT's solve may hold off Ctrl-C; algebra/interpolate.
+#: solve_cost), checked before the solve starts.
+INTERPOLATE_MAX_WORK = 5e8
+
+#: Largest magnitude of any scene vector (camera, lights, clip volumes, colours): beyond it
+#: squared distances overflow and the camera's frame is meaningless.
+MAX_COORDINATE = 1e12
+
+#: Largest distance of a patch control point from the origin (a unit patch with one point at
+#: 1e10 divides by zero in the curvature sampling; 1e9 still renders).
+PATCH_MAX_COORDINATE = 1e8
+
+#: Largest magnitude of a patch parameter range (powers of it up to the degree must fit).
+PATCH_MAX_PARAMETER = 1e6
+
+#: Most numbers in one array of a patch surface (control points, vertices, heights, ...).
+PATCH_MAX_NUMBERS = 1_000_000
+
+#: Largest estimated work of a B-spline/NURBS net's conversion to Bezier pieces (row copies
+#: of Boehm insertion; 7e6 a second; a bicubic 85 x 85 net is about 1e7).
+PATCH_MAX_NET_WORK = 1e7
+
+#: Longest trim loop (its crossing check compares every pair of edges: 2048 points take
+#: about 0.5 s) and most holes in one surface.
+PATCH_MAX_TRIM_POINTS = 2048
+PATCH_MAX_TRIM_LOOPS = 64
 
 #: Highest implicit degree `type = "implicitized"` searches (the null space has
 #: (d+1)(d+2)(d+3)/6 unknowns; a bicubic patch's degree 18 would be 1330).

@@ -15,6 +15,7 @@ from typing import Any
 
 from .. import config
 from ..algebra import ExpressionError, from_terms, gens, parse_polynomial
+from ..algebra.expr import parse_number
 from ..algebra.poly import constant
 from ..errors import SceneError
 from .model import (
@@ -28,7 +29,7 @@ from .model import (
     RegionSurface,
     Scene,
 )
-from .toml_lines import Path, key_lines, line_of
+from .toml_lines import Path, key_lines, line_of, nesting_depth
 
 _MISSING = object()
 
@@ -158,7 +159,11 @@ def _check_number(table: _Table, sub: Path, value: Any, minimum=None, maximum=No
                   exclusive_min=False, exclusive_max=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise table.error(sub, f"must be a number, not {_type_name(value)}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        raise table.error(sub, f"{str(value)[:12]}... is too large for double precision") \
+            from None
     if not math.isfinite(value):
         raise table.error(sub, f"must be a finite number, not {value}")
     if minimum is not None and (value < minimum or (exclusive_min and value == minimum)):
@@ -175,6 +180,10 @@ def _check_vec3(table: _Table, sub: Path, value: Any, nonzero: bool = False) -> 
         raise table.error(sub, f"must be a list of 3 numbers, e.g. [1.0, 0.0, 0.0], "
                                f"not {_type_name(value)}")
     vec = tuple(_check_number(table, sub + (i,), v) for i, v in enumerate(value))
+    if max(abs(v) for v in vec) > config.MAX_COORDINATE:
+        raise table.error(sub, f"{list(vec)} is beyond {config.MAX_COORDINATE:g}, more than "
+                               "double precision can trace; rescale the scene to smaller "
+                               "numbers")
     if nonzero and not any(vec):
         raise table.error(sub, "must not be the zero vector")
     return vec
@@ -198,14 +207,14 @@ def _camera(ctx: _Context, data: Any) -> Camera:
         far=t.number("far", None, minimum=0, exclusive_min=True),
     )
     view = [b - a for a, b in zip(cam.position, cam.look_at)]
-    length = math.sqrt(sum(v * v for v in view))
+    length = math.hypot(*view)  # (hypot: no underflow or overflow of the squares)
     if length == 0:
         raise t.error("look_at", "is the same point as camera.position; the camera needs "
                                  "a direction to look in")
-    up_len = math.sqrt(sum(u * u for u in cam.up))
+    up_len = math.hypot(*cam.up)
     cross = (view[1] * cam.up[2] - view[2] * cam.up[1], view[2] * cam.up[0] - view[0] *
              cam.up[2], view[0] * cam.up[1] - view[1] * cam.up[0])
-    if math.sqrt(sum(c * c for c in cross)) <= 1e-9 * length * up_len:
+    if math.hypot(*cross) <= 1e-9 * length * up_len:
         raise t.error("up", f"{list(cam.up)} is parallel to the view direction "
                             f"look_at - position; choose an up vector across it, e.g. "
                             f"[0, 0, 1] or [0, 1, 0]")
@@ -284,7 +293,8 @@ def _clip(ctx: _Context, t: _Table) -> Clip:
                 radius=s.number("radius", minimum=0, exclusive_min=True))
 
 
-_RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*")
+# ASCII digits only (\d alone matches any script's digits)
+_RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*", re.ASCII)
 
 
 def _coefficients(ctx: _Context, t: _Table):
@@ -302,12 +312,20 @@ def _coefficients(ctx: _Context, t: _Table):
             if not _RATIONAL.fullmatch(c) or len(c) > config.MAX_NUMBER_DIGITS:
                 raise t.error(sub + (0,), f"{c!r} is not a number such as 3, -0.25 or '1/3'")
             num, _, den = c.partition("/")
-            if den and Fraction(den.strip()) == 0:
+            try:  # (the exponent is checked before 10**exponent is built)
+                num, den = parse_number(num.strip().lstrip("+")), Fraction(den.strip() or 1)
+            except ExpressionError as exc:
+                raise t.error(sub + (0,), str(exc)) from None
+            if den == 0:
                 raise t.error(sub + (0,), "division by zero")
-            c = Fraction(num.strip()) / (Fraction(den.strip()) if den else 1)
+            c = num / den
         else:
             c = Fraction(_check_number(t, sub + (0,), c)) if not isinstance(c, int) or \
                 isinstance(c, bool) else Fraction(c)
+        bits = max(abs(c.numerator).bit_length(), c.denominator.bit_length())
+        if bits > config.MAX_COEFFICIENT_BITS:
+            raise t.error(sub + (0,), f"a coefficient of {bits} bits is too large (at most "
+                                      f"{config.MAX_COEFFICIENT_BITS})")
         exps = []
         for k in (1, 2, 3):
             e = row[k]
@@ -606,15 +624,19 @@ def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
 
 def parse_scene_text(text: str, path: str = "<string>") -> Scene:
     """Parse scene TOML ``text``; ``path`` is used in error messages."""
+    text = text.removeprefix("\ufeff")  # a byte-order mark: allowed, and says nothing
+    depth, line = nesting_depth(text)
+    if depth > config.MAX_TOML_NESTING:
+        raise SceneError(f"arrays or tables nested {depth} deep (at most "
+                         f"{config.MAX_TOML_NESTING})", path, line)
     try:
         top = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        message = str(exc)
-        m = re.search(r"\(at line (\d+), column (\d+)\)", message)
-        line = int(m.group(1)) if m else None
-        if m:
-            message = message[:m.start()].rstrip() + f" (column {m.group(2)})"
-        raise SceneError(f"TOML syntax error: {message}", path, line) from None
+    except ValueError as exc:  # (an integer of more than 4300 digits is a bare ValueError)
+        if not isinstance(exc, tomllib.TOMLDecodeError):
+            raise SceneError(f"TOML value out of range: {str(exc).split(';')[0]}; write "
+                             "long numbers in a coefficient string with an exponent, e.g. "
+                             '"1e400"', path) from None
+        raise _syntax_error(exc, path) from None
     ctx = _Context(path, text)
     _Table(ctx, top, (), ("camera", "image", "light", "surface"))
     camera = _camera(ctx, top.get("camera", {}))
@@ -632,6 +654,15 @@ def parse_scene_text(text: str, path: str = "<string>") -> Scene:
     return Scene(path=path, camera=camera, image=image, lights=lights, surfaces=surfaces)
 
 
+def _syntax_error(exc: ValueError, path: str) -> SceneError:
+    message = str(exc)
+    m = re.search(r"\(at line (\d+), column (\d+)\)", message)
+    line = int(m.group(1)) if m else None
+    if m:
+        message = message[:m.start()].rstrip() + f" (column {m.group(2)})"
+    return SceneError(f"TOML syntax error: {message}", path, line)
+
+
 def _over_shoulder(camera: Camera) -> tuple:
     view = [b - a for a, b in zip(camera.position, camera.look_at)]
     dist = math.sqrt(sum(v * v for v in view))
@@ -644,17 +675,28 @@ def load_scene(path: str) -> Scene:
 
     Raises :class:`raytrace.errors.SceneError` with file, line and field on any problem.
     """
+    import os
+    import stat
+    try:  # a FIFO or a device would block or never end: only regular files are read
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode) and not stat.S_ISDIR(mode):
+            raise SceneError("is not a regular file (a pipe or a device?); give a scene file",
+                             path)
+    except OSError:
+        pass  # (open() below names the reason)
     try:
         with open(path, "rb") as handle:
-            raw = handle.read(64 * 1024 * 1024 + 1)
+            raw = handle.read(config.MAX_SCENE_BYTES + 1)
     except FileNotFoundError:
         raise SceneError("no such scene file; check the path", path) from None
     except IsADirectoryError:
         raise SceneError("is a folder, not a scene file", path) from None
     except OSError as exc:
         raise SceneError(f"cannot read the scene file: {exc.strerror}", path) from None
-    if len(raw) > 64 * 1024 * 1024:
-        raise SceneError("scene file is larger than 64 MiB", path)
+    if len(raw) > config.MAX_SCENE_BYTES:
+        raise SceneError(f"scene file is larger than {config.MAX_SCENE_BYTES >> 20} MiB (reading "
+                         "TOML takes about a second per MiB); split large nets or meshes into "
+                         "several surfaces, or raise config.MAX_SCENE_BYTES", path)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

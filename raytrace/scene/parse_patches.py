@@ -76,6 +76,14 @@ def _array(t: _Table, key: str | tuple, depth: int, width: int | None = 3,
     path = (key,) if isinstance(key, str) else key
     if value is None:
         value = t.raw(path[0]) if len(path) == 1 else None
+    count, v = 1, value  # the size its first elements imply, refused before the walk
+    for _ in range(depth + (width is not None)):
+        if not isinstance(v, list) or not v:
+            break
+        count, v = count * len(v), v[0]
+    if count > config.PATCH_MAX_NUMBERS:
+        raise t.error(path, f"about {count} numbers; at most {config.PATCH_MAX_NUMBERS} are "
+                            "accepted in one array (split the surface into several)")
 
     def walk(v, sub, level):
         if level == depth:
@@ -137,7 +145,8 @@ def _range(t: _Table, key: str, default=None) -> tuple[float, float]:
     value = t.raw(key, default)
     if not isinstance(value, list) or len(value) != 2:
         raise t.error(key, f"must be [low, high], not {_type_name(value)}")
-    lo, hi = (_check_number(t, (key, i), v) for i, v in enumerate(value))
+    lo, hi = (_check_number(t, (key, i), v, minimum=-config.PATCH_MAX_PARAMETER,
+                            maximum=config.PATCH_MAX_PARAMETER) for i, v in enumerate(value))
     if not lo < hi:
         raise t.error(key, f"is empty: {lo:g} is not below {hi:g}")
     return lo, hi
@@ -334,6 +343,17 @@ def _nurbs(ctx, t, rational=True):
     p, q = _degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
                                                              min(3, pts.shape[1] - 1))
     periodic = _bools(t, "periodic", 2)
+    # Boehm insertion copies the net per inserted knot: about 15 n^3 row copies for a bicubic
+    # n x n net (measured 7e6 a second); refuse what would take long, before it starts
+    nu, nv = pts.shape[:2]
+    work = nu * p * nu * nv + max(nu - p, 1) * nv * q * (p + 1) * nv
+    if work > config.PATCH_MAX_NET_WORK:
+        seconds = work / 7e6
+        raise t.error("control_points", f"a {nu} x {nv} net of degree {p} x {q} would take "
+                                        f"about {seconds:.0f} s to convert to Bezier pieces "
+                                        f"(the limit is about "
+                                        f"{config.PATCH_MAX_NET_WORK / 7e6:.1f} s); split it "
+                                        "into several surfaces")
     cp = homogeneous(pts, w)
     knots = []
     for axis, (deg, key) in enumerate(((p, "knots_u"), (q, "knots_v"))):
@@ -661,11 +681,19 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
             raise t.error("points", "a polygon loop needs at least 3 points")
         curves = [cv.line(np.append(a, 0), np.append(b, 0))
                   for a, b in zip(pts, np.roll(pts, -1, axis=0))]
+        poly = pts  # (its own vertices: samples along straight edges are collinear, and
+        # rounding made neighbouring ones look crossed)
     else:
         if not isinstance(data, list) or not data:
             raise ctx.error(path, "a trim loop is a list of curve tables in (u, v) joined end "
                                   "to start, or { type = \"polygon\", points = [[u, v], ...] }")
         curves = [parse_curve(ctx, c, path + (i,), dim=2) for i, c in enumerate(data)]
+        poly = None
+    if len(curves) * (1 if poly is not None else 64) > config.PATCH_MAX_TRIM_POINTS:
+        raise ctx.error(path, f"a trim loop of {len(curves)} "
+                              f"{'points' if poly is not None else 'curves'} is too long to "
+                              f"check for crossings (at most {config.PATCH_MAX_TRIM_POINTS} "
+                              "points, or 64 per curve); simplify it")
     segs = []
     for c in curves:
         segs.extend(c.segments)
@@ -677,8 +705,9 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
             raise ctx.error(path + (i,) if len(curves) > 1 else path,
                             f"the trim loop is open: curve {i} ends at {list(np.round(end, 9))}"
                             f" but the next starts at {list(np.round(start, 9))}")
-    poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
-                           for c in curves])
+    if poly is None:
+        poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
+                               for c in curves])
     if _self_intersects(poly):
         raise ctx.error(path, "the trim loop crosses itself; split it into simple loops")
     return [np.stack([s[:, 0], s[:, 1], s[:, 3]], axis=1) for s in segs]
@@ -729,6 +758,9 @@ def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
     holes = tt.raw("holes", [])
     if not isinstance(holes, list):
         raise tt.error("holes", "must be a list of loops")
+    if len(holes) > config.PATCH_MAX_TRIM_LOOPS:
+        raise tt.error("holes", f"{len(holes)} holes; at most {config.PATCH_MAX_TRIM_LOOPS} "
+                                "per surface")
     for i, h in enumerate(holes):
         loops.append(_trim_loop(ctx, h, tt.path + ("holes", i)))
     if not loops:
@@ -736,17 +768,41 @@ def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
     return loops
 
 
+def _check_magnitude(t: _Table, pieces) -> None:
+    """Refuse control points double precision cannot trace (hull boxes, Newton and curvature
+    lose every digit past ~1e9 x the patch's detail; 1e308 overflows into NaN), before any
+    numerical work on them (an SVD of 1e308 entries never returns)."""
+    limit = config.PATCH_MAX_COORDINATE
+    for p in pieces:
+        cp = p.cp
+        w = cp[..., 3]
+        with np.errstate(all="ignore"):
+            ok = np.all(np.isfinite(cp)) and np.all(w > 0) and \
+                np.all(np.abs(cp[..., :3]) <= limit * w[..., None])
+        if not ok:
+            raise t.error((), f"control points beyond {limit:g} from the origin cannot be "
+                              "traced in double precision; rescale the scene (and the camera) "
+                              "to smaller numbers")
+
+
 def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> ParametricSurface:
     """One [[surface]] of a parametric family (``kind``), validated and converted."""
     path = t.path
     try:
-        pieces = FAMILIES[kind](ctx, t)
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            pieces = FAMILIES[kind](ctx, t)
     except cons.ConstructionError as exc:
         raise t.error((), str(exc)) from None
+    except (OverflowError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError):
+        # (the numbers given are finite but their construction is not in double precision)
+        raise t.error((), "building this surface overflows double precision (or divides by "
+                          "zero); rescale its coordinates or parameter ranges to smaller "
+                          "numbers") from None
     note, parametrization = "exact", None
     if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error[,
         # the exact rational parametrization])
         pieces, note, parametrization = (pieces + (None,))[:3]
+    _check_magnitude(t, pieces)
     if parametrization is None and len(pieces) == 1 and pieces[0].kind != TRIANGLE and \
             tuple(pieces[0].domain) == (0.0, 1.0, 0.0, 1.0):
         parametrization = implicit.from_tensor(pieces[0].cp)  # one Bezier patch
