@@ -134,6 +134,29 @@ def _interval_product(y, lo, hi):
 
 
 @njit(cache=True)
+def _projected(proj, m, n, s, r, basis):
+    """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r)."""
+    _basis(m, s, 1, basis[0], basis[1], basis[2])
+    _basis(n, r, 1, basis[3], basis[4], basis[5])
+    stride = n + 1
+    f1 = f2 = w = j11 = j12 = j21 = j22 = 0.0
+    for i in range(m + 1):
+        bi, dbi = basis[0, i], basis[1, i]
+        for j in range(n + 1):
+            bj, dbj = basis[3, j], basis[4, j]
+            g1, g2 = proj[0, i * stride + j], proj[1, i * stride + j]
+            bb = bi * bj
+            f1 += bb * g1
+            f2 += bb * g2
+            w += bb * proj[3, i * stride + j]
+            j11 += dbi * bj * g1
+            j21 += dbi * bj * g2
+            j12 += bi * dbj * g1
+            j22 += bi * dbj * g2
+    return f1, f2, w, j11, j12, j21, j22
+
+
+@njit(cache=True)
 def krawczyk(proj, m, n, err, basis):
     """The Krawczyk test of the projected net on its own (local) square [0, 1]^2.
 
@@ -198,36 +221,30 @@ def krawczyk(proj, m, n, err, basis):
     b_lo, b_hi = _interval_product(y22, l22, h22)
     m22 = max(abs(1.0 - (a_lo + b_lo)), abs(1.0 - (a_hi + b_hi)))
     slack = 1e-12  # the arithmetic of this test itself
-    rs = 0.5 * (m11 + m12) + (abs(y11) + abs(y12)) * err + slack
-    rr = 0.5 * (m21 + m22) + (abs(y21) + abs(y22)) * err + slack
-    if s + rs < 0.0 or s - rs > 1.0 or r + rr < 0.0 or r - rr > 1.0:
-        return -1, s, r, rs, rr
-    if 0.0 < s - rs and s + rs < 1.0 and 0.0 < r - rr and r + rr < 1.0:
-        return 1, s, r, rs, rr
+    es = (abs(y11) + abs(y12)) * err + slack
+    er = (abs(y21) + abs(y22)) * err + slack
+    # Krawczyk's iteration with J(X) kept: every zero of the cell lies in K(B) for any box
+    # B of the cell that holds them all, so B = K(B) (a little wider) n B never loses one, and
+    # a B with K(B) inside it holds exactly one
+    s0, s1, r0, r1 = 0.0, 1.0, 0.0, 1.0
+    for _ in range(8):
+        hs, hr = 0.5 * (s1 - s0), 0.5 * (r1 - r0)
+        rs = m11 * hs + m12 * hr + es
+        rr = m21 * hs + m22 * hr + er
+        if s + rs < s0 or s - rs > s1 or r + rr < r0 or r - rr > r1:
+            return -1, s, r, rs, rr
+        if s0 < s - rs and s + rs < s1 and r0 < r - rr and r + rr < r1:
+            return 1, s, r, rs, rr
+        n0, n1 = max(s - 1.125 * rs, s0), min(s + 1.125 * rs, s1)
+        q0, q1 = max(r - 1.125 * rr, r0), min(r + 1.125 * rr, r1)
+        if (n1 - n0) * (q1 - q0) > 0.5 * (s1 - s0) * (r1 - r0):
+            break  # not contracting: split or shrink the cell instead
+        s0, s1, r0, r1 = n0, n1, q0, q1
+        cs, cr = 0.5 * (s0 + s1), 0.5 * (r0 + r1)
+        f1, f2, _, _, _, _, _ = _projected(proj, m, n, cs, cr, basis)
+        s = cs - (y11 * f1 + y12 * f2)
+        r = cr - (y21 * f1 + y22 * f2)
     return 0, s, r, rs, rr
-
-
-@njit(cache=True)
-def _projected(proj, m, n, s, r, basis):
-    """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r)."""
-    _basis(m, s, 1, basis[0], basis[1], basis[2])
-    _basis(n, r, 1, basis[3], basis[4], basis[5])
-    stride = n + 1
-    f1 = f2 = w = j11 = j12 = j21 = j22 = 0.0
-    for i in range(m + 1):
-        bi, dbi = basis[0, i], basis[1, i]
-        for j in range(n + 1):
-            bj, dbj = basis[3, j], basis[4, j]
-            g1, g2 = proj[0, i * stride + j], proj[1, i * stride + j]
-            bb = bi * bj
-            f1 += bb * g1
-            f2 += bb * g2
-            w += bb * proj[3, i * stride + j]
-            j11 += dbi * bj * g1
-            j21 += dbi * bj * g2
-            j12 += bi * dbj * g1
-            j22 += bi * dbj * g2
-    return f1, f2, w, j11, j12, j21, j22
 
 
 @njit(cache=True)
@@ -303,12 +320,12 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
         visited += 1
         wa, wb = _WIDEN * (a1 - a0), _WIDEN * (b1 - b0)
         lo_a, hi_a, lo_b, hi_b = a0 - wa, a1 + wa, b0 - wb, b1 + wb
-        if depth == 0:  # the widened root net, made once per scene (patches/pack.py)
-            c = pgeo[16][start:start + count]
+        if depth == 0:  # the widened root net, made once per scene (patches/pack.py); the
+            c = pgeo[16][start:start + count]  # sub-patch's own net was not culled above
         else:
             c = extract_cell(sub_cp, start, m, n, lo_a, hi_a, lo_b, hi_b, cell)
-        if points_miss(c, 0, count, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
-            continue
+            if points_miss(c, 0, count, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
+                continue
         err, diameter = _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj)
         if diameter <= band or depth >= _DEPTH:
             # the ray passes within ``band`` of this piece of surface: its centre is the hit
@@ -342,13 +359,16 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
             if ok:
                 a = lo_a + (hi_a - lo_a) * s
                 b = lo_b + (hi_b - lo_b) * r
-                # polish on the sub-patch's own net: the cell's net carries the rounding of
-                # its extraction, which a grazing ray would turn into an error in t
-                good, pa, pb = newton(sub_cp, start, m, n, a, b, lo_a, hi_a, lo_b, hi_b, ray,
-                                      tol, basis, out)
-                if good:
-                    a, b = pa, pb
-                else:
+                # deeper cells: polish on the sub-patch's own net, since the cell's net
+                # carries the rounding of its extraction, which a grazing ray would turn into
+                # an error in t (the root's widened net was made once, to a few ulp)
+                good = False
+                if depth > 0:
+                    good, pa, pb = newton(sub_cp, start, m, n, a, b, lo_a, hi_a, lo_b, hi_b,
+                                          ray, tol, basis, out)
+                    if good:
+                        a, b = pa, pb
+                if not good:
                     evaluate(sub_cp, start, m, n, a, b, 1, basis, out)
                 # the cell's only crossing: a hit if in range, in the piece and not trimmed
                 t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best_t, scratch,
