@@ -17,7 +17,7 @@ import OpenImageIO as oiio
 
 from .. import config
 from ..errors import OutputError
-from .paths import atomic_target, check_output_path, same_file
+from .paths import check_output_path, same_file
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ _GEOMETRY_TRIANGLE = 0
 _BUFFER_INDEX, _BUFFER_VERTEX = 0, 1
 _FORMAT_UINT3, _FORMAT_FLOAT3 = 0x5003, 0x9003
 _SCENE_FLAG_ROBUST = 1 << 2  # watertight: no leaks where two box faces meet
+_BUILD_QUALITY_HIGH = 2
 #: Words of one RTCRayHit, and the hit fields read back.
 RAYHIT_WORDS = 32
 W_TFAR, W_MASK, W_ID, W_FLAGS, W_PRIM, W_GEOM, W_INST = 8, 9, 10, 11, 17, 18, 19
@@ -58,6 +59,7 @@ def _library() -> ctypes.CDLL:
                 ("rtcNewDevice", [ctypes.c_char_p], vp),
                 ("rtcNewScene", [vp], vp),
                 ("rtcSetSceneFlags", [vp, ctypes.c_int], None),
+                ("rtcSetSceneBuildQuality", [vp, ctypes.c_int], None),
                 ("rtcNewGeometry", [vp, ctypes.c_int], vp),
                 ("rtcSetSharedGeometryBuffer", [vp, ctypes.c_int, ctypes.c_uint, ctypes.c_int,
                                                 vp, ctypes.c_size_t, ctypes.c_size_t,
@@ -91,6 +93,7 @@ class EmbreeTriangles:
             raise RuntimeError("Embree could not create a device")
         self._scene = lib.rtcNewScene(self._device)
         lib.rtcSetSceneFlags(self._scene, _SCENE_FLAG_ROBUST)
+        lib.rtcSetSceneBuildQuality(self._scene, _BUILD_QUALITY_HIGH)  # (traced many times)
         geometry = lib.rtcNewGeometry(self._device, _GEOMETRY_TRIANGLE)
         lib.rtcSetSharedGeometryBuffer(geometry, _BUFFER_VERTEX, 0, _FORMAT_FLOAT3,
                                        self._vertices.ctypes.data, 0, 12, len(vertices))

@@ -35,7 +35,9 @@ from .patch_kernels import (
     _MAXD,
     _accept,
     _basis,
+    _hit_t,
     _segment_line,
+    accept_t,
     evaluate,
     newton,
     points_miss,
@@ -105,6 +107,22 @@ def _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
 
 
 @njit(cache=True)
+def _slab_miss(proj, count, err, tmin, best):
+    """Whether the projected net lies wholly on one side of one of the two ray planes, or
+    wholly before tmin or beyond best along the ray (the cheap half of points_miss)."""
+    pos1 = neg1 = pos2 = neg2 = near = far = False
+    for row in range(count):
+        f1, f2, tw, w = proj[0, row], proj[1, row], proj[2, row], proj[3, row]
+        pos1 |= f1 >= -err
+        neg1 |= f1 <= err
+        pos2 |= f2 >= -err
+        neg2 |= f2 <= err
+        near |= tw < best * w + err
+        far |= tw > tmin * w - err
+    return not (pos1 and neg1 and pos2 and neg2 and near and far)
+
+
+@njit(cache=True)
 def _net_lengths(c, m, n):
     """Longest control polygon of the net along a and along b (in space)."""
     stride = n + 1
@@ -135,7 +153,8 @@ def _interval_product(y, lo, hi):
 
 @njit(cache=True)
 def _projected(proj, m, n, s, r, basis):
-    """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r)."""
+    """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r); the
+    ray's t there is :func:`_projected_t`."""
     _basis(m, s, 1, basis[0], basis[1], basis[2])
     _basis(n, r, 1, basis[3], basis[4], basis[5])
     stride = n + 1
@@ -154,6 +173,21 @@ def _projected(proj, m, n, s, r, basis):
             j12 += bi * dbj * g1
             j22 += bi * dbj * g2
     return f1, f2, w, j11, j12, j21, j22
+
+
+@njit(cache=True)
+def _projected_t(proj, m, n, s, r, basis):
+    """t of the point at local (s, r): sum B t w / sum B w (proj rows 2 and 3)."""
+    _basis(m, s, 0, basis[0], basis[1], basis[2])
+    _basis(n, r, 0, basis[3], basis[4], basis[5])
+    stride = n + 1
+    tw = w = 0.0
+    for i in range(m + 1):
+        for j in range(n + 1):
+            bb = basis[0, i] * basis[3, j]
+            tw += bb * proj[2, i * stride + j]
+            w += bb * proj[3, i * stride + j]
+    return tw / w
 
 
 @njit(cache=True)
@@ -303,8 +337,6 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
     ray = scratch[4]
     ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
     ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
-    if points_miss(sub_cp, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
-        return np.inf, -1.0, -1.0, 0, 0  # the control net proves the ray misses it
     best_t, best_a, best_b = best, -1.0, -1.0
     in_band = 0
     stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, 1.0, 0.0, 1.0
@@ -327,6 +359,8 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
             if points_miss(c, 0, count, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):
                 continue
         err, diameter = _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj)
+        if depth == 0 and _slab_miss(proj, count, err, tmin, best_t):
+            continue  # the root's cheap cull (deeper cells had the full points_miss)
         if diameter <= band or depth >= _DEPTH:
             # the ray passes within ``band`` of this piece of surface: its centre is the hit
             am, bm = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
@@ -368,11 +402,12 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
                                           ray, tol, basis, out)
                     if good:
                         a, b = pa, pb
-                if not good:
-                    evaluate(sub_cp, start, m, n, a, b, 1, basis, out)
+                if good:
+                    t = _hit_t(out, ox, oy, oz, dx, dy, dz)
+                else:
+                    t = _projected_t(proj, m, n, s, r, basis)
                 # the cell's only crossing: a hit if in range, in the piece and not trimmed
-                t = _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best_t, scratch,
-                            out)
+                t = accept_t(pgeo, sub, a, b, t, tmin, best_t, scratch)
                 if t < best_t:
                     best_t, best_a, best_b = t, a, b
                     if any_hit:

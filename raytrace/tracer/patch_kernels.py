@@ -305,9 +305,15 @@ def trimmed_away(pgeo, surface, u, v, work):
 @njit(cache=True)
 def _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out):
     """t of a converged Newton point if it is a valid hit nearer than ``best``, else inf."""
+    return accept_t(pgeo, sub, a, b, _hit_t(out, ox, oy, oz, dx, dy, dz), tmin, best, scratch)
+
+
+@njit(cache=True)
+def accept_t(pgeo, sub, a, b, t, tmin, best, scratch):
+    """t if the crossing at sub-patch parameters (a, b) and ray parameter t is a valid hit
+    nearer than ``best`` (in range, inside its piece, not trimmed away), else inf."""
     if not _in_piece(pgeo, sub, a, b):
         return np.inf
-    t = _hit_t(out, ox, oy, oz, dx, dy, dz)
     if not (tmin < t < best):
         return np.inf
     surface = pgeo[7][pgeo[3][sub]]

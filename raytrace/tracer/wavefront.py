@@ -285,10 +285,14 @@ def curvature_ranges(arrays: SceneArrays, tracer: PatchTracer | None) -> dict:
     if tracer is None:
         return {}
     pa = tracer.patches
-    subs = np.repeat(np.arange(pa.count), 25)
+    wanted = np.isin(pa.surf_shading, (SHADE_GAUSSIAN, SHADE_MEAN))
+    if not wanted.any():
+        return {}  # no curvature map in the scene: nothing to scale (7% of a teapot render)
+    subs = np.flatnonzero(wanted[pa.piece_surface[pa.sub_piece]])
+    subs = np.repeat(subs, 25)
     g = (np.arange(5) + 0.5) / 5
-    a = np.tile(np.repeat(g, 5), pa.count)
-    b = np.tile(np.tile(g, 5), pa.count)
+    a = np.tile(np.repeat(g, 5), subs.size // 25)
+    b = np.tile(np.tile(g, 5), subs.size // 25)
     from . import patch_kernels as pk
 
     curv = np.zeros((subs.size, 2))
@@ -304,7 +308,7 @@ def curvature_ranges(arrays: SceneArrays, tracer: PatchTracer | None) -> dict:
     return out
 
 
-def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block: int = 16,
+def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block: int | None = None,
                      threads: int | None = None):
     """Render a scene that has patches; returns (planes dict, compile seconds, render
     seconds, extra metadata). ``threads``: the patch walk's threads (default: up to 2)."""
@@ -320,6 +324,10 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     with watch:
         ranges = curvature_ranges(arrays, tracer)
         with progress_bar(h, progress) as advance:
+            # blocks of about 32,768 pixels: few enough Python rounds, and Ctrl-C and the
+            # progress bar answer between blocks
+            if rows_per_block is None:
+                rows_per_block = max(1, min(h, 32768 // max(w, 1)))
             for row0 in range(0, h, rows_per_block):
                 nrows = min(rows_per_block, h - row0)
                 npix = nrows * w
