@@ -2,8 +2,10 @@
 
     python benchmarks/bench_patches.py [--width 640 --height 480 --repeat 3]
 
-(a) raytrace: the teapot scene (32 bicubic patches, two point lights with shadows), 1 sample
-    per pixel, median render time after compilation, camera rays per second;
+(a) raytrace: the teapot (32 bicubic patches, two point lights with shadows) framed as a
+    POV-Ray user would (benchmarks/scenes/teapot_pov_framing.toml: the pot fills about half of
+    the frame) and with the README's camera (scenes/teapot.toml), each at the given size and
+    twice it, 1 sample per pixel, median render time after compilation;
 (b) embreex alone: the same camera rays against a dense tessellation of the same patches
     (64 x 64 quads per patch, 262,144 triangles), closest hit only: the hardware's reference;
 (c) POV-Ray 3.7 ``bicubic_patch`` (type 1, u_steps = v_steps = 4: 512 flat triangles per
@@ -31,6 +33,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 TEAPOT = os.path.join(ROOT, "scenes", "teapot.toml")
+#: The teapot as a POV-Ray user frames it (scaled to ~3.3 units, camera 6 away, 40 degrees wide).
+POV_FRAMING = os.path.join(HERE, "scenes", "teapot_pov_framing.toml")
 
 
 def teapot_data():
@@ -137,34 +141,32 @@ def main() -> None:
     import raytrace
     from raytrace.scene.parse import parse_scene_text
 
-    w, h = args.width, args.height
-    scene = raytrace.load_scene(TEAPOT)
-    arrays = raytrace.prepare(scene, w, h, 1)
-    first = raytrace.tracer.pipeline.render_arrays(arrays)  # compiles
-    times = [raytrace.tracer.pipeline.render_arrays(arrays).render_seconds
-             for _ in range(args.repeat)]
-    ours = statistics.median(times)
-    emb, ntris = embree_alone(scene, w, h, args.repeat)
-    pov = None
-    if shutil.which("povray") and not args.no_povray:
-        pov = statistics.median(povray_trace_seconds(scene_to_pov(scene, w, h), w, h)[0]
-                                for _ in range(args.repeat))
-    rays = w * h
     print(f"{datetime.date.today()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}, raytrace "
-          f"{raytrace.__version__}; teapot {w}x{h}, 1 sample per pixel, median of "
-          f"{args.repeat}; first render (compile + render) "
-          f"{first.compile_seconds + first.render_seconds:.1f} s")
+          f"{raytrace.__version__}; 1 sample per pixel, medians of {args.repeat} renders, "
+          "raytrace and POV-Ray alternating")
     print()
-    print("| tracer | what it traces | seconds | camera Mrays/s | time / raytrace |")
-    print("| --- | --- | --- | --- | --- |")
-    print(f"| raytrace | 32 exact bicubic patches, shading, 2 shadow lights | {ours:.3f} | "
-          f"{rays / ours / 1e6:.2f} | 1.00 |")
-    print(f"| embreex alone | {ntris:,} flat triangles, closest hit only, no shading | "
-          f"{emb:.3f} | {rays / emb / 1e6:.2f} | {emb / ours:.3f} |")
-    if pov is not None:
-        print(f"| POV-Ray 3.7 bicubic_patch | 512 flat triangles per patch, shading, shadows | "
-              f"{pov:.3f} | {rays / pov / 1e6:.2f} | {pov / ours:.2f} |")
+    print("| scene | size | raytrace render s | POV-Ray trace s | POV-Ray / raytrace | "
+          "embreex alone s | first render s |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    w, h = args.width, args.height
+    for label, path in (("teapot, POV-Ray's framing", POV_FRAMING), ("teapot, README camera",
+                                                                      TEAPOT)):
+        for sw, sh in ((w, h), (2 * w, 2 * h)):
+            scene = raytrace.load_scene(path)
+            arrays = raytrace.prepare(scene, sw, sh, 1)
+            first = raytrace.tracer.pipeline.render_arrays(arrays)  # compiles or loads
+            ours, pov = [], []
+            for _ in range(args.repeat):
+                ours.append(raytrace.tracer.pipeline.render_arrays(arrays).render_seconds)
+                if shutil.which("povray") and not args.no_povray:
+                    pov.append(povray_trace_seconds(scene_to_pov(scene, sw, sh), sw, sh)[0])
+            o = statistics.median(ours)
+            p = statistics.median(pov) if pov else None
+            emb, _ = embree_alone(scene, sw, sh, args.repeat)
+            ratio = f"{p / o:.2f}" if p else "-"
+            print(f"| {label} | {sw}x{sh} | {o:.3f} | {p if p else '-'} | {ratio} | "
+                  f"{emb:.3f} | {first.compile_seconds + first.render_seconds:.1f} |")
     if args.no_scaling:
         return
     print()
@@ -179,7 +181,7 @@ def main() -> None:
                               for _ in range(max(1, args.repeat - 1)))
         count = len(sc.surfaces[0].pieces)
         print(f"| {count} | {arr.patches.count:,} | {build:.2f} | {r:.3f} | "
-              f"{rays / r / 1e6:.2f} |")
+              f"{w * h / r / 1e6:.2f} |")
 
 
 if __name__ == "__main__":

@@ -49,7 +49,7 @@ BAD = {
     "trim self-intersecting": (f'type = "bezier"\ncontrol_points = {NET}\ntrim = {{ outer = '
                                '{ type = "polygon", points = [[0.1, 0.1], [0.9, 0.9], '
                                '[0.9, 0.1], [0.1, 0.9]] } }', "surface[0].trim.outer",
-                               "crosses itself"),
+                               "crosses or touches itself"),
     "degenerate curve": ('type = "ruled"\ncurves = [{ type = "line", points = [[0, 0, 0], '
                          f'[0, 0, 0]] }}, {LINE}]', "surface[0].curves[0].points",
                          "degenerate"),

@@ -13,6 +13,7 @@ from .. import config
 from ..algebra import ExpressionError, parse_polynomial
 from ..algebra import implicitize as implicit
 from ..algebra.numeric import parse_function
+from ..geometry.predicates import polygon_is_simple
 from ..patches import constructions as cons
 from ..patches import curves as cv
 from ..patches import nurbs as nb
@@ -708,44 +709,12 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
     if poly is None:
         poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
                                for c in curves])
-    if _self_intersects(poly):
-        raise ctx.error(path, "the trim loop crosses itself; split it into simple loops")
+    # exact orientation predicates (geometry/predicates.py): every simple polygon is accepted
+    # and every crossing or touching one refused; a curved loop is judged by 64 points a curve
+    if not polygon_is_simple(poly):
+        raise ctx.error(path, "the trim loop crosses or touches itself (or repeats a point); "
+                              "split it into simple loops")
     return [np.stack([s[:, 0], s[:, 1], s[:, 3]], axis=1) for s in segs]
-
-
-def _self_intersects(poly: np.ndarray) -> bool:
-    """Whether the closed polyline crosses itself (non-adjacent edges meeting)."""
-    a = poly
-    b = np.roll(poly, -1, axis=0)
-    n = len(a)
-
-    def orient(p, q, r):
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
-                       - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
-
-    for i in range(n):
-        j = np.arange(i + 2, n)
-        if i == 0:
-            j = j[j != n - 1]
-        if not j.size:
-            continue
-        o1 = orient(a[i], b[i], a[j])
-        o2 = orient(a[i], b[i], b[j])
-        o3 = orient(a[j], b[j], a[i][None])
-        o4 = orient(a[j], b[j], b[i][None])
-        collinear = (o1 == 0) & (o2 == 0)
-        cross = (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~collinear
-        if np.any(cross):
-            return True
-        if np.any(collinear):  # overlapping collinear pieces also cross
-            k = j[collinear]
-            axis = 0 if abs(b[i][0] - a[i][0]) >= abs(b[i][1] - a[i][1]) else 1
-            lo_i, hi_i = sorted((a[i][axis], b[i][axis]))
-            lo_k = np.minimum(a[k][:, axis], b[k][:, axis])
-            hi_k = np.maximum(a[k][:, axis], b[k][:, axis])
-            if np.any((lo_k < hi_i) & (hi_k > lo_i)):
-                return True
-    return False
 
 
 def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:

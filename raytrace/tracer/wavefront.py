@@ -42,7 +42,8 @@ from .patch_walk import PatchTracer
 from .pipeline import progress_bar
 
 #: Extra channels of renders with patches.
-PATCH_CHANNELS = ("uv.U", "uv.V", "id.patch", "curv.K", "curv.H", "diag.undecided")
+PATCH_CHANNELS = ("uv.U", "uv.V", "id.patch", "curv.K", "curv.H", "diag.undecided",
+                  "diag.band")
 
 ZEBRA_STRIPES = 12  # light/dark pairs over the half-circle of reflection directions
 ISOPHOTE_BANDS = 10  # bands of equal brightness n . v
@@ -63,6 +64,7 @@ class HitBatch:
         self.patch = np.full(n, -1, dtype=np.int64)
         self.curvature = np.zeros((n, 2))
         self.undecided = np.zeros(n)
+        self.in_band = np.zeros(n)  # patch hits decided in the band (tracer/patch_cells.py)
         self.resolved = np.zeros(n)  # algebraic hits re-solved exactly (tracer/exact.py)
         self.psurf = np.full(n, -1, dtype=np.int64)  # index among the patch surfaces
 
@@ -106,6 +108,7 @@ def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, direc
         out.patch[won] = patch[won]
         out.curvature[won] = curvature[won]
         out.undecided = hits.undecided.astype(np.float64)
+        out.in_band = ((hits.in_band > 0) & won).astype(np.float64)
         out.psurf[won] = ps
     return out
 
@@ -357,6 +360,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
                 put("curv.K", np.where(centre.patch >= 0, centre.curvature[:, 0], 0.0))
                 put("curv.H", np.where(centre.patch >= 0, centre.curvature[:, 1], 0.0))
                 put("diag.undecided", centre.undecided)
+                put("diag.band", centre.in_band)
                 if extra:
                     sh = closest_hits(arrays, tracer, o[npix:], d[npix:], tmin[npix:], tmax[npix:],
                                       False)
