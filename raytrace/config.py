@@ -66,6 +66,12 @@ IMAGE_BYTES_PER_PIXEL = 176
 #: value at s = 0, 1/2, 1 is ill-conditioned for a Sturm sequence: its interval is halved.
 SUBDIVIDE_CONDITION = 1e3
 
+#: A composed ray polynomial whose coefficients' rounding-error bound (the composition run on
+#: |c|, |o|, |d| times its count of rounding steps: tracer/roots.py) exceeds this many ulps of
+#: their norm lost too much to cancellation for a Sturm sequence (dense polynomials with huge
+#: coefficients): its interval is halved like an ill-conditioned one, and doubted at the end.
+COMPOSE_LOSS_ULPS = 1e6
+
 #: At most this many halvings of one ray interval (2^depth pieces at the very most).
 MAX_SUBDIVISION_DEPTH = 12
 

@@ -19,6 +19,18 @@ def q(x) -> flint.fmpq:
     return flint.fmpq(f.numerator, f.denominator)
 
 
+def ray_polynomial_fast(poly, origin, direction) -> flint.fmpq_poly:
+    """:func:`ray_polynomial` by FLINT's own multivariate composition (C: 5x faster on a dense
+    degree-40 surface of 12341 terms, 0.13 s a ray)."""
+    ctx = flint.fmpq_mpoly_ctx.get(("t",))
+    (t,) = ctx.gens()
+    G = poly.compose(*[q(origin[a]) + q(direction[a]) * t for a in range(3)], ctx=ctx)
+    coeffs = [flint.fmpq(0)] * (G.total_degree() + 1 if not G.is_zero() else 1)
+    for (e,), c in zip(G.monoms(), G.coeffs()):
+        coeffs[e] = c
+    return flint.fmpq_poly(coeffs)
+
+
 def ray_polynomial(poly, origin, direction) -> flint.fmpq_poly:
     """F(t) = poly(origin + t direction), exactly (poly is an fmpq_mpoly in x, y, z)."""
     X = flint.fmpq_poly([q(origin[0]), q(direction[0])])
@@ -81,6 +93,74 @@ def exact_real_roots(F: flint.fmpq_poly, lo, hi, bits: int = 80) -> list[float]:
 
     isolate(lo, _changes(seq, lo), hi, _changes(seq, hi))
     return roots
+
+
+def _variations(p: flint.fmpz_poly) -> int:
+    signs = [_sign(c) for c in p.coeffs() if c != 0]
+    return sum(1 for u, v in zip(signs, signs[1:]) if u != v)
+
+
+def descartes_real_roots(F: flint.fmpq_poly, lo, hi, bits: int = 80) -> list[float]:
+    """Distinct real roots of F in (lo, hi], as :func:`exact_real_roots` finds them, isolated
+    instead by Descartes' rule of signs on dyadic subintervals (Vincent-Collins-Akritas
+    bisection by exact integer Taylor shifts): as exact, and fast where an exact Sturm
+    sequence takes seconds (degree 25-40 with 1400-bit coefficients: its remainders grow)."""
+    if F.degree() < 1:
+        return []
+    lo, hi = q(lo), q(hi)
+    sq = F / F.gcd(F.derivative())
+    n = sq.degree()
+    if n < 1:
+        return []
+    width = hi - lo
+    one_plus_x = flint.fmpz_poly([1, 1])
+    found: list = []  # isolating intervals (a, b) as fractions of [lo, hi]; b None: a root
+    stack = [(sq(flint.fmpq_poly([lo, width])).numer(), 0, 0)]  # P on [c/2^k, (c+1)/2^k]
+    while stack:
+        P, c, k = stack.pop()
+        coeffs = [int(v) for v in P.coeffs()]
+        coeffs += [0] * (n + 1 - len(coeffs))
+        v = _variations(flint.fmpz_poly(coeffs[::-1])(one_plus_x))  # (1+x)^n P(1/(1+x))
+        if v == 0:
+            continue
+        if v == 1:
+            found.append((flint.fmpq(c, 2**k), flint.fmpq(c + 1, 2**k)))
+            continue
+        left = flint.fmpz_poly([coeffs[i] * 2**(n - i) for i in range(n + 1)])  # 2^n P(y/2)
+        right = left(one_plus_x)  # 2^n P((y + 1) / 2)
+        if right(0) == 0:  # a root exactly at the midpoint
+            found.append((flint.fmpq(2 * c + 1, 2**(k + 1)), None))
+        stack.append((right, 2 * c + 1, k + 1))
+        stack.append((left, 2 * c, k + 1))
+    roots = []
+    for a, b in found:
+        if b is None:
+            m = lo + a * width
+            roots.append(float(Fraction(int(m.p), int(m.q))))
+        else:
+            roots.append(_refine_open(sq, lo + a * width, lo + b * width, bits))
+    if sq(hi) == 0:
+        roots.append(float(Fraction(int(hi.p), int(hi.q))))
+    return sorted(roots)
+
+
+def _refine_open(sq, a, b, bits) -> float:
+    """Bisect (a, b), which holds one simple root of sq (a and b may be other roots)."""
+    d = sq.derivative()
+    sa = _sign(sq(a)) or _sign(d(a))  # the sign just right of a
+    for _ in range(bits + 64):
+        m = (a + b) / 2
+        sm = _sign(sq(m))
+        if sm == 0:
+            return float(Fraction(int(m.p), int(m.q)))
+        if sm == sa:
+            a = m
+        else:
+            b = m
+        if b - a < abs(b) * flint.fmpq(1, 2**bits) + flint.fmpq(1, 2**1000):
+            break
+    m = (a + b) / 2
+    return float(Fraction(int(m.p), int(m.q)))
 
 
 def _refine(sq, a, b, bits) -> float:

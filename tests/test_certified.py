@@ -19,7 +19,8 @@ import pytest
 
 import raytrace
 from conftest import scene_text
-from naive import exact_real_roots, q, ray_polynomial, singular_points
+from naive import (descartes_real_roots, exact_real_roots, q, ray_polynomial,
+                   ray_polynomial_fast, singular_points)
 from raytrace.scene.parse import parse_scene_text
 
 PHI2 = "2.6180339887498948482"
@@ -125,6 +126,160 @@ def test_every_hit_certified(name):
           f"{int(hits.resolved.sum())} rays re-solved exactly by the tracer")
     assert not wrong, wrong[:5]
     assert not band_wrong, band_wrong[:5]
+
+
+def _linear(rng, norm=0.433, offset=0.25):
+    """A linear form a.x + b with a random direction, |a| = norm: its powers expand into
+    every monomial, with binomial coefficients up to 1e18 that cancel along a ray."""
+    a = rng.normal(size=3)
+    a *= norm / np.linalg.norm(a)
+    return f"({a[0]:.4f}*x + {a[1]:.4f}*y + {a[2]:.4f}*z + {offset})"
+
+
+def _products(rng, planes, quadrics):
+    """Non-parallel planes through the box times ellipsoids, lowered by 1e-3 (irreducible,
+    dense: every monomial up to the degree)."""
+    parts = []
+    for _ in range(planes):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        parts.append(f"({n[0]:.4f}*x + {n[1]:.4f}*y + {n[2]:.4f}*z + {rng.uniform(-1, 1):.4f})")
+    for _ in range(quadrics):
+        c = rng.uniform(-1, 1, 3)
+        w = rng.uniform(0.5, 2.0, 3)
+        parts.append(f"({w[0]:.3f}*(x - {c[0]:.3f})^2 + {w[1]:.3f}*(y - {c[1]:.3f})^2 + "
+                     f"{w[2]:.3f}*(z - {c[2]:.3f})^2 - 0.3)")
+    return " * ".join(parts) + " - 1e-3"
+
+
+def _random_dense(rng, degree):
+    """Every monomial up to ``degree`` with a coefficient N(0, 1) x 10^U(-9, 0) (spanning
+    nine orders of magnitude), as a coefficient table."""
+    rows = []
+    for i in range(degree + 1):
+        for j in range(degree + 1 - i):
+            for k in range(degree + 1 - i - j):
+                c = rng.normal() * 10.0 ** rng.uniform(-9, 0)
+                rows.append(f'["{c:.6e}", {i}, {j}, {k}]')
+    return "coefficients = [" + ", ".join(rows) + "]"
+
+
+def _dense_surfaces():
+    rng = np.random.default_rng(1340)
+    out = {"issue 13: (x/4+y/4+z/4+1/4)^40 + r^2 - 1": (
+        'equation = "(x/4+y/4+z/4+1/4)^40 + x^2 + y^2 + z^2 - 1"', 2.0, 40)}
+    for n in (10, 20, 30, 40):
+        out[f"power {n} of a linear form + sphere"] = (
+            f'equation = "{_linear(rng)}^{n} + x^2 + y^2 + z^2 - 1"', 2.0, 40 if n > 20 else 80)
+    out["difference of two 40th powers + sphere"] = (
+        f'equation = "{_linear(rng)}^40 - {_linear(rng)}^40 + x^2 + y^2 + z^2 - 1"', 2.0, 30)
+    out["power 25 times a quadric, minus a power 12"] = (
+        f'equation = "{_linear(rng, 0.3)}^25 * (x^2 + 2*y^2 - z^2 - 0.5) - '
+        f'{_linear(rng, 0.8)}^12"', 1.5, 40)
+    out["8 planes x 3 ellipsoids - 1e-3 (degree 14)"] = (
+        f'equation = "{_products(rng, 8, 3)}"', 1.5, 80)
+    out["12 planes x 4 ellipsoids - 1e-3 (degree 20)"] = (
+        f'equation = "{_products(rng, 12, 4)}"', 1.5, 60)
+    for n, count in ((10, 80), (25, 40), (40, 25)):
+        out[f"random dense degree {n}"] = (_random_dense(rng, n), 1.0, count)
+    return out
+
+
+DENSE = _dense_surfaces()
+
+
+def check_rays(arrays, factors, o, d, size, hits, compose=ray_polynomial,
+               isolate=exact_real_roots):
+    """(wrong, in the band, implausible in the band, certified hits, exact hit points) of
+    ``hits`` against exact roots in the box of half size ``size``."""
+    wrong, band, hit_count, band_wrong, points = [], 0, 0, [], []
+    for i in range(len(o)):
+        t0, t1 = box_interval(o[i], d[i], size)
+        if not t0 < t1:
+            if hits.hit[i]:
+                wrong.append((i, float(hits.t[i]), np.inf))
+            continue
+        polys = [compose(f, o[i], d[i]) for f in factors]
+        firsts = [isolate(F, t0, t1) for F in polys]
+        t_exact = min((r[0] for r in firsts if r), default=np.inf)
+        if undecidable(polys, t0, t1, t_exact):
+            band += 1
+            if not plausible_in_band(polys, t0, t1, hits.hit[i], hits.t[i]):
+                band_wrong.append((i, float(hits.t[i]), t_exact))
+            continue
+        hit_count += np.isfinite(t_exact)
+        if np.isfinite(t_exact):
+            points.append(o[i] + t_exact * d[i])
+        if np.isfinite(t_exact) != hits.hit[i] or (
+                np.isfinite(t_exact) and abs(hits.t[i] - t_exact) > 1e-9 * size):
+            wrong.append((i, float(hits.t[i]), t_exact))
+    return wrong, band, band_wrong, hit_count, points
+
+
+@pytest.mark.parametrize("name", list(DENSE))
+def test_dense_hits_certified(name):
+    """Dense polynomials up to degree 40 (thousands of terms, coefficients to 1e18 that
+    cancel along every ray): the composed ray polynomial's error bound, not its rounding,
+    decides the Bernstein filter, and pieces where it swamps the coefficients are halved or
+    doubted (tracer/roots.py). No wrong hit or miss, t to 1e-9 of the size, outside the band.
+    Two thirds of the rays go to random points of the box; the rest at (and within 1e-12 ..
+    1e-3 of the size of) surface points the reference found on the first ones."""
+    table, size, count = DENSE[name]
+    clip = f"{{ box = [[-{size!r}, -{size!r}, -{size!r}], [{size!r}, {size!r}, {size!r}]] }}"
+    scene = parse_scene_text(scene_text(f"[[surface]]\n{table}\nclip = {clip}"))
+    arrays = raytrace.prepare(scene)
+    factors = [f for f, _ in arrays.factorizations[0].factors]
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    first = count - count // 3
+    o, d = rays(rng, size, [], first)
+    hits = raytrace.intersect(arrays, o, d, 0.0, 10 * size)
+    wrong, band, band_wrong, hit_count, points = check_rays(
+        arrays, factors, o, d, size, hits, ray_polynomial_fast, descartes_real_roots)
+    if points:
+        targets = np.array([points[k % len(points)] for k in range(count - first)])
+        jitter = size * 10.0 ** rng.uniform(-12, -3, size=(len(targets), 1))
+        targets += jitter * rng.normal(size=targets.shape)
+        targets[::3] = [points[k % len(points)] for k in range(0, len(targets), 3)]
+        u = rng.normal(size=targets.shape)
+        o2 = 3 * size * u / np.linalg.norm(u, axis=1, keepdims=True)
+        d2 = targets - o2
+        d2 /= np.linalg.norm(d2, axis=1, keepdims=True)
+        hits2 = raytrace.intersect(arrays, o2, d2, 0.0, 10 * size)
+        more = check_rays(arrays, factors, o2, d2, size, hits2, ray_polynomial_fast,
+                          descartes_real_roots)
+        wrong += more[0]
+        band += more[1]
+        band_wrong += more[2]
+        hit_count += more[3]
+    print(f"{name}: degree {factors[0].total_degree()}, {len(list(factors[0].terms()))} terms, "
+          f"{count} rays, {hit_count} certified hits, {band} in the band "
+          f"({len(band_wrong)} implausible), {len(wrong)} wrong; "
+          f"{int(hits.resolved.sum())} re-solved exactly")
+    assert hit_count >= count // 4, "too few hits to judge"
+    assert not wrong, wrong[:5]
+    assert not band_wrong, band_wrong[:5]
+
+
+def test_references_agree():
+    """The dense test's references against the others: Descartes isolation against the exact
+    Sturm sequence (simple, double, dyadic and end roots, complex pairs), FLINT's composition
+    against the plain one."""
+    rng = np.random.default_rng(13)
+    for trial in range(120):
+        roots = list(rng.uniform(-1, 2, size=rng.integers(1, 10)))
+        roots += [roots[0]] if trial % 3 == 0 else []
+        roots += [0.5, 1.0] if trial % 5 == 0 else []
+        F = flint.fmpq_poly([1])
+        for r in roots:
+            F *= flint.fmpq_poly([-q(r), 1])
+        if trial % 2:
+            F *= flint.fmpq_poly([1, 0, 1])
+        assert descartes_real_roots(F, 0.0, 1.0) == exact_real_roots(F, 0.0, 1.0), roots
+    f = raytrace.prepare(parse_scene_text(scene_text(
+        '[[surface]]\nequation = "(x/3 - y/5 + z/7 + 1/4)^9 + x*y*z - 2"'))
+        ).factorizations[0].factors[0][0]
+    o, d = rng.normal(size=3), rng.normal(size=3)
+    assert ray_polynomial_fast(f, o, d) == ray_polynomial(f, o, d)
 
 
 def plausible_in_band(polys, t0, t1, hit, t):

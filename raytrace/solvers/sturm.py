@@ -77,6 +77,34 @@ def certainly_no_root(g, n):
 
 
 @njit(cache=True, inline="always")
+def bernstein_margin(g, n):
+    """How far every Bernstein coefficient of g on [0, 1] stays from zero beyond its rounding
+    error, when all have one sign: min |b_k| - tol (> 0); else -1.0.
+
+    :func:`certainly_no_root` with the margin kept: the caller compares it with the error
+    bound of g's own coefficients (tracer/roots.py: the composition's), so that a polynomial
+    computed with cancellation is culled only where the proof holds for the exact one."""
+    size = 0.0
+    for i in range(n + 1):
+        size += abs(g[i])
+    tol = 4.0 * (n + 1) * _EPS * size
+    sign = 0.0
+    least = np.inf
+    for k in range(n + 1):
+        b = 0.0  # b_k = sum_i C(k, i) / C(n, i) g_i
+        for i in range(k + 1):
+            b += _BINOMIAL[k, i] / _BINOMIAL[n, i] * g[i]
+        if abs(b) <= tol:
+            return -1.0
+        if sign == 0.0:
+            sign = b
+        elif (b > 0.0) != (sign > 0.0):
+            return -1.0
+        least = min(least, abs(b))
+    return least - tol
+
+
+@njit(cache=True, inline="always")
 def _horner(p, n, s):
     v = p[n]
     for i in range(n - 1, -1, -1):

@@ -47,7 +47,7 @@ from ..layout import (
 )
 from .borrow import borrowed, keep_alive
 from .region import cap_normal, region_hit_if_any
-from .roots import new_trace_scratch, ray_root
+from .roots import abs_by_degree, new_trace_scratch, ray_root
 
 
 def geometry_tuple(a):
@@ -62,7 +62,7 @@ def geometry_tuple(a):
             a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
             a.light_kind, a.light_data, a.poly_color, a.surf_kind, *region, a.bvh_lo, a.bvh_hi,
             a.bvh_child, a.bvh_start, a.bvh_count, a.bvh_items, a.surf_box_lo, a.surf_box_hi,
-            a.unbounded, np.abs(a.coefs))
+            a.unbounded, np.abs(a.coefs), abs_by_degree(a))
 
 
 @njit(cache=True, inline='always')
@@ -121,7 +121,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_t, best_p, best_piece = t, p, piece
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            t, count, piece, doubt = ray_root(exps, coefs, geo[29], poly_start[p],
+            t, count, piece, doubt = ray_root(exps, coefs, geo[29], geo[30][p], poly_start[p],
                                               poly_start[p + 1], ox, oy, oz, dx, dy, dz, t0, t1,
                                               scratch, count_all, False)
             nroots += count
@@ -157,8 +157,9 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
                 return True
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            t, _, _, _ = ray_root(exps, coefs, geo[29], poly_start[p], poly_start[p + 1], ox,
-                                  oy, oz, dx, dy, dz, t0, t1, scratch, False, True)
+            t, _, _, _ = ray_root(exps, coefs, geo[29], geo[30][p], poly_start[p],
+                                  poly_start[p + 1], ox, oy, oz, dx, dy, dz, t0, t1, scratch,
+                                  False, True)
             if t < np.inf:
                 return True
     return False

@@ -82,8 +82,9 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
         fstart[k] = pos
         p = p0 + k
         if pos < events.shape[0]:  # (the builder bounds the total degree: always true)
-            stored, doubt = ray_roots(exps, coefs, poly_start[p], poly_start[p + 1], ox, oy, oz,
-                                      dx, dy, dz, t0, t1, scratch, events[pos:])
+            stored, doubt = ray_roots(exps, coefs, geo[29], geo[30][p], poly_start[p],
+                                      poly_start[p + 1], ox, oy, oz, dx, dy, dz, t0, t1,
+                                      scratch, events[pos:])
             pos += stored
             doubt_from = min(doubt_from, doubt)
     fstart[nf] = pos

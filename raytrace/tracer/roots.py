@@ -14,7 +14,7 @@ from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.implicit import compose, new_compose_scratch, new_power_scratch
 from ..solvers.certify import certify_first_root, new_certify_scratch
-from ..solvers.sturm import all_roots, certainly_no_root, first_root, has_root, new_scratch
+from ..solvers.sturm import all_roots, bernstein_margin, first_root, has_root, new_scratch
 
 #: room for the roots of one region along one ray (all its factors together)
 MAX_REGION_ROOTS = config.MAX_REGION_ROOTS
@@ -23,6 +23,7 @@ MAX_REGION_LEAVES = config.MAX_REGION_LEAVES
 
 _MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
 _CONDITION = config.SUBDIVIDE_CONDITION
+_LOSS = config.COMPOSE_LOSS_ULPS
 _EPS = np.finfo(np.float64).eps
 
 
@@ -67,6 +68,85 @@ def _certified(exps, abs_coefs, start, end, g, n, root, scratch):
     return certify_first_root(g, bound, n, root, scratch[23], scratch[24])
 
 
+def abs_by_degree(arrays) -> np.ndarray:
+    """(polys, MAX_DEGREE + 1): each traced polynomial's sum of |c| over its terms of each
+    total degree (for :func:`_abs_sum_bound`; built once per scene, geometry_tuple)."""
+    table = np.zeros((arrays.poly_start.shape[0] - 1, config.MAX_DEGREE + 1))
+    for p in range(table.shape[0]):
+        lo, hi = arrays.poly_start[p], arrays.poly_start[p + 1]
+        np.add.at(table[p], arrays.exps[lo:hi].sum(axis=1), np.abs(arrays.coefs[lo:hi]))
+    return table
+
+
+@njit(cache=True, inline='always')
+def _abs_sum_bound(abs_degree, n, o2, d2):
+    """An upper bound on F(|o2| + |d2|), F = f with every coefficient |c| (the sum of the
+    coefficients of the composition run on |c|, |o|, |d|): sum_k A_k u^k with A_k the
+    |coefficients| of total degree k summed and u the largest |o2_a| + |d2_a|. O(degree)."""
+    u = max(abs(o2[0]) + abs(d2[0]), abs(o2[1]) + abs(d2[1]), abs(o2[2]) + abs(d2[2]))
+    v = 0.0
+    for k in range(n, -1, -1):
+        v = v * u + abs_degree[k]
+    return v
+
+
+@njit(cache=True)
+def _abs_value(exps, abs_coefs, start, end, o2, d2, powers):
+    """F(|o2| + |d2|) itself, by power tables (O(terms)): the sum of the coefficients of the
+    composition on |c|, |o|, |d|, each an upper bound of a coefficient's rounding error once
+    multiplied by the count of rounding steps."""
+    x = abs(o2[0]) + abs(d2[0])
+    y = abs(o2[1]) + abs(d2[1])
+    z = abs(o2[2]) + abs(d2[2])
+    top = 0
+    for t in range(start, end):
+        top = max(top, exps[t, 0], exps[t, 1], exps[t, 2])
+    px, py, pz = powers[0], powers[1], powers[2]
+    px[0], py[0], pz[0] = 1.0, 1.0, 1.0
+    for i in range(1, top + 1):
+        px[i] = px[i - 1] * x
+        py[i] = py[i - 1] * y
+        pz[i] = pz[i - 1] * z
+    total = 0.0
+    for t in range(start, end):
+        total += abs_coefs[t] * px[exps[t, 0]] * py[exps[t, 1]] * pz[exps[t, 2]]
+    return total
+
+
+@njit(cache=True, inline='always')
+def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers):
+    """The Bernstein filter with the composition's own error, and its loss of precision.
+
+    Returns (no root, lossy). g was composed in floating point from f: each coefficient is
+    off from the exact one (of the rounded ray and the rounded f) by at most ``steps`` x eps
+    x the same coefficient composed on |c|, |o|, |d| (see _certified); summed, at most
+    err = steps x eps x F(|o2| + |d2|), a bound on |g(s) - G(s)| on [0, 1] and on every
+    Bernstein coefficient's error. So the piece has no root when every Bernstein coefficient
+    keeps one sign by more than err (beyond its conversion's rounding). Dense polynomials
+    with huge coefficients cancel: x^40-type sums of thousands of terms on a long piece leave
+    g's coefficients 1e18 times smaller than err, and the plain filter (rounding of the
+    conversion only) culled pieces with roots. ``lossy``: err is more than COMPOSE_LOSS_ULPS
+    ulps of g's coefficient norm, so g is not accurate enough for a Sturm sequence (the
+    caller halves the piece, where the cancellation is smaller, or doubts it).
+
+    The O(degree) bound by total degree decides most pieces; F itself (O(terms)) is
+    evaluated only where that bound is not enough."""
+    margin = bernstein_margin(g, n)
+    steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
+    err = steps * _abs_sum_bound(abs_degree, n, o2, d2)
+    if margin > err:
+        return True, False
+    size = 0.0
+    for i in range(n + 1):
+        size += abs(g[i])
+    if margin <= 0.0 and err <= _LOSS * _EPS * size:
+        return False, False
+    err = steps * _abs_value(exps, abs_coefs, start, end, o2, d2, powers)
+    if margin > err:
+        return True, False
+    return False, err > _LOSS * _EPS * size
+
+
 @njit(cache=True)
 def _ill_conditioned(g, n):
     """Whether g's coefficients dwarf its values on [0, 1] (its Sturm sequence would be
@@ -85,8 +165,8 @@ def _ill_conditioned(g, n):
 
 
 @njit(cache=True, inline='always')
-def ray_root(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch,
-             count_all, any_root):
+def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
+             scratch, count_all, any_root):
     """The first root of one polynomial on the ray in (t0, t1].
 
     The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
@@ -121,9 +201,11 @@ def ray_root(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
         o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
-        if certainly_no_root(g, n):
+        none, lossy = _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2,
+                              scratch[16])
+        if none:
             continue
-        ill = n > 2 and _ill_conditioned(g, n)
+        ill = lossy or (n > 2 and _ill_conditioned(g, n))
         split = ill and level < _MAX_DEPTH
         if not split and any_root:
             if has_root(g, n, seq, degs):
@@ -141,7 +223,7 @@ def ray_root(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
             split = odd and level < _MAX_DEPTH
             near = degs[degs.shape[0] - 1] == 1  # (see sturm.build_sturm)
             if (not split and best == np.inf and not doubt
-                    and (ill or odd or near or (c > 0 and not simple))):
+                    and (ill or odd or near or not simple)):
                 doubt = not _certified(exps, abs_coefs, start, end, g, n, root, scratch)
         if split:
             mid = a + 0.5 * span
@@ -159,7 +241,8 @@ def ray_root(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
 
 
 @njit(cache=True)
-def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, out):
+def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
+              scratch, out):
     """Every distinct root of one polynomial on the ray in (t0, t1], ascending, into ``out``
     (as many as fit); returns (how many were stored, where the first piece double precision
     could not decide begins, or inf: see :func:`ray_root`'s ``doubt``). Solved as
@@ -179,9 +262,11 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
         o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
-        if certainly_no_root(g, n):
+        none, lossy = _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2,
+                              scratch[16])
+        if none:
             continue
-        ill = n > 2 and _ill_conditioned(g, n)
+        ill = lossy or (n > 2 and _ill_conditioned(g, n))
         split = ill and level < _MAX_DEPTH
         if not split:
             found, c, simple = all_roots(g, n, seq, degs, piece_roots)
@@ -192,7 +277,7 @@ def ray_roots(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t0, t1, scratch, 
                    and ((g[0] > 0.0) != (g1 > 0.0)) != (c % 2 == 1))
             split = odd and level < _MAX_DEPTH
             near = degs[degs.shape[0] - 1] == 1
-            if not split and (ill or odd or near or (c > 0 and not simple)) and a < doubt_from:
+            if not split and (ill or odd or near or not simple) and a < doubt_from:
                 doubt_from = a
         if split:
             mid = a + 0.5 * span
