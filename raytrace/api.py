@@ -10,7 +10,6 @@ import numpy as np
 from . import __version__, config
 from .arrays import SceneArrays
 from .errors import RaytraceError
-from .layout import C_FAR
 from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size
@@ -89,8 +88,10 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
               tmin: float | np.ndarray = 0.0, tmax: float | np.ndarray = np.inf) -> Hits:
     """Closest hits of rays ``origins + t * directions`` for t in (tmin, tmax].
 
-    ``t`` is in units of the given direction (not normalized here). Surfaces without a clip
-    are searched up to ``tmax``; pass a finite ``tmax`` for them (default: the camera's far).
+    ``t`` is in units of the given direction (not normalized here). Without ``tmax`` the
+    whole ray is searched: each algebraic surface's polynomial along the ray bounds its own
+    roots (tracer/roots.py: root_bound); only where that bound fails (a leading coefficient
+    rounding cannot tell from zero) does an unclipped search stop at the camera's far.
     """
     arrays = scene if isinstance(scene, SceneArrays) else prepare(scene)
     o = np.ascontiguousarray(origins, dtype=np.float64)
@@ -108,10 +109,8 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     if np.any(np.all(d == 0, axis=1)):
         raise ValueError("a direction is the zero vector")
     n = o.shape[0]
-    far = arrays.camera[C_FAR]
     lo = np.broadcast_to(np.asarray(tmin, dtype=np.float64), (n,)).copy()
     hi = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)).copy()
-    hi = np.where(np.isfinite(hi), hi, far / np.linalg.norm(d, axis=1))
     t = np.empty(n)
     poly = np.empty(n, dtype=np.int64)
     normal = np.empty((n, 3))

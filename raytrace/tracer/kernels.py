@@ -47,22 +47,24 @@ from ..layout import (
 )
 from .borrow import borrowed, keep_alive
 from .region import cap_normal, region_hit_if_any
-from .roots import abs_by_degree, new_trace_scratch, ray_root
+from .roots import abs_by_degree, bound_settings, bounded_interval, new_trace_scratch, ray_root
 
 
 def geometry_tuple(a):
     """The arrays of a SceneArrays in the order the kernels unpack them.
 
     Without solid regions, geo[15:20] are None: the kernels then compile without the region
-    code (tracer/region.py: region_hit_if_any)."""
+    code (tracer/region.py: region_hit_if_any). geo[29:34]: |coefs|, |c| by total degree,
+    and when to cut a ray to its root bound (tracer/roots.py: bound_settings)."""
     regions = bool(np.any(a.surf_kind == SURF_REGION))
+    abs_table = abs_by_degree(a)
     region = ((a.region_prog_start, a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want)
               if regions else (None,) * 5)
     return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
             a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
             a.light_kind, a.light_data, a.poly_color, a.surf_kind, *region, a.bvh_lo, a.bvh_hi,
             a.bvh_child, a.bvh_start, a.bvh_count, a.bvh_items, a.surf_box_lo, a.surf_box_hi,
-            a.unbounded, np.abs(a.coefs), abs_by_degree(a))
+            a.unbounded, np.abs(a.coefs), abs_table, *bound_settings(a, abs_table))
 
 
 @njit(cache=True, inline='always')
@@ -81,6 +83,23 @@ def _surface_interval(kind, params, ox, oy, oz, dx, dy, dz, tmin, tmax, o, d):
     o[0], o[1], o[2] = ox, oy, oz
     d[0], d[1], d[2] = dx, dy, dz
     return clip_interval(kind, params, o, d, tmin, tmax)
+
+
+@njit(cache=True, inline='always')
+def _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch):
+    """The part of (t0, t1] where polynomial p can have roots: cut to the root bound of the
+    ray's polynomial (tracer/roots.py) when its surface is unclipped, or its clip is much
+    larger than the surface, and otherwise as it is; an unbounded end left after that becomes
+    the camera's far (the interval must be finite to be mapped to [0, 1]). The third value
+    says whether the bound was applied (its pieces get the strict conditioning test)."""
+    rb = geo[31][p]
+    bounded = rb == 0.0 or (rb > 0.0 and (t1 - t0) * math.sqrt(dx * dx + dy * dy + dz * dz) > rb)
+    if bounded:
+        t0, t1 = bounded_interval(geo[1], geo[2], geo[30][p], geo[0][p], geo[0][p + 1], ox, oy,
+                                  oz, dx, dy, dz, geo[32][p], t0, t1, scratch)
+    if t1 == np.inf:
+        t1 = max(t0, 0.0) + geo[33][0] / math.sqrt(dx * dx + dy * dy + dz * dz)
+    return t0, t1, bounded
 
 
 @njit(cache=True, inline='always')
@@ -121,12 +140,15 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_t, best_p, best_piece = t, p, piece
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
+            a, b, strict = _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch)
+            if not a < b:
+                continue
             t, count, piece, doubt = ray_root(exps, coefs, geo[29], geo[30][p], poly_start[p],
-                                              poly_start[p + 1], ox, oy, oz, dx, dy, dz, t0, t1,
-                                              scratch, count_all, False)
+                                              poly_start[p + 1], ox, oy, oz, dx, dy, dz, a, b,
+                                              scratch, count_all, False, strict)
             nroots += count
-            if doubt and t0 < doubt_from:
-                doubt_from = t0
+            if doubt and a < doubt_from:
+                doubt_from = a
             if t < best_t:
                 best_t = t
                 best_p = p
@@ -157,9 +179,12 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
                 return True
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
+            a, b, strict = _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch)
+            if not a < b:
+                continue
             t, _, _, _ = ray_root(exps, coefs, geo[29], geo[30][p], poly_start[p],
-                                  poly_start[p + 1], ox, oy, oz, dx, dy, dz, t0, t1, scratch,
-                                  False, True)
+                                  poly_start[p + 1], ox, oy, oz, dx, dy, dz, a, b, scratch,
+                                  False, True, strict)
             if t < np.inf:
                 return True
     return False

@@ -7,6 +7,8 @@ regions (tracer/region.py: every root, to track inside and outside).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -14,7 +16,8 @@ from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.implicit import compose, new_compose_scratch, new_power_scratch
 from ..solvers.certify import certify_first_root, new_certify_scratch
-from ..solvers.sturm import all_roots, bernstein_margin, first_root, has_root, new_scratch
+from ..solvers.sturm import (_BINOMIAL, all_roots, bernstein_margin, first_root, has_root,
+                             new_scratch)
 
 #: room for the roots of one region along one ray (all its factors together)
 MAX_REGION_ROOTS = config.MAX_REGION_ROOTS
@@ -76,6 +79,51 @@ def abs_by_degree(arrays) -> np.ndarray:
         lo, hi = arrays.poly_start[p], arrays.poly_start[p + 1]
         np.add.at(table[p], arrays.exps[lo:hi].sum(axis=1), np.abs(arrays.coefs[lo:hi]))
     return table
+
+
+def bound_settings(arrays, abs_table):
+    """(per poly: when to cut a ray to its root bound, the centre of the bound; the camera's
+    far as a 1-array) for the kernels (tracer/kernels.py: _ray_bound).
+
+    The first is 0 for unclipped surfaces (always), the length above which a ray's clip
+    interval is cut for surfaces whose clip is more than 4 times their extent seen from its
+    centre (estimated from the root bounds of 26 lines through it), and -1 (never: a tight clip
+    is cheaper than the bound's composition) otherwise."""
+    from ..layout import C_FAR, CLIP_BOX, CLIP_NONE, CLIP_SPHERE
+
+    npoly = arrays.poly_start.shape[0] - 1
+    when = np.full(npoly, -1.0)
+    centre = np.zeros((max(npoly, 1), 3))
+    scratch = new_trace_scratch()
+    dirs = np.array([(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1)
+                     if (i, j, k) != (0, 0, 0)], dtype=np.float64)
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    for p in range(npoly):
+        s = arrays.poly_surface[p]
+        kind, clip = arrays.surf_clip_kind[s], arrays.surf_clip[s]
+        if arrays.poly_mult[p] == 0:
+            continue  # a region's cap: no polynomial of its own
+        if kind == CLIP_NONE:
+            when[p] = 0.0
+            continue
+        if kind == CLIP_BOX:
+            centre[p] = 0.5 * (clip[:3] + clip[3:6])
+            size = float(np.linalg.norm(clip[3:6] - clip[:3]))
+        elif kind == CLIP_SPHERE:
+            centre[p] = clip[:3]
+            size = 2.0 * float(clip[3])
+        else:
+            continue
+        extent = 0.0
+        for d in dirs:
+            c = centre[p]
+            _, b = root_bound(arrays.exps, arrays.coefs, abs_table[p], arrays.poly_start[p],
+                              arrays.poly_start[p + 1], c[0], c[1], c[2], d[0], d[1], d[2],
+                              c[0], c[1], c[2], scratch)
+            extent = max(extent, b)
+        if 4.0 * extent < size:
+            when[p] = 4.0 * extent
+    return when, centre, np.array([arrays.camera[C_FAR]])
 
 
 @njit(cache=True, inline='always')
@@ -148,9 +196,86 @@ def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers):
 
 
 @njit(cache=True)
-def _ill_conditioned(g, n):
+def root_bound(exps, coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, cx, cy, cz,
+               scratch):
+    """(tc, S): every root t of f(o + t d) lies in [tc - S, tc + S] (S = inf: no bound;
+    S < 0: no root at all). tc is the ray's point nearest c (the clip's centre, or the origin).
+
+    G(s) = f(p + s d), p the point at tc, is composed in floating point, each coefficient with
+    the error bound steps x eps x sum_j A_j C(j, k) U^(j-k) V^k (A_j: |c| summed over total
+    degree j; U, V: the largest |p_a|, |d_a|), an upper bound of the composition on |c|,
+    |p|, |d|. The leading coefficient is the highest one certainly non-zero; if a higher one
+    may be non-zero, there is no bound. Then Fujiwara's bound
+    |s| <= 2 max_k (|g_k| / |g_m|)^(1/(m-k)) (the constant term halved), with every |g_k|
+    enlarged and |g_m| reduced by its error bound. A root bound of the composed polynomial,
+    not a box of the surface: it needs no compactness (planes, cylinders and hyperboloids get
+    one too, along each ray), costs one composition, and is tight where it matters, on rays
+    that pass near the surface."""
+    g, gy, gz, o2, d2 = scratch[0], scratch[1], scratch[2], scratch[5], scratch[6]
+    dd = dx * dx + dy * dy + dz * dz
+    tc = ((cx - ox) * dx + (cy - oy) * dy + (cz - oz) * dz) / dd
+    o2[0], o2[1], o2[2] = ox + tc * dx, oy + tc * dy, oz + tc * dz
+    d2[0], d2[1], d2[2] = dx, dy, dz
+    n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
+    u = max(abs(o2[0]), abs(o2[1]), abs(o2[2]))
+    v = max(abs(dx), abs(dy), abs(dz))
+    steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
+    err = scratch[20]
+    for k in range(n + 1):
+        b = 0.0
+        for j in range(n, k - 1, -1):
+            b = b * u + abs_degree[j] * _BINOMIAL[j, k]
+        err[k] = steps * b * v ** k
+    m = n
+    while m >= 0 and not abs(g[m]) > err[m]:
+        if err[m] > 0.0:
+            return tc, np.inf  # a leading coefficient that may or may not vanish
+        m -= 1  # exactly zero (a direction in which the top form vanishes exactly)
+    if m < 0:
+        return tc, np.inf  # f vanishes on the whole line (or cannot be told from 0)
+    if m == 0:
+        return tc, -1.0  # a non-zero constant: no root
+    lead = abs(g[m]) - err[m]
+    sign = 1.0 if g[m] > 0.0 else -1.0
+    # positive roots (side 1) and negative ones (side -1, on G(-s)): only coefficients that
+    # may have the sign opposite to the leading one's count (Kioustelidis' form of the bound)
+    up = 0.0
+    down = 0.0
+    for k in range(m):
+        for side in (1.0, -1.0):
+            c = g[k] * sign * (side ** (m - k))
+            q = (err[k] - c) / lead  # how negative it may be, relative to the leading one
+            if q > 0.0:
+                r = q ** (1.0 / (m - k))
+                if side > 0.0:
+                    up = max(up, r)
+                else:
+                    down = max(down, r)
+    pad = 64.0 * _EPS * (u / math.sqrt(dd) + abs(tc))  # the rounding of p moves the line
+    return tc + (up - down), (up + down) * (1.0 + 1e-9) + pad
+
+
+@njit(cache=True, inline='always')
+def bounded_interval(exps, coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, center,
+                     t0, t1, scratch):
+    """(t0, t1) cut to the root bound of :func:`root_bound` ((1, 0) if there is no root)."""
+    tc, bound = root_bound(exps, coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz,
+                           center[0], center[1], center[2], scratch)
+    if bound < 0.0:
+        return 1.0, 0.0
+    if bound < np.inf:
+        t0 = max(t0, tc - bound)
+        t1 = min(t1, tc + bound)
+    return t0, t1
+
+
+@njit(cache=True)
+def _ill_conditioned(g, n, strict):
     """Whether g's coefficients dwarf its values on [0, 1] (its Sturm sequence would be
-    rounding noise): the sum of |coefficients| against the largest of |g| at 0, 1/2, 1."""
+    rounding noise): the sum of |coefficients| against the largest of |g| at 0, 1/2, 1 (with
+    ``strict``, the median: on the intervals of a root bound, which are longer than a tight
+    clip's, x^20 rises by 1e14 across the piece and the largest value hid that its Sturm
+    count near the low end was noise)."""
     size = 0.0
     for i in range(n + 1):
         size += abs(g[i])
@@ -161,12 +286,14 @@ def _ill_conditioned(g, n):
         v1 += g[i]
         vh = vh * 0.5 + g[i]
     value = max(v0, abs(v1), abs(vh))
+    if strict:
+        value = min(value, max(min(v0, abs(v1)), min(max(v0, abs(v1)), abs(vh))))
     return size > _CONDITION * value
 
 
 @njit(cache=True, inline='always')
 def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
-             scratch, count_all, any_root):
+             scratch, count_all, any_root, strict=False):
     """The first root of one polynomial on the ray in (t0, t1].
 
     The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
@@ -205,7 +332,7 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
                               scratch[16])
         if none:
             continue
-        ill = lossy or (n > 2 and _ill_conditioned(g, n))
+        ill = lossy or (n > 2 and _ill_conditioned(g, n, strict))
         split = ill and level < _MAX_DEPTH
         if not split and any_root:
             if has_root(g, n, seq, degs):
@@ -242,7 +369,7 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
 
 @njit(cache=True)
 def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
-              scratch, out):
+              scratch, out, strict=False):
     """Every distinct root of one polynomial on the ray in (t0, t1], ascending, into ``out``
     (as many as fit); returns (how many were stored, where the first piece double precision
     could not decide begins, or inf: see :func:`ray_root`'s ``doubt``). Solved as
@@ -266,7 +393,7 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
                               scratch[16])
         if none:
             continue
-        ill = lossy or (n > 2 and _ill_conditioned(g, n))
+        ill = lossy or (n > 2 and _ill_conditioned(g, n, strict))
         split = ill and level < _MAX_DEPTH
         if not split:
             found, c, simple = all_roots(g, n, seq, degs, piece_roots)
