@@ -123,3 +123,37 @@ def test_a_region_ray_tangent_to_its_boundary_is_re_solved():
     assert h.resolved.tolist() == [True, False]
     assert not h.hit[0]
     assert h.hit[1] and abs(h.t[1] - (3.0 - np.sqrt(0.75))) < 1e-12
+
+
+def test_exact_roots_against_the_reference():
+    """exact.real_roots (Descartes' rule to skip empty intervals, then Arb) and exact.
+    ray_polynomial (FLINT's composition) against tests/naive.py's exact Sturm sequence and
+    plain composition: simple, double and end roots, complex pairs, open-ended intervals."""
+    import flint
+
+    from naive import exact_real_roots, q
+    from naive import ray_polynomial as naive_ray_polynomial
+    from raytrace.tracer import exact
+
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        roots = list(rng.uniform(-2, 3, size=rng.integers(1, 8)))
+        roots += [roots[0]] if trial % 3 == 0 else []
+        roots += [1.0] if trial % 4 == 0 else []
+        F = flint.fmpq_poly([1])
+        for r in roots:
+            F *= flint.fmpq_poly([-q(r), 1])
+        if trial % 2:
+            F *= flint.fmpq_poly([1, 0, 1])
+        lo, hi = sorted(rng.uniform(-1, 2, size=2))
+        hi = np.inf if trial % 5 == 0 else hi
+        got = exact.real_roots(F, lo, hi)
+        want = exact_real_roots(F, lo, hi if hi < np.inf else 1e6)
+        assert len(got) == len(want) and np.allclose(got, want, rtol=1e-15, atol=0), (
+            roots, lo, hi, got, want)
+    arrays = raytrace.prepare(parse_scene_text(scene_text(
+        '[[surface]]\nequation = "(x/3 - y/5 + z/7 + 1/4)^9 + x*y*z - 2"')))
+    f = arrays.factorizations[0].factors[0][0]
+    for _ in range(5):
+        o, d = rng.normal(size=3), rng.normal(size=3)
+        assert exact.ray_polynomial(f, o, d) == naive_ray_polynomial(f, o, d)

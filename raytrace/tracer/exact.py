@@ -30,7 +30,21 @@ def _q(x: float) -> flint.fmpq:
 
 
 def ray_polynomial(poly, origin, direction) -> flint.fmpq_poly:
-    """F(t) = poly(origin + t direction) exactly (poly: fmpq_mpoly in x, y, z)."""
+    """F(t) = poly(origin + t direction) exactly (poly: fmpq_mpoly in x, y, z), by FLINT's
+    multivariate composition (C; the power-table loop below took 0.7 s a ray on a dense
+    degree-40 surface of 12341 terms, this 0.13 s)."""
+    if hasattr(poly, "compose") and hasattr(flint, "fmpq_mpoly_ctx"):
+        ctx = flint.fmpq_mpoly_ctx.get(("t",))
+        (t,) = ctx.gens()
+        G = poly.compose(*[_q(origin[a]) + _q(direction[a]) * t for a in range(3)], ctx=ctx)
+        coeffs = [flint.fmpq(0)] * (1 if G.is_zero() else G.total_degree() + 1)
+        for (e,), c in zip(G.monoms(), G.coeffs()):
+            coeffs[e] = c
+        return flint.fmpq_poly(coeffs)
+    return _ray_polynomial_loop(poly, origin, direction)
+
+
+def _ray_polynomial_loop(poly, origin, direction) -> flint.fmpq_poly:
     lines = [flint.fmpq_poly([_q(origin[a]), _q(direction[a])]) for a in range(3)]
     powers: list[dict[int, flint.fmpq_poly]] = [{0: flint.fmpq_poly([1])} for _ in range(3)]
 
@@ -46,11 +60,36 @@ def ray_polynomial(poly, origin, direction) -> flint.fmpq_poly:
     return total
 
 
+def _sign_variations(F: flint.fmpq_poly) -> int:
+    signs = [c > 0 for c in F.coeffs() if c != 0]
+    return sum(1 for a, b in zip(signs, signs[1:]) if a != b)
+
+
+def _roots_inside(F: flint.fmpq_poly, lo: float, hi: float) -> int:
+    """An upper bound on the roots of F in (lo, hi) by Descartes' rule of signs: 0 proves
+    there is none (then Arb is never asked), with the same parity as their number."""
+    a = _q(lo)
+    if hi == np.inf:
+        return _sign_variations(F(flint.fmpq_poly([a, 1])))  # F(lo + x), x > 0
+    width = _q(hi) - a
+    G = F(flint.fmpq_poly([a, width])).coeffs()  # on (0, 1); then (1+x)^n G(1/(1+x))
+    n = len(G) - 1
+    return _sign_variations(flint.fmpq_poly(G[::-1])(flint.fmpq_poly([1, 1]))) if n > 0 else 0
+
+
 def real_roots(F: flint.fmpq_poly, lo: float, hi: float) -> list[float]:
-    """The distinct real roots of F in (lo, hi], ascending (nearest doubles)."""
+    """The distinct real roots of F in (lo, hi], ascending (nearest doubles).
+
+    Descartes' rule first: when it proves the interval empty, the roots elsewhere are never
+    isolated (``(1e200 x)^2 + y^2 + z^2 - 1`` has root pairs 1e-200 apart behind the camera,
+    which took Arb 90 ms a ray to separate)."""
     if F.degree() < 1:
         return []
     square_free = F / F.gcd(F.derivative())
+    if square_free.degree() < 1:
+        return []
+    if _roots_inside(square_free, lo, hi) == 0 and (hi == np.inf or square_free(_q(hi)) != 0):
+        return []
     found = []
     for root, _ in square_free.complex_roots():
         if root.imag != 0:  # Arb returns real roots with an exactly zero imaginary part
