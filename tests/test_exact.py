@@ -157,3 +157,28 @@ def test_exact_roots_against_the_reference():
     for _ in range(5):
         o, d = rng.normal(size=3), rng.normal(size=3)
         assert exact.ray_polynomial(f, o, d) == naive_ray_polynomial(f, o, d)
+
+
+def test_low_degree_first_root_by_exact_sturm_bisection():
+    """Up to degree 6 the first root comes from bisection on exact Sturm counts (no two roots
+    are ever separated): against the reference, roots 1e-30 apart included."""
+    import flint
+
+    from naive import exact_real_roots, q
+    from raytrace.tracer import exact
+
+    rng = np.random.default_rng(4)
+    for trial in range(300):
+        roots = list(rng.uniform(-2, 3, size=rng.integers(1, 5)))
+        roots += [roots[-1] + 1e-30] if trial % 4 == 0 else []
+        F = flint.fmpq_poly([1])
+        for r in roots:
+            F *= flint.fmpq_poly([-q(r), 1])
+        if trial % 2:
+            F *= flint.fmpq_poly([1, 0, 1])
+        lo, hi = sorted(rng.uniform(-1, 2, size=2))
+        hi = np.inf if trial % 5 == 0 else hi
+        want = exact_real_roots(F, lo, hi if hi < np.inf else 1e6)
+        got = exact.first_root(F, lo, hi)
+        assert (got == np.inf) if not want else abs(got - want[0]) <= 1e-15 * abs(want[0]), (
+            roots, lo, hi, got, want)

@@ -100,8 +100,76 @@ def real_roots(F: flint.fmpq_poly, lo: float, hi: float) -> list[float]:
     return sorted(found)
 
 
+#: Up to this degree the first root is found by bisection on an exact Sturm sequence (cheap
+#: at low degree, and it never separates roots closer than a double apart, which Arb must);
+#: above it, Arb isolates the roots (an exact Sturm sequence of degree 40 takes seconds).
+STURM_DEGREE = 6
+
+
+def _sturm_changes(seq, x) -> int:
+    count, last = 0, 0
+    for p in seq:
+        v = p(x)
+        s = (v > 0) - (v < 0)
+        if s:
+            if last and s != last:
+                count += 1
+            last = s
+    return count
+
+
+def _changes_at_infinity(seq) -> int:
+    count, last = 0, 0
+    for p in seq:
+        s = 1 if p.coeffs()[-1] > 0 else -1
+        if last and s != last:
+            count += 1
+        last = s
+    return count
+
+
+def _first_root_sturm(sq: flint.fmpq_poly, lo: float, hi: float) -> float:
+    """The smallest root of the square-free sq in (lo, hi] to the nearest double, by
+    bisection on exact Sturm counts between doubles: no two roots ever need separating."""
+    seq = [sq, sq.derivative()]
+    while seq[-1].degree() > 0:
+        r = -(seq[-2] % seq[-1])
+        if r == 0:
+            break
+        seq.append(r)
+    a = lo
+    va = _sturm_changes(seq, _q(a))
+    vb = _changes_at_infinity(seq) if hi == np.inf else _sturm_changes(seq, _q(hi))
+    if va - vb <= 0:
+        return np.inf
+    b = hi
+    if b == np.inf:  # a finite end: double until the first root is inside
+        b = max(1.0, 2.0 * abs(a))
+        while va - _sturm_changes(seq, _q(b)) <= 0:
+            b *= 2.0
+    while True:
+        mid = 0.5 * (a + b)
+        if not a < mid < b:
+            break  # adjacent doubles: the root is in (a, b]
+        vm = _sturm_changes(seq, _q(mid))
+        if va - vm >= 1:
+            b = mid
+        else:
+            a, va = mid, vm
+    if sq(_q(b)) == 0:
+        return b
+    # the root lies strictly between two adjacent doubles: the nearer one
+    half = (_q(a) + _q(b)) / 2
+    return a if va - _sturm_changes(seq, half) >= 1 else b
+
+
 def first_root(F: flint.fmpq_poly, lo: float, hi: float) -> float:
     """Smallest real root of F in (lo, hi], or inf; multiple roots count once."""
+    if 1 <= F.degree() <= STURM_DEGREE:
+        square_free = F / F.gcd(F.derivative())
+        if square_free.degree() >= 1:
+            return _first_root_sturm(square_free, lo, hi)
+        return np.inf
     roots = real_roots(F, lo, hi)
     return roots[0] if roots else np.inf
 
