@@ -5,8 +5,9 @@ non-constant gcd (a multiple or clustered root: tangent rays, rays through singu
 or when a piece was still ill-conditioned or parity-inconsistent after the last halving, and
 the certifier (solvers/certify.py) could not prove the kernel's answer anyway. For those rays
 only, f(o + t d) is composed exactly over Q (a float64 origin and direction are
-exact rationals), its square-free part's real roots isolated with FLINT/Arb, and the smallest
-root in the clip interval taken. The result is what exact arithmetic says about the rounded
+exact rationals), and the smallest root of its square-free part in the clip interval found
+exactly: up to degree 6 by bisection on an exact Sturm sequence between doubles, above by
+FLINT/Arb isolation after Descartes' rule has checked the interval holds a root. The result is what exact arithmetic says about the rounded
 ray; the count of such rays is the ``diag.resolved`` channel.
 
 Solid regions are re-solved the same way: every real root of every factor on the clip
