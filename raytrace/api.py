@@ -10,7 +10,6 @@ import numpy as np
 from . import __version__, config
 from .arrays import SceneArrays
 from .errors import RaytraceError
-from .layout import C_FAR
 from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size
@@ -92,8 +91,10 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
               tmin: float | np.ndarray = 0.0, tmax: float | np.ndarray = np.inf) -> Hits:
     """Closest hits of rays ``origins + t * directions`` for t in (tmin, tmax].
 
-    ``t`` is in units of the given direction (not normalized here). Surfaces without a clip
-    are searched up to ``tmax``; pass a finite ``tmax`` for them (default: the camera's far).
+    ``t`` is in units of the given direction (not normalized here). Without ``tmax`` the
+    whole ray is searched: each algebraic surface's polynomial along the ray bounds its own
+    roots (tracer/roots.py: root_bound); only where that bound fails (a leading coefficient
+    rounding cannot tell from zero) does an unclipped search stop at the camera's far.
     """
     arrays = scene if isinstance(scene, SceneArrays) else prepare(scene)
     o = np.ascontiguousarray(origins, dtype=np.float64)
@@ -123,7 +124,7 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     d = d / length[:, None]
     lo = np.broadcast_to(np.asarray(tmin, dtype=np.float64), (n,)) * length
     hi = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)) * length
-    hi = np.where(np.isfinite(hi), hi, far)
+    # (an infinite tmax stays infinite: each surface's polynomial bounds its own roots)
     t = np.empty(n)
     poly = np.empty(n, dtype=np.int64)
     normal = np.empty((n, 3))

@@ -5,8 +5,9 @@ non-constant gcd (a multiple or clustered root: tangent rays, rays through singu
 or when a piece was still ill-conditioned or parity-inconsistent after the last halving, and
 the certifier (solvers/certify.py) could not prove the kernel's answer anyway. For those rays
 only, f(o + t d) is composed exactly over Q (a float64 origin and direction are
-exact rationals), its square-free part's real roots isolated with FLINT/Arb, and the smallest
-root in the clip interval taken. The result is what exact arithmetic says about the rounded
+exact rationals), and the smallest root of its square-free part in the clip interval found
+exactly: up to degree 6 by bisection on an exact Sturm sequence between doubles, above by
+FLINT/Arb isolation after Descartes' rule has checked the interval holds a root. The result is what exact arithmetic says about the rounded
 ray; the count of such rays is the ``diag.resolved`` channel.
 
 Solid regions are re-solved the same way: every real root of every factor on the clip
@@ -30,7 +31,21 @@ def _q(x: float) -> flint.fmpq:
 
 
 def ray_polynomial(poly, origin, direction) -> flint.fmpq_poly:
-    """F(t) = poly(origin + t direction) exactly (poly: fmpq_mpoly in x, y, z)."""
+    """F(t) = poly(origin + t direction) exactly (poly: fmpq_mpoly in x, y, z), by FLINT's
+    multivariate composition (C; the power-table loop below took 0.7 s a ray on a dense
+    degree-40 surface of 12341 terms, this 0.13 s)."""
+    if hasattr(poly, "compose") and hasattr(flint, "fmpq_mpoly_ctx"):
+        ctx = flint.fmpq_mpoly_ctx.get(("t",))
+        (t,) = ctx.gens()
+        G = poly.compose(*[_q(origin[a]) + _q(direction[a]) * t for a in range(3)], ctx=ctx)
+        coeffs = [flint.fmpq(0)] * (1 if G.is_zero() else G.total_degree() + 1)
+        for (e,), c in zip(G.monoms(), G.coeffs()):
+            coeffs[e] = c
+        return flint.fmpq_poly(coeffs)
+    return _ray_polynomial_loop(poly, origin, direction)
+
+
+def _ray_polynomial_loop(poly, origin, direction) -> flint.fmpq_poly:
     lines = [flint.fmpq_poly([_q(origin[a]), _q(direction[a])]) for a in range(3)]
     powers: list[dict[int, flint.fmpq_poly]] = [{0: flint.fmpq_poly([1])} for _ in range(3)]
 
@@ -46,11 +61,36 @@ def ray_polynomial(poly, origin, direction) -> flint.fmpq_poly:
     return total
 
 
+def _sign_variations(F: flint.fmpq_poly) -> int:
+    signs = [c > 0 for c in F.coeffs() if c != 0]
+    return sum(1 for a, b in zip(signs, signs[1:]) if a != b)
+
+
+def _roots_inside(F: flint.fmpq_poly, lo: float, hi: float) -> int:
+    """An upper bound on the roots of F in (lo, hi) by Descartes' rule of signs: 0 proves
+    there is none (then Arb is never asked), with the same parity as their number."""
+    a = _q(lo)
+    if hi == np.inf:
+        return _sign_variations(F(flint.fmpq_poly([a, 1])))  # F(lo + x), x > 0
+    width = _q(hi) - a
+    G = F(flint.fmpq_poly([a, width])).coeffs()  # on (0, 1); then (1+x)^n G(1/(1+x))
+    n = len(G) - 1
+    return _sign_variations(flint.fmpq_poly(G[::-1])(flint.fmpq_poly([1, 1]))) if n > 0 else 0
+
+
 def real_roots(F: flint.fmpq_poly, lo: float, hi: float) -> list[float]:
-    """The distinct real roots of F in (lo, hi], ascending (nearest doubles)."""
+    """The distinct real roots of F in (lo, hi], ascending (nearest doubles).
+
+    Descartes' rule first: when it proves the interval empty, the roots elsewhere are never
+    isolated (``(1e200 x)^2 + y^2 + z^2 - 1`` has root pairs 1e-200 apart behind the camera,
+    which took Arb 90 ms a ray to separate)."""
     if F.degree() < 1:
         return []
     square_free = F / F.gcd(F.derivative())
+    if square_free.degree() < 1:
+        return []
+    if _roots_inside(square_free, lo, hi) == 0 and (hi == np.inf or square_free(_q(hi)) != 0):
+        return []
     found = []
     for root, _ in square_free.complex_roots():
         if root.imag != 0:  # Arb returns real roots with an exactly zero imaginary part
@@ -61,8 +101,76 @@ def real_roots(F: flint.fmpq_poly, lo: float, hi: float) -> list[float]:
     return sorted(found)
 
 
+#: Up to this degree the first root is found by bisection on an exact Sturm sequence (cheap
+#: at low degree, and it never separates roots closer than a double apart, which Arb must);
+#: above it, Arb isolates the roots (an exact Sturm sequence of degree 40 takes seconds).
+STURM_DEGREE = 6
+
+
+def _sturm_changes(seq, x) -> int:
+    count, last = 0, 0
+    for p in seq:
+        v = p(x)
+        s = (v > 0) - (v < 0)
+        if s:
+            if last and s != last:
+                count += 1
+            last = s
+    return count
+
+
+def _changes_at_infinity(seq) -> int:
+    count, last = 0, 0
+    for p in seq:
+        s = 1 if p.coeffs()[-1] > 0 else -1
+        if last and s != last:
+            count += 1
+        last = s
+    return count
+
+
+def _first_root_sturm(sq: flint.fmpq_poly, lo: float, hi: float) -> float:
+    """The smallest root of the square-free sq in (lo, hi] to the nearest double, by
+    bisection on exact Sturm counts between doubles: no two roots ever need separating."""
+    seq = [sq, sq.derivative()]
+    while seq[-1].degree() > 0:
+        r = -(seq[-2] % seq[-1])
+        if r == 0:
+            break
+        seq.append(r)
+    a = lo
+    va = _sturm_changes(seq, _q(a))
+    vb = _changes_at_infinity(seq) if hi == np.inf else _sturm_changes(seq, _q(hi))
+    if va - vb <= 0:
+        return np.inf
+    b = hi
+    if b == np.inf:  # a finite end: double until the first root is inside
+        b = max(1.0, 2.0 * abs(a))
+        while va - _sturm_changes(seq, _q(b)) <= 0:
+            b *= 2.0
+    while True:
+        mid = 0.5 * (a + b)
+        if not a < mid < b:
+            break  # adjacent doubles: the root is in (a, b]
+        vm = _sturm_changes(seq, _q(mid))
+        if va - vm >= 1:
+            b = mid
+        else:
+            a, va = mid, vm
+    if sq(_q(b)) == 0:
+        return b
+    # the root lies strictly between two adjacent doubles: the nearer one
+    half = (_q(a) + _q(b)) / 2
+    return a if va - _sturm_changes(seq, half) >= 1 else b
+
+
 def first_root(F: flint.fmpq_poly, lo: float, hi: float) -> float:
     """Smallest real root of F in (lo, hi], or inf; multiple roots count once."""
+    if 1 <= F.degree() <= STURM_DEGREE:
+        square_free = F / F.gcd(F.derivative())
+        if square_free.degree() >= 1:
+            return _first_root_sturm(square_free, lo, hi)
+        return np.inf
     roots = real_roots(F, lo, hi)
     return roots[0] if roots else np.inf
 
