@@ -10,6 +10,7 @@ import numpy as np
 from . import __version__, config
 from .arrays import SceneArrays
 from .errors import RaytraceError
+from .layout import C_FAR
 from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size

@@ -20,7 +20,7 @@ def _torus(axis, big=1.5, small=0.5, scale=1.0):
     n = np.asarray(axis, dtype=float)
     n /= np.linalg.norm(n)
     a = f"({float(n[0])!r}*x + {float(n[1])!r}*y + {float(n[2])!r}*z)"
-    R2, r2, s2 = big * big * scale * scale, small * small * scale * scale, scale * scale
+    R2, r2 = big * big * scale * scale, small * small * scale * scale
     return (f"(x^2 + y^2 + z^2 + {R2 - r2!r})^2 - {4 * R2!r}*(x^2 + y^2 + z^2 - {a}^2)",
             (big + small) * scale)
 

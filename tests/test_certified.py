@@ -19,8 +19,14 @@ import pytest
 
 import raytrace
 from conftest import scene_text
-from naive import (descartes_real_roots, exact_real_roots, q, ray_polynomial,
-                   ray_polynomial_fast, singular_points)
+from naive import (
+    descartes_real_roots,
+    exact_real_roots,
+    q,
+    ray_polynomial,
+    ray_polynomial_fast,
+    singular_points,
+)
 from raytrace.scene.parse import parse_scene_text
 
 PHI2 = "2.6180339887498948482"

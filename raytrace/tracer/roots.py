@@ -16,8 +16,14 @@ from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.implicit import compose, new_compose_scratch, new_power_scratch
 from ..solvers.certify import certify_first_root, new_certify_scratch
-from ..solvers.sturm import (_BINOMIAL, all_roots, bernstein_margin, first_root, has_root,
-                             new_scratch)
+from ..solvers.sturm import (
+    _BINOMIAL,
+    all_roots,
+    bernstein_margin,
+    first_root,
+    has_root,
+    new_scratch,
+)
 
 #: room for the roots of one region along one ray (all its factors together)
 MAX_REGION_ROOTS = config.MAX_REGION_ROOTS
