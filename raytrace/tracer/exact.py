@@ -8,7 +8,8 @@ only, f(o + t d) is composed exactly over Q (a float64 origin and direction are
 exact rationals), and the smallest root of its square-free part in the clip interval found
 exactly: up to degree 6 by bisection on an exact Sturm sequence between doubles, above by
 FLINT/Arb isolation after Descartes' rule has checked the interval holds a root. The result
-is what exact arithmetic says about the rounded ray; the count of such rays is the ``diag.resolved`` channel.
+is what exact arithmetic says about the rounded ray; the count of such rays is the
+``diag.resolved`` channel.
 
 Solid regions are re-solved the same way: every real root of every factor on the clip
 interval, each factor's sign between its own roots evaluated exactly at a rational point, and
