@@ -102,6 +102,9 @@ class PatchArrays:
     box_nbr_start: np.ndarray  # int64 (S + 1,): boxes overlapping each box (CSR)
     box_nbr: np.ndarray  # int64 (E,)
     sub_wide: np.ndarray  # float64 like sub_cp: each net over [-1/16, 17/16]^2 (the root cell)
+    grid: np.ndarray  # float64 (4,): base corner and cell size of a uniform grid of the boxes
+    grid_keys: np.ndarray  # int64 (G,): sorted cell keys, with ...
+    grid_boxes: np.ndarray  # int64 (G,): ... the box in each (the boxes holding a ray's start)
     scene_scale: float
     surf_material: np.ndarray  # float64 (NS, MATERIAL_WIDTH)
     surf_color: np.ndarray  # float64 (NS, COLOR_WIDTH)

@@ -231,3 +231,35 @@ def test_cylinder_of_revolution_has_no_holes():
     normal = np.stack([np.cos(phi), np.sin(phi), np.zeros(n)], 1)
     o, d = rays_at(rng, p, normal, n)
     assert check(arrays, o, d, cylinder_exact, 2.0, "cylinder of revolution", "cylinder") < 0.002
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_rays_aimed_at_random_rational_patches_reach_their_target(seed):
+    """Random rational Bezier patches (degrees 1-4 each way, weights 0.3..3.3, bent nets) and
+    rays from anywhere near them, many starting inside a hull box, aimed at a surface point
+    computed independently (test_patch_families.bernstein_sum): each ray must hit at or
+    before its target, and no cell may be left undecided."""
+    from test_patch_families import bernstein_sum
+
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(2):
+        m, n = (int(k) for k in rng.integers(1, 5, 2))
+        net = np.array([[[i / m, j / n, 0.0] for j in range(n + 1)] for i in range(m + 1)])
+        net += rng.normal(scale=0.35, size=net.shape)
+        weights = np.exp(rng.uniform(-1.2, 1.2, (m + 1, n + 1)))
+        arrays = raytrace.prepare(parse_scene_text(scene_text(
+            f'[[surface]]\ntype = "bezier"\ncontrol_points = {net.tolist()}\n'
+            f'weights = {weights.tolist()}\n')))
+        k = 1500
+        uv = rng.uniform(0, 1, (k, 2))
+        target = np.array([bernstein_sum(net, weights, u, v) for u, v in uv])
+        o = target + rng.normal(size=(k, 3)) * rng.choice([0.05, 0.5, 3.0], (k, 1))
+        d = target - o
+        dist = np.linalg.norm(d, axis=1)
+        d /= dist[:, None]
+        h = raytrace.intersect(arrays, o, d, 0.0, dist + 1e-9 * 4)
+        missed = ~h.hit
+        assert not missed.any(), (f"{missed.sum()} of {k} rays missed their target on a "
+                                  f"{m}x{n} patch, e.g. o={o[missed][0].tolist()} "
+                                  f"d={d[missed][0].tolist()} dist={dist[missed][0]}")
+        assert not np.any(h.undecided)

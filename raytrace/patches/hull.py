@@ -124,6 +124,9 @@ class HullMesh:
     frames: np.ndarray  # float64 (B, 15): world centre, 3 unit axes, 3 half extents
     neighbour_start: np.ndarray  # int64 (B + 1,): boxes overlapping box b (CSR) ...
     neighbours: np.ndarray  # int64 (E,)
+    grid: np.ndarray  # float64 (4,): a uniform grid of the boxes (base, cell size) ...
+    grid_keys: np.ndarray  # int64 (G,): sorted keys of the cells each box touches, and ...
+    grid_boxes: np.ndarray  # int64 (G,): ... the box (which boxes hold a ray's start point)
 
 
 def hull_mesh(sub_cps: list[np.ndarray]) -> HullMesh:
@@ -158,8 +161,26 @@ def hull_mesh(sub_cps: list[np.ndarray]) -> HullMesh:
     verts = corners.reshape(-1, 3)
     tris = (_BOX_TRIANGLES[None, :, :] + 8 * np.arange(len(sub_cps))[:, None, None])
     start, nbrs = _overlaps(corners, 2 * config.PATCH_RECAST_OFFSET * scale)
+    grid, keys, boxes = _point_grid(corners, pad)
     return HullMesh(((verts - centre) / scale).astype(np.float32),
-                    tris.reshape(-1, 3).astype(np.int32), centre, scale, frames, start, nbrs)
+                    tris.reshape(-1, 3).astype(np.int32), centre, scale, frames, start, nbrs,
+                    grid, keys, boxes)
+
+
+def _point_grid(corners: np.ndarray, grow: float):
+    """A uniform grid of the boxes' bounds, cells twice the median box size: a ray that
+    starts inside a box never meets that box's entry face, so the walk looks its start point
+    up here (the exit face may lie beyond the best hit, where Embree no longer looks)."""
+    from ..tracer.patch_kernels import box_cells
+
+    lo = corners.min(axis=1) - grow
+    hi = corners.max(axis=1) + grow
+    size = float(np.median(np.max(hi - lo, axis=1))) if len(lo) else 1.0
+    extent = float(np.max(hi.max(axis=0) - lo.min(axis=0))) if len(lo) else 1.0
+    cell = max(2.0 * size, extent / 2.0 ** 20, 1e-300)
+    grid = np.array([*(lo.min(axis=0) if len(lo) else np.zeros(3)), cell])
+    keys, boxes = box_cells(lo, hi, grid)
+    return grid, keys, boxes
 
 
 def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]:

@@ -98,6 +98,7 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         hull_vertices=mesh.vertices, hull_triangles=mesh.triangles,
         hull_centre=mesh.centre, hull_scale=mesh.scale, scene_scale=float(scene_scale),
         box_frame=mesh.frames, box_nbr_start=mesh.neighbour_start, box_nbr=mesh.neighbours,
+        grid=mesh.grid, grid_keys=mesh.grid_keys, grid_boxes=mesh.grid_boxes,
         sub_wide=np.ascontiguousarray(np.concatenate(
             [c.reshape(-1, 4) for c in widened(subs)]) if subs else np.zeros((0, 4))),
         surf_material=np.asarray([s.material for s in surfaces], dtype=np.float64),

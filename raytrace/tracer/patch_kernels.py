@@ -35,7 +35,7 @@ def patch_tuple(p):
     return (p.sub_cp, p.sub_start, p.sub_deg, p.sub_piece, p.sub_dom, p.piece_kind,
             p.piece_domain, p.piece_surface, p.surf_loop_start, p.loop_seg_start,
             p.seg_cp_start, p.seg_cp, p.piece_patch, p.box_frame, p.box_nbr_start, p.box_nbr,
-            p.sub_wide)
+            p.sub_wide, p.grid, p.grid_keys, p.grid_boxes)
 
 
 @njit(cache=True)
@@ -610,3 +610,57 @@ def overlap_pairs(lo, hi, cell):
                     m += 1
         start = end
     return pa[:m], pb[:m]
+
+
+@njit(cache=True)
+def box_cells(lo, hi, grid):
+    """(key, box) of every uniform-grid cell each box's bounds [lo, hi] touch, sorted by key
+    (grid = (base x, y, z, cell size)): the point lookup of :func:`boxes_holding`."""
+    n = lo.shape[0]
+    count = 0
+    for i in range(n):
+        c = 1
+        for k in range(3):
+            c *= int((hi[i, k] - grid[k]) / grid[3]) - int((lo[i, k] - grid[k]) / grid[3]) + 1
+        count += c
+    keys = np.empty(count, dtype=np.int64)
+    owner = np.empty(count, dtype=np.int64)
+    q = 0
+    for i in range(n):
+        a0, a1 = int((lo[i, 0] - grid[0]) / grid[3]), int((hi[i, 0] - grid[0]) / grid[3])
+        b0, b1 = int((lo[i, 1] - grid[1]) / grid[3]), int((hi[i, 1] - grid[1]) / grid[3])
+        c0, c1 = int((lo[i, 2] - grid[2]) / grid[3]), int((hi[i, 2] - grid[2]) / grid[3])
+        for x in range(a0, a1 + 1):
+            for y in range(b0, b1 + 1):
+                for z in range(c0, c1 + 1):
+                    keys[q] = (x * 2097152 + y) * 2097152 + z
+                    owner[q] = i
+                    q += 1
+    order = np.argsort(keys, kind="mergesort")
+    return keys[order], owner[order]
+
+
+@njit(cache=True)
+def cell_range(keys, grid, px, py, pz):
+    """[start, end) of the entries of ``keys`` in the grid cell holding the point (empty when
+    the point lies outside the grid)."""
+    cx, cy, cz = (px - grid[0]) / grid[3], (py - grid[1]) / grid[3], (pz - grid[2]) / grid[3]
+    if not (0.0 <= cx < 2097151.0 and 0.0 <= cy < 2097151.0 and 0.0 <= cz < 2097151.0):
+        return 0, 0
+    key = (int(cx) * 2097152 + int(cy)) * 2097152 + int(cz)
+    start = np.searchsorted(keys, key)
+    end = start
+    while end < keys.shape[0] and keys[end] == key:
+        end += 1
+    return start, end
+
+
+@njit(cache=True)
+def box_holds(frame, px, py, pz, grow):
+    """Whether the oriented box ``frame`` (grown by ``grow``) holds the point."""
+    rx, ry, rz = px - frame[0], py - frame[1], pz - frame[2]
+    for k in range(3):
+        o = rx * frame[3 + 3 * k] + ry * frame[4 + 3 * k] + rz * frame[5 + 3 * k]
+        if abs(o) > frame[12 + k] + grow:
+            return False
+    return True

@@ -114,6 +114,7 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
     out = scratch[5]
     pg = borrowed(pgeo)
     frames, nbr_start, nbr = pg[13], pg[14], pg[15]
+    grid, grid_keys, grid_boxes = pg[17], pg[18], pg[19]
     buffer = np.zeros(embree.RAYHIT_WORDS + 4, dtype=np.float32)
     shift = ((16 - buffer.ctypes.data % 16) % 16) // 4  # RTCRayHit is 16-byte aligned
     rh = buffer[shift:shift + embree.RAYHIT_WORDS]
@@ -129,7 +130,25 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
         t_cur = lo
         seen = 0
         count = 0
-        while True:
+        # the boxes holding the start point: the walk below meets only entry faces of the
+        # others, and these boxes' exit faces may lie beyond the best hit
+        px, py, pz = ox + lo * dx, oy + lo * dy, oz + lo * dz
+        g0, g1 = pk.cell_range(grid_keys, grid, px, py, pz)
+        for q in range(g0, g1):
+            sub = grid_boxes[q]
+            if not pk.box_holds(frames[sub], px, py, pz, offset):
+                continue
+            visited[seen % _VISITED] = sub
+            seen += 1
+            t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best, tol,
+                                               band, any_hit, scratch, cells, out)
+            undecided[r] += und
+            if t < best:
+                best, sub_best, a_best, b_best = t, sub, a, b
+                in_band[r] = nb
+                if any_hit:
+                    break
+        while not (any_hit and sub_best >= 0):
             rh[0] = (ox + t_cur * dx - cx) / scale
             rh[1] = (oy + t_cur * dy - cy) / scale
             rh[2] = (oz + t_cur * dz - cz) / scale
