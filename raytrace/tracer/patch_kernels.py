@@ -548,31 +548,23 @@ def sample_curvature(subs, a, b, pgeo, out):
 
 
 @njit(cache=True)
-def overlap_pairs(lo, hi, cell):
-    """(a, b) index pairs (a < b) of boxes whose bounds [lo, hi] overlap, found through a
-    uniform grid of the given cell size (each box listed in every cell it touches), so the work
-    grows with the number of boxes, not with their square."""
+def box_cells(lo, hi, grid):
+    """(key, box) of every uniform-grid cell each box's bounds [lo, hi] touch, sorted by key
+    (grid = (base x, y, z, cell size)): the point lookup of :func:`boxes_holding`."""
     n = lo.shape[0]
-    base = np.empty(3)
-    for k in range(3):
-        base[k] = lo[:, k].min()
-    # cells of each box
     count = 0
     for i in range(n):
         c = 1
         for k in range(3):
-            c *= int((hi[i, k] - base[k]) / cell) - int((lo[i, k] - base[k]) / cell) + 1
+            c *= int((hi[i, k] - grid[k]) / grid[3]) - int((lo[i, k] - grid[k]) / grid[3]) + 1
         count += c
     keys = np.empty(count, dtype=np.int64)
     owner = np.empty(count, dtype=np.int64)
     q = 0
     for i in range(n):
-        a0 = int((lo[i, 0] - base[0]) / cell)
-        a1 = int((hi[i, 0] - base[0]) / cell)
-        b0 = int((lo[i, 1] - base[1]) / cell)
-        b1 = int((hi[i, 1] - base[1]) / cell)
-        c0 = int((lo[i, 2] - base[2]) / cell)
-        c1 = int((hi[i, 2] - base[2]) / cell)
+        a0, a1 = int((lo[i, 0] - grid[0]) / grid[3]), int((hi[i, 0] - grid[0]) / grid[3])
+        b0, b1 = int((lo[i, 1] - grid[1]) / grid[3]), int((hi[i, 1] - grid[1]) / grid[3])
+        c0, c1 = int((lo[i, 2] - grid[2]) / grid[3]), int((hi[i, 2] - grid[2]) / grid[3])
         for x in range(a0, a1 + 1):
             for y in range(b0, b1 + 1):
                 for z in range(c0, c1 + 1):
@@ -580,8 +572,21 @@ def overlap_pairs(lo, hi, cell):
                     owner[q] = i
                     q += 1
     order = np.argsort(keys, kind="mergesort")
-    keys = keys[order]
-    owner = owner[order]
+    return keys[order], owner[order]
+
+
+@njit(cache=True)
+def overlap_pairs(lo, hi, cell):
+    """(a, b) index pairs (a < b) of boxes whose bounds [lo, hi] overlap, found through a
+    uniform grid of the given cell size (each box listed in every cell it touches), so the work
+    grows with the number of boxes, not with their square."""
+    grid = np.empty(4)
+    for k in range(3):
+        grid[k] = lo[:, k].min()
+    grid[3] = cell
+    keys, owner = box_cells(lo, hi, grid)
+    n = lo.shape[0]
+    count = keys.shape[0]
     cap = 16 * n + 16
     pa = np.empty(cap, dtype=np.int64)
     pb = np.empty(cap, dtype=np.int64)
@@ -610,34 +615,6 @@ def overlap_pairs(lo, hi, cell):
                     m += 1
         start = end
     return pa[:m], pb[:m]
-
-
-@njit(cache=True)
-def box_cells(lo, hi, grid):
-    """(key, box) of every uniform-grid cell each box's bounds [lo, hi] touch, sorted by key
-    (grid = (base x, y, z, cell size)): the point lookup of :func:`boxes_holding`."""
-    n = lo.shape[0]
-    count = 0
-    for i in range(n):
-        c = 1
-        for k in range(3):
-            c *= int((hi[i, k] - grid[k]) / grid[3]) - int((lo[i, k] - grid[k]) / grid[3]) + 1
-        count += c
-    keys = np.empty(count, dtype=np.int64)
-    owner = np.empty(count, dtype=np.int64)
-    q = 0
-    for i in range(n):
-        a0, a1 = int((lo[i, 0] - grid[0]) / grid[3]), int((hi[i, 0] - grid[0]) / grid[3])
-        b0, b1 = int((lo[i, 1] - grid[1]) / grid[3]), int((hi[i, 1] - grid[1]) / grid[3])
-        c0, c1 = int((lo[i, 2] - grid[2]) / grid[3]), int((hi[i, 2] - grid[2]) / grid[3])
-        for x in range(a0, a1 + 1):
-            for y in range(b0, b1 + 1):
-                for z in range(c0, c1 + 1):
-                    keys[q] = (x * 2097152 + y) * 2097152 + z
-                    owner[q] = i
-                    q += 1
-    order = np.argsort(keys, kind="mergesort")
-    return keys[order], owner[order]
 
 
 @njit(cache=True)
