@@ -132,6 +132,11 @@ PATCH_NEWTON_TOLERANCE = 1e-12
 PATCH_CELL_DEPTH = 96  # splits and interval Newton steps, each at least halving a cell
 PATCH_CELL_LIMIT = 400000
 
+#: Each cell is searched widened by this fraction of its width on every side, so a crossing on
+#: the border between two cells lies inside one of them (the root cell's widened net is made
+#: once per scene, patches/pack.py: widened).
+PATCH_CELL_WIDEN = 1.0 / 16.0
+
 #: ... and the band, relative to the scene's size: a cell smaller than this in space that the
 #: control net cannot cull and the Krawczyk test cannot decide holds the ray within this
 #: distance of the surface (a ray through a pole, or touching a silhouette): its centre is the

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import config
 from ..arrays import PatchArrays
 from .bezier import split
 from .hull import hull_mesh, refine_all
@@ -36,7 +37,8 @@ class PatchSurface:
     section: object = None  # SectionArrays of a section plane
 
 
-def widened(nets: list[np.ndarray], margin: float = 1.0 / 16.0) -> list[np.ndarray]:
+def widened(nets: list[np.ndarray],
+            margin: float = config.PATCH_CELL_WIDEN) -> list[np.ndarray]:
     """Each net reparameterized to [-margin, 1 + margin]^2 (de Casteljau extrapolates): the
     widened root cell of the certified cell search (tracer/patch_cells.py), once per scene."""
     out: list[np.ndarray] = [None] * len(nets)

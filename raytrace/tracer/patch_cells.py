@@ -44,7 +44,7 @@ from .patch_kernels import (
     ray_planes,
 )
 
-_WIDEN = 1.0 / 16.0  # each side, in cell widths
+_WIDEN = config.PATCH_CELL_WIDEN  # each side, in cell widths
 _DEPTH = config.PATCH_CELL_DEPTH
 _CELLS = config.PATCH_CELL_LIMIT
 _ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, relative (as
