@@ -31,3 +31,7 @@ SHADING_MODES = {"phong": SHADE_PHONG, "zebra": SHADE_ZEBRA, "isophotes": SHADE_
 SURF_SURFACE, SURF_REGION = 0, 1
 # a region's boolean tree in postfix: (opcode, leaf index or 0) rows
 R_LEAF, R_NOT, R_AND, R_OR, R_XOR = 0, 1, 2, 3, 4
+
+# hull mesh: every sub-patch's box is 12 triangles, box k's are rows 12 k .. 12 k + 11 (the walk
+# turns Embree's primitive id back into a box by this)
+TRIANGLES_PER_BOX = 12

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import config
+from ..geometry.box_grid import box_cells, overlap_pairs
+from ..layout import TRIANGLES_PER_BOX
 from .bezier import project, split
 
 #: Unit-cube corners and the 12 outward triangles of a box over them.
@@ -22,7 +24,7 @@ _CORNERS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)],
 _BOX_TRIANGLES = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
                            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]],
                           dtype=np.int32)
-TRIANGLES_PER_BOX = 12
+assert len(_BOX_TRIANGLES) == TRIANGLES_PER_BOX
 
 
 def refine_all(cps: list[np.ndarray]) -> list[tuple[int, tuple, np.ndarray]]:
@@ -171,8 +173,6 @@ def _point_grid(corners: np.ndarray, grow: float):
     """A uniform grid of the boxes' bounds, cells twice the median box size: a ray that
     starts inside a box never meets that box's entry face, so the walk looks its start point
     up here (the exit face may lie beyond the best hit, where Embree no longer looks)."""
-    from ..tracer.patch_kernels import box_cells
-
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
     size = float(np.median(np.max(hi - lo, axis=1))) if len(lo) else 1.0
@@ -186,8 +186,6 @@ def _point_grid(corners: np.ndarray, grow: float):
 def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]:
     """Pairs of boxes whose axis-aligned bounds (grown by ``grow``) overlap, as CSR lists
     (a uniform grid of twice the median box size, in Numba)."""
-    from ..tracer.patch_kernels import overlap_pairs
-
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
     size = np.median(np.max(hi - lo, axis=1))

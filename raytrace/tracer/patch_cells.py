@@ -6,7 +6,7 @@ A sub-patch is searched as a tree of parameter cells, nearest first. Each cell i
   ray, does not hold the ray, or lies wholly before ``tmin`` or beyond the best hit);
 * decided by the Krawczyk test of interval analysis (Krawczyk 1969; Moore, Kearfott and Cloud,
   *Introduction to Interval Analysis*, ch. 8) applied to F(a, b) = (f1, f2), the two plane
-  conditions of the ray (see patch_kernels): with Y the inverse Jacobian at the cell's centre
+  conditions of the ray (see patch_hit): with Y the inverse Jacobian at the cell's centre
   m and J(X) an enclosure of the Jacobian over the cell X (from the Bernstein coefficients of
   the partial derivatives), K(X) = m - Y F(m) + (I - Y J(X)) (X - m). If K(X) misses X, F has
   no zero in X; if K(X) lies inside X, F has exactly one zero in X, which Newton then finds to
@@ -31,18 +31,8 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from .patch_kernels import (
-    _MAXD,
-    _accept,
-    _basis,
-    _hit_t,
-    _segment_line,
-    accept_t,
-    evaluate,
-    newton,
-    points_miss,
-    ray_planes,
-)
+from .patch_eval import _MAXD, _basis, evaluate
+from .patch_hit import _accept, _hit_t, _segment_line, accept_t, newton, points_miss, ray_planes
 
 _WIDEN = config.PATCH_CELL_WIDEN  # each side, in cell widths
 _DEPTH = config.PATCH_CELL_DEPTH

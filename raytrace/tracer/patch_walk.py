@@ -19,10 +19,11 @@ import numpy as np
 from numba import njit, prange
 
 from .. import config
-from ..patches.hull import TRIANGLES_PER_BOX
+from ..geometry.box_grid import box_holds, box_interval, cell_range
+from ..layout import TRIANGLES_PER_BOX
 from . import embree
 from . import patch_cells as pc
-from . import patch_kernels as pk
+from . import patch_eval as pe
 from .borrow import borrowed, keep_alive
 
 _CHUNKS = 64  # interleaved chunks of rays per query (load balance between threads)
@@ -45,7 +46,7 @@ class PatchTracer:
 
     def __init__(self, patches, threads: int | None = None) -> None:
         self.patches = patches
-        self.pgeo = pk.patch_tuple(patches)
+        self.pgeo = pe.patch_tuple(patches)
         self.frame = np.array([*patches.hull_centre, patches.hull_scale], dtype=np.float64)
         self.embree = embree.EmbreeTriangles(patches.hull_vertices, patches.hull_triangles)
         self.threads = max(1, min(threads or 2, numba.config.NUMBA_NUM_THREADS,
@@ -86,7 +87,7 @@ class PatchTracer:
         patch = np.full(n, -1, dtype=np.int64)
         curvature = np.zeros((n, 2))
         rays = np.flatnonzero(hits.sub >= 0).astype(np.int64)
-        pk.hit_details(rays, hits.sub, hits.a, hits.b, self.pgeo, normal, uv, patch, curvature)
+        pe.hit_details(rays, hits.sub, hits.a, hits.b, self.pgeo, normal, uv, patch, curvature)
         return normal, uv, patch, curvature
 
 
@@ -107,7 +108,7 @@ def walk_rays(origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
 def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
                 offset, tol, band, pgeo, best_t, best_sub, best_a, best_b, undecided, steps,
                 in_band):
-    owner = pk.new_patch_scratch()
+    owner = pe.new_patch_scratch()
     scratch = borrowed(owner)
     cell_owner = pc.new_cell_scratch()
     cells = borrowed(cell_owner)
@@ -133,10 +134,10 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
         # the boxes holding the start point: the walk below meets only entry faces of the
         # others, and these boxes' exit faces may lie beyond the best hit
         px, py, pz = ox + lo * dx, oy + lo * dy, oz + lo * dz
-        g0, g1 = pk.cell_range(grid_keys, grid, px, py, pz)
+        g0, g1 = cell_range(grid_keys, grid, px, py, pz)
         for q in range(g0, g1):
             sub = grid_boxes[q]
-            if not pk.box_holds(frames[sub], px, py, pz, offset):
+            if not box_holds(frames[sub], px, py, pz, offset):
                 continue
             visited[seen % _VISITED] = sub
             seen += 1
@@ -171,7 +172,7 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
                 sub = box
                 if q >= nbr_start[box]:
                     sub = nbr[q]
-                    t_in, t_out = pk.box_interval(frames[sub], ox, oy, oz, dx, dy, dz, 0.0)
+                    t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, 0.0)
                     # a box is lost if the ray is in it somewhere in (th, th + offset], the
                     # stretch the re-cast skips: its entry may hide there, and its exit lie
                     # beyond the best hit so far, where the re-cast no longer looks. One offset

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import sys
 import time
 
 import numba
@@ -15,6 +13,7 @@ from ..errors import RaytraceError
 from ..jit import CompileWatch
 from ..layout import C_FAR, C_NEAR
 from . import kernels
+from .progress import progress_bar
 
 #: Channels in the order they are written; EXR layer.channel names.
 CHANNELS = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
@@ -49,20 +48,6 @@ def set_threads(threads: int | None) -> int:
                             f"not {threads}")
     numba.set_num_threads(threads)
     return threads
-
-
-@contextlib.contextmanager
-def progress_bar(rows: int, enabled: bool):
-    """A tqdm bar over ``rows`` on a terminal (nothing otherwise); yields ``advance(n)``."""
-    bar = None
-    if enabled and sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=rows, unit="row", desc="render", leave=False, file=sys.stderr)
-    try:
-        yield (bar.update if bar is not None else (lambda n: None))
-    finally:
-        if bar is not None:
-            bar.close()
 
 
 def render_arrays(arrays: SceneArrays, threads: int | None = None,

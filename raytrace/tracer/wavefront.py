@@ -39,7 +39,7 @@ from ..layout import (
 from . import kernels
 from .exact import resolve_batch
 from .patch_walk import PatchTracer
-from .pipeline import progress_bar
+from .progress import progress_bar
 
 #: Extra channels of renders with patches.
 PATCH_CHANNELS = ("uv.U", "uv.V", "id.patch", "curv.K", "curv.H", "diag.undecided",
@@ -296,10 +296,10 @@ def curvature_ranges(arrays: SceneArrays, tracer: PatchTracer | None) -> dict:
     g = (np.arange(5) + 0.5) / 5
     a = np.tile(np.repeat(g, 5), subs.size // 25)
     b = np.tile(np.tile(g, 5), subs.size // 25)
-    from . import patch_kernels as pk
+    from .patch_eval import sample_curvature
 
     curv = np.zeros((subs.size, 2))
-    pk.sample_curvature(subs, a, b, tracer.pgeo, curv)
+    sample_curvature(subs, a, b, tracer.pgeo, curv)
     surf = pa.surf_index[pa.piece_surface[pa.sub_piece[subs]]]
     out = {}
     for s in np.unique(surf):

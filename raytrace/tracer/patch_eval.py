@@ -1,0 +1,229 @@
+"""Evaluating patches: Bernstein bases, points with derivatives of a rational Bezier
+sub-patch, the user's (u, v), normals (poles included) and curvature.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .. import config
+from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+from .borrow import borrowed, keep_alive
+
+_MAXD = config.PATCH_MAX_DEGREE + 1
+_NUDGE = config.PATCH_POLE_NUDGE
+
+PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
+
+
+def patch_tuple(p):
+    """The arrays of a PatchArrays in the order the kernels unpack them."""
+    return (p.sub_cp, p.sub_start, p.sub_deg, p.sub_piece, p.sub_dom, p.piece_kind,
+            p.piece_domain, p.piece_surface, p.surf_loop_start, p.loop_seg_start,
+            p.seg_cp_start, p.seg_cp, p.piece_patch, p.box_frame, p.box_nbr_start, p.box_nbr,
+            p.sub_wide, p.grid, p.grid_keys, p.grid_boxes)
+
+
+@njit(cache=True)
+def new_patch_scratch():
+    """Per-thread work arrays: basis values (3 x 2 rows), cells for the fallback, trim curve
+    work, the ray as two planes, and a point with its derivatives (6 x 4)."""
+    basis = np.zeros((6, _MAXD))
+    cell = np.zeros((1, 1, 1, 4))  # (unused slots: the cell search has its own, patch_cells)
+    stack = np.zeros((1, 5))
+    trim = np.zeros((2 * 64 + 4, 2, _MAXD))
+    return basis, cell, stack, trim, np.zeros(8), np.zeros((6, 4))
+
+
+@njit(cache=True)
+def _bernstein(n, t, out):
+    """out[0..n] = B_i^n(t) (n >= 0); out is untouched past n."""
+    out[0] = 1.0
+    s = 1.0 - t
+    for j in range(1, n + 1):
+        saved = 0.0
+        for k in range(j):
+            tmp = out[k]
+            out[k] = saved + s * tmp
+            saved = t * tmp
+        out[j] = saved
+
+
+@njit(cache=True)
+def _basis(n, t, order, b, db, ddb):
+    """Bernstein values, first and (order 2) second derivatives of degree n at t."""
+    for i in range(n + 1):
+        db[i] = 0.0
+        ddb[i] = 0.0
+    if order >= 2 and n >= 2:
+        _bernstein(n - 2, t, b)
+        for i in range(n - 1):
+            c = n * (n - 1) * b[i]
+            ddb[i] += c
+            ddb[i + 1] -= 2.0 * c
+            ddb[i + 2] += c
+    if n >= 1:
+        _bernstein(n - 1, t, b)
+        for i in range(n):
+            c = n * b[i]
+            db[i] -= c
+            db[i + 1] += c
+    _bernstein(n, t, b)
+
+
+@njit(cache=True)
+def evaluate(cp, start, m, n, a, b, order, basis, out):
+    """Homogeneous point and derivatives of the patch with control points cp[start:...].
+
+    out rows: 0 H, 1 H_a, 2 H_b, and with order 2 also 3 H_aa, 4 H_ab, 5 H_bb.
+    """
+    _basis(m, a, order, basis[0], basis[1], basis[2])
+    _basis(n, b, order, basis[3], basis[4], basis[5])
+    rows = 6 if order >= 2 else 3
+    for r in range(rows):
+        for k in range(4):
+            out[r, k] = 0.0
+    for i in range(m + 1):
+        ua, uda, udda = basis[0, i], basis[1, i], basis[2, i]
+        for j in range(n + 1):
+            vb, vdb, vddb = basis[3, j], basis[4, j], basis[5, j]
+            row = start + i * (n + 1) + j
+            for k in range(4):
+                c = cp[row, k]
+                out[0, k] += ua * vb * c
+                out[1, k] += uda * vb * c
+                out[2, k] += ua * vdb * c
+                if order >= 2:
+                    out[3, k] += udda * vb * c
+                    out[4, k] += uda * vdb * c
+                    out[5, k] += ua * vddb * c
+
+
+@njit(cache=True)
+def piece_params(pgeo, sub, a, b):
+    """Sub-patch parameters (a, b) -> the user's (u, v) of the patch it came from."""
+    sub_piece, sub_dom, piece_kind, piece_domain = pgeo[3], pgeo[4], pgeo[5], pgeo[6]
+    piece = sub_piece[sub]
+    d = sub_dom[sub]
+    s = d[0] + (d[1] - d[0]) * a
+    t = d[2] + (d[3] - d[2]) * b
+    if piece_kind[piece] == PIECE_TRIANGLE:
+        return s * (1.0 - t), s * t
+    pd = piece_domain[piece]
+    return pd[0] + (pd[1] - pd[0]) * s, pd[2] + (pd[3] - pd[2]) * t
+
+
+@njit(cache=True)
+def _in_piece(pgeo, sub, a, b):
+    """Whether sub-patch parameters (a, b) fall inside the piece the sub-patch belongs to."""
+    d = pgeo[4][sub]
+    s = d[0] + (d[1] - d[0]) * a
+    t = d[2] + (d[3] - d[2]) * b
+    eps = 1e-12
+    return -eps <= s <= 1.0 + eps and -eps <= t <= 1.0 + eps
+
+
+@njit(cache=True)
+def patch_normal(pgeo, sub, a, b, scratch, out):
+    """Unit S_a x S_b at (a, b) (same orientation as S_u x S_v); at a pole, the limit normal
+    taken a little way towards the sub-patch's centre."""
+    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
+    start = sub_start[sub]
+    for attempt in range(4):
+        evaluate(sub_cp, start, m, n, a, b, 1, scratch[0], out)
+        w = out[0, 3]
+        px, py, pz = out[0, 0] / w, out[0, 1] / w, out[0, 2] / w
+        ux = (out[1, 0] - px * out[1, 3]) / w
+        uy = (out[1, 1] - py * out[1, 3]) / w
+        uz = (out[1, 2] - pz * out[1, 3]) / w
+        vx = (out[2, 0] - px * out[2, 3]) / w
+        vy = (out[2, 1] - py * out[2, 3]) / w
+        vz = (out[2, 2] - pz * out[2, 3]) / w
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        su = math.sqrt(ux * ux + uy * uy + uz * uz)
+        sv = math.sqrt(vx * vx + vy * vy + vz * vz)
+        big = max(su, sv)
+        if norm > 1e-10 * big * big and norm > 0.0:  # else a pole: one derivative vanishes
+            return nx / norm, ny / norm, nz / norm
+        step = _NUDGE * 10.0 ** attempt  # towards the centre, growing until it is off the pole
+        a += step if a < 0.5 else -step
+        b += step if b < 0.5 else -step
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def patch_curvature(pgeo, sub, a, b, scratch, out):
+    """Gaussian and mean curvature at (a, b), mean with respect to the normal S_a x S_b."""
+    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    m, n = sub_deg[sub, 0], sub_deg[sub, 1]
+    evaluate(sub_cp, sub_start[sub], m, n, a, b, 2, scratch[0], out)
+    w = out[0, 3]
+    s = np.empty((6, 3))
+    for k in range(3):
+        s[0, k] = out[0, k] / w
+    wa, wb = out[1, 3], out[2, 3]
+    for k in range(3):
+        s[1, k] = (out[1, k] - wa * s[0, k]) / w
+        s[2, k] = (out[2, k] - wb * s[0, k]) / w
+    for k in range(3):
+        s[3, k] = (out[3, k] - 2.0 * wa * s[1, k] - out[3, 3] * s[0, k]) / w
+        s[4, k] = (out[4, k] - wa * s[2, k] - wb * s[1, k] - out[4, 3] * s[0, k]) / w
+        s[5, k] = (out[5, k] - 2.0 * wb * s[2, k] - out[5, 3] * s[0, k]) / w
+    nx = s[1, 1] * s[2, 2] - s[1, 2] * s[2, 1]
+    ny = s[1, 2] * s[2, 0] - s[1, 0] * s[2, 2]
+    nz = s[1, 0] * s[2, 1] - s[1, 1] * s[2, 0]
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not norm > 0.0:
+        return np.nan, np.nan
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    e = s[1, 0] ** 2 + s[1, 1] ** 2 + s[1, 2] ** 2
+    f = s[1, 0] * s[2, 0] + s[1, 1] * s[2, 1] + s[1, 2] * s[2, 2]
+    g = s[2, 0] ** 2 + s[2, 1] ** 2 + s[2, 2] ** 2
+    l_ = s[3, 0] * nx + s[3, 1] * ny + s[3, 2] * nz
+    m_ = s[4, 0] * nx + s[4, 1] * ny + s[4, 2] * nz
+    n_ = s[5, 0] * nx + s[5, 1] * ny + s[5, 2] * nz
+    den = e * g - f * f
+    gauss = (l_ * n_ - m_ * m_) / den
+    mean = (e * n_ - 2.0 * f * m_ + g * l_) / (2.0 * den)
+    return gauss, mean
+
+
+@njit(nogil=True, cache=True)
+def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvature):
+    """Normal, (u, v), patch id and curvature of each found hit."""
+    owner = new_patch_scratch()
+    scratch = borrowed(owner)
+    out = scratch[5]
+    pgeo = borrowed(pgeo)
+    for k in range(rays.shape[0]):
+        r = rays[k]
+        sub = best_sub[r]
+        if sub < 0:
+            continue
+        a, b = best_a[r], best_b[r]
+        nx, ny, nz = patch_normal(pgeo, sub, a, b, scratch, out)
+        normal[r, 0], normal[r, 1], normal[r, 2] = nx, ny, nz
+        u, v = piece_params(pgeo, sub, a, b)
+        uv[r, 0], uv[r, 1] = u, v
+        patch[r] = pgeo[12][pgeo[3][sub]]
+        kg, km = patch_curvature(pgeo, sub, a, b, scratch, out)
+        curvature[r, 0], curvature[r, 1] = kg, km
+    keep_alive(owner)
+
+
+@njit(nogil=True, cache=True)
+def sample_curvature(subs, a, b, pgeo, out):
+    """Gaussian and mean curvature at given sub-patch parameters (curvature legends)."""
+    owner = new_patch_scratch()
+    scratch = borrowed(owner)
+    pgeo = borrowed(pgeo)
+    for k in range(subs.shape[0]):
+        kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, scratch[5])
+        out[k, 0], out[k, 1] = kg, km
+    keep_alive(owner)
+
