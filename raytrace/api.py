@@ -131,7 +131,7 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     normal = np.empty((n, 3))
     roots = np.empty(n, dtype=np.int64)
     doubt = np.zeros(n, dtype=np.bool_)
-    kernels.intersect_rays(o, d, lo, hi, kernels.geometry_tuple(arrays), True, t, poly, normal,
+    kernels.intersect_rays(o, d, lo, hi, kernels.scene_record(arrays), True, t, poly, normal,
                            roots, doubt)
     resolve_batch(arrays, o, d, lo, hi, t, poly, normal, doubt)
     if arrays.poly_surface.size:

@@ -1,8 +1,8 @@
 """Borrowed array views: the hot kernels' arrays without reference counting.
 
 Numba counts references to every array with atomic increments and decrements, and it emits
-them for every array a function receives or takes out of a tuple - here the geometry tuple
-(about 20 arrays) and the scratch tuple (16), on every call of the per-ray functions. The
+them for every array a function receives or takes out of a tuple - here the scene record
+(about 30 arrays) and the scratch record (25), on every call of the per-ray functions. The
 arrays are shared by both threads, so those atomics also bounce a cache line between the
 cores. Measured on the torus at 640x480: the closest-hit search took twice as long as its
 arithmetic (0.27 s against 0.14 s on one core) before the views were borrowed.
@@ -30,20 +30,33 @@ def _strip(context, builder, array_type, value):
     return array._getvalue()
 
 
+def _borrowable(item) -> bool:
+    """Arrays, None (absent optional data) and tuples (named or not) of borrowable items."""
+    if isinstance(item, types.BaseTuple):
+        return all(_borrowable(member) for member in item)
+    return isinstance(item, (types.Array, types.NoneType))
+
+
+def _borrow(context, builder, item_type, value):
+    if isinstance(item_type, types.Array):
+        return _strip(context, builder, item_type, value)
+    if isinstance(item_type, types.BaseTuple):
+        items = [_borrow(context, builder, member, builder.extract_value(value, k))
+                 for k, member in enumerate(item_type)]
+        return context.make_tuple(builder, item_type, items)
+    return value
+
+
 @intrinsic
 def borrowed(typingctx, arrays):
-    """A tuple of arrays as borrowed views (same types, no reference counting); None entries
-    (absent optional data) pass through."""
-    if not isinstance(arrays, types.BaseTuple) or not all(
-            isinstance(item, (types.Array, types.NoneType)) for item in arrays):
+    """A record (a tuple or NamedTuple, nested ones included) of arrays as borrowed views:
+    the same types, no reference counting; None entries (absent optional data) pass through."""
+    if not isinstance(arrays, types.BaseTuple) or not _borrowable(arrays):
         return None
 
     def codegen(context, builder, signature, args):
         (tuple_type,), (value,) = signature.args, args
-        items = [_strip(context, builder, item_type, builder.extract_value(value, k))
-                 if isinstance(item_type, types.Array) else builder.extract_value(value, k)
-                 for k, item_type in enumerate(tuple_type)]
-        return context.make_tuple(builder, tuple_type, items)
+        return _borrow(context, builder, tuple_type, value)
 
     return arrays(arrays), codegen
 

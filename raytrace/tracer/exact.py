@@ -262,12 +262,13 @@ def resolve_batch(arrays: SceneArrays, origins, directions, tmin, tmax, t, poly,
     """Re-solve the rays marked in ``doubt`` exactly, updating t, poly and normal in place;
     returns how many there were."""
     from . import kernels
+    from .records import new_trace_scratch
 
     rays = np.flatnonzero(doubt)
     if rays.size == 0:
         return 0
-    geo = kernels.geometry_tuple(arrays)
-    scratch = kernels.new_trace_scratch()
+    geo = kernels.scene_record(arrays)
+    scratch = new_trace_scratch()
     for r in rays:
         o, d = origins[r], directions[r]
         t[r], poly[r] = closest_hit_exact(arrays, o, d, float(tmin[r]), float(tmax[r]))

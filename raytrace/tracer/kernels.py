@@ -5,7 +5,7 @@ returns only (t, traced polynomial, root count); the normal and the shading are 
 for the winning hit. Every pixel is a pure function of the scene arrays and its coordinates, so
 the image is the same bytes whatever the thread count or block size.
 
-``geo`` is the tuple made by :func:`geometry_tuple` from a SceneArrays (the order matters).
+``geo`` is the :class:`records.Scene` made by :func:`scene_record` from a SceneArrays.
 
 Speed (README, "Kernel structure"): the per-ray functions are inlined (``inline='always'``)
 into serial per-row / per-chunk functions, which the parallel loops call (never inline into
@@ -46,33 +46,39 @@ from ..layout import (
     SURF_REGION,
 )
 from .borrow import borrowed, keep_alive
+from .records import Hierarchy, Lights, Polys, Regions, Scene, Surfaces, new_trace_scratch
 from .region import cap_normal, region_hit_if_any
-from .roots import abs_by_degree, bound_settings, bounded_interval, new_trace_scratch, ray_root
+from .roots import abs_by_degree, bound_settings, bounded_interval, ray_root
 
 
-def geometry_tuple(a):
-    """The arrays of a SceneArrays in the order the kernels unpack them.
+def scene_record(a) -> Scene:
+    """The :class:`records.Scene` the kernels read, from a SceneArrays.
 
-    Without solid regions, geo[15:20] are None: the kernels then compile without the region
-    code (tracer/region.py: region_hit_if_any). geo[29:34]: |coefs|, |c| by total degree,
-    and when to cut a ray to its root bound (tracer/roots.py: bound_settings)."""
-    regions = bool(np.any(a.surf_kind == SURF_REGION))
+    Without solid regions ``regions`` is None: the kernels then compile without the region
+    code (tracer/region.py: region_hit_if_any). The root-bound settings come from
+    tracer/roots.py (bound_settings)."""
+    regions = None
+    if np.any(a.surf_kind == SURF_REGION):
+        regions = Regions(a.region_prog_start, a.region_prog, a.leaf_start, a.leaf_factor,
+                          a.leaf_want)
     abs_table = abs_by_degree(a)
-    region = ((a.region_prog_start, a.region_prog, a.leaf_start, a.leaf_factor, a.leaf_want)
-              if regions else (None,) * 5)
-    return (a.poly_start, a.exps, a.coefs, a.poly_degree, a.poly_mult, a.poly_surface,
-            a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign, a.surf_material,
-            a.light_kind, a.light_data, a.poly_color, a.surf_kind, *region, a.bvh_lo, a.bvh_hi,
-            a.bvh_child, a.bvh_start, a.bvh_count, a.bvh_items, a.surf_box_lo, a.surf_box_hi,
-            a.unbounded, np.abs(a.coefs), abs_table, *bound_settings(a, abs_table))
+    when, centre, far = bound_settings(a, abs_table)
+    polys = Polys(a.poly_start, a.exps, a.coefs, np.abs(a.coefs), abs_table, a.poly_degree,
+                  a.poly_mult, a.poly_surface, a.poly_color, when, centre)
+    surfaces = Surfaces(a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign,
+                        a.surf_material, a.surf_kind)
+    hierarchy = Hierarchy(a.bvh_lo, a.bvh_hi, a.bvh_child, a.bvh_start, a.bvh_count,
+                          a.bvh_items, a.surf_box_lo, a.surf_box_hi, a.unbounded)
+    return Scene(polys, surfaces, Lights(a.light_kind, a.light_data), regions, hierarchy, far)
 
 
 @njit(cache=True, inline='always')
 def _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
-    """The surfaces the ray may meet, by entry distance, into scratch[17] / scratch[18]."""
-    return candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo[20], geo[21], geo[22], geo[23],
-                      geo[24], geo[25], geo[26], geo[27], geo[28], scratch[17], scratch[18],
-                      scratch[19])
+    """The surfaces the ray may meet, by entry distance, into scratch.cand_surface / cand_t."""
+    h = geo.hierarchy
+    return candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, h.lo, h.hi, h.child, h.start, h.count,
+                      h.items, h.box_lo, h.box_hi, h.unbounded, scratch.cand_surface,
+                      scratch.cand_t, scratch.bvh_stack)
 
 
 @njit(cache=True, inline='always')
@@ -92,13 +98,15 @@ def _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch):
     larger than the surface, and otherwise as it is; an unbounded end left after that becomes
     the camera's far (the interval must be finite to be mapped to [0, 1]). The third value
     says whether the bound was applied (its pieces get the strict conditioning test)."""
-    rb = geo[31][p]
+    rb = geo.polys.bound_when[p]
     bounded = rb == 0.0 or (rb > 0.0 and (t1 - t0) * math.sqrt(dx * dx + dy * dy + dz * dz) > rb)
     if bounded:
-        t0, t1 = bounded_interval(geo[1], geo[2], geo[30][p], geo[0][p], geo[0][p + 1], ox, oy,
-                                  oz, dx, dy, dz, geo[32][p], t0, t1, scratch)
+        polys = geo.polys
+        t0, t1 = bounded_interval(polys.exps, polys.coefs, polys.abs_by_degree[p], polys.start[p],
+                                  polys.start[p + 1], ox, oy,
+                                  oz, dx, dy, dz, geo.polys.bound_centre[p], t0, t1, scratch)
     if t1 == np.inf:
-        t1 = max(t0, 0.0) + geo[33][0] / math.sqrt(dx * dx + dy * dy + dz * dz)
+        t1 = max(t0, 0.0) + geo.far[0] / math.sqrt(dx * dx + dy * dy + dz * dz)
     return t0, t1, bounded
 
 
@@ -112,14 +120,16 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
     polynomial's search before the answer was not decidable in double precision (see
     roots.ray_root); the caller re-solves the ray exactly.
     """
-    poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
+    polys, surfaces = geo.polys, geo.surfaces
+    poly_start, exps, coefs, surf_poly_start = polys.start, polys.exps, polys.coefs, \
+        surfaces.poly_start
     best_t = np.inf
     best_p = -1
     best_piece = 0.0
     nroots = 0
     doubt_from = np.inf  # where the earliest doubtful search began
-    cand_s, cand_t = scratch[17], scratch[18]
-    few = geo[25].shape[0] <= FEW  # (then every surface is tested, in order: no tree walk)
+    cand_s, cand_t = scratch.cand_surface, scratch.cand_t
+    few = geo.hierarchy.items.shape[0] <= FEW  # (then every surface is tested: no tree walk)
     nsurf = surf_poly_start.shape[0] - 1
     for c in range(nsurf if few else _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo,
                                                    scratch)):
@@ -127,11 +137,12 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
             break  # (candidates come by entry distance: none further can be nearer)
         s = c if few else cand_s[c]
         hi = tmax if count_all or best_t > tmax else best_t
-        t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, hi,
-                                   scratch[5], scratch[6])
+        t0, t1 = _surface_interval(surfaces.clip_kind[s], surfaces.clip[s], ox, oy, oz, dx, dy,
+                                   dz, tmin, hi,
+                                   scratch.o, scratch.d)
         if not t0 < t1:
             continue
-        if geo[14][s] == SURF_REGION:
+        if surfaces.kind[s] == SURF_REGION:
             t, p, piece, count, doubt = region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0,
                                                           t1, geo, scratch, False)
             nroots += count
@@ -143,7 +154,8 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
             a, b, strict = _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch)
             if not a < b:
                 continue
-            t, count, piece, doubt = ray_root(exps, coefs, geo[29], geo[30][p], poly_start[p],
+            t, count, piece, doubt = ray_root(exps, coefs, polys.abs_coefs,
+                                              polys.abs_by_degree[p], poly_start[p],
                                               poly_start[p + 1], ox, oy, oz, dx, dy, dz, a, b,
                                               scratch, count_all, False, strict)
             nroots += count
@@ -153,27 +165,30 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_t = t
                 best_p = p
                 best_piece = piece
-    if best_p >= 0 and geo[4][best_p] > 0:  # full precision for the winning hit (not caps)
+    if best_p >= 0 and polys.mult[best_p] > 0:  # full precision for the winning hit (not caps)
         best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1], ox, oy, oz,
-                             dx, dy, dz, best_t, 1e-6 * best_piece, scratch[16])
+                             dx, dy, dz, best_t, 1e-6 * best_piece, scratch.powers)
     return best_t, best_p, nroots, doubt_from < best_t
 
 
 @njit(cache=True, inline='always')
 def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
-    poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
-    cand_s = scratch[17]
-    few = geo[25].shape[0] <= FEW  # (see closest_hit)
+    polys, surfaces = geo.polys, geo.surfaces
+    poly_start, exps, coefs, surf_poly_start = polys.start, polys.exps, polys.coefs, \
+        surfaces.poly_start
+    cand_s = scratch.cand_surface
+    few = geo.hierarchy.items.shape[0] <= FEW  # (see closest_hit)
     nsurf = surf_poly_start.shape[0] - 1
     for c in range(nsurf if few else _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo,
                                                    scratch)):
         s = c if few else cand_s[c]
-        t0, t1 = _surface_interval(geo[7][s], geo[8][s], ox, oy, oz, dx, dy, dz, tmin, tmax,
-                                   scratch[5], scratch[6])
+        t0, t1 = _surface_interval(surfaces.clip_kind[s], surfaces.clip[s], ox, oy, oz, dx, dy,
+                                   dz, tmin, tmax,
+                                   scratch.o, scratch.d)
         if not t0 < t1:
             continue
-        if geo[14][s] == SURF_REGION:
+        if surfaces.kind[s] == SURF_REGION:
             if region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch,
                                  True)[0] < np.inf:
                 return True
@@ -182,7 +197,8 @@ def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
             a, b, strict = _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch)
             if not a < b:
                 continue
-            t, _, _, _ = ray_root(exps, coefs, geo[29], geo[30][p], poly_start[p],
+            t, _, _, _ = ray_root(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
+                                  poly_start[p],
                                   poly_start[p + 1], ox, oy, oz, dx, dy, dz, a, b, scratch,
                                   False, True, strict)
             if t < np.inf:
@@ -199,21 +215,23 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     solid) the normal points out of the solid: towards the ray's origin, where it came from;
     on a region's cap it is the clip volume's normal.
     """
-    poly_start, exps, coefs, poly_mult, poly_surface = geo[0], geo[1], geo[2], geo[4], geo[5]
-    surf_poly_start, surf_sign = geo[6], geo[9]
+    polys, surfaces = geo.polys, geo.surfaces
+    poly_start, exps, coefs, poly_mult, poly_surface = polys.start, polys.exps, polys.coefs, \
+        polys.mult, polys.surface
+    surf_poly_start, surf_sign = surfaces.poly_start, surfaces.sign
     s = poly_surface[poly]
-    p = scratch[7]
+    p = scratch.point
     p[0], p[1], p[2] = px, py, pz
     if poly_mult[poly] == 0:
-        gx, gy, gz = cap_normal(geo[7][s], geo[8][s], px, py, pz)
+        gx, gy, gz = cap_normal(surfaces.clip_kind[s], surfaces.clip[s], px, py, pz)
     else:
         _, gx, gy, gz = value_and_gradient(exps, coefs, poly_start[poly], poly_start[poly + 1],
-                                           px, py, pz, scratch[16])
+                                           px, py, pz, scratch.powers)
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)
     if not (norm > 0.0 and norm < np.inf):  # the gradient vanishes only at a singular point
         gx, gy, gz = -dx, -dy, -dz
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if geo[14][s] == SURF_REGION:
+    if surfaces.kind[s] == SURF_REGION:
         k = (-1.0 if gx * dx + gy * dy + gz * dz > 0.0 else 1.0) / norm
         return gx * k, gy * k, gz * k
     sign = surf_sign[s]
@@ -244,11 +262,12 @@ def _power(x, e):
 @njit(cache=True, inline='always')
 def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
     """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays."""
-    poly_surface, material, light_kind, light_data = geo[5], geo[10], geo[11], geo[12]
+    poly_surface, material = geo.polys.surface, geo.surfaces.material
+    light_kind, light_data = geo.lights.kind, geo.lights.data
     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
     nx, ny, nz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
     m = material[poly_surface[poly]]
-    color = geo[13][poly]
+    color = geo.polys.color[poly]
     facing = nx * dx + ny * dy + nz * dz < 0.0  # the eye is on the side where f > 0
     front = facing if m[M_FRONT] > 0.0 else not facing
     base = K_FRONT if front else K_BACK
@@ -356,15 +375,23 @@ def sample_offset(i, j, k, samples):
     return (k + ju) / samples, (((k * step) % samples) + jv) / samples
 
 
+#: _UNPACKED: a parallel loop body cannot capture a nested record (Numba's gufunc wrapper
+#: unpacks one level of tuple and takes the records inside for scalars), so the parallel
+#: kernels pass the Scene's groups one by one and the serial per-row / per-chunk functions
+#: put the record back together.
+_UNPACKED = None
+
+
 @njit(cache=True)
-def _render_row(j, width, height, samples, cam, background, geo, shadow_offset, rgba, zbuf,
-                nbuf, pbuf, sid, roots, doubt):
+def _render_row(j, width, height, samples, cam, background, polys, surfaces, lights, regions,
+                hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
     """Row j of :func:`render_rows`. Every ray of a pixel goes through one call site of
     closest_hit and shade (ray -1 is the centre ray): both are inlined here (Numba IR), and
     one call site each keeps compilation short."""
     near = cam[C_NEAR]
     far = cam[C_FAR]
-    geo = borrowed(geo)  # (see tracer/borrow.py: no reference counting per call)
+    # (see tracer/borrow.py: no reference counting per call)
+    geo = borrowed(Scene(polys, surfaces, lights, regions, hierarchy, scene_far))
     owner = new_trace_scratch()
     scratch = borrowed(owner)
     extra = samples if samples > 1 else 0  # stratified samples besides the centre ray
@@ -394,7 +421,7 @@ def _render_row(j, width, height, samples, cam, background, geo, shadow_offset, 
                     pbuf[0, j, i] = ox + t * dx
                     pbuf[1, j, i] = oy + t * dy
                     pbuf[2, j, i] = oz + t * dz
-                    sid[j, i] = geo[5][poly]
+                    sid[j, i] = geo.polys.surface[poly]
                 else:
                     pbuf[0, j, i], pbuf[1, j, i], pbuf[2, j, i] = 0.0, 0.0, 0.0
                     sid[j, i] = -1
@@ -411,7 +438,7 @@ def _render_row(j, width, height, samples, cam, background, geo, shadow_offset, 
     keep_alive(owner)
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def render_rows(row0, nrows, width, height, samples, cam, background, geo, shadow_offset,
                 rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
     """Render rows row0 .. row0 + nrows - 1 into the channel buffers: (height, width) planes,
@@ -426,9 +453,21 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
     search inside a parallel loop body produced wrong hits (measured: roots at negative t in
     intersect_rays); inside a serial function it is sound and tested.
     """
+    polys, surfaces, lights, regions, hierarchy, scene_far = geo
+    _render_rows(row0, nrows, width, height, samples, cam, background, polys, surfaces,
+                 lights, regions, hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf,
+                 sid, roots, doubt)
+
+
+@njit(parallel=True, cache=True)
+def _render_rows(row0, nrows, width, height, samples, cam, background, polys, surfaces,
+                 lights, regions, hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf,
+                 sid, roots, doubt):
+    """:func:`render_rows` with the scene record's groups passed one by one (_UNPACKED)."""
     for r in prange(nrows):
-        _render_row(row0 + r, width, height, samples, cam, background, geo, shadow_offset,
-                    rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
+        _render_row(row0 + r, width, height, samples, cam, background, polys, surfaces, lights,
+                    regions, hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf, sid,
+                    roots, doubt)
 
 
 #: rays per parallel task in the batch kernels: one scratch allocation serves them all (a
@@ -437,10 +476,11 @@ _CHUNK = 256
 
 
 @njit(cache=True)
-def _intersect_chunk(first, last, origins, directions, tmin, tmax, geo, count_all, t_out,
-                     poly_out, normal_out, roots_out, doubt_out):
+def _intersect_chunk(first, last, origins, directions, tmin, tmax, polys, surfaces, lights,
+                     regions, hierarchy, scene_far, count_all, t_out, poly_out, normal_out,
+                     roots_out, doubt_out):
     """Rays first .. last - 1 of :func:`intersect_rays`."""
-    geo = borrowed(geo)
+    geo = borrowed(Scene(polys, surfaces, lights, regions, hierarchy, scene_far))
     owner = new_trace_scratch()
     scratch = borrowed(owner)
     for r in range(first, last):
@@ -461,7 +501,7 @@ def _intersect_chunk(first, last, origins, directions, tmin, tmax, geo, count_al
     keep_alive(owner)
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_out, normal_out,
                    roots_out, doubt_out):
     """Closest hits of arbitrary rays (the ``raytrace.intersect`` API, wavefront renders).
@@ -470,17 +510,28 @@ def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_
     diagnostic); otherwise the search stops at the nearest hit. ``doubt_out`` marks rays to
     re-solve exactly (see closest_hit).
     """
+    polys, surfaces, lights, regions, hierarchy, scene_far = geo
+    _intersect_rays(origins, directions, tmin, tmax, polys, surfaces, lights, regions, hierarchy,
+                    scene_far, count_all, t_out, poly_out, normal_out, roots_out, doubt_out)
+
+
+@njit(parallel=True, cache=True)
+def _intersect_rays(origins, directions, tmin, tmax, polys, surfaces, lights, regions,
+                    hierarchy, scene_far, count_all, t_out, poly_out, normal_out, roots_out,
+                    doubt_out):
+    """:func:`intersect_rays` with the scene record's groups passed one by one (_UNPACKED)."""
     nrays = origins.shape[0]
     for chunk in prange((nrays + _CHUNK - 1) // _CHUNK):
         _intersect_chunk(chunk * _CHUNK, min(nrays, (chunk + 1) * _CHUNK), origins, directions,
-                         tmin, tmax, geo, count_all, t_out, poly_out, normal_out, roots_out,
-                         doubt_out)
+                         tmin, tmax, polys, surfaces, lights, regions, hierarchy, scene_far,
+                         count_all, t_out, poly_out, normal_out, roots_out, doubt_out)
 
 
 @njit(cache=True)
-def _occluded_chunk(first, last, origins, directions, tmax, geo, out):
+def _occluded_chunk(first, last, origins, directions, tmax, polys, surfaces, lights, regions,
+                    hierarchy, scene_far, out):
     """Rays first .. last - 1 of :func:`occluded_rays`."""
-    geo = borrowed(geo)
+    geo = borrowed(Scene(polys, surfaces, lights, regions, hierarchy, scene_far))
     owner = new_trace_scratch()
     scratch = borrowed(owner)
     for r in range(first, last):
@@ -489,13 +540,22 @@ def _occluded_chunk(first, last, origins, directions, tmax, geo, out):
     keep_alive(owner)
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def occluded_rays(origins, directions, tmax, geo, out):
     """Whether each ray meets an algebraic surface in (0, tmax] (shadow rays, wavefront)."""
+    polys, surfaces, lights, regions, hierarchy, scene_far = geo
+    _occluded_rays(origins, directions, tmax, polys, surfaces, lights, regions, hierarchy,
+                   scene_far, out)
+
+
+@njit(parallel=True, cache=True)
+def _occluded_rays(origins, directions, tmax, polys, surfaces, lights, regions, hierarchy,
+                   scene_far, out):
+    """:func:`occluded_rays` with the scene record's groups passed one by one (_UNPACKED)."""
     nrays = origins.shape[0]
     for chunk in prange((nrays + _CHUNK - 1) // _CHUNK):
         _occluded_chunk(chunk * _CHUNK, min(nrays, (chunk + 1) * _CHUNK), origins, directions,
-                        tmax, geo, out)
+                        tmax, polys, surfaces, lights, regions, hierarchy, scene_far, out)
 
 
 @njit(parallel=True, cache=True)

@@ -43,17 +43,6 @@ _ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, rel
 
 
 @njit(cache=True)
-def new_cell_scratch():
-    """Work arrays of the cell search: the cell stack (a0, a1, b0, b1, depth, and an estimate
-    of t that only orders the search),
-    three nets (two work, one result) and the projected net (f1, f2, t w, w)."""
-    stack = np.zeros((4 * _DEPTH + 8, 6))
-    cell = np.zeros((3, _MAXD, _MAXD, 4))
-    proj = np.zeros((4, _MAXD * _MAXD))
-    return stack, cell, proj
-
-
-@njit(cache=True)
 def extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
     """Control points of the sub-patch reparameterized to [a0, a1] x [b0, b1] (which may
     reach past [0, 1]: de Casteljau extrapolates), row-major like cp, in the flat view of
@@ -317,14 +306,14 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
     none nearer than ``best``; ``undecided`` counts cells left when the cell limit was reached
     (0 in every scene measured); ``in_band`` counts band decisions. With ``any_hit`` the search
     stops at the first crossing found (shadow rays)."""
-    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    sub_cp, sub_start, sub_deg = pgeo.sub_cp, pgeo.sub_start, pgeo.sub_deg
     m, n = sub_deg[sub, 0], sub_deg[sub, 1]
     start = sub_start[sub]
     count = (m + 1) * (n + 1)
-    basis = scratch[0]
-    stack, cell, proj = cells
+    basis = scratch.basis
+    stack, cell, proj = cells.stack, cells.nets, cells.proj
     ax, ay, az, bx, by, bz = ray_planes(dx, dy, dz)
-    ray = scratch[4]
+    ray = scratch.ray
     ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
     ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
     best_t, best_a, best_b = best, -1.0, -1.0
@@ -343,7 +332,7 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
         wa, wb = _WIDEN * (a1 - a0), _WIDEN * (b1 - b0)
         lo_a, hi_a, lo_b, hi_b = a0 - wa, a1 + wa, b0 - wb, b1 + wb
         if depth == 0:  # the widened root net, made once per scene (patches/pack.py); the
-            c = pgeo[16][start:start + count]  # sub-patch's own net was not culled above
+            c = pgeo.sub_wide[start:start + count]  # sub-patch's own net was not culled above
         else:
             c = extract_cell(sub_cp, start, m, n, lo_a, hi_a, lo_b, hi_b, cell)
             if points_miss(c, 0, count, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):

@@ -12,30 +12,12 @@ from numba import njit
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from .borrow import borrowed, keep_alive
+from .records import new_patch_scratch
 
 _MAXD = config.PATCH_MAX_DEGREE + 1
 _NUDGE = config.PATCH_POLE_NUDGE
 
 PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
-
-
-def patch_tuple(p):
-    """The arrays of a PatchArrays in the order the kernels unpack them."""
-    return (p.sub_cp, p.sub_start, p.sub_deg, p.sub_piece, p.sub_dom, p.piece_kind,
-            p.piece_domain, p.piece_surface, p.surf_loop_start, p.loop_seg_start,
-            p.seg_cp_start, p.seg_cp, p.piece_patch, p.box_frame, p.box_nbr_start, p.box_nbr,
-            p.sub_wide, p.grid, p.grid_keys, p.grid_boxes)
-
-
-@njit(cache=True)
-def new_patch_scratch():
-    """Per-thread work arrays: basis values (3 x 2 rows), cells for the fallback, trim curve
-    work, the ray as two planes, and a point with its derivatives (6 x 4)."""
-    basis = np.zeros((6, _MAXD))
-    cell = np.zeros((1, 1, 1, 4))  # (unused slots: the cell search has its own, patch_cells)
-    stack = np.zeros((1, 5))
-    trim = np.zeros((2 * 64 + 4, 2, _MAXD))
-    return basis, cell, stack, trim, np.zeros(8), np.zeros((6, 4))
 
 
 @njit(cache=True)
@@ -105,7 +87,8 @@ def evaluate(cp, start, m, n, a, b, order, basis, out):
 @njit(cache=True)
 def piece_params(pgeo, sub, a, b):
     """Sub-patch parameters (a, b) -> the user's (u, v) of the patch it came from."""
-    sub_piece, sub_dom, piece_kind, piece_domain = pgeo[3], pgeo[4], pgeo[5], pgeo[6]
+    sub_piece, sub_dom = pgeo.sub_piece, pgeo.sub_dom
+    piece_kind, piece_domain = pgeo.piece_kind, pgeo.piece_domain
     piece = sub_piece[sub]
     d = sub_dom[sub]
     s = d[0] + (d[1] - d[0]) * a
@@ -119,7 +102,7 @@ def piece_params(pgeo, sub, a, b):
 @njit(cache=True)
 def _in_piece(pgeo, sub, a, b):
     """Whether sub-patch parameters (a, b) fall inside the piece the sub-patch belongs to."""
-    d = pgeo[4][sub]
+    d = pgeo.sub_dom[sub]
     s = d[0] + (d[1] - d[0]) * a
     t = d[2] + (d[3] - d[2]) * b
     eps = 1e-12
@@ -130,11 +113,11 @@ def _in_piece(pgeo, sub, a, b):
 def patch_normal(pgeo, sub, a, b, scratch, out):
     """Unit S_a x S_b at (a, b) (same orientation as S_u x S_v); at a pole, the limit normal
     taken a little way towards the sub-patch's centre."""
-    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    sub_cp, sub_start, sub_deg = pgeo.sub_cp, pgeo.sub_start, pgeo.sub_deg
     m, n = sub_deg[sub, 0], sub_deg[sub, 1]
     start = sub_start[sub]
     for attempt in range(4):
-        evaluate(sub_cp, start, m, n, a, b, 1, scratch[0], out)
+        evaluate(sub_cp, start, m, n, a, b, 1, scratch.basis, out)
         w = out[0, 3]
         px, py, pz = out[0, 0] / w, out[0, 1] / w, out[0, 2] / w
         ux = (out[1, 0] - px * out[1, 3]) / w
@@ -159,9 +142,9 @@ def patch_normal(pgeo, sub, a, b, scratch, out):
 @njit(cache=True)
 def patch_curvature(pgeo, sub, a, b, scratch, out):
     """Gaussian and mean curvature at (a, b), mean with respect to the normal S_a x S_b."""
-    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    sub_cp, sub_start, sub_deg = pgeo.sub_cp, pgeo.sub_start, pgeo.sub_deg
     m, n = sub_deg[sub, 0], sub_deg[sub, 1]
-    evaluate(sub_cp, sub_start[sub], m, n, a, b, 2, scratch[0], out)
+    evaluate(sub_cp, sub_start[sub], m, n, a, b, 2, scratch.basis, out)
     w = out[0, 3]
     s = np.empty((6, 3))
     for k in range(3):
@@ -198,7 +181,7 @@ def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvatu
     """Normal, (u, v), patch id and curvature of each found hit."""
     owner = new_patch_scratch()
     scratch = borrowed(owner)
-    out = scratch[5]
+    out = scratch.point
     pgeo = borrowed(pgeo)
     for k in range(rays.shape[0]):
         r = rays[k]
@@ -210,7 +193,7 @@ def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvatu
         normal[r, 0], normal[r, 1], normal[r, 2] = nx, ny, nz
         u, v = piece_params(pgeo, sub, a, b)
         uv[r, 0], uv[r, 1] = u, v
-        patch[r] = pgeo[12][pgeo[3][sub]]
+        patch[r] = pgeo.piece_patch[pgeo.sub_piece[sub]]
         kg, km = patch_curvature(pgeo, sub, a, b, scratch, out)
         curvature[r, 0], curvature[r, 1] = kg, km
     keep_alive(owner)
@@ -223,7 +206,7 @@ def sample_curvature(subs, a, b, pgeo, out):
     scratch = borrowed(owner)
     pgeo = borrowed(pgeo)
     for k in range(subs.shape[0]):
-        kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, scratch[5])
+        kg, km = patch_curvature(pgeo, subs[k], a[k], b[k], scratch, scratch.point)
         out[k, 0], out[k, 1] = kg, km
     keep_alive(owner)
 

@@ -108,10 +108,10 @@ def accept_t(pgeo, sub, a, b, t, tmin, best, scratch):
         return np.inf
     if not (tmin < t < best):
         return np.inf
-    surface = pgeo[7][pgeo[3][sub]]
-    if pgeo[8][surface] != pgeo[8][surface + 1]:
+    surface = pgeo.piece_surface[pgeo.sub_piece[sub]]
+    if pgeo.surf_loop_start[surface] != pgeo.surf_loop_start[surface + 1]:
         u, v = piece_params(pgeo, sub, a, b)
-        if trimmed_away(pgeo, surface, u, v, scratch[3]):
+        if trimmed_away(pgeo, surface, u, v, scratch.trim):
             return np.inf
     return t
 

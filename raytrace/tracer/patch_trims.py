@@ -90,7 +90,8 @@ def _curve_value(seg_cp, c0, deg, s, axis, value):
 @njit(cache=True)
 def trimmed_away(pgeo, surface, u, v, work):
     """Whether (u, v) is outside the surface's trim region (even-odd rule over its loops)."""
-    surf_loop_start, loop_seg_start, seg_cp_start, seg_cp = pgeo[8], pgeo[9], pgeo[10], pgeo[11]
+    surf_loop_start, loop_seg_start = pgeo.surf_loop_start, pgeo.loop_seg_start
+    seg_cp_start, seg_cp = pgeo.seg_cp_start, pgeo.seg_cp
     l0, l1 = surf_loop_start[surface], surf_loop_start[surface + 1]
     if l0 == l1:
         return False

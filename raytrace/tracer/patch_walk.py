@@ -25,6 +25,7 @@ from . import embree
 from . import patch_cells as pc
 from . import patch_eval as pe
 from .borrow import borrowed, keep_alive
+from .records import new_cell_scratch, new_patch_scratch, patch_record
 
 _CHUNKS = 64  # interleaved chunks of rays per query (load balance between threads)
 _VISITED = 64  # sub-patches remembered per ray (a sub-patch is never searched twice)
@@ -46,7 +47,7 @@ class PatchTracer:
 
     def __init__(self, patches, threads: int | None = None) -> None:
         self.patches = patches
-        self.pgeo = pe.patch_tuple(patches)
+        self.pgeo = patch_record(patches)
         self.frame = np.array([*patches.hull_centre, patches.hull_scale], dtype=np.float64)
         self.embree = embree.EmbreeTriangles(patches.hull_vertices, patches.hull_triangles)
         self.threads = max(1, min(threads or 2, numba.config.NUMBA_NUM_THREADS,
@@ -108,14 +109,14 @@ def walk_rays(origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
 def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
                 offset, tol, band, pgeo, best_t, best_sub, best_a, best_b, undecided, steps,
                 in_band):
-    owner = pe.new_patch_scratch()
+    owner = new_patch_scratch()
     scratch = borrowed(owner)
-    cell_owner = pc.new_cell_scratch()
+    cell_owner = new_cell_scratch()
     cells = borrowed(cell_owner)
-    out = scratch[5]
+    out = scratch.point
     pg = borrowed(pgeo)
-    frames, nbr_start, nbr = pg[13], pg[14], pg[15]
-    grid, grid_keys, grid_boxes = pg[17], pg[18], pg[19]
+    frames, nbr_start, nbr = pg.box_frame, pg.box_nbr_start, pg.box_nbr
+    grid, grid_keys, grid_boxes = pg.grid, pg.grid_keys, pg.grid_boxes
     buffer = np.zeros(embree.RAYHIT_WORDS + 4, dtype=np.float32)
     shift = ((16 - buffer.ctypes.data % 16) % 16) // 4  # RTCRayHit is 16-byte aligned
     rh = buffer[shift:shift + embree.RAYHIT_WORDS]

@@ -14,6 +14,7 @@ from ..jit import CompileWatch
 from ..layout import C_FAR, C_NEAR
 from . import kernels
 from .progress import progress_bar
+from .records import new_trace_scratch
 
 #: Channels in the order they are written; EXR layer.channel names.
 CHANNELS = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
@@ -64,7 +65,7 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     sid = np.zeros((h, w), dtype=np.float32)
     roots = np.zeros((h, w), dtype=np.float32)
     doubt = np.zeros((h, w), dtype=np.float32)
-    geo = kernels.geometry_tuple(arrays)
+    geo = kernels.scene_record(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
             rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
 
@@ -105,7 +106,7 @@ def _compile_exact_path(arrays: SceneArrays, geo) -> float:
     """Compile (or load) the kernels the exact re-render calls from Python, on a ray that
     misses everything; returns the seconds it took (reported as compile time, not render)."""
     start = time.perf_counter()
-    scratch = kernels.new_trace_scratch()
+    scratch = new_trace_scratch()
     cam = arrays.camera
     kernels.camera_ray(cam, arrays.width, arrays.height, 0.5, 0.5)
     if arrays.poly_start.size > 1:
@@ -121,7 +122,7 @@ def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, 
 
     cam, w, h, samples = arrays.camera, arrays.width, arrays.height, arrays.samples
     near, far = cam[C_NEAR], cam[C_FAR]
-    scratch = kernels.new_trace_scratch()
+    scratch = new_trace_scratch()
 
     def trace(sx: float, sy: float):
         ray = kernels.camera_ray(cam, w, h, sx, sy)

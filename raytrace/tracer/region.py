@@ -9,11 +9,10 @@ it even where another factor's root is close by), and the events are swept in or
 first event where the tree turns true is the hit; a tree already true where the ray enters
 the clip volume is a hit on the cap.
 
-Region data in the geometry tuple (see kernels.geometry_tuple): geo[14] surface kind,
-geo[15] program start per surface, geo[16] program rows (opcode, leaf), geo[17] leaf start,
-geo[18] leaf factors (local indices), geo[19] leaf wanted sign. A region surface's traced
+Region data: ``geo.surfaces.kind`` says which surfaces are regions, ``geo.regions`` holds
+their trees (tracer/records.py: Regions). A region surface's traced
 polys are its factors followed by one term-less "cap" poly (multiplicity 0). A scene without
-regions has None in geo[15]; :func:`region_hit_if_any` then compiles to nothing (the region
+regions has None in ``geo.regions``; :func:`region_hit_if_any` then compiles to nothing (the region
 code is a quarter of the kernels' compile time).
 """
 
@@ -34,8 +33,9 @@ from .roots import ray_roots
 @njit(cache=True)
 def _tree_value(s, geo, fsign, fstart, fcur, stack):
     """The region's boolean tree with each factor at its current own-segment sign."""
-    prog_start, prog, leaf_start, leaf_factor, leaf_want = geo[15], geo[16], geo[17], geo[18], \
-        geo[19]
+    tree = geo.regions
+    prog_start, prog, leaf_start = tree.prog_start, tree.prog, tree.leaf_start
+    leaf_factor, leaf_want = tree.leaf_factor, tree.leaf_want
     top = 0
     for r in range(prog_start[s], prog_start[s + 1]):
         op = prog[r, 0]
@@ -71,9 +71,11 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
     rays re-solved exactly, tracer/exact.py)). With ``shadow`` any inside stretch is a hit
     (t is then its start).
     """
-    poly_start, exps, coefs, surf_poly_start = geo[0], geo[1], geo[2], geo[6]
-    events, fsign, fstart, fcur, stack, point = (scratch[11], scratch[12], scratch[13],
-                                                 scratch[14], scratch[15], scratch[7])
+    polys = geo.polys
+    poly_start, exps, coefs = polys.start, polys.exps, polys.coefs
+    surf_poly_start = geo.surfaces.poly_start
+    events, fsign, fstart = scratch.region_events, scratch.factor_signs, scratch.factor_start
+    fcur, stack, point = scratch.factor_cursor, scratch.tree_stack, scratch.point
     p0 = surf_poly_start[s]
     nf = surf_poly_start[s + 1] - 1 - p0  # the last poly is the cap
     pos = 0
@@ -82,9 +84,9 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
         fstart[k] = pos
         p = p0 + k
         if pos < events.shape[0]:  # (the builder bounds the total degree: always true)
-            stored, doubt = ray_roots(exps, coefs, geo[29], geo[30][p], poly_start[p],
-                                      poly_start[p + 1], ox, oy, oz, dx, dy, dz, t0, t1,
-                                      scratch, events[pos:])
+            stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
+                                      poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
+                                      dz, t0, t1, scratch, events[pos:])
             pos += stored
             doubt_from = min(doubt_from, doubt)
     fstart[nf] = pos
@@ -146,14 +148,14 @@ def cap_normal(kind, params, px, py, pz):
 
 
 def region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
-    """:func:`region_hit` in kernels; chosen at compile time from geo[15]'s type: a scene
-    whose tuple holds None there (no regions) compiles a stub that never hits."""
+    """:func:`region_hit` in kernels; chosen at compile time from the type of ``geo.regions``:
+    a scene without regions (None there) compiles a stub that never hits."""
     raise NotImplementedError("only callable from Numba code")
 
 
 @overload(region_hit_if_any, jit_options={"cache": True})
 def _region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
-    if isinstance(geo[15], types.NoneType):
+    if isinstance(geo.types[geo.fields.index("regions")], types.NoneType):
         def no_regions(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
             return np.inf, np.int64(-1), 0.0, np.int64(0), np.inf
         return no_regions

@@ -14,48 +14,21 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from ..geometry.implicit import compose, new_compose_scratch, new_power_scratch
-from ..solvers.certify import certify_first_root, new_certify_scratch
+from ..geometry.implicit import compose
+from ..solvers.certify import certify_first_root
 from ..solvers.sturm import (
     _BINOMIAL,
     all_roots,
     bernstein_margin,
     first_root,
     has_root,
-    new_scratch,
 )
-
-#: room for the roots of one region along one ray (all its factors together)
-MAX_REGION_ROOTS = config.MAX_REGION_ROOTS
-MAX_REGION_FACTORS = config.MAX_REGION_FACTORS
-MAX_REGION_LEAVES = config.MAX_REGION_LEAVES
+from .records import new_trace_scratch
 
 _MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
 _CONDITION = config.SUBDIVIDE_CONDITION
 _LOSS = config.COMPOSE_LOSS_ULPS
 _EPS = np.finfo(np.float64).eps
-
-
-@njit(cache=True)
-def new_trace_scratch():
-    g, gy, gz = new_compose_scratch()
-    seq, degs = new_scratch()
-    stack = np.zeros((_MAX_DEPTH + 2, 2))
-    depth = np.zeros(_MAX_DEPTH + 2, dtype=np.int64)
-    # 10: one piece's roots; 11-15: a region's roots by factor, own-segment signs, cursors,
-    # and the boolean stack (tracer/region.py); 16: power tables (polish, normals);
-    # 17-19: the ray's candidate surfaces and their entry distances, the BVH stack;
-    # 20-24: a doubtful piece's error bounds, |o|, |d| and the certifier's stack (certify.py)
-    rows, info = new_certify_scratch()
-    return (g, gy, gz, seq, degs, np.zeros(3), np.zeros(3), np.zeros(3), stack, depth,
-            np.zeros(config.MAX_DEGREE + 1), np.zeros(MAX_REGION_ROOTS),
-            np.zeros(MAX_REGION_ROOTS + MAX_REGION_FACTORS),
-            np.zeros(MAX_REGION_FACTORS + 1, dtype=np.int64),
-            np.zeros(MAX_REGION_FACTORS, dtype=np.int64),
-            np.zeros(MAX_REGION_LEAVES, dtype=np.int64), new_power_scratch(),
-            np.zeros(config.MAX_SURFACES, dtype=np.int64), np.zeros(config.MAX_SURFACES),
-            np.zeros(128, dtype=np.int64), np.zeros(config.MAX_DEGREE + 2), np.zeros(3),
-            np.zeros(3), rows, info)
 
 
 @njit(cache=True)
@@ -66,20 +39,20 @@ def _certified(exps, abs_coefs, start, end, g, n, root, scratch):
     The bound: the composition run on |c|, |o|, |d| (no cancellation) times the number of
     rounding steps a coefficient passes through (the nested Horner scheme's multiplications
     and additions, and the rounding of the piece's o and d)."""
-    bound, ao, ad = scratch[20], scratch[21], scratch[22]
-    o2, d2 = scratch[5], scratch[6]
+    bound, ao, ad = scratch.error_bound, scratch.abs_o, scratch.abs_d
+    o2, d2 = scratch.o, scratch.d
     for a in range(3):
         ao[a], ad[a] = abs(o2[a]), abs(d2[a])
-    m = compose(exps, abs_coefs, start, end, ao, ad, bound, scratch[1], scratch[2])
+    m = compose(exps, abs_coefs, start, end, ao, ad, bound, scratch.gy, scratch.gz)
     steps = 2.0 * (end - start) + 4.0 * m + 16.0
     for i in range(n + 1):
         bound[i] = bound[i] * steps * _EPS if i <= m else 0.0
-    return certify_first_root(g, bound, n, root, scratch[23], scratch[24])
+    return certify_first_root(g, bound, n, root, scratch.cert_rows, scratch.cert_info)
 
 
 def abs_by_degree(arrays) -> np.ndarray:
     """(polys, MAX_DEGREE + 1): each traced polynomial's sum of |c| over its terms of each
-    total degree (for :func:`_abs_sum_bound`; built once per scene, geometry_tuple)."""
+    total degree (for :func:`_abs_sum_bound`; built once per scene, kernels.scene_record)."""
     table = np.zeros((arrays.poly_start.shape[0] - 1, config.MAX_DEGREE + 1))
     for p in range(table.shape[0]):
         lo, hi = arrays.poly_start[p], arrays.poly_start[p + 1]
@@ -217,7 +190,7 @@ def root_bound(exps, coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, cx, 
     not a box of the surface: it needs no compactness (planes, cylinders and hyperboloids get
     one too, along each ray), costs one composition, and is tight where it matters, on rays
     that pass near the surface."""
-    g, gy, gz, o2, d2 = scratch[0], scratch[1], scratch[2], scratch[5], scratch[6]
+    g, gy, gz, o2, d2 = scratch.g, scratch.gy, scratch.gz, scratch.o, scratch.d
     dd = dx * dx + dy * dy + dz * dz
     tc = ((cx - ox) * dx + (cy - oy) * dy + (cz - oz) * dz) / dd
     o2[0], o2[1], o2[2] = ox + tc * dx, oy + tc * dy, oz + tc * dz
@@ -226,7 +199,7 @@ def root_bound(exps, coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, cx, 
     u = max(abs(o2[0]), abs(o2[1]), abs(o2[2]))
     v = max(abs(dx), abs(dy), abs(dz))
     steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
-    err = scratch[20]
+    err = scratch.error_bound
     for k in range(n + 1):
         b = 0.0
         for j in range(n, k - 1, -1):
@@ -318,9 +291,9 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
     halved no more, and the certifier (solvers/certify.py, with ``abs_coefs`` = |coefs|)
     could not prove the answer anyway. Such rays are re-solved exactly (tracer/exact.py).
     """
-    g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
-                                   scratch[5], scratch[6])
-    stack, depth = scratch[8], scratch[9]
+    g, gy, gz, seq, degs, o2, d2 = (scratch.g, scratch.gy, scratch.gz, scratch.seq, scratch.degs,
+                                   scratch.o, scratch.d)
+    stack, depth = scratch.stack, scratch.depth
     stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
     top = 1
     best = np.inf
@@ -335,7 +308,7 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
         none, lossy = _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2,
-                              scratch[16])
+                              scratch.powers)
         if none:
             continue
         ill = lossy or (n > 2 and _ill_conditioned(g, n, strict))
@@ -381,9 +354,9 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
     could not decide begins, or inf: see :func:`ray_root`'s ``doubt``). Solved as
     :func:`ray_root` does (kept apart from it: the extra branches cost the nearest-hit search
     20-40% in the benchmark)."""
-    g, gy, gz, seq, degs, o2, d2 = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4],
-                                   scratch[5], scratch[6])
-    stack, depth, piece_roots = scratch[8], scratch[9], scratch[10]
+    g, gy, gz, seq, degs, o2, d2 = (scratch.g, scratch.gy, scratch.gz, scratch.seq, scratch.degs,
+                                   scratch.o, scratch.d)
+    stack, depth, piece_roots = scratch.stack, scratch.depth, scratch.piece_roots
     stack[0, 0], stack[0, 1], depth[0] = t0, t1, 0
     top = 1
     stored = 0
@@ -396,7 +369,7 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
         d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
         n = compose(exps, coefs, start, end, o2, d2, g, gy, gz)
         none, lossy = _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2,
-                              scratch[16])
+                              scratch.powers)
         if none:
             continue
         ill = lossy or (n > 2 and _ill_conditioned(g, n, strict))

@@ -82,7 +82,7 @@ def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, direc
         poly = np.empty(n, dtype=np.int64)
         roots = np.empty(n, dtype=np.int64)
         doubt = np.zeros(n, dtype=np.bool_)
-        kernels.intersect_rays(origins, directions, tmin, tmax, kernels.geometry_tuple(arrays),
+        kernels.intersect_rays(origins, directions, tmin, tmax, kernels.scene_record(arrays),
                                count_all, out.t, poly, out.normal, roots, doubt)
         resolve_batch(arrays, origins, directions, tmin, tmax, out.t, poly, out.normal, doubt)
         out.resolved = doubt.astype(np.float64)
@@ -118,7 +118,7 @@ def occluded(arrays: SceneArrays, tracer: PatchTracer | None, origins, direction
     n = origins.shape[0]
     blocked = np.zeros(n, dtype=np.bool_)
     if arrays.poly_degree.size:
-        kernels.occluded_rays(origins, directions, tmax, kernels.geometry_tuple(arrays),
+        kernels.occluded_rays(origins, directions, tmax, kernels.scene_record(arrays),
                               blocked)
     if tracer is not None:
         rest = np.flatnonzero(~blocked)
