@@ -34,21 +34,15 @@ from ..layout import (
     C_RIGHT,
     C_TAN_HALF,
     C_UP,
-    K_BACK,
-    K_FRONT,
     L_AMBIENT,
-    L_POINT,
-    M_AMBIENT,
-    M_DIFFUSE,
     M_FRONT,
-    M_SHININESS,
-    M_SPECULAR,
     SURF_REGION,
 )
 from .borrow import borrowed, keep_alive
 from .records import Hierarchy, Lights, Polys, Regions, Scene, Surfaces, new_trace_scratch
 from .region import cap_normal, region_hit_if_any
 from .roots import abs_by_degree, bound_settings, bounded_interval, ray_root
+from .shading import ambient_term, light_vector, lit_term, seen_side
 
 
 def scene_record(a) -> Scene:
@@ -244,33 +238,17 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
 
 
 @njit(cache=True, inline='always')
-def _power(x, e):
-    """x ** e for x in (0, 1]: by squaring when e is a small whole number (shininess usually
-    is; libm's pow was 3% of a render), else pow."""
-    if e == int(e) and 0.0 <= e <= 1024.0:
-        n = int(e)
-        result = 1.0
-        while n > 0:
-            if n & 1:
-                result *= x
-            x *= x
-            n >>= 1
-        return result
-    return x ** e
-
-
-@njit(cache=True, inline='always')
 def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
-    """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays."""
+    """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays (the terms
+    of tracer/shading.py, which the wavefront of scenes with patches shares)."""
     poly_surface, material = geo.polys.surface, geo.surfaces.material
     light_kind, light_data = geo.lights.kind, geo.lights.data
     px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
     nx, ny, nz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
     m = material[poly_surface[poly]]
     color = geo.polys.color[poly]
-    facing = nx * dx + ny * dy + nz * dz < 0.0  # the eye is on the side where f > 0
-    front = facing if m[M_FRONT] > 0.0 else not facing
-    base = K_FRONT if front else K_BACK
+    facing, base = seen_side(nx, ny, nz, dx, dy, dz, m[M_FRONT])
+    cr, cg, cb = color[base], color[base + 1], color[base + 2]
     if not facing:
         nx, ny, nz = -nx, -ny, -nz  # shade the side the eye sees
     r = 0.0
@@ -280,39 +258,22 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
         ld = light_data[li]
         kind = light_kind[li]
         if kind == L_AMBIENT:
-            r += m[M_AMBIENT] * color[base] * ld[3]
-            gr += m[M_AMBIENT] * color[base + 1] * ld[4]
-            b += m[M_AMBIENT] * color[base + 2] * ld[5]
-            continue
-        if kind == L_POINT:
-            lx, ly, lz = ld[0] - px, ld[1] - py, ld[2] - pz
-            dist = math.sqrt(lx * lx + ly * ly + lz * lz)
-            if dist == 0.0:
-                continue
-            lx, ly, lz = lx / dist, ly / dist, lz / dist
+            lr, lg, lb = ambient_term(m, cr, cg, cb, ld)
         else:
-            lx, ly, lz = -ld[0], -ld[1], -ld[2]
-            dist = far
-        ndl = nx * lx + ny * ly + nz * lz
-        if ndl <= 0.0:
-            continue  # the light is behind the side we see
-        if ld[6] > 0.0:
-            sx = px + shadow_offset * nx
-            sy = py + shadow_offset * ny
-            sz = pz + shadow_offset * nz
-            if any_hit(sx, sy, sz, lx, ly, lz, 0.0, dist, geo, scratch):
-                continue
-        hx, hy, hz = lx - dx, ly - dy, lz - dz
-        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-        spec = 0.0
-        if hn > 0.0:
-            ndh = (nx * hx + ny * hy + nz * hz) / hn
-            if ndh > 0.0:
-                spec = m[M_SPECULAR] * _power(ndh, m[M_SHININESS])
-        kd = m[M_DIFFUSE] * ndl
-        r += (kd * color[base] + spec) * ld[3]
-        gr += (kd * color[base + 1] + spec) * ld[4]
-        b += (kd * color[base + 2] + spec) * ld[5]
+            lx, ly, lz, dist = light_vector(kind, ld, px, py, pz, far)
+            ndl = nx * lx + ny * ly + nz * lz
+            if not (dist > 0.0 and ndl > 0.0):
+                continue  # no light, or it is behind the side we see
+            if ld[6] > 0.0:
+                sx = px + shadow_offset * nx
+                sy = py + shadow_offset * ny
+                sz = pz + shadow_offset * nz
+                if any_hit(sx, sy, sz, lx, ly, lz, 0.0, dist, geo, scratch):
+                    continue
+            lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz, ndl, ld)
+        r += lr
+        gr += lg
+        b += lb
     return r, gr, b, nx if facing else -nx, ny if facing else -ny, nz if facing else -nz
 
 

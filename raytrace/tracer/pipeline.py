@@ -13,12 +13,9 @@ from ..errors import RaytraceError
 from ..jit import CompileWatch
 from ..layout import C_FAR, C_NEAR
 from . import kernels
+from .channels import CHANNELS
 from .progress import progress_bar
 from .records import new_trace_scratch
-
-#: Channels in the order they are written; EXR layer.channel names.
-CHANNELS = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
-            "diag.roots", "diag.resolved")
 
 
 class RenderResult(dict):

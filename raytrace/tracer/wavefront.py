@@ -3,7 +3,7 @@
 Embree cannot be called from inside a Numba kernel, so scenes with parametric surfaces are
 rendered as a wavefront, one block of rows at a time: camera rays (Numba) -> closest algebraic
 hit (Numba, Sturm) -> closest patch hit nearer than it (Embree + Newton) -> shadow rays through
-both tracers -> shading (numpy, the same Blinn-Phong terms as ``kernels.shade``). Scenes with
+both tracers -> shading (tracer/shading.py, the terms ``kernels.shade`` inlines). Scenes with
 algebraic surfaces only keep the fused per-pixel kernel (``pipeline.render_rows``).
 """
 
@@ -20,15 +20,7 @@ from ..layout import (
     C_FAR,
     C_NEAR,
     C_UP,
-    K_BACK,
-    K_FRONT,
     L_AMBIENT,
-    L_POINT,
-    M_AMBIENT,
-    M_DIFFUSE,
-    M_FRONT,
-    M_SHININESS,
-    M_SPECULAR,
     SHADE_GAUSSIAN,
     SHADE_ISOPHOTES,
     SHADE_MEAN,
@@ -36,14 +28,11 @@ from ..layout import (
     SHADE_SECTION,
     SHADE_ZEBRA,
 )
-from . import kernels
+from . import kernels, shading
+from .channels import CHANNELS, PATCH_CHANNELS
 from .exact import resolve_batch
 from .patch_walk import PatchTracer
 from .progress import progress_bar
-
-#: Extra channels of renders with patches.
-PATCH_CHANNELS = ("uv.U", "uv.V", "id.patch", "curv.K", "curv.H", "diag.undecided",
-                  "diag.band")
 
 ZEBRA_STRIPES = 12  # light/dark pairs over the half-circle of reflection directions
 ISOPHOTE_BANDS = 10  # bands of equal brightness n . v
@@ -136,58 +125,38 @@ def _stripes(x: np.ndarray) -> np.ndarray:
 
 def shade_hits(arrays: SceneArrays, tracer: PatchTracer | None, h: HitBatch, origins,
                directions, curvature_range) -> np.ndarray:
-    """RGB of each ray: the background on a miss, else Blinn-Phong with shadows (the same
-    terms as ``kernels.shade``) or the surface's analysis view."""
+    """RGB of each ray: the background on a miss, else Blinn-Phong with shadows (the Numba
+    terms of tracer/shading.py, shared with ``kernels.shade``) or the surface's analysis
+    view. Shadow rays go through both tracers in one batch per light."""
     n = origins.shape[0]
     rgb = np.tile(arrays.background, (n, 1))
     hit = np.flatnonzero(h.hit)
     if not hit.size:
         return rgb
+    k = hit.size
     d = directions[hit]
     p = origins[hit] + h.t[hit, None] * d
-    nrm = h.normal[hit]
     mat = h.material[hit]
-    facing = np.einsum("ij,ij->i", nrm, d) < 0.0
-    front = np.where(mat[:, M_FRONT] > 0.0, facing, ~facing)
-    color = np.where(front[:, None], h.color[hit, K_FRONT:K_FRONT + 3],
-                     h.color[hit, K_BACK:K_BACK + 3])
-    ns = np.where(facing[:, None], nrm, -nrm)
+    ns = np.empty((k, 3))  # the normal of the side the eye sees
+    color = np.empty((k, 3))  # the colour that side wears
+    shading.seen_sides(h.normal[hit], d, mat, h.color[hit], ns, color)
     mode = h.shading[hit]
     line = None
     if np.any(mode == SHADE_SECTION):
         color, line = _section_colors(arrays, h, hit, p, mode == SHADE_SECTION, color)
-    out = np.zeros((hit.size, 3))
-    far = arrays.camera[C_FAR]
+    out = np.zeros((k, 3))
+    far = float(arrays.camera[C_FAR])
+    lvec, dist, ndl = np.zeros((k, 3)), np.zeros(k), np.zeros(k)
+    lit, shadow_origin = np.zeros(k, dtype=np.bool_), np.zeros((k, 3))
     for kind, ld in zip(arrays.light_kind, arrays.light_data):
-        light_rgb = ld[3:6]
-        if kind == L_AMBIENT:
-            out += mat[:, M_AMBIENT, None] * color * light_rgb
-            continue
-        if kind == L_POINT:
-            lvec = ld[0:3] - p
-            dist = np.linalg.norm(lvec, axis=1)
-            ok = dist > 0.0
-            lvec = lvec / np.where(ok, dist, 1.0)[:, None]
-        else:
-            lvec = np.tile(-ld[0:3], (hit.size, 1))
-            dist = np.full(hit.size, far)
-            ok = np.ones(hit.size, dtype=np.bool_)
-        ndl = np.einsum("ij,ij->i", ns, lvec)
-        lit = ok & (ndl > 0.0)
-        if ld[6] > 0.0 and lit.any():
-            idx = np.flatnonzero(lit)
-            so = p[idx] + arrays.shadow_offset * ns[idx]
-            blocked = occluded(arrays, tracer, np.ascontiguousarray(so),
-                               np.ascontiguousarray(lvec[idx]), np.ascontiguousarray(dist[idx]))
-            lit[idx[blocked]] = False
-        hv = lvec - d
-        hn = np.linalg.norm(hv, axis=1)
-        ndh = np.einsum("ij,ij->i", ns, hv) / np.where(hn > 0, hn, 1.0)
-        spec = np.where((hn > 0) & (ndh > 0), mat[:, M_SPECULAR] * np.maximum(ndh, 0.0)
-                        ** mat[:, M_SHININESS], 0.0)
-        kd = mat[:, M_DIFFUSE] * ndl
-        term = (kd[:, None] * color + spec[:, None]) * light_rgb
-        out += np.where(lit[:, None], term, 0.0)
+        if kind != L_AMBIENT:
+            shading.light_rays(kind, ld, p, ns, far, arrays.shadow_offset, lvec, dist, ndl, lit,
+                               shadow_origin)
+            if ld[6] > 0.0 and lit.any():
+                idx = np.flatnonzero(lit)
+                blocked = occluded(arrays, tracer, shadow_origin[idx], lvec[idx], dist[idx])
+                lit[idx[blocked]] = False
+        shading.add_light(kind, ld, mat, color, ns, d, lvec, ndl, lit, out)
     if np.any((mode != SHADE_PHONG) & (mode != SHADE_SECTION)):
         out = _analysis(out, mode, ns, d, color, h.curvature[hit], arrays, curvature_range,
                         h.surface[hit])
@@ -317,10 +286,10 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     seconds, extra metadata). ``threads``: the patch walk's threads (default: up to 2)."""
     w, h, samples = arrays.width, arrays.height, arrays.samples
     start = time.perf_counter()
-    tracer = PatchTracer(arrays.patches, threads=threads)
+    # (no patches: the algebraic surfaces alone, as the fused kernel draws them; tests)
+    tracer = PatchTracer(arrays.patches, threads=threads) if arrays.patches else None
     watch = CompileWatch(progress)  # (real compiles, in whichever block they happen)
-    names = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
-             "diag.roots", "diag.resolved") + PATCH_CHANNELS
+    names = CHANNELS + PATCH_CHANNELS
     planes = {name: np.zeros((h, w), dtype=np.float32) for name in names}
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
     extra = samples if samples > 1 else 0
@@ -375,7 +344,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
                 advance(nrows)
     done = time.perf_counter()
     shown = {int(i): int(m) for i, m in zip(arrays.patches.surf_index,
-                                            arrays.patches.surf_shading)}
+                                            arrays.patches.surf_shading)} if tracer else {}
     legend = {f"surface {s} {'Gaussian' if c == 0 else 'mean'} curvature": v
               for (s, c), v in ranges.items()
               if shown.get(s) == (SHADE_GAUSSIAN if c == 0 else SHADE_MEAN)}
