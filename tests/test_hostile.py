@@ -406,8 +406,8 @@ def test_large_nets_are_refused_by_estimate():
     big = [[[0.0, 0.0, 0.0]] * 2] * 200_000  # (built as a value: the TOML text would be slow)
     from raytrace.errors import SceneError
     from raytrace.scene import parse_patches
-    from raytrace.scene.parse import _Context, _Table
-    table = _Table(_Context("s.toml", ""), {"control_points": big}, ("surface", 0),
+    from raytrace.scene.reader import Context, Table
+    table = Table(Context("s.toml", ""), {"control_points": big}, ("surface", 0),
                    ("control_points",))
     with pytest.raises(SceneError, match="about 1200000 numbers"):
         parse_patches._grid_cp(table)

@@ -6,7 +6,6 @@ Unknown keys are errors (with the nearest known key suggested), as pbrt's ``Repo
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 import tomllib
@@ -22,178 +21,20 @@ from .model import (
     AlgebraicSurface,
     Camera,
     Clip,
-    FileLoc,
     ImageSettings,
     Light,
     Material,
     RegionSurface,
     Scene,
 )
-from .toml_lines import Path, key_lines, line_of, nesting_depth
-
-_MISSING = object()
-
-
-def _field_name(path: Path) -> str:
-    out = ""
-    for part in path:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += ("." if out else "") + part
-    return out
-
-
-def _type_name(value: Any) -> str:
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, (int, float)):
-        return "a number"
-    if isinstance(value, str):
-        return "a string"
-    if isinstance(value, list):
-        return f"a list of {len(value)}"
-    if isinstance(value, dict):
-        return "a table"
-    return type(value).__name__
-
-
-class _Context:
-    """The scene file being read: its path and the line of every key."""
-
-    def __init__(self, path: str, text: str) -> None:
-        self.path = path
-        self.lines = key_lines(text)
-
-    def loc(self, path: Path) -> FileLoc:
-        return FileLoc(self.path, line_of(self.lines, path), _field_name(path))
-
-    def error(self, path: Path, message: str) -> SceneError:
-        loc = self.loc(path)
-        return SceneError(message, self.path, loc.line, loc.field or None)
-
-
-class _Table:
-    """One TOML table: typed getters with defaults, and a check for unknown keys."""
-
-    def __init__(self, ctx: _Context, data: Any, path: Path, known: tuple[str, ...]) -> None:
-        if not isinstance(data, dict):
-            raise ctx.error(path, f"must be a table, not {_type_name(data)}")
-        self.ctx = ctx
-        self.data = data
-        self.path = path
-        self.known = known
-        unknown = [k for k in data if k not in known]
-        if unknown:
-            key = unknown[0]
-            close = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ctx.error(path + (key,), f"unknown key {key!r}{hint} "
-                            f"(known keys: {', '.join(known)})")
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def error(self, key: str | Path, message: str) -> SceneError:
-        sub = (key,) if isinstance(key, str) else key
-        return self.ctx.error(self.path + sub, message)
-
-    def raw(self, key: str, default: Any = _MISSING) -> Any:
-        if key in self.data:
-            return self.data[key]
-        if default is _MISSING:
-            raise self.ctx.error(self.path, f"missing required key {key!r}")
-        return default
-
-    def number(self, key: str, default: Any = _MISSING, *, minimum: float | None = None,
-               maximum: float | None = None, exclusive_min: bool = False,
-               exclusive_max: bool = False) -> float:
-        value = self.raw(key, default)
-        if value is None:
-            return value
-        return _check_number(self, (key,), value, minimum, maximum, exclusive_min, exclusive_max)
-
-    def integer(self, key: str, default: Any = _MISSING, *, minimum: int, maximum: int) -> int:
-        value = self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                raise self.error(key, f"must be a whole number without a decimal point, "
-                                      f"e.g. {int(value)}")
-            raise self.error(key, f"must be a whole number, not {_type_name(value)}")
-        if not minimum <= value <= maximum:
-            raise self.error(key, f"must be between {minimum} and {maximum}, not {value}")
-        return value
-
-    def vec3(self, key: str, default: Any = _MISSING, *, nonzero: bool = False) -> tuple:
-        value = self.raw(key, default)
-        return _check_vec3(self, (key,), value, nonzero=nonzero)
-
-    def color(self, key: str, default: Any = _MISSING) -> tuple:
-        value = self.raw(key, default)
-        if value is None:
-            return None
-        vec = _check_vec3(self, (key,), value)
-        if min(vec) < 0:
-            raise self.error(key, f"colour components must be >= 0, not {list(vec)}")
-        return vec
-
-    def string(self, key: str, default: Any = _MISSING, *, choices: tuple[str, ...] = ()) -> str:
-        value = self.raw(key, default)
-        if not isinstance(value, str):
-            raise self.error(key, f"must be a string, not {_type_name(value)}")
-        if choices and value not in choices:
-            close = difflib.get_close_matches(value, choices, n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise self.error(key, f"unknown value {value!r}{hint} "
-                                  f"(choose one of: {', '.join(choices)})")
-        return value
-
-    def boolean(self, key: str, default: Any = _MISSING) -> bool:
-        value = self.raw(key, default)
-        if not isinstance(value, bool):
-            raise self.error(key, f"must be true or false, not {_type_name(value)}")
-        return value
-
-
-def _check_number(table: _Table, sub: Path, value: Any, minimum=None, maximum=None,
-                  exclusive_min=False, exclusive_max=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise table.error(sub, f"must be a number, not {_type_name(value)}")
-    try:
-        value = float(value)
-    except OverflowError:  # an integer of hundreds of digits
-        raise table.error(sub, f"{str(value)[:12]}... is too large for double precision") \
-            from None
-    if not math.isfinite(value):
-        raise table.error(sub, f"must be a finite number, not {value}")
-    if minimum is not None and (value < minimum or (exclusive_min and value == minimum)):
-        op = ">" if exclusive_min else ">="
-        raise table.error(sub, f"must be {op} {minimum:g}, not {value:g}")
-    if maximum is not None and (value > maximum or (exclusive_max and value == maximum)):
-        op = "<" if exclusive_max else "<="
-        raise table.error(sub, f"must be {op} {maximum:g}, not {value:g}")
-    return value
-
-
-def _check_vec3(table: _Table, sub: Path, value: Any, nonzero: bool = False) -> tuple:
-    if not isinstance(value, list) or len(value) != 3:
-        raise table.error(sub, f"must be a list of 3 numbers, e.g. [1.0, 0.0, 0.0], "
-                               f"not {_type_name(value)}")
-    vec = tuple(_check_number(table, sub + (i,), v) for i, v in enumerate(value))
-    if max(abs(v) for v in vec) > config.MAX_COORDINATE:
-        raise table.error(sub, f"{list(vec)} is beyond {config.MAX_COORDINATE:g}, more than "
-                               "double precision can trace; rescale the scene to smaller "
-                               "numbers")
-    if nonzero and not any(vec):
-        raise table.error(sub, "must not be the zero vector")
-    return vec
-
+from .reader import Context, Table, check_number, check_vec3, type_name
+from .toml_lines import Path, nesting_depth
 
 # -- sections -----------------------------------------------------------------------------------
 
-def _camera(ctx: _Context, data: Any) -> Camera:
-    t = _Table(ctx, data, ("camera",), ("position", "look_at", "up", "fov", "projection",
-                                         "height", "near", "far"))
+def _camera(ctx: Context, data: Any) -> Camera:
+    t = Table(ctx, data, ("camera",), ("position", "look_at", "up", "fov", "projection",
+                                        "height", "near", "far"))
     d = Camera()
     cam = Camera(
         position=t.vec3("position", list(d.position)),
@@ -234,8 +75,8 @@ def check_image_size(width: int, height: int,
     return None
 
 
-def _image(ctx: _Context, data: Any) -> ImageSettings:
-    t = _Table(ctx, data, ("image",), ("width", "height", "samples", "background"))
+def _image(ctx: Context, data: Any) -> ImageSettings:
+    t = Table(ctx, data, ("image",), ("width", "height", "samples", "background"))
     d = ImageSettings()
     image = ImageSettings(
         width=t.integer("width", d.width, minimum=1, maximum=1 << 20),
@@ -249,17 +90,17 @@ def _image(ctx: _Context, data: Any) -> ImageSettings:
     return image
 
 
-def _light(ctx: _Context, data: Any, index: int) -> Light:
+def _light(ctx: Context, data: Any, index: int) -> Light:
     path = ("light", index)
     if not isinstance(data, dict):
-        raise ctx.error(path, f"must be a table, not {_type_name(data)}")
+        raise ctx.error(path, f"must be a table, not {type_name(data)}")
     kinds = ("point", "directional", "ambient")
-    kind_table = _Table(ctx, {"type": data.get("type", "point")}, path, ("type",))
+    kind_table = Table(ctx, {"type": data.get("type", "point")}, path, ("type",))
     kind = kind_table.string("type", choices=kinds)
     keys = {"point": ("type", "position", "color", "intensity", "shadows"),
             "directional": ("type", "direction", "color", "intensity", "shadows"),
             "ambient": ("type", "color", "intensity")}[kind]
-    t = _Table(ctx, data, path, keys)
+    t = Table(ctx, data, path, keys)
     d = Light(kind)
     return Light(
         kind=kind,
@@ -271,10 +112,10 @@ def _light(ctx: _Context, data: Any, index: int) -> Light:
     )
 
 
-def _clip(ctx: _Context, t: _Table) -> Clip:
+def _clip(ctx: Context, t: Table) -> Clip:
     if not t.has("clip"):
         return Clip("none")
-    c = _Table(ctx, t.raw("clip"), t.path + ("clip",), ("box", "sphere"))
+    c = Table(ctx, t.raw("clip"), t.path + ("clip",), ("box", "sphere"))
     if len(c.data) != 1:
         raise c.error((), "give exactly one of box = [[x0, y0, z0], [x1, y1, z1]] or "
                           "sphere = { center = [x, y, z], radius = r }")
@@ -282,13 +123,13 @@ def _clip(ctx: _Context, t: _Table) -> Clip:
         box = c.raw("box")
         if not isinstance(box, list) or len(box) != 2:
             raise c.error("box", "must be two corners, e.g. [[-1, -1, -1], [1, 1, 1]]")
-        lo = _check_vec3(c, ("box", 0), box[0])
-        hi = _check_vec3(c, ("box", 1), box[1])
+        lo = check_vec3(c, ("box", 0), box[0])
+        hi = check_vec3(c, ("box", 1), box[1])
         if any(a >= b for a, b in zip(lo, hi)):
             raise c.error("box", f"is empty: the first corner {list(lo)} must be below the "
                                  f"second {list(hi)} in x, y and z")
         return Clip("box", lo=lo, hi=hi)
-    s = _Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
+    s = Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
     return Clip("sphere", lo=s.vec3("center"),
                 radius=s.number("radius", minimum=0, exclusive_min=True))
 
@@ -297,7 +138,7 @@ def _clip(ctx: _Context, t: _Table) -> Clip:
 _RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*", re.ASCII)
 
 
-def _coefficients(ctx: _Context, t: _Table):
+def _coefficients(ctx: Context, t: Table):
     rows = t.raw("coefficients")
     if not isinstance(rows, list) or not rows:
         raise t.error("coefficients", "must be a non-empty list of [c, i, j, k] rows meaning "
@@ -306,7 +147,7 @@ def _coefficients(ctx: _Context, t: _Table):
     for n, row in enumerate(rows):
         sub = ("coefficients", n)
         if not isinstance(row, list) or len(row) != 4:
-            raise t.error(sub, f"must be a row [c, i, j, k], not {_type_name(row)}")
+            raise t.error(sub, f"must be a row [c, i, j, k], not {type_name(row)}")
         c = row[0]
         if isinstance(c, str):
             if not _RATIONAL.fullmatch(c) or len(c) > config.MAX_NUMBER_DIGITS:
@@ -320,7 +161,7 @@ def _coefficients(ctx: _Context, t: _Table):
                 raise t.error(sub + (0,), "division by zero")
             c = num / den
         else:
-            c = Fraction(_check_number(t, sub + (0,), c)) if not isinstance(c, int) or \
+            c = Fraction(check_number(t, sub + (0,), c)) if not isinstance(c, int) or \
                 isinstance(c, bool) else Fraction(c)
         bits = max(abs(c.numerator).bit_length(), c.denominator.bit_length())
         if bits > config.MAX_COEFFICIENT_BITS:
@@ -347,7 +188,7 @@ _SURFACE_KEYS = ("type", "name", "equation", "coefficients", "clip", "color", "b
                  "factor_colors", "ambient", "diffuse", "specular", "shininess", "front")
 
 
-def _factor_colors(t: _Table):
+def _factor_colors(t: Table):
     if not t.has("factor_colors"):
         return None
     value = t.raw("factor_colors")
@@ -356,7 +197,7 @@ def _factor_colors(t: _Table):
     if not isinstance(value, list) or not value:
         raise t.error("factor_colors", 'must be "auto" or a list of colours, one per distinct '
                                        "factor in the order `raytrace info` prints them")
-    colors = tuple(_check_vec3(t, ("factor_colors", i), v) for i, v in enumerate(value))
+    colors = tuple(check_vec3(t, ("factor_colors", i), v) for i, v in enumerate(value))
     for i, c in enumerate(colors):
         if min(c) < 0:
             raise t.error(("factor_colors", i), f"colour components must be >= 0, not "
@@ -364,7 +205,7 @@ def _factor_colors(t: _Table):
     return colors
 
 
-def _material(t: _Table) -> Material:
+def _material(t: Table) -> Material:
     d = Material()
     return Material(
         color=t.color("color", list(d.color)),
@@ -377,13 +218,13 @@ def _material(t: _Table) -> Material:
     )
 
 
-def _surface(ctx: _Context, data: Any, index: int):
+def _surface(ctx: Context, data: Any, index: int):
     path = ("surface", index)
     if not isinstance(data, dict):
-        raise ctx.error(path, f"must be a table, not {_type_name(data)}")
+        raise ctx.error(path, f"must be a table, not {type_name(data)}")
     from . import parse_patches  # (imports this module: a cycle at load time otherwise)
 
-    kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
+    kind = Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
         "type", choices=("algebraic", "region", "interpolated", "implicitized", "pencils",
                          "bundles")
         + tuple(parse_patches.FAMILIES))
@@ -398,9 +239,9 @@ def _surface(ctx: _Context, data: Any, index: int):
     if kind == "pencils":
         return _pencils(ctx, data, path)
     if kind != "algebraic":
-        t = _Table(ctx, data, path, parse_patches.COMMON_KEYS + parse_patches.FAMILY_KEYS[kind])
+        t = Table(ctx, data, path, parse_patches.COMMON_KEYS + parse_patches.FAMILY_KEYS[kind])
         return parse_patches.parse_patch_surface(ctx, t, kind, _material(t))
-    t = _Table(ctx, data, path, _SURFACE_KEYS)
+    t = Table(ctx, data, path, _SURFACE_KEYS)
     if t.has("equation") == t.has("coefficients"):
         raise ctx.error(path, "give exactly one of equation = \"...\" or coefficients = "
                               "[[c, i, j, k], ...]")
@@ -433,11 +274,11 @@ _REGION_KEYS = ("type", "name", "condition", "clip", "color", "factor_colors", "
                 "ambient", "diffuse", "specular", "shininess")
 
 
-def _region(ctx: _Context, data: Any, path: Path) -> RegionSurface:
+def _region(ctx: Context, data: Any, path: Path) -> RegionSurface:
     """A solid: where a boolean tree of inequalities holds, inside a clip box or sphere."""
     from ..algebra.region import parse_condition
 
-    t = _Table(ctx, data, path, _REGION_KEYS)
+    t = Table(ctx, data, path, _REGION_KEYS)
     if not t.has("condition"):
         raise ctx.error(path, 'a region needs condition = "...", an inequality such as '
                               '"x^2 + y^2 + z^2 < 1" or a tree of them joined by and, or, '
@@ -462,12 +303,12 @@ _INTERPOLATED_KEYS = tuple(k for k in _SURFACE_KEYS if k not in ("equation", "co
     + ("degree", "basis", "points", "curves")
 
 
-def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+def _interpolated(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     """A surface computed from the points (and curves, by Bezout's count) it must contain."""
     from ..algebra.interpolate import InterpolationError, curve_points, interpolate, monomial_basis
     from .parse_patches import parse_curve
 
-    t = _Table(ctx, data, path, _INTERPOLATED_KEYS)
+    t = Table(ctx, data, path, _INTERPOLATED_KEYS)
     if t.has("basis"):
         raw = t.raw("basis")
         if not isinstance(raw, list) or not raw:
@@ -476,7 +317,7 @@ def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         basis = []
         for i, text in enumerate(raw):
             if not isinstance(text, str):
-                raise t.error(("basis", i), f"must be a string, not {_type_name(text)}")
+                raise t.error(("basis", i), f"must be a string, not {type_name(text)}")
             try:
                 basis.append(parse_polynomial(text))
             except ExpressionError as exc:
@@ -487,7 +328,7 @@ def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
         basis = monomial_basis(degree)
     points = []
     for i, p in enumerate(t.raw("points", [])):
-        vec = _check_vec3(t, ("points", i), p)
+        vec = check_vec3(t, ("points", i), p)
         points.append(tuple(Fraction(v) for v in vec))
     curves = t.raw("curves", [])
     if not isinstance(curves, list):
@@ -519,7 +360,7 @@ def _interpolated(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
     return _computed(ctx, t, path, poly, note)
 
 
-def _computed(ctx: _Context, t: _Table, path: Path, poly, construction: str) -> AlgebraicSurface:
+def _computed(ctx: Context, t: Table, path: Path, poly, construction: str) -> AlgebraicSurface:
     """An algebraic surface whose equation a construction computed (interpolation, pencils,
     bundles, implicitization): the common keys read from ``t``, ``construction`` for info."""
     return AlgebraicSurface(
@@ -529,14 +370,14 @@ def _computed(ctx: _Context, t: _Table, path: Path, poly, construction: str) -> 
         construction=construction)
 
 
-def _pencils(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+def _pencils(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     """The ruled quadric P0 Q1 - P1 Q0 of two pencils of planes (Sederberg, Figure 9)."""
     import numpy as np
 
     from .parse_patches import parse_pencils, plane_vector
 
-    t = _Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
-                                      if k not in ("equation", "coefficients")) + ("planes",))
+    t = Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
+                                     if k not in ("equation", "coefficients")) + ("planes",))
     (p0, p1), (q0, q1) = parse_pencils(t, "planes", 2)
     poly = p0 * q1 - p1 * q0
     if poly.is_zero() or poly.total_degree() < 1:
@@ -562,13 +403,13 @@ def _pencils(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
     return _computed(ctx, t, path, poly, f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
 
 
-def _bundles(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+def _bundles(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     """The cubic of three bundles of planes: the 3 x 3 determinant of their planes."""
     from ..patches.constructions import bundle_forms
     from .parse_patches import parse_bundles
 
-    t = _Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
-                                      if k not in ("equation", "coefficients")) + ("planes",))
+    t = Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
+                                     if k not in ("equation", "coefficients")) + ("planes",))
     poly, _ = bundle_forms(parse_bundles(t))
     if poly.is_zero() or poly.is_constant():
         raise t.error("planes", "the bundles are degenerate: their determinant is constant")
@@ -576,24 +417,24 @@ def _bundles(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
                                          "[P's P't P'u], [P''s P''t P''u]]")
 
 
-def _implicitized(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
+def _implicitized(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     """The implicit equation of a rational patch (``patch = { type = ..., ... }``), moved by
     ``offset``: the whole algebraic surface the patch is a piece of."""
     from ..algebra.implicitize import ImplicitizationError, implicitize
     from . import parse_patches
 
-    t = _Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS if k not in (
+    t = Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS if k not in (
         "equation", "coefficients")) + ("patch", "offset"))
     if not t.has("patch"):
         raise ctx.error(path, 'an implicitized surface needs patch = { type = "bilinear", ... } '
                               "(any patch with one rational parametrization)")
     raw = t.raw("patch")
     if not isinstance(raw, dict):
-        raise t.error("patch", f"must be a table, not {_type_name(raw)}")
+        raise t.error("patch", f"must be a table, not {type_name(raw)}")
     sub = path + ("patch",)
-    kind = _Table(ctx, {"type": raw.get("type")}, sub, ("type",)).string(
+    kind = Table(ctx, {"type": raw.get("type")}, sub, ("type",)).string(
         "type", choices=tuple(parse_patches.FAMILIES))
-    pt = _Table(ctx, raw, sub, ("type",) + parse_patches.FAMILY_KEYS[kind])
+    pt = Table(ctx, raw, sub, ("type",) + parse_patches.FAMILY_KEYS[kind])
     patch = parse_patches.parse_patch_surface(ctx, pt, kind, Material())
     if patch.parametrization is None:
         raise t.error(("patch", "type"), f"a {kind} surface here is not one rational patch; "
@@ -613,12 +454,12 @@ def _implicitized(ctx: _Context, data: Any, path: Path) -> AlgebraicSurface:
     return _computed(ctx, t, path, poly, note)
 
 
-def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
+def _array_of_tables(ctx: Context, top: dict, key: str) -> list:
     value = top.get(key, [])
     if isinstance(value, dict):
         raise ctx.error((key,), f"write [[{key}]] (an array of tables), not [{key}]")
     if not isinstance(value, list):
-        raise ctx.error((key,), f"must be a list of [[{key}]] tables, not {_type_name(value)}")
+        raise ctx.error((key,), f"must be a list of [[{key}]] tables, not {type_name(value)}")
     return value
 
 
@@ -637,8 +478,8 @@ def parse_scene_text(text: str, path: str = "<string>") -> Scene:
                              "long numbers in a coefficient string with an exponent, e.g. "
                              '"1e400"', path) from None
         raise _syntax_error(exc, path) from None
-    ctx = _Context(path, text)
-    _Table(ctx, top, (), ("camera", "image", "light", "surface"))
+    ctx = Context(path, text)
+    Table(ctx, top, (), ("camera", "image", "light", "surface"))
     camera = _camera(ctx, top.get("camera", {}))
     image = _image(ctx, top.get("image", {}))
     lights = tuple(_light(ctx, d, i) for i, d in enumerate(_array_of_tables(ctx, top, "light")))

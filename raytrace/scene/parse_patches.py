@@ -23,7 +23,7 @@ from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
 from ..patches.pack import TRIANGLE, Piece
 from .model import ParametricSurface, Section
-from .parse import _check_number, _Context, _Table, _type_name
+from .reader import Context, Table, check_number, type_name
 
 #: Keys every patch surface accepts, besides its family's own.
 COMMON_KEYS = ("type", "name", "color", "back_color", "ambient", "diffuse", "specular",
@@ -70,7 +70,7 @@ FAMILY_KEYS = {
 
 # -- numeric arrays ----------------------------------------------------------------------------
 
-def _array(t: _Table, key: str | tuple, depth: int, width: int | None = 3,
+def _array(t: Table, key: str | tuple, depth: int, width: int | None = 3,
            value: Any = None, minimum: float | None = None) -> np.ndarray:
     """A regular nested list of numbers: ``depth`` list levels above rows of ``width`` numbers
     (width None: the innermost level is numbers). Errors name the offending element."""
@@ -89,13 +89,13 @@ def _array(t: _Table, key: str | tuple, depth: int, width: int | None = 3,
     def walk(v, sub, level):
         if level == depth:
             if width is None:
-                return _check_number(t, sub, v, minimum=minimum)
+                return check_number(t, sub, v, minimum=minimum)
             if not isinstance(v, list) or len(v) != width:
                 raise t.error(sub, f"must be a list of {width} numbers, e.g. "
-                                   f"{[0.0] * width}, not {_type_name(v)}")
-            return [_check_number(t, sub + (i,), x, minimum=minimum) for i, x in enumerate(v)]
+                                   f"{[0.0] * width}, not {type_name(v)}")
+            return [check_number(t, sub + (i,), x, minimum=minimum) for i, x in enumerate(v)]
         if not isinstance(v, list) or not v:
-            raise t.error(sub, f"must be a non-empty list, not {_type_name(v)}")
+            raise t.error(sub, f"must be a non-empty list, not {type_name(v)}")
         return [walk(x, sub + (i,), level + 1) for i, x in enumerate(v)]
 
     nested = walk(value, path, 0)
@@ -111,7 +111,7 @@ def _array(t: _Table, key: str | tuple, depth: int, width: int | None = 3,
     return arr
 
 
-def _weights(t: _Table, shape: tuple, key: str = "weights") -> np.ndarray | None:
+def _weights(t: Table, shape: tuple, key: str = "weights") -> np.ndarray | None:
     if not t.has(key):
         return None
     w = _array(t, key, len(shape) - 1, None)
@@ -124,17 +124,17 @@ def _weights(t: _Table, shape: tuple, key: str = "weights") -> np.ndarray | None
     return w
 
 
-def _degree(t: _Table, key: str, count: int | None = None) -> list[int]:
+def _degree(t: Table, key: str, count: int | None = None) -> list[int]:
     value = t.raw(key)
     items = value if isinstance(value, list) else [value]
     if count is not None and len(items) != count:
         raise t.error(key, f"must be {count} whole numbers [degree_u, degree_v], not "
-                           f"{_type_name(value)}")
+                           f"{type_name(value)}")
     out = []
     for i, d in enumerate(items):
         sub = (key, i) if isinstance(value, list) else (key,)
         if isinstance(d, bool) or not isinstance(d, int):
-            raise t.error(sub, f"a degree must be a whole number, not {_type_name(d)}")
+            raise t.error(sub, f"a degree must be a whole number, not {type_name(d)}")
         if not 1 <= d <= config.PATCH_MAX_DEGREE:
             raise t.error(sub, f"a degree must be between 1 and {config.PATCH_MAX_DEGREE}, "
                                f"not {d}")
@@ -142,18 +142,18 @@ def _degree(t: _Table, key: str, count: int | None = None) -> list[int]:
     return out
 
 
-def _range(t: _Table, key: str, default=None) -> tuple[float, float]:
+def _range(t: Table, key: str, default=None) -> tuple[float, float]:
     value = t.raw(key, default)
     if not isinstance(value, list) or len(value) != 2:
-        raise t.error(key, f"must be [low, high], not {_type_name(value)}")
-    lo, hi = (_check_number(t, (key, i), v, minimum=-config.PATCH_MAX_PARAMETER,
-                            maximum=config.PATCH_MAX_PARAMETER) for i, v in enumerate(value))
+        raise t.error(key, f"must be [low, high], not {type_name(value)}")
+    lo, hi = (check_number(t, (key, i), v, minimum=-config.PATCH_MAX_PARAMETER,
+                           maximum=config.PATCH_MAX_PARAMETER) for i, v in enumerate(value))
     if not lo < hi:
         raise t.error(key, f"is empty: {lo:g} is not below {hi:g}")
     return lo, hi
 
 
-def _bools(t: _Table, key: str, count: int) -> list[bool]:
+def _bools(t: Table, key: str, count: int) -> list[bool]:
     value = t.raw(key, [False] * count)
     if isinstance(value, bool):
         value = [value] * count
@@ -163,7 +163,7 @@ def _bools(t: _Table, key: str, count: int) -> list[bool]:
     return value
 
 
-def _degenerate(t: _Table, key, pts: np.ndarray) -> None:
+def _degenerate(t: Table, key, pts: np.ndarray) -> None:
     span = np.ptp(pts.reshape(-1, pts.shape[-1]), axis=0).max()
     if not span > 0:
         raise t.error(key, "all points coincide: the curve or surface is degenerate")
@@ -171,14 +171,14 @@ def _degenerate(t: _Table, key, pts: np.ndarray) -> None:
 
 # -- curves ------------------------------------------------------------------------------------
 
-def parse_curve(ctx: _Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
+def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
     """A curve table (3-D, or 2-D with dim = 2 for trims) -> exact Bezier segments."""
     if not isinstance(data, dict):
         raise ctx.error(path, f"must be a curve table such as {{ type = \"bezier\", points = "
-                              f"[...] }}, not {_type_name(data)}")
-    kind_t = _Table(ctx, {"type": data.get("type", "")}, path, ("type",))
+                              f"[...] }}, not {type_name(data)}")
+    kind_t = Table(ctx, {"type": data.get("type", "")}, path, ("type",))
     kind = kind_t.string("type", choices=tuple(CURVE_KEYS))
-    t = _Table(ctx, data, path, CURVE_KEYS[kind])
+    t = Table(ctx, data, path, CURVE_KEYS[kind])
     if kind == "pencils":
         if dim != 3:
             raise t.error("type", "pencil curves live in space, not in the (u, v) domain")
@@ -251,13 +251,13 @@ def parse_curve(ctx: _Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve
         raise t.error("knots", str(exc)) from None
 
 
-def parse_pencils(t: _Table, key: str, count: int) -> list:
+def parse_pencils(t: Table, key: str, count: int) -> list:
     """``count`` pencils of planes, each a pair of plane equations ["P0", "P1"] meaning the
     planes (1 - t) P0 + t P1; returns exact polynomials [(P0, P1), ...]."""
     raw = t.raw(key)
     if not isinstance(raw, list) or len(raw) != count:
         raise t.error(key, f"must be {count} pencils, each a pair of plane equations such as "
-                           f"[\"x\", \"x - 1\"], not {_type_name(raw)}")
+                           f"[\"x\", \"x - 1\"], not {type_name(raw)}")
     out = []
     for i, pair in enumerate(raw):
         if not isinstance(pair, list) or len(pair) != 2:
@@ -265,7 +265,7 @@ def parse_pencils(t: _Table, key: str, count: int) -> list:
         planes = []
         for j, text in enumerate(pair):
             if not isinstance(text, str):
-                raise t.error((key, i, j), f"must be a string, not {_type_name(text)}")
+                raise t.error((key, i, j), f"must be a string, not {type_name(text)}")
             try:
                 poly = parse_polynomial(text)
             except ExpressionError as exc:
@@ -288,7 +288,7 @@ def plane_vector(poly) -> tuple[float, float, float, float]:
 
 # -- families ----------------------------------------------------------------------------------
 
-def _grid_cp(t: _Table, key: str = "control_points") -> np.ndarray:
+def _grid_cp(t: Table, key: str = "control_points") -> np.ndarray:
     pts = _array(t, key, 2, 3)
     if pts.shape[0] < 2 or pts.shape[1] < 2:
         raise t.error(key, f"a control net needs at least 2 x 2 points, not "
@@ -318,7 +318,7 @@ def _bezier_mesh(ctx, t):
         sub = ("patches", k)
         if not isinstance(idx, list) or len(idx) != need:
             raise t.error(sub, f"a degree {du} x {dv} patch lists {need} vertex indices, "
-                               f"not {_type_name(idx)}")
+                               f"not {type_name(idx)}")
         for i, v in enumerate(idx):
             if isinstance(v, bool) or not isinstance(v, int) or not \
                     base <= v < len(verts) + base:
@@ -389,7 +389,7 @@ def _triangular(ctx, t):
     if not isinstance(rows, list) or len(rows) != n + 1:
         raise t.error("control_points", f"a degree {n} triangle has {n + 1} rows of control "
                                         f"points (n + 1, n, ..., 1 points), not "
-                                        f"{_type_name(rows)}")
+                                        f"{type_name(rows)}")
     weights = t.raw("weights", None)
     if weights is not None and (not isinstance(weights, list) or len(weights) != n + 1):
         raise t.error("weights", f"needs {n + 1} rows matching control_points")
@@ -435,7 +435,7 @@ def _curve_list(ctx, t, key, count=None):
     value = t.raw(key)
     if not isinstance(value, list) or (count and len(value) != count) or not value:
         want = f"{count} curve tables" if count else "a list of curve tables"
-        raise t.error(key, f"must be {want}, not {_type_name(value)}")
+        raise t.error(key, f"must be {want}, not {type_name(value)}")
     return [parse_curve(ctx, c, t.path + (key, i)) for i, c in enumerate(value)]
 
 
@@ -526,7 +526,7 @@ def _path(ctx, t, key):
     over [0, 1] (functions of the safe numeric parser)."""
     data = t.raw(key)
     if isinstance(data, dict) and data.get("type") == "expression":
-        pt = _Table(ctx, data, t.path + (key,), ("type", "x", "y", "z"))
+        pt = Table(ctx, data, t.path + (key,), ("type", "x", "y", "z"))
         fns = []
         for axis in "xyz":
             text = pt.string(axis, "0")
@@ -577,7 +577,7 @@ def _catmull_clark(ctx, t):
     for k, face in enumerate(faces):
         sub = ("faces", k)
         if not isinstance(face, list) or len(face) < 3:
-            raise t.error(sub, f"a face lists at least 3 vertex indices, not {_type_name(face)}")
+            raise t.error(sub, f"a face lists at least 3 vertex indices, not {type_name(face)}")
         for i, v in enumerate(face):
             if isinstance(v, bool) or not isinstance(v, int) or not \
                     base <= v < len(verts) + base:
@@ -632,7 +632,7 @@ def _section_data(t):
                                        exclusive_min=True))
 
 
-def parse_bundles(t: _Table, key: str = "planes") -> list:
+def parse_bundles(t: Table, key: str = "planes") -> list:
     """Three bundles, each three plane equations [P_s, P_t, P_u]."""
     raw = t.raw(key)
     if not isinstance(raw, list) or len(raw) != 3:
@@ -643,7 +643,7 @@ def parse_bundles(t: _Table, key: str = "planes") -> list:
             raise t.error((key, i), "a bundle is three plane equations [\"Ps\", \"Pt\", \"Pu\"]")
         planes = []
         for j, text in enumerate(bundle):
-            sub = _Table(t.ctx, {"p": text}, t.path + (key, i, j), ("p",))
+            sub = Table(t.ctx, {"p": text}, t.path + (key, i, j), ("p",))
             try:
                 poly = parse_polynomial(sub.string("p"))
             except ExpressionError as exc:
@@ -676,7 +676,7 @@ FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _hei
 def _trim_loop(ctx, data, path) -> list[np.ndarray]:
     """A closed loop of (u, v) curves -> homogeneous 2-D segments (w u, w v, w)."""
     if isinstance(data, dict) and data.get("type") == "polygon":
-        t = _Table(ctx, data, path, ("type", "points"))
+        t = Table(ctx, data, path, ("type", "points"))
         pts = _array(t, "points", 1, 2)
         if len(pts) < 3:
             raise t.error("points", "a polygon loop needs at least 3 points")
@@ -717,10 +717,10 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
     return [np.stack([s[:, 0], s[:, 1], s[:, 3]], axis=1) for s in segs]
 
 
-def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
+def _trims(ctx, t: Table) -> list[list[np.ndarray]]:
     if not t.has("trim"):
         return []
-    tt = _Table(ctx, t.raw("trim"), t.path + ("trim",), ("outer", "holes"))
+    tt = Table(ctx, t.raw("trim"), t.path + ("trim",), ("outer", "holes"))
     loops = []
     if tt.has("outer"):
         loops.append(_trim_loop(ctx, tt.raw("outer"), tt.path + ("outer",)))
@@ -737,7 +737,7 @@ def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
     return loops
 
 
-def _check_magnitude(t: _Table, pieces) -> None:
+def _check_magnitude(t: Table, pieces) -> None:
     """Refuse control points double precision cannot trace (hull boxes, Newton and curvature
     lose every digit past ~1e9 x the patch's detail; 1e308 overflows into NaN), before any
     numerical work on them (an SVD of 1e308 entries never returns)."""
@@ -754,7 +754,7 @@ def _check_magnitude(t: _Table, pieces) -> None:
                               "to smaller numbers")
 
 
-def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> ParametricSurface:
+def parse_patch_surface(ctx: Context, t: Table, kind: str, material) -> ParametricSurface:
     """One [[surface]] of a parametric family (``kind``), validated and converted."""
     path = t.path
     try:
