@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from ..algebra import gens
 from .bezier import (
     elevate_to,
     homogeneous,
@@ -331,6 +332,36 @@ def pencil_curve(pencils, t_range=(0.0, 1.0)) -> Curve:
     return Curve(segments, np.array(breaks))
 
 
+def plane_vector(poly) -> tuple[float, float, float, float]:
+    """(a, b, c, d) of the plane a x + b y + c z + d."""
+    coef = {tuple(int(v) for v in m): int(c.p) / int(c.q)
+            for m, c in zip(poly.monoms(), poly.coeffs())}
+    return (coef.get((1, 0, 0), 0.0), coef.get((0, 1, 0), 0.0), coef.get((0, 0, 1), 0.0),
+            coef.get((0, 0, 0), 0.0))
+
+
+def pencil_quadric_shape(p0, p1, q0, q1) -> str:
+    """Which ruled quadric two pencils of planes sweep, told by their axes (the lines
+    P0 = P1 = 0 and Q0 = Q1 = 0): parallel planes, a cylinder, a cone or a skew quadric."""
+
+    def axis(a, b):  # the line a = b = 0: a point and a direction
+        na, nb = (np.array(plane_vector(x)) for x in (a, b))
+        d = np.cross(na[:3], nb[:3])
+        if np.linalg.norm(d) < 1e-12:
+            return None, None
+        m = np.stack([na[:3], nb[:3], d])
+        return np.linalg.solve(m, [-na[3], -nb[3], 0.0]), d / np.linalg.norm(d)
+
+    (pa, da), (pb, db) = axis(p0, p1), axis(q0, q1)
+    if da is None or db is None:
+        return "a pencil of parallel planes"
+    if np.linalg.norm(np.cross(da, db)) < 1e-9:
+        return "parallel axes: a cylinder"
+    if abs(np.dot(np.cross(da, db), pb - pa)) < 1e-9 * max(1.0, np.linalg.norm(pb - pa)):
+        return "intersecting axes: a cone"
+    return "skew axes: a hyperbolic paraboloid or hyperboloid"
+
+
 def pencil_quadric_terms(p0, p1, q0, q1):
     """P0 Q1 - P1 Q0 for planes given as exact polynomials: the ruled quadric swept by the
     lines where the pencils P(t) = (1-t) P0 + t P1 and Q(t) meet (Sederberg, Figure 9)."""
@@ -343,8 +374,6 @@ def bundle_forms(bundles):
     parametric forms (X, Y, Z, W) as cubic forms in (s, t, u), written in the polynomial ring's
     x, y, z). Sederberg, "bundles of planes"; Cramer's rule for the point where the planes
     s P_s + t P_t + u P_u of the three bundles meet."""
-    from ..algebra import gens
-    from ..scene.parse_patches import plane_vector
 
     def det3(m):
         return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])

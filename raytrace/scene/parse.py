@@ -372,9 +372,8 @@ def _computed(ctx: Context, t: Table, path: Path, poly, construction: str) -> Al
 
 def _pencils(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     """The ruled quadric P0 Q1 - P1 Q0 of two pencils of planes (Sederberg, Figure 9)."""
-    import numpy as np
-
-    from .parse_patches import parse_pencils, plane_vector
+    from ..patches.constructions import pencil_quadric_shape
+    from .parse_patches import parse_pencils
 
     t = Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
                                      if k not in ("equation", "coefficients")) + ("planes",))
@@ -382,24 +381,7 @@ def _pencils(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     poly = p0 * q1 - p1 * q0
     if poly.is_zero() or poly.total_degree() < 1:
         raise t.error("planes", "the two pencils are the same pencil: they sweep no surface")
-
-    def axis(a, b):  # the line a = b = 0: a point and a direction
-        na, nb = (np.array(plane_vector(x)) for x in (a, b))
-        d = np.cross(na[:3], nb[:3])
-        if np.linalg.norm(d) < 1e-12:
-            return None, None
-        m = np.stack([na[:3], nb[:3], d])
-        return np.linalg.solve(m, [-na[3], -nb[3], 0.0]), d / np.linalg.norm(d)
-
-    (pa, da), (pb, db) = axis(p0, p1), axis(q0, q1)
-    if da is None or db is None:
-        shape = "a pencil of parallel planes"
-    elif np.linalg.norm(np.cross(da, db)) < 1e-9:
-        shape = "parallel axes: a cylinder"
-    elif abs(np.dot(np.cross(da, db), pb - pa)) < 1e-9 * max(1.0, np.linalg.norm(pb - pa)):
-        shape = "intersecting axes: a cone"
-    else:
-        shape = "skew axes: a hyperbolic paraboloid or hyperboloid"
+    shape = pencil_quadric_shape(p0, p1, q0, q1)
     return _computed(ctx, t, path, poly, f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
 
 

@@ -183,9 +183,9 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
         if dim != 3:
             raise t.error("type", "pencil curves live in space, not in the (u, v) domain")
         pencils = parse_pencils(t, "planes", 3)
+        planes = [tuple(cons.plane_vector(p) for p in pair) for pair in pencils]
         try:
-            return cons.pencil_curve([tuple(plane_vector(p) for p in pair) for pair in pencils],
-                                     _range(t, "t_range", [0.0, 1.0]))
+            return cons.pencil_curve(planes, _range(t, "t_range", [0.0, 1.0]))
         except cons.ConstructionError as exc:
             raise t.error("planes", str(exc)) from None
     if kind == "arc":
@@ -276,14 +276,6 @@ def parse_pencils(t: Table, key: str, count: int) -> list:
             planes.append(poly)
         out.append(tuple(planes))
     return out
-
-
-def plane_vector(poly) -> tuple[float, float, float, float]:
-    """(a, b, c, d) of the plane a x + b y + c z + d."""
-    coef = {tuple(int(v) for v in m): int(c.p) / int(c.q)
-            for m, c in zip(poly.monoms(), poly.coeffs())}
-    return (coef.get((1, 0, 0), 0.0), coef.get((0, 1, 0), 0.0), coef.get((0, 0, 1), 0.0),
-            coef.get((0, 0, 0), 0.0))
 
 
 # -- families ----------------------------------------------------------------------------------
