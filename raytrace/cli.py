@@ -296,7 +296,7 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
     import numpy as np
 
     from .patches import continuity
-    from .scene.parse_patches import size_of
+    from .patches.pack import extent
 
     degrees = sorted({(p.cp.shape[0] - 1, p.cp.shape[1] - 1) for p in surface.pieces})
     rational = any(not np.allclose(p.cp[..., 3], p.cp[..., 3].flat[0]) for p in surface.pieces)
@@ -309,7 +309,7 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
         print(f"  trimmed: {len(surface.loops)} loop(s)")
     if surface.parametrization is not None:
         _info_base_points(surface.parametrization)
-    lines = continuity.report(list(surface.pieces), size_of(surface))
+    lines = continuity.report(list(surface.pieces), extent(surface.pieces))
     print(lines[0])
     if verbose:
         for line in lines[1:]:

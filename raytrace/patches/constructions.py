@@ -332,6 +332,37 @@ def pencil_curve(pencils, t_range=(0.0, 1.0)) -> Curve:
     return Curve(segments, np.array(breaks))
 
 
+def section_up(normal) -> list[float]:
+    """A section plane's default up direction: y, or z when the normal is within ~25 degrees
+    of y."""
+    normal = np.array(normal)
+    normal /= np.linalg.norm(normal)
+    return [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [0.0, 0.0, 1.0]
+
+
+def section_frame(normal, up) -> tuple[np.ndarray, np.ndarray] | None:
+    """A section plane's (up, right) unit directions in the plane of ``normal``: ``up`` made
+    perpendicular to the normal; None when it is parallel to it."""
+    normal = np.array(normal)
+    normal /= np.linalg.norm(normal)
+    up = np.array(up)
+    up = up - (up @ normal) * normal
+    if np.linalg.norm(up) <= 1e-9:
+        return None
+    up /= np.linalg.norm(up)
+    return up, np.cross(up, normal)
+
+
+def section_rectangle(centre, frame: tuple[np.ndarray, np.ndarray], size) -> list[Piece]:
+    """The size[0] x size[1] rectangle about ``centre`` spanned by ``frame`` (section_frame)."""
+    up, right = frame
+    centre = np.array(centre)
+    w, h = size / 2
+    corners = [centre - w * right - h * up, centre + w * right - h * up,
+               centre - w * right + h * up, centre + w * right + h * up]
+    return bilinear(*corners)
+
+
 def plane_vector(poly) -> tuple[float, float, float, float]:
     """(a, b, c, d) of the plane a x + b y + c z + d."""
     coef = {tuple(int(v) for v in m): int(c.p) / int(c.q)

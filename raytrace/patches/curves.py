@@ -133,6 +133,37 @@ def arc(center, normal, radius: float, start, angle_degrees: float) -> Curve:
     return _circle_segments(c, radius * e1, radius * e2, math.radians(angle_degrees))
 
 
+def parallel(a, b) -> bool:
+    """Whether the vectors a and b are parallel (to 1e-12 of their lengths), as an arc's normal
+    and start direction must not be."""
+    return bool(np.linalg.norm(np.cross(a, b)) <= 1e-12 * np.linalg.norm(b) * np.linalg.norm(a))
+
+
+def polygon(points) -> list[Curve]:
+    """The closed polygon through 2-D ``points`` as lines in the z = 0 plane, last to first."""
+    return [line(np.append(a, 0), np.append(b, 0))
+            for a, b in zip(points, np.roll(points, -1, axis=0))]
+
+
+def loop_gap(curves: list[Curve]) -> tuple[int, np.ndarray, np.ndarray] | None:
+    """Where a loop of (u, v) curves is open: (i, the end of curve i, the start of the next
+    one) for the first pair more than 1e-9 apart; None when every curve ends where the next
+    starts (the last where the first starts)."""
+    ends = [(c.point(1.0)[:2], c.point(0.0)[:2]) for c in curves]
+    for i in range(len(curves)):
+        end, start = ends[i][0], ends[(i + 1) % len(curves)][1]
+        if np.linalg.norm(end - start) > 1e-9:
+            return i, end, start
+    return None
+
+
+def loop_points(curves: list[Curve], per_curve: int) -> np.ndarray:
+    """The (u, v) polygon of ``per_curve`` points along each curve of a loop (each curve's end
+    left out: it is the next one's start)."""
+    return np.concatenate([c.point(np.linspace(0, 1, per_curve, endpoint=False))[:, :2]
+                           for c in curves])
+
+
 def _circle_segments(c, r1, r2, total: float) -> Curve:
     count = max(1, math.ceil(abs(total) / (math.pi / 2) - 1e-12))
     span = total / count

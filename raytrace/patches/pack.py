@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,6 +23,13 @@ class Piece:
     domain: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 1.0)
     kind: int = AFFINE
     patch: int = 0  # user-visible patch number (id.patch)
+
+
+def extent(pieces: list[Piece]) -> float:
+    """Largest extent of the pieces' control points, or their distance from the origin (for
+    the scene's scale)."""
+    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3) for p in pieces])
+    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), math.ulp(1.0)))
 
 
 @dataclass

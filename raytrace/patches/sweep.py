@@ -137,6 +137,19 @@ def sweep(profile: Curve, path: PathFn, size: float) -> tuple[list[Piece], float
     return pieces, err
 
 
+def path_size(path: PathFn) -> float:
+    """The extent of a path (and its distance from the origin), sampled at 257 points: the
+    scale its fitting tolerance is relative to."""
+    pts = path(np.linspace(0.0, 1.0, 257))
+    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), 1e-300))
+
+
+def sweep_size(profile: Curve, path: PathFn) -> float:
+    """The scale of a sweep: the path's size plus the profile's farthest control point."""
+    return path_size(path) + max(float(np.abs(s[:, :3] / s[:, 3:]).max())
+                                 for s in profile.segments)
+
+
 def curve_path(curve: Curve) -> PathFn:
     return lambda s: curve.point(np.clip(s, 0.0, 1.0))
 

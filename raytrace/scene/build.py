@@ -39,9 +39,8 @@ from ..layout import (
     SURF_REGION,
     SURF_SURFACE,
 )
-from ..patches.pack import PatchSurface, pack
+from ..patches.pack import PatchSurface, extent, pack
 from .model import Camera, ParametricSurface, RegionSurface, Scene
-from .parse_patches import size_of
 
 CLIP_KINDS = {"none": CLIP_NONE, "box": CLIP_BOX, "sphere": CLIP_SPHERE}
 LIGHT_KINDS = {"point": L_POINT, "directional": L_DIRECTIONAL, "ambient": L_AMBIENT}
@@ -72,7 +71,7 @@ def _scene_scale(scene: Scene) -> float:
     scale = math.dist(cam.position, cam.look_at)
     for s in scene.surfaces:
         if isinstance(s, ParametricSurface):
-            scale = max(scale, size_of(s))
+            scale = max(scale, extent(s.pieces))
             continue
         c = s.clip
         if c.kind == "box":

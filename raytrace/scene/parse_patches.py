@@ -4,7 +4,6 @@ field, like the rest of the parser."""
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -195,8 +194,7 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
         angle = t.number("angle", 360.0, minimum=0, maximum=360, exclusive_min=True)
         normal = t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True)
         start = t.vec3("start", [1.0, 0.0, 0.0], nonzero=True)
-        if np.linalg.norm(np.cross(normal, start)) <= 1e-12 * np.linalg.norm(start) * \
-                np.linalg.norm(normal):
+        if cv.parallel(normal, start):
             raise t.error("start", "is parallel to the normal; give a direction in the "
                                    "circle's plane")
         return cv.arc(t.vec3("center", [0.0, 0.0, 0.0]), normal, radius, start, angle)
@@ -530,18 +528,11 @@ def _path(ctx, t, key):
     return sw.curve_path(parse_curve(ctx, data, t.path + (key,)))
 
 
-def _path_size(path) -> float:
-    pts = path(np.linspace(0.0, 1.0, 257))
-    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), 1e-300))
-
-
 def _swept(ctx, t):
     profile = _curve_key(ctx, t, "profile")
     path = _path(ctx, t, "path")
     try:
-        size = _path_size(path) + max(float(np.abs(s[:, :3] / s[:, 3:]).max())
-                                      for s in profile.segments)
-        pieces, error = sw.sweep(profile, path, size)
+        pieces, error = sw.sweep(profile, path, sw.sweep_size(profile, path))
     except sw.SweepError as exc:
         raise t.error("path", str(exc)) from None
     return pieces, f"path and frame interpolated: within {error:.2g} of the true sweep"
@@ -552,7 +543,7 @@ def _tube(ctx, t):
     radius = t.number("radius", minimum=0, exclusive_min=True)
     path = sw.curve_path(curve)
     try:
-        pieces, error = sw.tube(curve, radius, _path_size(path) + radius)
+        pieces, error = sw.tube(curve, radius, sw.path_size(path) + radius)
     except sw.SweepError as exc:
         raise t.error("curve", str(exc)) from None
     return pieces, f"frame interpolated: within {error:.2g} of the true tube"
@@ -588,23 +579,15 @@ def _catmull_clark(ctx, t):
 
 
 def _section_plane(ctx, t):
-    centre = np.array(t.vec3("center", [0.0, 0.0, 0.0]))
-    normal = np.array(t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True))
-    normal /= np.linalg.norm(normal)
-    up = np.array(t.vec3("up", [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [0.0, 0.0, 1.0],
-                         nonzero=True))
-    up = up - (up @ normal) * normal
-    if np.linalg.norm(up) <= 1e-9:
+    centre = t.vec3("center", [0.0, 0.0, 0.0])
+    normal = t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True)
+    frame = cons.section_frame(normal, t.vec3("up", cons.section_up(normal), nonzero=True))
+    if frame is None:
         raise t.error("up", "is parallel to the normal; give a direction in the plane")
-    up /= np.linalg.norm(up)
-    right = np.cross(up, normal)
     size = _array(t, "size", 1, None, value=t.raw("size", [4.0, 4.0]))
     if size.shape != (2,) or np.any(size <= 0):
         raise t.error("size", "must be [width, height], both positive")
-    w, h = size / 2
-    corners = [centre - w * right - h * up, centre + w * right - h * up,
-               centre - w * right + h * up, centre + w * right + h * up]
-    return cons.bilinear(*corners)
+    return cons.section_rectangle(centre, frame, size)
 
 
 def _section_data(t):
@@ -672,8 +655,7 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
         pts = _array(t, "points", 1, 2)
         if len(pts) < 3:
             raise t.error("points", "a polygon loop needs at least 3 points")
-        curves = [cv.line(np.append(a, 0), np.append(b, 0))
-                  for a, b in zip(pts, np.roll(pts, -1, axis=0))]
+        curves = cv.polygon(pts)
         poly = pts  # (its own vertices: samples along straight edges are collinear, and
         # rounding made neighbouring ones look crossed)
     else:
@@ -690,17 +672,14 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
     segs = []
     for c in curves:
         segs.extend(c.segments)
-    # closed: each curve ends where the next starts, the last where the first starts
-    ends = [(c.point(1.0)[:2], c.point(0.0)[:2]) for c in curves]
-    for i in range(len(curves)):
-        end, start = ends[i][0], ends[(i + 1) % len(curves)][1]
-        if np.linalg.norm(end - start) > 1e-9:
-            raise ctx.error(path + (i,) if len(curves) > 1 else path,
-                            f"the trim loop is open: curve {i} ends at {list(np.round(end, 9))}"
-                            f" but the next starts at {list(np.round(start, 9))}")
+    gap = cv.loop_gap(curves)
+    if gap is not None:
+        i, end, start = gap
+        raise ctx.error(path + (i,) if len(curves) > 1 else path,
+                        f"the trim loop is open: curve {i} ends at {list(np.round(end, 9))}"
+                        f" but the next starts at {list(np.round(start, 9))}")
     if poly is None:
-        poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
-                               for c in curves])
+        poly = cv.loop_points(curves, 64)
     # exact orientation predicates (geometry/predicates.py): every simple polygon is accepted
     # and every crossing or touching one refused; a curved loop is judged by 64 points a curve
     if not polygon_is_simple(poly):
@@ -798,8 +777,3 @@ def parse_patch_surface(ctx: Context, t: Table, kind: str, material) -> Parametr
         parametrization=parametrization)
 
 
-def size_of(surface: ParametricSurface) -> float:
-    """Largest extent of the surface's control points (for the scene's scale)."""
-    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
-                          for p in surface.pieces])
-    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), math.ulp(1.0)))
