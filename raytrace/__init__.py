@@ -15,8 +15,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from .errors import RaytraceError, SceneError
-
-__version__ = "0.1.0"
+from .version import __version__
 
 _API = ("Hits", "intersect", "load_scene", "prepare", "render")
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import __version__, config
+from . import config
 from .arrays import SceneArrays
 from .errors import RaytraceError
 from .layout import C_FAR
@@ -18,6 +18,7 @@ from .scene.parse import load_scene as _load_scene
 from .tracer import kernels
 from .tracer.exact import resolve_batch
 from .tracer.pipeline import RenderResult, render_arrays
+from .version import __version__
 
 
 def load_scene(path: str | os.PathLike) -> Scene:

@@ -12,7 +12,8 @@ import sys
 import textwrap
 import threading
 
-from . import __version__, config
+from . import config
+from .version import __version__
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
