@@ -9,26 +9,33 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from fractions import Fraction
 from typing import Any
 
 from .. import config
-from ..algebra import ExpressionError, from_terms, gens, parse_polynomial
-from ..algebra.expr import parse_number
-from ..algebra.poly import constant
+from ..algebra import ExpressionError, parse_polynomial
 from ..errors import SceneError
 from .model import (
     AlgebraicSurface,
     Camera,
-    Clip,
     ImageSettings,
     Light,
-    Material,
-    RegionSurface,
     Scene,
 )
-from .reader import Context, Table, check_number, check_vec3, type_name
-from .toml_lines import Path, nesting_depth
+from .parse_algebraic import (
+    SURFACE_KEYS,
+    read_clip,
+    read_coefficients,
+    read_material,
+    read_region,
+)
+from .parse_constructions import (
+    read_bundles,
+    read_implicitized,
+    read_interpolated,
+    read_pencils,
+)
+from .reader import Context, Table, type_name
+from .toml_lines import nesting_depth
 
 # -- sections -----------------------------------------------------------------------------------
 
@@ -112,110 +119,6 @@ def _light(ctx: Context, data: Any, index: int) -> Light:
     )
 
 
-def _clip(ctx: Context, t: Table) -> Clip:
-    if not t.has("clip"):
-        return Clip("none")
-    c = Table(ctx, t.raw("clip"), t.path + ("clip",), ("box", "sphere"))
-    if len(c.data) != 1:
-        raise c.error((), "give exactly one of box = [[x0, y0, z0], [x1, y1, z1]] or "
-                          "sphere = { center = [x, y, z], radius = r }")
-    if c.has("box"):
-        box = c.raw("box")
-        if not isinstance(box, list) or len(box) != 2:
-            raise c.error("box", "must be two corners, e.g. [[-1, -1, -1], [1, 1, 1]]")
-        lo = check_vec3(c, ("box", 0), box[0])
-        hi = check_vec3(c, ("box", 1), box[1])
-        if any(a >= b for a, b in zip(lo, hi)):
-            raise c.error("box", f"is empty: the first corner {list(lo)} must be below the "
-                                 f"second {list(hi)} in x, y and z")
-        return Clip("box", lo=lo, hi=hi)
-    s = Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
-    return Clip("sphere", lo=s.vec3("center"),
-                radius=s.number("radius", minimum=0, exclusive_min=True))
-
-
-# ASCII digits only (\d alone matches any script's digits)
-_RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*", re.ASCII)
-
-
-def _coefficients(ctx: Context, t: Table):
-    rows = t.raw("coefficients")
-    if not isinstance(rows, list) or not rows:
-        raise t.error("coefficients", "must be a non-empty list of [c, i, j, k] rows meaning "
-                                      "c x^i y^j z^k")
-    terms: dict[tuple[int, int, int], Fraction] = {}
-    for n, row in enumerate(rows):
-        sub = ("coefficients", n)
-        if not isinstance(row, list) or len(row) != 4:
-            raise t.error(sub, f"must be a row [c, i, j, k], not {type_name(row)}")
-        c = row[0]
-        if isinstance(c, str):
-            if not _RATIONAL.fullmatch(c) or len(c) > config.MAX_NUMBER_DIGITS:
-                raise t.error(sub + (0,), f"{c!r} is not a number such as 3, -0.25 or '1/3'")
-            num, _, den = c.partition("/")
-            try:  # (the exponent is checked before 10**exponent is built)
-                num, den = parse_number(num.strip().lstrip("+")), Fraction(den.strip() or 1)
-            except ExpressionError as exc:
-                raise t.error(sub + (0,), str(exc)) from None
-            if den == 0:
-                raise t.error(sub + (0,), "division by zero")
-            c = num / den
-        else:
-            c = Fraction(check_number(t, sub + (0,), c)) if not isinstance(c, int) or \
-                isinstance(c, bool) else Fraction(c)
-        bits = max(abs(c.numerator).bit_length(), c.denominator.bit_length())
-        if bits > config.MAX_COEFFICIENT_BITS:
-            raise t.error(sub + (0,), f"a coefficient of {bits} bits is too large (at most "
-                                      f"{config.MAX_COEFFICIENT_BITS})")
-        exps = []
-        for k in (1, 2, 3):
-            e = row[k]
-            if isinstance(e, bool) or not isinstance(e, int) or e < 0:
-                raise t.error(sub + (k,), f"exponents must be whole numbers >= 0, not {e!r}")
-            if e > config.MAX_DEGREE:
-                raise t.error(sub + (k,), f"exponent {e} exceeds the supported maximum degree "
-                                          f"{config.MAX_DEGREE}")
-            exps.append(e)
-        if sum(exps) > config.MAX_DEGREE:
-            raise t.error(sub, f"term degree {sum(exps)} exceeds the supported maximum "
-                               f"{config.MAX_DEGREE}")
-        key = tuple(exps)
-        terms[key] = terms.get(key, Fraction(0)) + c
-    return from_terms(terms)
-
-
-_SURFACE_KEYS = ("type", "name", "equation", "coefficients", "clip", "color", "back_color",
-                 "factor_colors", "ambient", "diffuse", "specular", "shininess", "front")
-
-
-def _factor_colors(t: Table):
-    if not t.has("factor_colors"):
-        return None
-    value = t.raw("factor_colors")
-    if value == "auto":
-        return "auto"
-    if not isinstance(value, list) or not value:
-        raise t.error("factor_colors", 'must be "auto" or a list of colours, one per distinct '
-                                       "factor in the order `raytrace info` prints them")
-    colors = tuple(check_vec3(t, ("factor_colors", i), v) for i, v in enumerate(value))
-    for i, c in enumerate(colors):
-        if min(c) < 0:
-            raise t.error(("factor_colors", i), f"colour components must be >= 0, not "
-                                                f"{list(c)}")
-    return colors
-
-
-def _material(t: Table) -> Material:
-    d = Material()
-    return Material(
-        color=t.color("color", list(d.color)),
-        back_color=t.color("back_color", None),
-        factor_colors=_factor_colors(t) if "factor_colors" in t.known else None,
-        ambient=t.number("ambient", d.ambient, minimum=0),
-        diffuse=t.number("diffuse", d.diffuse, minimum=0),
-        specular=t.number("specular", d.specular, minimum=0),
-        shininess=t.number("shininess", d.shininess, minimum=0, maximum=1e4),
-    )
 
 
 def _surface(ctx: Context, data: Any, index: int):
@@ -229,19 +132,19 @@ def _surface(ctx: Context, data: Any, index: int):
                          "bundles")
         + tuple(parse_patches.FAMILIES))
     if kind == "bundles":
-        return _bundles(ctx, data, path)
+        return read_bundles(ctx, data, path)
     if kind == "region":
-        return _region(ctx, data, path)
+        return read_region(ctx, data, path)
     if kind == "implicitized":
-        return _implicitized(ctx, data, path)
+        return read_implicitized(ctx, data, path)
     if kind == "interpolated":
-        return _interpolated(ctx, data, path)
+        return read_interpolated(ctx, data, path)
     if kind == "pencils":
-        return _pencils(ctx, data, path)
+        return read_pencils(ctx, data, path)
     if kind != "algebraic":
         t = Table(ctx, data, path, parse_patches.COMMON_KEYS + parse_patches.FAMILY_KEYS[kind])
-        return parse_patches.parse_patch_surface(ctx, t, kind, _material(t))
-    t = Table(ctx, data, path, _SURFACE_KEYS)
+        return parse_patches.parse_patch_surface(ctx, t, kind, read_material(t))
+    t = Table(ctx, data, path, SURFACE_KEYS)
     if t.has("equation") == t.has("coefficients"):
         raise ctx.error(path, "give exactly one of equation = \"...\" or coefficients = "
                               "[[c, i, j, k], ...]")
@@ -253,7 +156,7 @@ def _surface(ctx: Context, data: Any, index: int):
             raise t.error("equation", str(exc)) from None
         source, field = text, "equation"
     else:
-        poly = _coefficients(ctx, t)
+        poly = read_coefficients(ctx, t)
         source, field = "coefficients", "coefficients"
     if poly.is_zero():
         raise t.error(field, "is the zero polynomial, which holds everywhere; it defines "
@@ -265,175 +168,11 @@ def _surface(ctx: Context, data: Any, index: int):
         raise t.error(field, f"degree {poly.total_degree()} exceeds the supported maximum "
                              f"{config.MAX_DEGREE}")
     return AlgebraicSurface(
-        polynomial=poly, source=source, clip=_clip(ctx, t), material=_material(t),
+        polynomial=poly, source=source, clip=read_clip(ctx, t), material=read_material(t),
         loc=ctx.loc(path + (field,)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")))
 
 
-_REGION_KEYS = ("type", "name", "condition", "clip", "color", "factor_colors", "cap_color",
-                "ambient", "diffuse", "specular", "shininess")
-
-
-def _region(ctx: Context, data: Any, path: Path) -> RegionSurface:
-    """A solid: where a boolean tree of inequalities holds, inside a clip box or sphere."""
-    from ..algebra.region import parse_condition
-
-    t = Table(ctx, data, path, _REGION_KEYS)
-    if not t.has("condition"):
-        raise ctx.error(path, 'a region needs condition = "...", an inequality such as '
-                              '"x^2 + y^2 + z^2 < 1" or a tree of them joined by and, or, '
-                              'xor, not')
-    text = t.string("condition")
-    try:
-        tree = parse_condition(text)
-    except ExpressionError as exc:
-        raise t.error("condition", str(exc)) from None
-    if not t.has("clip"):
-        raise ctx.error(path, "a region is a solid and needs a clip volume to cut it open: "
-                              "clip = { box = [[x0, y0, z0], [x1, y1, z1]] } or clip = "
-                              "{ sphere = { center = [x, y, z], radius = r } }")
-    material = _material(t)
-    return RegionSurface(
-        condition=tree, source=text, clip=_clip(ctx, t), material=material,
-        cap_color=t.color("cap_color", [min(1.0, 0.5 + 0.5 * c) for c in material.color]),
-        loc=ctx.loc(path + ("condition",)), name=t.string("name", ""))
-
-
-_INTERPOLATED_KEYS = tuple(k for k in _SURFACE_KEYS if k not in ("equation", "coefficients")) \
-    + ("degree", "basis", "points", "curves")
-
-
-def _interpolated(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
-    """A surface computed from the points (and curves, by Bezout's count) it must contain."""
-    from ..algebra.interpolate import InterpolationError, curve_points, interpolate, monomial_basis
-    from .parse_patches import parse_curve
-
-    t = Table(ctx, data, path, _INTERPOLATED_KEYS)
-    if t.has("basis"):
-        raw = t.raw("basis")
-        if not isinstance(raw, list) or not raw:
-            raise t.error("basis", "must be a list of polynomials, e.g. [\"x^2 + y^2 + z^2\", "
-                                   "\"x\", \"y\", \"z\", \"1\"]")
-        basis = []
-        for i, text in enumerate(raw):
-            if not isinstance(text, str):
-                raise t.error(("basis", i), f"must be a string, not {type_name(text)}")
-            try:
-                basis.append(parse_polynomial(text))
-            except ExpressionError as exc:
-                raise t.error(("basis", i), str(exc)) from None
-        degree = max(b.total_degree() for b in basis)
-    else:
-        degree = t.integer("degree", minimum=1, maximum=min(config.MAX_DEGREE, 12))
-        basis = monomial_basis(degree)
-    points = []
-    for i, p in enumerate(t.raw("points", [])):
-        vec = check_vec3(t, ("points", i), p)
-        points.append(tuple(Fraction(v) for v in vec))
-    curves = t.raw("curves", [])
-    if not isinstance(curves, list):
-        raise t.error("curves", "must be a list of curve tables")
-    for i, c in enumerate(curves):
-        curve = parse_curve(ctx, c, path + ("curves", i))
-        if len(curve.segments) != 1:
-            raise t.error(("curves", i), "an interpolated curve must be one algebraic piece "
-                                         "(a line, Bezier, Lagrange, Hermite or single-span "
-                                         "curve, or an arc of at most 90 degrees)")
-        m = curve.segments[0].shape[0] - 1
-        # Bezout: a degree-m curve meets a degree-n surface in m n points unless it lies on it
-        for q in curve_points(curve.segments[0], m * degree + 1):
-            if q not in points:  # points shared by curves count once
-                points.append(q)
-    if len(points) > 4 * len(basis) + 64:  # more is never needed; bounds the exact solve
-        raise t.error("points", f"{len(points)} conditions for {len(basis)} coefficients; at "
-                                f"most {4 * len(basis) + 64} are accepted (only {len(basis) - 1} "
-                                "can be independent)")
-    try:
-        result = interpolate(points, basis)
-    except InterpolationError as exc:
-        raise t.error("points" if t.has("points") else "curves", str(exc)) from None
-    poly = result.polynomial
-    note = (f"interpolated: {len(points)} points, {result.conditions} independent conditions on "
-            f"{len(basis)} coefficients, null space of dimension {result.nullity}"
-            + (" (not unique: the first basis vector is drawn)" if result.nullity > 1 else "")
-            + f"; largest residual {result.residual:.1e}")
-    return _computed(ctx, t, path, poly, note)
-
-
-def _computed(ctx: Context, t: Table, path: Path, poly, construction: str) -> AlgebraicSurface:
-    """An algebraic surface whose equation a construction computed (interpolation, pencils,
-    bundles, implicitization): the common keys read from ``t``, ``construction`` for info."""
-    return AlgebraicSurface(
-        polynomial=poly, source=str(poly), clip=_clip(ctx, t), material=_material(t),
-        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
-        front=t.string("front", "positive", choices=("positive", "negative")),
-        construction=construction)
-
-
-def _pencils(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
-    """The ruled quadric P0 Q1 - P1 Q0 of two pencils of planes (Sederberg, Figure 9)."""
-    from ..patches.constructions import pencil_quadric_shape
-    from .parse_patches import parse_pencils
-
-    t = Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
-                                     if k not in ("equation", "coefficients")) + ("planes",))
-    (p0, p1), (q0, q1) = parse_pencils(t, "planes", 2)
-    poly = p0 * q1 - p1 * q0
-    if poly.is_zero() or poly.total_degree() < 1:
-        raise t.error("planes", "the two pencils are the same pencil: they sweep no surface")
-    shape = pencil_quadric_shape(p0, p1, q0, q1)
-    return _computed(ctx, t, path, poly, f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
-
-
-def _bundles(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
-    """The cubic of three bundles of planes: the 3 x 3 determinant of their planes."""
-    from ..patches.constructions import bundle_forms
-    from .parse_patches import parse_bundles
-
-    t = Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS
-                                     if k not in ("equation", "coefficients")) + ("planes",))
-    poly, _ = bundle_forms(parse_bundles(t))
-    if poly.is_zero() or poly.is_constant():
-        raise t.error("planes", "the bundles are degenerate: their determinant is constant")
-    return _computed(ctx, t, path, poly, "three bundles of planes: det [[Ps Pt Pu], "
-                                         "[P's P't P'u], [P''s P''t P''u]]")
-
-
-def _implicitized(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
-    """The implicit equation of a rational patch (``patch = { type = ..., ... }``), moved by
-    ``offset``: the whole algebraic surface the patch is a piece of."""
-    from ..algebra.implicitize import ImplicitizationError, implicitize
-    from . import parse_patches
-
-    t = Table(ctx, data, path, tuple(k for k in _SURFACE_KEYS if k not in (
-        "equation", "coefficients")) + ("patch", "offset"))
-    if not t.has("patch"):
-        raise ctx.error(path, 'an implicitized surface needs patch = { type = "bilinear", ... } '
-                              "(any patch with one rational parametrization)")
-    raw = t.raw("patch")
-    if not isinstance(raw, dict):
-        raise t.error("patch", f"must be a table, not {type_name(raw)}")
-    sub = path + ("patch",)
-    kind = Table(ctx, {"type": raw.get("type")}, sub, ("type",)).string(
-        "type", choices=tuple(parse_patches.FAMILIES))
-    pt = Table(ctx, raw, sub, ("type",) + parse_patches.FAMILY_KEYS[kind])
-    patch = parse_patches.parse_patch_surface(ctx, pt, kind, Material())
-    if patch.parametrization is None:
-        raise t.error(("patch", "type"), f"a {kind} surface here is not one rational patch; "
-                                         "use bezier (one patch), bilinear, plane, triangular, "
-                                         "rational or bundle_patch")
-    try:
-        found = implicitize(patch.parametrization)
-    except ImplicitizationError as exc:
-        raise t.error("patch", str(exc)) from None
-    poly = found.polynomial
-    if t.has("offset"):
-        dx, dy, dz = (Fraction(repr(float(v))) for v in t.vec3("offset"))
-        x, y, z = gens()
-        poly = poly.compose(x - constant(dx), y - constant(dy), z - constant(dz))
-    note = (f"implicitized {kind} patch: degree {found.degree} (base points predict "
-            f"{found.predicted}), null space of dimension {found.nullity}")
-    return _computed(ctx, t, path, poly, note)
 
 
 def _array_of_tables(ctx: Context, top: dict, key: str) -> list:

@@ -1,0 +1,163 @@
+"""[[surface]] tables of the algebraic kinds -> :class:`AlgebraicSurface` or
+:class:`RegionSurface`: an equation or coefficient rows, a solid's condition, and the keys every
+algebraic surface shares (clip volume, material, front). Every error names file, line and field.
+"""
+
+from __future__ import annotations
+
+import re
+from fractions import Fraction
+from typing import Any
+
+from .. import config
+from ..algebra import ExpressionError, from_terms
+from ..algebra.expr import parse_number
+from .model import AlgebraicSurface, Clip, Material, RegionSurface
+from .reader import Context, Table, check_number, check_vec3, type_name
+from .toml_lines import Path
+
+
+def read_clip(ctx: Context, t: Table) -> Clip:
+    if not t.has("clip"):
+        return Clip("none")
+    c = Table(ctx, t.raw("clip"), t.path + ("clip",), ("box", "sphere"))
+    if len(c.data) != 1:
+        raise c.error((), "give exactly one of box = [[x0, y0, z0], [x1, y1, z1]] or "
+                          "sphere = { center = [x, y, z], radius = r }")
+    if c.has("box"):
+        box = c.raw("box")
+        if not isinstance(box, list) or len(box) != 2:
+            raise c.error("box", "must be two corners, e.g. [[-1, -1, -1], [1, 1, 1]]")
+        lo = check_vec3(c, ("box", 0), box[0])
+        hi = check_vec3(c, ("box", 1), box[1])
+        if any(a >= b for a, b in zip(lo, hi)):
+            raise c.error("box", f"is empty: the first corner {list(lo)} must be below the "
+                                 f"second {list(hi)} in x, y and z")
+        return Clip("box", lo=lo, hi=hi)
+    s = Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
+    return Clip("sphere", lo=s.vec3("center"),
+                radius=s.number("radius", minimum=0, exclusive_min=True))
+
+
+# ASCII digits only (\d alone matches any script's digits)
+RATIONAL = re.compile(r"\s*[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(\s*/\s*\d+)?\s*", re.ASCII)
+
+
+def read_coefficients(ctx: Context, t: Table):
+    rows = t.raw("coefficients")
+    if not isinstance(rows, list) or not rows:
+        raise t.error("coefficients", "must be a non-empty list of [c, i, j, k] rows meaning "
+                                      "c x^i y^j z^k")
+    terms: dict[tuple[int, int, int], Fraction] = {}
+    for n, row in enumerate(rows):
+        sub = ("coefficients", n)
+        if not isinstance(row, list) or len(row) != 4:
+            raise t.error(sub, f"must be a row [c, i, j, k], not {type_name(row)}")
+        c = row[0]
+        if isinstance(c, str):
+            if not RATIONAL.fullmatch(c) or len(c) > config.MAX_NUMBER_DIGITS:
+                raise t.error(sub + (0,), f"{c!r} is not a number such as 3, -0.25 or '1/3'")
+            num, _, den = c.partition("/")
+            try:  # (the exponent is checked before 10**exponent is built)
+                num, den = parse_number(num.strip().lstrip("+")), Fraction(den.strip() or 1)
+            except ExpressionError as exc:
+                raise t.error(sub + (0,), str(exc)) from None
+            if den == 0:
+                raise t.error(sub + (0,), "division by zero")
+            c = num / den
+        else:
+            c = Fraction(check_number(t, sub + (0,), c)) if not isinstance(c, int) or \
+                isinstance(c, bool) else Fraction(c)
+        bits = max(abs(c.numerator).bit_length(), c.denominator.bit_length())
+        if bits > config.MAX_COEFFICIENT_BITS:
+            raise t.error(sub + (0,), f"a coefficient of {bits} bits is too large (at most "
+                                      f"{config.MAX_COEFFICIENT_BITS})")
+        exps = []
+        for k in (1, 2, 3):
+            e = row[k]
+            if isinstance(e, bool) or not isinstance(e, int) or e < 0:
+                raise t.error(sub + (k,), f"exponents must be whole numbers >= 0, not {e!r}")
+            if e > config.MAX_DEGREE:
+                raise t.error(sub + (k,), f"exponent {e} exceeds the supported maximum degree "
+                                          f"{config.MAX_DEGREE}")
+            exps.append(e)
+        if sum(exps) > config.MAX_DEGREE:
+            raise t.error(sub, f"term degree {sum(exps)} exceeds the supported maximum "
+                               f"{config.MAX_DEGREE}")
+        key = tuple(exps)
+        terms[key] = terms.get(key, Fraction(0)) + c
+    return from_terms(terms)
+
+
+SURFACE_KEYS = ("type", "name", "equation", "coefficients", "clip", "color", "back_color",
+                 "factor_colors", "ambient", "diffuse", "specular", "shininess", "front")
+
+
+def read_factor_colors(t: Table):
+    if not t.has("factor_colors"):
+        return None
+    value = t.raw("factor_colors")
+    if value == "auto":
+        return "auto"
+    if not isinstance(value, list) or not value:
+        raise t.error("factor_colors", 'must be "auto" or a list of colours, one per distinct '
+                                       "factor in the order `raytrace info` prints them")
+    colors = tuple(check_vec3(t, ("factor_colors", i), v) for i, v in enumerate(value))
+    for i, c in enumerate(colors):
+        if min(c) < 0:
+            raise t.error(("factor_colors", i), f"colour components must be >= 0, not "
+                                                f"{list(c)}")
+    return colors
+
+
+def read_material(t: Table) -> Material:
+    d = Material()
+    return Material(
+        color=t.color("color", list(d.color)),
+        back_color=t.color("back_color", None),
+        factor_colors=read_factor_colors(t) if "factor_colors" in t.known else None,
+        ambient=t.number("ambient", d.ambient, minimum=0),
+        diffuse=t.number("diffuse", d.diffuse, minimum=0),
+        specular=t.number("specular", d.specular, minimum=0),
+        shininess=t.number("shininess", d.shininess, minimum=0, maximum=1e4),
+    )
+
+
+REGION_KEYS = ("type", "name", "condition", "clip", "color", "factor_colors", "cap_color",
+                "ambient", "diffuse", "specular", "shininess")
+
+
+def read_region(ctx: Context, data: Any, path: Path) -> RegionSurface:
+    """A solid: where a boolean tree of inequalities holds, inside a clip box or sphere."""
+    from ..algebra.region import parse_condition
+
+    t = Table(ctx, data, path, REGION_KEYS)
+    if not t.has("condition"):
+        raise ctx.error(path, 'a region needs condition = "...", an inequality such as '
+                              '"x^2 + y^2 + z^2 < 1" or a tree of them joined by and, or, '
+                              'xor, not')
+    text = t.string("condition")
+    try:
+        tree = parse_condition(text)
+    except ExpressionError as exc:
+        raise t.error("condition", str(exc)) from None
+    if not t.has("clip"):
+        raise ctx.error(path, "a region is a solid and needs a clip volume to cut it open: "
+                              "clip = { box = [[x0, y0, z0], [x1, y1, z1]] } or clip = "
+                              "{ sphere = { center = [x, y, z], radius = r } }")
+    material = read_material(t)
+    return RegionSurface(
+        condition=tree, source=text, clip=read_clip(ctx, t), material=material,
+        cap_color=t.color("cap_color", [min(1.0, 0.5 + 0.5 * c) for c in material.color]),
+        loc=ctx.loc(path + ("condition",)), name=t.string("name", ""))
+
+
+def computed_surface(ctx: Context, t: Table, path: Path, poly,
+                     construction: str) -> AlgebraicSurface:
+    """An algebraic surface whose equation a construction computed (interpolation, pencils,
+    bundles, implicitization): the common keys read from ``t``, ``construction`` for info."""
+    return AlgebraicSurface(
+        polynomial=poly, source=str(poly), clip=read_clip(ctx, t), material=read_material(t),
+        loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        construction=construction)
