@@ -152,10 +152,10 @@ def test_mutated_scenes_load_and_build_or_fail_cleanly(warm_build, text):
 
 
 def test_every_surface_type_has_a_seed():
-    from raytrace.scene import parse_patches
+    from raytrace.scene.surface_types import SURFACE_TYPES
     seen = {s.get("type", "algebraic") for top in SEEDS.values() for s in top.get("surface", [])}
     wanted = {"algebraic", "region", "interpolated", "implicitized", "pencils", "bundles"} | \
-        set(parse_patches.FAMILIES)
+        set(SURFACE_TYPES)
     assert wanted <= seen, sorted(wanted - seen)
 
 

@@ -12,29 +12,10 @@ import tomllib
 from typing import Any
 
 from .. import config
-from ..algebra import ExpressionError, parse_polynomial
 from ..errors import SceneError
-from .model import (
-    AlgebraicSurface,
-    Camera,
-    ImageSettings,
-    Light,
-    Scene,
-)
-from .parse_algebraic import (
-    SURFACE_KEYS,
-    read_clip,
-    read_coefficients,
-    read_material,
-    read_region,
-)
-from .parse_constructions import (
-    read_bundles,
-    read_implicitized,
-    read_interpolated,
-    read_pencils,
-)
+from .model import Camera, ImageSettings, Light, Scene
 from .reader import Context, Table, type_name
+from .surface_types import SURFACE_TYPES, Surface
 from .toml_lines import nesting_depth
 
 # -- sections -----------------------------------------------------------------------------------
@@ -121,58 +102,15 @@ def _light(ctx: Context, data: Any, index: int) -> Light:
 
 
 
-def _surface(ctx: Context, data: Any, index: int):
+def _surface(ctx: Context, data: Any, index: int) -> Surface:
+    """One [[surface]] table, read by its type's entry in ``surface_types.SURFACE_TYPES``."""
     path = ("surface", index)
     if not isinstance(data, dict):
         raise ctx.error(path, f"must be a table, not {type_name(data)}")
-    from . import parse_patches  # (imports this module: a cycle at load time otherwise)
-
     kind = Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
-        "type", choices=("algebraic", "region", "interpolated", "implicitized", "pencils",
-                         "bundles")
-        + tuple(parse_patches.FAMILIES))
-    if kind == "bundles":
-        return read_bundles(ctx, data, path)
-    if kind == "region":
-        return read_region(ctx, data, path)
-    if kind == "implicitized":
-        return read_implicitized(ctx, data, path)
-    if kind == "interpolated":
-        return read_interpolated(ctx, data, path)
-    if kind == "pencils":
-        return read_pencils(ctx, data, path)
-    if kind != "algebraic":
-        t = Table(ctx, data, path, parse_patches.COMMON_KEYS + parse_patches.FAMILY_KEYS[kind])
-        return parse_patches.parse_patch_surface(ctx, t, kind, read_material(t))
-    t = Table(ctx, data, path, SURFACE_KEYS)
-    if t.has("equation") == t.has("coefficients"):
-        raise ctx.error(path, "give exactly one of equation = \"...\" or coefficients = "
-                              "[[c, i, j, k], ...]")
-    if t.has("equation"):
-        text = t.string("equation")
-        try:
-            poly = parse_polynomial(text)
-        except ExpressionError as exc:
-            raise t.error("equation", str(exc)) from None
-        source, field = text, "equation"
-    else:
-        poly = read_coefficients(ctx, t)
-        source, field = "coefficients", "coefficients"
-    if poly.is_zero():
-        raise t.error(field, "is the zero polynomial, which holds everywhere; it defines "
-                             "no surface")
-    if poly.is_constant():
-        raise t.error(field, "is a non-zero constant, which holds nowhere; it defines "
-                             "no surface")
-    if poly.total_degree() > config.MAX_DEGREE:
-        raise t.error(field, f"degree {poly.total_degree()} exceeds the supported maximum "
-                             f"{config.MAX_DEGREE}")
-    return AlgebraicSurface(
-        polynomial=poly, source=source, clip=read_clip(ctx, t), material=read_material(t),
-        loc=ctx.loc(path + (field,)), name=t.string("name", ""),
-        front=t.string("front", "positive", choices=("positive", "negative")))
-
-
+        "type", choices=tuple(SURFACE_TYPES))
+    entry = SURFACE_TYPES[kind]
+    return entry.read(ctx, Table(ctx, data, path, entry.keys))
 
 
 def _array_of_tables(ctx: Context, top: dict, key: str) -> list:

@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import re
 from fractions import Fraction
-from typing import Any
 
 from .. import config
-from ..algebra import ExpressionError, from_terms
+from ..algebra import ExpressionError, from_terms, parse_polynomial
 from ..algebra.expr import parse_number
 from .model import AlgebraicSurface, Clip, Material, RegionSurface
 from .reader import Context, Table, check_number, check_vec3, type_name
@@ -89,8 +88,35 @@ def read_coefficients(ctx: Context, t: Table):
     return from_terms(terms)
 
 
-SURFACE_KEYS = ("type", "name", "equation", "coefficients", "clip", "color", "back_color",
-                 "factor_colors", "ambient", "diffuse", "specular", "shininess", "front")
+def read_algebraic(ctx: Context, t: Table) -> AlgebraicSurface:
+    """A surface given by its equation (or its coefficient rows): f(x, y, z) = 0."""
+    path = t.path
+    if t.has("equation") == t.has("coefficients"):
+        raise ctx.error(path, "give exactly one of equation = \"...\" or coefficients = "
+                              "[[c, i, j, k], ...]")
+    if t.has("equation"):
+        text = t.string("equation")
+        try:
+            poly = parse_polynomial(text)
+        except ExpressionError as exc:
+            raise t.error("equation", str(exc)) from None
+        source, field = text, "equation"
+    else:
+        poly = read_coefficients(ctx, t)
+        source, field = "coefficients", "coefficients"
+    if poly.is_zero():
+        raise t.error(field, "is the zero polynomial, which holds everywhere; it defines "
+                             "no surface")
+    if poly.is_constant():
+        raise t.error(field, "is a non-zero constant, which holds nowhere; it defines "
+                             "no surface")
+    if poly.total_degree() > config.MAX_DEGREE:
+        raise t.error(field, f"degree {poly.total_degree()} exceeds the supported maximum "
+                             f"{config.MAX_DEGREE}")
+    return AlgebraicSurface(
+        polynomial=poly, source=source, clip=read_clip(ctx, t), material=read_material(t),
+        loc=ctx.loc(path + (field,)), name=t.string("name", ""),
+        front=t.string("front", "positive", choices=("positive", "negative")))
 
 
 def read_factor_colors(t: Table):
@@ -123,15 +149,11 @@ def read_material(t: Table) -> Material:
     )
 
 
-REGION_KEYS = ("type", "name", "condition", "clip", "color", "factor_colors", "cap_color",
-                "ambient", "diffuse", "specular", "shininess")
-
-
-def read_region(ctx: Context, data: Any, path: Path) -> RegionSurface:
+def read_region(ctx: Context, t: Table) -> RegionSurface:
     """A solid: where a boolean tree of inequalities holds, inside a clip box or sphere."""
     from ..algebra.region import parse_condition
 
-    t = Table(ctx, data, path, REGION_KEYS)
+    path = t.path
     if not t.has("condition"):
         raise ctx.error(path, 'a region needs condition = "...", an inequality such as '
                               '"x^2 + y^2 + z^2 < 1" or a tree of them joined by and, or, '

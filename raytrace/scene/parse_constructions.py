@@ -6,6 +6,7 @@ in every error."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from fractions import Fraction
 from typing import Any
 
@@ -13,20 +14,16 @@ from .. import config
 from ..algebra import ExpressionError, gens, parse_polynomial
 from ..algebra.poly import constant
 from .model import AlgebraicSurface, Material
-from .parse_algebraic import SURFACE_KEYS, computed_surface
+from .parse_algebraic import computed_surface
 from .reader import Context, Table, check_vec3, type_name
-from .toml_lines import Path
-
-INTERPOLATED_KEYS = tuple(k for k in SURFACE_KEYS if k not in ("equation", "coefficients")) \
-    + ("degree", "basis", "points", "curves")
 
 
-def read_interpolated(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
+def read_interpolated(ctx: Context, t: Table) -> AlgebraicSurface:
     """A surface computed from the points (and curves, by Bezout's count) it must contain."""
     from ..algebra.interpolate import InterpolationError, curve_points, interpolate, monomial_basis
     from .parse_patches import parse_curve
 
-    t = Table(ctx, data, path, INTERPOLATED_KEYS)
+    path = t.path
     if t.has("basis"):
         raw = t.raw("basis")
         if not isinstance(raw, list) or not raw:
@@ -78,13 +75,12 @@ def read_interpolated(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     return computed_surface(ctx, t, path, poly, note)
 
 
-def read_pencils(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
+def read_pencils(ctx: Context, t: Table) -> AlgebraicSurface:
     """The ruled quadric P0 Q1 - P1 Q0 of two pencils of planes (Sederberg, Figure 9)."""
     from ..patches.constructions import pencil_quadric_shape
     from .parse_patches import parse_pencils
 
-    t = Table(ctx, data, path, tuple(k for k in SURFACE_KEYS
-                                     if k not in ("equation", "coefficients")) + ("planes",))
+    path = t.path
     (p0, p1), (q0, q1) = parse_pencils(t, "planes", 2)
     poly = p0 * q1 - p1 * q0
     if poly.is_zero() or poly.total_degree() < 1:
@@ -93,13 +89,12 @@ def read_pencils(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
     return computed_surface(ctx, t, path, poly, f"two pencils of planes, P0 Q1 - P1 Q0 ({shape})")
 
 
-def read_bundles(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
+def read_bundles(ctx: Context, t: Table) -> AlgebraicSurface:
     """The cubic of three bundles of planes: the 3 x 3 determinant of their planes."""
     from ..patches.constructions import bundle_forms
     from .parse_patches import parse_bundles
 
-    t = Table(ctx, data, path, tuple(k for k in SURFACE_KEYS
-                                     if k not in ("equation", "coefficients")) + ("planes",))
+    path = t.path
     poly, _ = bundle_forms(parse_bundles(t))
     if poly.is_zero() or poly.is_constant():
         raise t.error("planes", "the bundles are degenerate: their determinant is constant")
@@ -107,14 +102,15 @@ def read_bundles(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
                                          "[P's P't P'u], [P''s P''t P''u]]")
 
 
-def read_implicitized(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
+def read_implicitized(ctx: Context, t: Table, families: Mapping[str, Any]) -> AlgebraicSurface:
     """The implicit equation of a rational patch (``patch = { type = ..., ... }``), moved by
-    ``offset``: the whole algebraic surface the patch is a piece of."""
+    ``offset``: the whole algebraic surface the patch is a piece of. ``families``: the
+    registry's patch families by name (``surface_types.SurfaceType``: their own keys and
+    reader)."""
     from ..algebra.implicitize import ImplicitizationError, implicitize
-    from . import parse_patches
+    from .parse_patches import parse_patch_surface
 
-    t = Table(ctx, data, path, tuple(k for k in SURFACE_KEYS if k not in (
-        "equation", "coefficients")) + ("patch", "offset"))
+    path = t.path
     if not t.has("patch"):
         raise ctx.error(path, 'an implicitized surface needs patch = { type = "bilinear", ... } '
                               "(any patch with one rational parametrization)")
@@ -123,9 +119,10 @@ def read_implicitized(ctx: Context, data: Any, path: Path) -> AlgebraicSurface:
         raise t.error("patch", f"must be a table, not {type_name(raw)}")
     sub = path + ("patch",)
     kind = Table(ctx, {"type": raw.get("type")}, sub, ("type",)).string(
-        "type", choices=tuple(parse_patches.FAMILIES))
-    pt = Table(ctx, raw, sub, ("type",) + parse_patches.FAMILY_KEYS[kind])
-    patch = parse_patches.parse_patch_surface(ctx, pt, kind, Material())
+        "type", choices=tuple(families))
+    family = families[kind]
+    pt = Table(ctx, raw, sub, ("type",) + family.family_keys)
+    patch = parse_patch_surface(ctx, pt, kind, Material(), family.build)
     if patch.parametrization is None:
         raise t.error(("patch", "type"), f"a {kind} surface here is not one rational patch; "
                                          "use bezier (one patch), bilinear, plane, triangular, "

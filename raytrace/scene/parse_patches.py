@@ -4,6 +4,8 @@ field, like the rest of the parser."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,10 +26,18 @@ from ..patches.pack import TRIANGLE, Piece
 from .model import ParametricSurface, Section
 from .reader import Context, Table, check_number, type_name
 
-#: Keys every patch surface accepts, besides its family's own.
-COMMON_KEYS = ("type", "name", "color", "back_color", "ambient", "diffuse", "specular",
-               "shininess", "front", "shading", "trim")
 SHADINGS = ("phong", "zebra", "isophotes", "gaussian", "mean")
+
+
+@dataclass
+class PatchPieces:
+    """What every family reader returns: the rational Bezier pieces, how exact they are (for
+    ``raytrace info``), and the one rational parametrization when there is one (for base points
+    and implicitization; a single Bezier patch gets its own later)."""
+
+    pieces: list[Piece]
+    note: str = "exact"
+    parametrization: implicit.Parametrization | None = None
 
 CURVE_KEYS = {
     "line": ("type", "points"),
@@ -39,33 +49,6 @@ CURVE_KEYS = {
     "arc": ("type", "center", "normal", "radius", "start", "angle"),
     "pencils": ("type", "planes", "t_range"),
 }
-
-FAMILY_KEYS = {
-    "bezier": ("control_points", "weights"),
-    "bezier_mesh": ("vertices", "patches", "degree", "index_base"),
-    "height_field": ("heights", "x_range", "y_range"),
-    "nurbs": ("control_points", "weights", "degree", "knots_u", "knots_v", "periodic"),
-    "bspline": ("control_points", "degree", "knots_u", "knots_v", "periodic"),
-    "triangular": ("degree", "control_points", "weights"),
-    "plane": ("points",),
-    "bilinear": ("corners",),
-    "ruled": ("curves",),
-    "tabulated": ("curve", "vector"),
-    "cone": ("curve", "apex"),
-    "revolution": ("profile", "axis_point", "axis", "angle"),
-    "coons": ("u0", "u1", "v0", "v1"),
-    "gordon": ("u_curves", "v_params", "v_curves", "u_params"),
-    "hermite": ("points", "du", "dv", "twist"),
-    "catmull_rom": ("points",),
-    "rational": ("x", "y", "z", "w", "s_range", "t_range"),
-    "swept": ("profile", "path"),
-    "catmull_clark": ("vertices", "faces", "index_base", "levels"),
-    "bundle_patch": ("planes",),
-    "section": ("equation", "center", "normal", "up", "size", "positive_color",
-                "negative_color", "line_color", "line_width"),
-    "tube": ("curve", "radius"),
-}
-
 
 # -- numeric arrays ----------------------------------------------------------------------------
 
@@ -287,15 +270,15 @@ def _grid_cp(t: Table, key: str = "control_points") -> np.ndarray:
     return pts
 
 
-def _bezier(ctx, t):
+def read_bezier(ctx: Context, t: Table) -> PatchPieces:
     pts = _grid_cp(t)
     if max(pts.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
         raise t.error("control_points", f"degree {pts.shape[0] - 1} x {pts.shape[1] - 1} is "
                                         f"above the supported {config.PATCH_MAX_DEGREE}")
-    return [Piece(homogeneous(pts, _weights(t, pts.shape)))]
+    return PatchPieces([Piece(homogeneous(pts, _weights(t, pts.shape)))])
 
 
-def _bezier_mesh(ctx, t):
+def read_bezier_mesh(ctx: Context, t: Table) -> PatchPieces:
     verts = _array(t, "vertices", 1, 3)
     du, dv = _degree(t, "degree", 2) if t.has("degree") else (3, 3)
     base = t.integer("index_base", 0, minimum=0, maximum=1)
@@ -317,18 +300,22 @@ def _bezier_mesh(ctx, t):
         cp = verts[np.asarray(idx) - base].reshape(du + 1, dv + 1, 3)
         _degenerate(t, sub, cp)
         pieces.append(Piece(homogeneous(cp), patch=k))
-    return pieces
+    return PatchPieces(pieces)
 
 
-def _height_field(ctx, t):
+def read_height_field(ctx: Context, t: Table) -> PatchPieces:
     h = _array(t, "heights", 2, None)
     if h.shape[0] < 2 or h.shape[1] < 2:
         raise t.error("heights", "needs at least a 2 x 2 grid of heights")
-    return cons.height_field(h, _range(t, "x_range", [0.0, 1.0]),
-                             _range(t, "y_range", [0.0, 1.0]))
+    return PatchPieces(cons.height_field(h, _range(t, "x_range", [0.0, 1.0]),
+                                         _range(t, "y_range", [0.0, 1.0])))
 
 
-def _nurbs(ctx, t, rational=True):
+def read_bspline(ctx: Context, t: Table) -> PatchPieces:
+    return read_nurbs(ctx, t, rational=False)
+
+
+def read_nurbs(ctx: Context, t: Table, rational: bool = True) -> PatchPieces:
     pts = _grid_cp(t)
     w = _weights(t, pts.shape) if rational else None
     p, q = _degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
@@ -370,10 +357,10 @@ def _nurbs(ctx, t, rational=True):
         dom = ((u0 - lo_u) / (hi_u - lo_u), (u1 - lo_u) / (hi_u - lo_u),
                (v0 - lo_v) / (hi_v - lo_v), (v1 - lo_v) / (hi_v - lo_v))
         pieces.append(Piece(piece, dom, patch=len(pieces)))
-    return pieces
+    return PatchPieces(pieces)
 
 
-def _triangular(ctx, t):
+def read_triangular(ctx: Context, t: Table) -> PatchPieces:
     n = _degree(t, "degree")[0]
     rows = t.raw("control_points")
     if not isinstance(rows, list) or len(rows) != n + 1:
@@ -398,23 +385,23 @@ def _triangular(ctx, t):
                 raise t.error(("weights", k), "weights must be positive")
         hrows.append(homogeneous(pts, w))
     _degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
-    return [Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)], "exact", implicit.from_triangle(
-        hrows, n)
+    return PatchPieces([Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)], "exact",
+                       implicit.from_triangle(hrows, n))
 
 
-def _plane(ctx, t):
+def read_plane(ctx: Context, t: Table) -> PatchPieces:
     pts = _array(t, "points", 1, 3)
     if len(pts) != 3:
         raise t.error("points", f"give exactly three points, not {len(pts)}")
-    return cons.plane(*pts)
+    return PatchPieces(cons.plane(*pts))
 
 
-def _bilinear(ctx, t):
+def read_bilinear(ctx: Context, t: Table) -> PatchPieces:
     c = _array(t, "corners", 1, 3)
     if len(c) != 4:
         raise t.error("corners", "give four corners [p00, p10, p01, p11]")
     _degenerate(t, "corners", c)
-    return cons.bilinear(*c)
+    return PatchPieces(cons.bilinear(*c))
 
 
 def _curve_key(ctx, t, key):
@@ -429,28 +416,30 @@ def _curve_list(ctx, t, key, count=None):
     return [parse_curve(ctx, c, t.path + (key, i)) for i, c in enumerate(value)]
 
 
-def _ruled(ctx, t):
-    return cons.ruled(*_curve_list(ctx, t, "curves", 2))
+def read_ruled(ctx: Context, t: Table) -> PatchPieces:
+    return PatchPieces(cons.ruled(*_curve_list(ctx, t, "curves", 2)))
 
 
-def _tabulated(ctx, t):
-    return cons.tabulated(_curve_key(ctx, t, "curve"), t.vec3("vector", nonzero=True))
+def read_tabulated(ctx: Context, t: Table) -> PatchPieces:
+    return PatchPieces(cons.tabulated(_curve_key(ctx, t, "curve"),
+                                      t.vec3("vector", nonzero=True)))
 
 
-def _cone(ctx, t):
-    return cons.ruled(_curve_key(ctx, t, "curve"), cv.point_curve(t.vec3("apex")))
+def read_cone(ctx: Context, t: Table) -> PatchPieces:
+    return PatchPieces(cons.ruled(_curve_key(ctx, t, "curve"), cv.point_curve(t.vec3("apex"))))
 
 
-def _revolution(ctx, t):
-    return cons.revolution(_curve_key(ctx, t, "profile"), t.vec3("axis_point", [0, 0, 0]),
-                           t.vec3("axis", [0.0, 0.0, 1.0], nonzero=True),
-                           t.number("angle", 360.0, minimum=0, maximum=360,
-                                    exclusive_min=True))
+def read_revolution(ctx: Context, t: Table) -> PatchPieces:
+    pieces = cons.revolution(_curve_key(ctx, t, "profile"), t.vec3("axis_point", [0, 0, 0]),
+                             t.vec3("axis", [0.0, 0.0, 1.0], nonzero=True),
+                             t.number("angle", 360.0, minimum=0, maximum=360,
+                                      exclusive_min=True))
+    return PatchPieces(pieces)
 
 
-def _coons(ctx, t):
+def read_coons(ctx: Context, t: Table) -> PatchPieces:
     cs = [_curve_key(ctx, t, k) for k in ("u0", "u1", "v0", "v1")]
-    return cons.coons(*cs)
+    return PatchPieces(cons.coons(*cs))
 
 
 def _params(t, key, count):
@@ -462,31 +451,31 @@ def _params(t, key, count):
     return p
 
 
-def _gordon(ctx, t):
+def read_gordon(ctx: Context, t: Table) -> PatchPieces:
     uc = _curve_list(ctx, t, "u_curves")
     vc = _curve_list(ctx, t, "v_curves")
-    return cons.gordon(uc, _params(t, "v_params", len(uc)), vc,
-                       _params(t, "u_params", len(vc)))
+    return PatchPieces(cons.gordon(uc, _params(t, "v_params", len(uc)), vc,
+                                   _params(t, "u_params", len(vc))))
 
 
-def _hermite(ctx, t):
+def read_hermite(ctx: Context, t: Table) -> PatchPieces:
     arrays = []
     for key in ("points", "du", "dv", "twist"):
         a = _array(t, key, 2, 3) if key != "twist" or t.has(key) else np.zeros((2, 2, 3))
         if a.shape != (2, 2, 3):
             raise t.error(key, "must be a 2 x 2 grid [[p00, p01], [p10, p11]] of vectors")
         arrays.append(a)
-    return cons.hermite_patch(*arrays)
+    return PatchPieces(cons.hermite_patch(*arrays))
 
 
-def _catmull_rom(ctx, t):
+def read_catmull_rom(ctx: Context, t: Table) -> PatchPieces:
     g = _array(t, "points", 2, 3)
     if g.shape[0] < 4 or g.shape[1] < 4:
         raise t.error("points", "a Catmull-Rom surface needs at least a 4 x 4 grid of points")
-    return cons.catmull_rom(g)
+    return PatchPieces(cons.catmull_rom(g))
 
 
-def _rational(ctx, t):
+def read_rational(ctx: Context, t: Table) -> PatchPieces:
     polys, exact = [], []
     for key in ("x", "y", "z", "w"):
         text = t.string(key, "1" if key == "w" else None)
@@ -506,7 +495,7 @@ def _rational(ctx, t):
     try:
         pieces = cons.rational_patch(polys[:3], polys[3], _range(t, "s_range", [-1.0, 1.0]),
                                      _range(t, "t_range", [-1.0, 1.0]))
-        return pieces, "exact", implicit.from_expressions(exact)
+        return PatchPieces(pieces, "exact", implicit.from_expressions(exact))
     except cons.ConstructionError as exc:
         raise t.error("w", str(exc)) from None
 
@@ -528,17 +517,18 @@ def _path(ctx, t, key):
     return sw.curve_path(parse_curve(ctx, data, t.path + (key,)))
 
 
-def _swept(ctx, t):
+def read_swept(ctx: Context, t: Table) -> PatchPieces:
     profile = _curve_key(ctx, t, "profile")
     path = _path(ctx, t, "path")
     try:
         pieces, error = sw.sweep(profile, path, sw.sweep_size(profile, path))
     except sw.SweepError as exc:
         raise t.error("path", str(exc)) from None
-    return pieces, f"path and frame interpolated: within {error:.2g} of the true sweep"
+    return PatchPieces(pieces, f"path and frame interpolated: within {error:.2g} of the true "
+                               "sweep")
 
 
-def _tube(ctx, t):
+def read_tube(ctx: Context, t: Table) -> PatchPieces:
     curve = _curve_key(ctx, t, "curve")
     radius = t.number("radius", minimum=0, exclusive_min=True)
     path = sw.curve_path(curve)
@@ -546,10 +536,10 @@ def _tube(ctx, t):
         pieces, error = sw.tube(curve, radius, sw.path_size(path) + radius)
     except sw.SweepError as exc:
         raise t.error("curve", str(exc)) from None
-    return pieces, f"frame interpolated: within {error:.2g} of the true tube"
+    return PatchPieces(pieces, f"frame interpolated: within {error:.2g} of the true tube")
 
 
-def _catmull_clark(ctx, t):
+def read_catmull_clark(ctx: Context, t: Table) -> PatchPieces:
     verts = _array(t, "vertices", 1, 3)
     base = t.integer("index_base", 0, minimum=0, maximum=1)
     levels = t.integer("levels", 4, minimum=0, maximum=10)
@@ -573,12 +563,12 @@ def _catmull_clark(ctx, t):
         pieces, error = subdivision.catmull_clark(verts, out, levels)
     except subdivision.MeshError as exc:
         raise t.error("faces", str(exc)) from None
-    return pieces, (f"exact bicubic patches; the quads left at extraordinary vertices after "
-                    f"{levels} local levels are bilinear, within {error:.2g} of the limit "
-                    f"surface")
+    return PatchPieces(pieces, f"exact bicubic patches; the quads left at extraordinary "
+                               f"vertices after {levels} local levels are bilinear, within "
+                               f"{error:.2g} of the limit surface")
 
 
-def _section_plane(ctx, t):
+def read_section(ctx: Context, t: Table) -> PatchPieces:
     centre = t.vec3("center", [0.0, 0.0, 0.0])
     normal = t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True)
     frame = cons.section_frame(normal, t.vec3("up", cons.section_up(normal), nonzero=True))
@@ -587,7 +577,7 @@ def _section_plane(ctx, t):
     size = _array(t, "size", 1, None, value=t.raw("size", [4.0, 4.0]))
     if size.shape != (2,) or np.any(size <= 0):
         raise t.error("size", "must be [width, height], both positive")
-    return cons.section_rectangle(centre, frame, size)
+    return PatchPieces(cons.section_rectangle(centre, frame, size))
 
 
 def _section_data(t):
@@ -630,20 +620,10 @@ def parse_bundles(t: Table, key: str = "planes") -> list:
     return out
 
 
-def _bundle_patch(ctx, t):
+def read_bundle_patch(ctx: Context, t: Table) -> PatchPieces:
     _, forms = cons.bundle_forms(parse_bundles(t))
-    return [Piece(cons.bundle_patch(forms), kind=TRIANGLE)], "exact", implicit.from_forms(
-        forms, 3)
-
-
-FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
-            "nurbs": _nurbs, "bspline": lambda c, t: _nurbs(c, t, rational=False),
-            "triangular": _triangular, "plane": _plane, "bilinear": _bilinear,
-            "ruled": _ruled, "tabulated": _tabulated, "cone": _cone,
-            "revolution": _revolution, "coons": _coons, "gordon": _gordon,
-            "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational,
-            "swept": _swept, "tube": _tube, "catmull_clark": _catmull_clark,
-            "section": _section_plane, "bundle_patch": _bundle_patch}
+    return PatchPieces([Piece(cons.bundle_patch(forms), kind=TRIANGLE)], "exact",
+                       implicit.from_forms(forms, 3))
 
 
 # -- trims -------------------------------------------------------------------------------------
@@ -725,12 +705,14 @@ def _check_magnitude(t: Table, pieces) -> None:
                               "to smaller numbers")
 
 
-def parse_patch_surface(ctx: Context, t: Table, kind: str, material) -> ParametricSurface:
-    """One [[surface]] of a parametric family (``kind``), validated and converted."""
+def parse_patch_surface(ctx: Context, t: Table, kind: str, material,
+                        build: Callable[[Context, Table], PatchPieces]) -> ParametricSurface:
+    """One [[surface]] of the parametric family ``kind`` (whose reader is ``build``): its
+    pieces, trims and the keys all patches share, validated and converted."""
     path = t.path
     try:
         with np.errstate(over="raise", invalid="raise", divide="raise"):
-            pieces = FAMILIES[kind](ctx, t)
+            built = build(ctx, t)
     except cons.ConstructionError as exc:
         raise t.error((), str(exc)) from None
     except (OverflowError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError):
@@ -738,10 +720,7 @@ def parse_patch_surface(ctx: Context, t: Table, kind: str, material) -> Parametr
         raise t.error((), "building this surface overflows double precision (or divides by "
                           "zero); rescale its coordinates or parameter ranges to smaller "
                           "numbers") from None
-    note, parametrization = "exact", None
-    if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error[,
-        # the exact rational parametrization])
-        pieces, note, parametrization = (pieces + (None,))[:3]
+    pieces, note, parametrization = built.pieces, built.note, built.parametrization
     _check_magnitude(t, pieces)
     if parametrization is None and len(pieces) == 1 and pieces[0].kind != TRIANGLE and \
             tuple(pieces[0].domain) == (0.0, 1.0, 0.0, 1.0):
