@@ -24,7 +24,15 @@ from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
 from ..patches.pack import TRIANGLE, Piece
 from .model import ParametricSurface, Section
-from .reader import Context, Table, check_number, type_name
+from .parse_arrays import (
+    check_degenerate,
+    read_array,
+    read_bools,
+    read_degree,
+    read_range,
+    read_weights,
+)
+from .reader import Context, Table, type_name
 
 SHADINGS = ("phong", "zebra", "isophotes", "gaussian", "mean")
 
@@ -39,6 +47,7 @@ class PatchPieces:
     note: str = "exact"
     parametrization: implicit.Parametrization | None = None
 
+
 CURVE_KEYS = {
     "line": ("type", "points"),
     "bezier": ("type", "points", "weights"),
@@ -49,106 +58,6 @@ CURVE_KEYS = {
     "arc": ("type", "center", "normal", "radius", "start", "angle"),
     "pencils": ("type", "planes", "t_range"),
 }
-
-# -- numeric arrays ----------------------------------------------------------------------------
-
-def _array(t: Table, key: str | tuple, depth: int, width: int | None = 3,
-           value: Any = None, minimum: float | None = None) -> np.ndarray:
-    """A regular nested list of numbers: ``depth`` list levels above rows of ``width`` numbers
-    (width None: the innermost level is numbers). Errors name the offending element."""
-    path = (key,) if isinstance(key, str) else key
-    if value is None:
-        value = t.raw(path[0]) if len(path) == 1 else None
-    count, v = 1, value  # the size its first elements imply, refused before the walk
-    for _ in range(depth + (width is not None)):
-        if not isinstance(v, list) or not v:
-            break
-        count, v = count * len(v), v[0]
-    if count > config.PATCH_MAX_NUMBERS:
-        raise t.error(path, f"about {count} numbers; at most {config.PATCH_MAX_NUMBERS} are "
-                            "accepted in one array (split the surface into several)")
-
-    def walk(v, sub, level):
-        if level == depth:
-            if width is None:
-                return check_number(t, sub, v, minimum=minimum)
-            if not isinstance(v, list) or len(v) != width:
-                raise t.error(sub, f"must be a list of {width} numbers, e.g. "
-                                   f"{[0.0] * width}, not {type_name(v)}")
-            return [check_number(t, sub + (i,), x, minimum=minimum) for i, x in enumerate(v)]
-        if not isinstance(v, list) or not v:
-            raise t.error(sub, f"must be a non-empty list, not {type_name(v)}")
-        return [walk(x, sub + (i,), level + 1) for i, x in enumerate(v)]
-
-    nested = walk(value, path, 0)
-    try:
-        arr = np.array(nested, dtype=np.float64)
-    except ValueError:
-        raise t.error(path, "rows have different lengths; the control net must be a full "
-                            "rectangular grid") from None
-    want = depth + (1 if width is not None else 0)
-    if arr.ndim != want:
-        raise t.error(path, "rows have different lengths; the control net must be a full "
-                            "rectangular grid")
-    return arr
-
-
-def _weights(t: Table, shape: tuple, key: str = "weights") -> np.ndarray | None:
-    if not t.has(key):
-        return None
-    w = _array(t, key, len(shape) - 1, None)
-    if w.shape != shape[:-1]:
-        raise t.error(key, f"must match the control points' shape {list(shape[:-1])}, "
-                           f"not {list(w.shape)}")
-    if np.any(w <= 0):
-        raise t.error(key, "weights must be positive (a zero or negative weight sends the "
-                           "surface through infinity)")
-    return w
-
-
-def _degree(t: Table, key: str, count: int | None = None) -> list[int]:
-    value = t.raw(key)
-    items = value if isinstance(value, list) else [value]
-    if count is not None and len(items) != count:
-        raise t.error(key, f"must be {count} whole numbers [degree_u, degree_v], not "
-                           f"{type_name(value)}")
-    out = []
-    for i, d in enumerate(items):
-        sub = (key, i) if isinstance(value, list) else (key,)
-        if isinstance(d, bool) or not isinstance(d, int):
-            raise t.error(sub, f"a degree must be a whole number, not {type_name(d)}")
-        if not 1 <= d <= config.PATCH_MAX_DEGREE:
-            raise t.error(sub, f"a degree must be between 1 and {config.PATCH_MAX_DEGREE}, "
-                               f"not {d}")
-        out.append(d)
-    return out
-
-
-def _range(t: Table, key: str, default=None) -> tuple[float, float]:
-    value = t.raw(key, default)
-    if not isinstance(value, list) or len(value) != 2:
-        raise t.error(key, f"must be [low, high], not {type_name(value)}")
-    lo, hi = (check_number(t, (key, i), v, minimum=-config.PATCH_MAX_PARAMETER,
-                           maximum=config.PATCH_MAX_PARAMETER) for i, v in enumerate(value))
-    if not lo < hi:
-        raise t.error(key, f"is empty: {lo:g} is not below {hi:g}")
-    return lo, hi
-
-
-def _bools(t: Table, key: str, count: int) -> list[bool]:
-    value = t.raw(key, [False] * count)
-    if isinstance(value, bool):
-        value = [value] * count
-    if not isinstance(value, list) or len(value) != count or not all(
-            isinstance(v, bool) for v in value):
-        raise t.error(key, f"must be true/false or a list of {count} of them")
-    return value
-
-
-def _degenerate(t: Table, key, pts: np.ndarray) -> None:
-    span = np.ptp(pts.reshape(-1, pts.shape[-1]), axis=0).max()
-    if not span > 0:
-        raise t.error(key, "all points coincide: the curve or surface is degenerate")
 
 
 # -- curves ------------------------------------------------------------------------------------
@@ -167,7 +76,7 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
         pencils = parse_pencils(t, "planes", 3)
         planes = [tuple(cons.plane_vector(p) for p in pair) for pair in pencils]
         try:
-            return cons.pencil_curve(planes, _range(t, "t_range", [0.0, 1.0]))
+            return cons.pencil_curve(planes, read_range(t, "t_range", [0.0, 1.0]))
         except cons.ConstructionError as exc:
             raise t.error("planes", str(exc)) from None
     if kind == "arc":
@@ -181,7 +90,7 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
             raise t.error("start", "is parallel to the normal; give a direction in the "
                                    "circle's plane")
         return cv.arc(t.vec3("center", [0.0, 0.0, 0.0]), normal, radius, start, angle)
-    pts = _array(t, "points", 1, dim)
+    pts = read_array(t, "points", 1, dim)
     if dim == 2:
         pts = np.concatenate([pts, np.zeros((len(pts), 1))], axis=1)
     need = {"line": 2, "hermite": 2}.get(kind)
@@ -189,11 +98,11 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
         raise t.error("points", f"a {kind} curve takes exactly {need} points, not {len(pts)}")
     if len(pts) < 2:
         raise t.error("points", "a curve needs at least 2 points")
-    _degenerate(t, "points", pts)
+    check_degenerate(t, "points", pts)
     if kind == "line":
         return cv.line(pts[0], pts[1])
     if kind == "hermite":
-        tan = _array(t, "tangents", 1, dim)
+        tan = read_array(t, "tangents", 1, dim)
         if len(tan) != 2:
             raise t.error("tangents", "give the two end tangents [[...], [...]]")
         if dim == 2:
@@ -204,20 +113,20 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
             raise t.error("points", f"at most {config.PATCH_MAX_DEGREE + 1} points")
         params = None
         if t.has("params"):
-            params = _array(t, "params", 1, None)
+            params = read_array(t, "params", 1, None)
             if params.shape != (len(pts),):
                 raise t.error("params", f"needs one parameter per point ({len(pts)})")
             if np.any(np.diff(params) <= 0):
                 raise t.error("params", "parameters must increase strictly")
             params = (params - params[0]) / (params[-1] - params[0])
         return cv.lagrange(pts, params)
-    weights = _weights(t, pts.shape) if kind != "bspline" else None
+    weights = read_weights(t, pts.shape) if kind != "bspline" else None
     if kind == "bezier":
         if len(pts) - 1 > config.PATCH_MAX_DEGREE:
             raise t.error("points", f"degree {len(pts) - 1} is above the supported "
                                     f"{config.PATCH_MAX_DEGREE}")
         return cv.bezier(pts, weights)
-    degree = _degree(t, "degree")[0] if t.has("degree") else min(3, len(pts) - 1)
+    degree = read_degree(t, "degree")[0] if t.has("degree") else min(3, len(pts) - 1)
     periodic = t.boolean("periodic", False)
     if degree > len(pts) - 1:
         raise t.error("degree", f"degree {degree} needs at least {degree + 1} points")
@@ -225,7 +134,7 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
     if t.has("knots"):
         if periodic:
             raise t.error("knots", "a periodic curve uses uniform knots; leave knots out")
-        knots = _array(t, "knots", 1, None)
+        knots = read_array(t, "knots", 1, None)
     try:
         return cv.nurbs(pts, degree, knots, weights, periodic)
     except nb.KnotError as exc:
@@ -262,11 +171,11 @@ def parse_pencils(t: Table, key: str, count: int) -> list:
 # -- families ----------------------------------------------------------------------------------
 
 def _grid_cp(t: Table, key: str = "control_points") -> np.ndarray:
-    pts = _array(t, key, 2, 3)
+    pts = read_array(t, key, 2, 3)
     if pts.shape[0] < 2 or pts.shape[1] < 2:
         raise t.error(key, f"a control net needs at least 2 x 2 points, not "
                            f"{pts.shape[0]} x {pts.shape[1]}")
-    _degenerate(t, key, pts)
+    check_degenerate(t, key, pts)
     return pts
 
 
@@ -275,12 +184,12 @@ def read_bezier(ctx: Context, t: Table) -> PatchPieces:
     if max(pts.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
         raise t.error("control_points", f"degree {pts.shape[0] - 1} x {pts.shape[1] - 1} is "
                                         f"above the supported {config.PATCH_MAX_DEGREE}")
-    return PatchPieces([Piece(homogeneous(pts, _weights(t, pts.shape)))])
+    return PatchPieces([Piece(homogeneous(pts, read_weights(t, pts.shape)))])
 
 
 def read_bezier_mesh(ctx: Context, t: Table) -> PatchPieces:
-    verts = _array(t, "vertices", 1, 3)
-    du, dv = _degree(t, "degree", 2) if t.has("degree") else (3, 3)
+    verts = read_array(t, "vertices", 1, 3)
+    du, dv = read_degree(t, "degree", 2) if t.has("degree") else (3, 3)
     base = t.integer("index_base", 0, minimum=0, maximum=1)
     patches = t.raw("patches")
     if not isinstance(patches, list) or not patches:
@@ -298,17 +207,17 @@ def read_bezier_mesh(ctx: Context, t: Table) -> PatchPieces:
                 raise t.error(sub + (i,), f"vertex index must be a whole number from {base} "
                                           f"to {len(verts) - 1 + base}, not {v!r}")
         cp = verts[np.asarray(idx) - base].reshape(du + 1, dv + 1, 3)
-        _degenerate(t, sub, cp)
+        check_degenerate(t, sub, cp)
         pieces.append(Piece(homogeneous(cp), patch=k))
     return PatchPieces(pieces)
 
 
 def read_height_field(ctx: Context, t: Table) -> PatchPieces:
-    h = _array(t, "heights", 2, None)
+    h = read_array(t, "heights", 2, None)
     if h.shape[0] < 2 or h.shape[1] < 2:
         raise t.error("heights", "needs at least a 2 x 2 grid of heights")
-    return PatchPieces(cons.height_field(h, _range(t, "x_range", [0.0, 1.0]),
-                                         _range(t, "y_range", [0.0, 1.0])))
+    return PatchPieces(cons.height_field(h, read_range(t, "x_range", [0.0, 1.0]),
+                                         read_range(t, "y_range", [0.0, 1.0])))
 
 
 def read_bspline(ctx: Context, t: Table) -> PatchPieces:
@@ -317,10 +226,10 @@ def read_bspline(ctx: Context, t: Table) -> PatchPieces:
 
 def read_nurbs(ctx: Context, t: Table, rational: bool = True) -> PatchPieces:
     pts = _grid_cp(t)
-    w = _weights(t, pts.shape) if rational else None
-    p, q = _degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
-                                                             min(3, pts.shape[1] - 1))
-    periodic = _bools(t, "periodic", 2)
+    w = read_weights(t, pts.shape) if rational else None
+    p, q = read_degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
+                                                                 min(3, pts.shape[1] - 1))
+    periodic = read_bools(t, "periodic", 2)
     # Boehm insertion copies the net per inserted knot: about 15 n^3 row copies for a bicubic
     # n x n net (measured 7e6 a second); refuse what would take long, before it starts
     nu, nv = pts.shape[:2]
@@ -344,7 +253,7 @@ def read_nurbs(ctx: Context, t: Table, rational: bool = True) -> PatchPieces:
                 raise t.error(key, "a periodic direction uses uniform knots; leave it out")
             cp, k = nb.periodic(cp, deg, axis)
         else:
-            k = _array(t, key, 1, None) if t.has(key) else nb.uniform_knots(deg, count)
+            k = read_array(t, key, 1, None) if t.has(key) else nb.uniform_knots(deg, count)
         try:
             knots.append(nb.check_knots(k, deg, cp.shape[axis]))
         except nb.KnotError as exc:
@@ -361,7 +270,7 @@ def read_nurbs(ctx: Context, t: Table, rational: bool = True) -> PatchPieces:
 
 
 def read_triangular(ctx: Context, t: Table) -> PatchPieces:
-    n = _degree(t, "degree")[0]
+    n = read_degree(t, "degree")[0]
     rows = t.raw("control_points")
     if not isinstance(rows, list) or len(rows) != n + 1:
         raise t.error("control_points", f"a degree {n} triangle has {n + 1} rows of control "
@@ -372,35 +281,35 @@ def read_triangular(ctx: Context, t: Table) -> PatchPieces:
         raise t.error("weights", f"needs {n + 1} rows matching control_points")
     hrows = []
     for k, row in enumerate(rows):
-        pts = _array(t, ("control_points", k), 1, 3, value=row)
+        pts = read_array(t, ("control_points", k), 1, 3, value=row)
         if len(pts) != n + 1 - k:
             raise t.error(("control_points", k), f"row {k} of a degree {n} triangle has "
                                                  f"{n + 1 - k} points, not {len(pts)}")
         w = None
         if weights is not None:
-            w = _array(t, ("weights", k), 1, None, value=weights[k])
+            w = read_array(t, ("weights", k), 1, None, value=weights[k])
             if w.shape != (n + 1 - k,):
                 raise t.error(("weights", k), f"needs {n + 1 - k} weights")
             if np.any(w <= 0):
                 raise t.error(("weights", k), "weights must be positive")
         hrows.append(homogeneous(pts, w))
-    _degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
+    check_degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
     return PatchPieces([Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)], "exact",
                        implicit.from_triangle(hrows, n))
 
 
 def read_plane(ctx: Context, t: Table) -> PatchPieces:
-    pts = _array(t, "points", 1, 3)
+    pts = read_array(t, "points", 1, 3)
     if len(pts) != 3:
         raise t.error("points", f"give exactly three points, not {len(pts)}")
     return PatchPieces(cons.plane(*pts))
 
 
 def read_bilinear(ctx: Context, t: Table) -> PatchPieces:
-    c = _array(t, "corners", 1, 3)
+    c = read_array(t, "corners", 1, 3)
     if len(c) != 4:
         raise t.error("corners", "give four corners [p00, p10, p01, p11]")
-    _degenerate(t, "corners", c)
+    check_degenerate(t, "corners", c)
     return PatchPieces(cons.bilinear(*c))
 
 
@@ -443,7 +352,7 @@ def read_coons(ctx: Context, t: Table) -> PatchPieces:
 
 
 def _params(t, key, count):
-    p = _array(t, key, 1, None)
+    p = read_array(t, key, 1, None)
     if p.shape != (count,):
         raise t.error(key, f"needs {count} parameters, one per curve")
     if np.any(np.diff(p) <= 0) or p[0] < 0 or p[-1] > 1:
@@ -461,7 +370,7 @@ def read_gordon(ctx: Context, t: Table) -> PatchPieces:
 def read_hermite(ctx: Context, t: Table) -> PatchPieces:
     arrays = []
     for key in ("points", "du", "dv", "twist"):
-        a = _array(t, key, 2, 3) if key != "twist" or t.has(key) else np.zeros((2, 2, 3))
+        a = read_array(t, key, 2, 3) if key != "twist" or t.has(key) else np.zeros((2, 2, 3))
         if a.shape != (2, 2, 3):
             raise t.error(key, "must be a 2 x 2 grid [[p00, p01], [p10, p11]] of vectors")
         arrays.append(a)
@@ -469,7 +378,7 @@ def read_hermite(ctx: Context, t: Table) -> PatchPieces:
 
 
 def read_catmull_rom(ctx: Context, t: Table) -> PatchPieces:
-    g = _array(t, "points", 2, 3)
+    g = read_array(t, "points", 2, 3)
     if g.shape[0] < 4 or g.shape[1] < 4:
         raise t.error("points", "a Catmull-Rom surface needs at least a 4 x 4 grid of points")
     return PatchPieces(cons.catmull_rom(g))
@@ -493,8 +402,8 @@ def read_rational(ctx: Context, t: Table) -> PatchPieces:
     if not polys[3]:
         raise t.error("w", "the denominator is zero")
     try:
-        pieces = cons.rational_patch(polys[:3], polys[3], _range(t, "s_range", [-1.0, 1.0]),
-                                     _range(t, "t_range", [-1.0, 1.0]))
+        pieces = cons.rational_patch(polys[:3], polys[3], read_range(t, "s_range", [-1.0, 1.0]),
+                                     read_range(t, "t_range", [-1.0, 1.0]))
         return PatchPieces(pieces, "exact", implicit.from_expressions(exact))
     except cons.ConstructionError as exc:
         raise t.error("w", str(exc)) from None
@@ -540,7 +449,7 @@ def read_tube(ctx: Context, t: Table) -> PatchPieces:
 
 
 def read_catmull_clark(ctx: Context, t: Table) -> PatchPieces:
-    verts = _array(t, "vertices", 1, 3)
+    verts = read_array(t, "vertices", 1, 3)
     base = t.integer("index_base", 0, minimum=0, maximum=1)
     levels = t.integer("levels", 4, minimum=0, maximum=10)
     faces = t.raw("faces")
@@ -574,7 +483,7 @@ def read_section(ctx: Context, t: Table) -> PatchPieces:
     frame = cons.section_frame(normal, t.vec3("up", cons.section_up(normal), nonzero=True))
     if frame is None:
         raise t.error("up", "is parallel to the normal; give a direction in the plane")
-    size = _array(t, "size", 1, None, value=t.raw("size", [4.0, 4.0]))
+    size = read_array(t, "size", 1, None, value=t.raw("size", [4.0, 4.0]))
     if size.shape != (2,) or np.any(size <= 0):
         raise t.error("size", "must be [width, height], both positive")
     return PatchPieces(cons.section_rectangle(centre, frame, size))
@@ -632,7 +541,7 @@ def _trim_loop(ctx, data, path) -> list[np.ndarray]:
     """A closed loop of (u, v) curves -> homogeneous 2-D segments (w u, w v, w)."""
     if isinstance(data, dict) and data.get("type") == "polygon":
         t = Table(ctx, data, path, ("type", "points"))
-        pts = _array(t, "points", 1, 2)
+        pts = read_array(t, "points", 1, 2)
         if len(pts) < 3:
             raise t.error("points", "a polygon loop needs at least 3 points")
         curves = cv.polygon(pts)
