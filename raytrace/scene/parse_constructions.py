@@ -78,7 +78,7 @@ def read_interpolated(ctx: Context, t: Table) -> AlgebraicSurface:
 def read_pencils(ctx: Context, t: Table) -> AlgebraicSurface:
     """The ruled quadric P0 Q1 - P1 Q0 of two pencils of planes (Sederberg, Figure 9)."""
     from ..patches.constructions import pencil_quadric_shape
-    from .parse_patches import parse_pencils
+    from .parse_planes import parse_pencils
 
     path = t.path
     (p0, p1), (q0, q1) = parse_pencils(t, "planes", 2)
@@ -92,7 +92,7 @@ def read_pencils(ctx: Context, t: Table) -> AlgebraicSurface:
 def read_bundles(ctx: Context, t: Table) -> AlgebraicSurface:
     """The cubic of three bundles of planes: the 3 x 3 determinant of their planes."""
     from ..patches.constructions import bundle_forms
-    from .parse_patches import parse_bundles
+    from .parse_planes import parse_bundles
 
     path = t.path
     poly, _ = bundle_forms(parse_bundles(t))
