@@ -60,7 +60,7 @@ def test_interpolated_conics_and_cubics_lie_on_the_surface(name):
     import tomllib
 
     from raytrace.algebra.interpolate import curve_points
-    from raytrace.scene.parse_patches import parse_curve
+    from raytrace.scene.parse_curves import parse_curve
 
     with open(os.path.join(SCENES, f"{name}.toml"), "rb") as f:
         data = tomllib.load(f)["surface"][0]

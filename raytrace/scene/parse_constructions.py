@@ -21,7 +21,7 @@ from .reader import Context, Table, check_vec3, type_name
 def read_interpolated(ctx: Context, t: Table) -> AlgebraicSurface:
     """A surface computed from the points (and curves, by Bezout's count) it must contain."""
     from ..algebra.interpolate import InterpolationError, curve_points, interpolate, monomial_basis
-    from .parse_patches import parse_curve
+    from .parse_curves import parse_curve
 
     path = t.path
     if t.has("basis"):

@@ -1,0 +1,142 @@
+"""Curve tables -> exact rational Bezier segments (``raytrace.patches.curves``): lines, Bezier,
+NURBS and B-spline, Hermite, Lagrange, arcs and the cubic where three pencils of planes meet, in
+space or (for trims) in the (u, v) domain; and the paths a sweep follows. Every error names
+file, line and field."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .. import config
+from ..algebra import ExpressionError
+from ..algebra.numeric import parse_function
+from ..patches import constructions as cons
+from ..patches import curves as cv
+from ..patches import nurbs as nb
+from ..patches import sweep as sw
+from .parse_arrays import check_degenerate, read_array, read_degree, read_range, read_weights
+from .parse_planes import parse_pencils
+from .reader import Context, Table, type_name
+
+CURVE_KEYS = {
+    "line": ("type", "points"),
+    "bezier": ("type", "points", "weights"),
+    "nurbs": ("type", "points", "weights", "degree", "knots", "periodic"),
+    "bspline": ("type", "points", "degree", "knots", "periodic"),
+    "hermite": ("type", "points", "tangents"),
+    "lagrange": ("type", "points", "params"),
+    "arc": ("type", "center", "normal", "radius", "start", "angle"),
+    "pencils": ("type", "planes", "t_range"),
+}
+
+
+def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
+    """A curve table (3-D, or 2-D with dim = 2 for trims) -> exact Bezier segments."""
+    if not isinstance(data, dict):
+        raise ctx.error(path, f"must be a curve table such as {{ type = \"bezier\", points = "
+                              f"[...] }}, not {type_name(data)}")
+    kind_t = Table(ctx, {"type": data.get("type", "")}, path, ("type",))
+    kind = kind_t.string("type", choices=tuple(CURVE_KEYS))
+    t = Table(ctx, data, path, CURVE_KEYS[kind])
+    if kind == "pencils":
+        if dim != 3:
+            raise t.error("type", "pencil curves live in space, not in the (u, v) domain")
+        pencils = parse_pencils(t, "planes", 3)
+        planes = [tuple(cons.plane_vector(p) for p in pair) for pair in pencils]
+        try:
+            return cons.pencil_curve(planes, read_range(t, "t_range", [0.0, 1.0]))
+        except cons.ConstructionError as exc:
+            raise t.error("planes", str(exc)) from None
+    if kind == "arc":
+        if dim != 3:
+            raise t.error("type", "use a nurbs curve for circles in the (u, v) domain")
+        radius = t.number("radius", minimum=0, exclusive_min=True)
+        angle = t.number("angle", 360.0, minimum=0, maximum=360, exclusive_min=True)
+        normal = t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True)
+        start = t.vec3("start", [1.0, 0.0, 0.0], nonzero=True)
+        if cv.parallel(normal, start):
+            raise t.error("start", "is parallel to the normal; give a direction in the "
+                                   "circle's plane")
+        return cv.arc(t.vec3("center", [0.0, 0.0, 0.0]), normal, radius, start, angle)
+    pts = read_array(t, "points", 1, dim)
+    if dim == 2:
+        pts = np.concatenate([pts, np.zeros((len(pts), 1))], axis=1)
+    need = {"line": 2, "hermite": 2}.get(kind)
+    if need and len(pts) != need:
+        raise t.error("points", f"a {kind} curve takes exactly {need} points, not {len(pts)}")
+    if len(pts) < 2:
+        raise t.error("points", "a curve needs at least 2 points")
+    check_degenerate(t, "points", pts)
+    if kind == "line":
+        return cv.line(pts[0], pts[1])
+    if kind == "hermite":
+        tan = read_array(t, "tangents", 1, dim)
+        if len(tan) != 2:
+            raise t.error("tangents", "give the two end tangents [[...], [...]]")
+        if dim == 2:
+            tan = np.concatenate([tan, np.zeros((2, 1))], axis=1)
+        return cv.hermite(pts[0], pts[1], tan[0], tan[1])
+    if kind == "lagrange":
+        if len(pts) - 1 > config.PATCH_MAX_DEGREE:
+            raise t.error("points", f"at most {config.PATCH_MAX_DEGREE + 1} points")
+        params = None
+        if t.has("params"):
+            params = read_array(t, "params", 1, None)
+            if params.shape != (len(pts),):
+                raise t.error("params", f"needs one parameter per point ({len(pts)})")
+            if np.any(np.diff(params) <= 0):
+                raise t.error("params", "parameters must increase strictly")
+            params = (params - params[0]) / (params[-1] - params[0])
+        return cv.lagrange(pts, params)
+    weights = read_weights(t, pts.shape) if kind != "bspline" else None
+    if kind == "bezier":
+        if len(pts) - 1 > config.PATCH_MAX_DEGREE:
+            raise t.error("points", f"degree {len(pts) - 1} is above the supported "
+                                    f"{config.PATCH_MAX_DEGREE}")
+        return cv.bezier(pts, weights)
+    degree = read_degree(t, "degree")[0] if t.has("degree") else min(3, len(pts) - 1)
+    periodic = t.boolean("periodic", False)
+    if degree > len(pts) - 1:
+        raise t.error("degree", f"degree {degree} needs at least {degree + 1} points")
+    knots = None
+    if t.has("knots"):
+        if periodic:
+            raise t.error("knots", "a periodic curve uses uniform knots; leave knots out")
+        knots = read_array(t, "knots", 1, None)
+    try:
+        return cv.nurbs(pts, degree, knots, weights, periodic)
+    except nb.KnotError as exc:
+        raise t.error("knots", str(exc)) from None
+
+
+def curve_of(ctx: Context, t: Table, key: str) -> cv.Curve:
+    """The curve table under ``key``."""
+    return parse_curve(ctx, t.raw(key), t.path + (key,))
+
+
+def curves_of(ctx: Context, t: Table, key: str, count: int | None = None) -> list[cv.Curve]:
+    """The list of curve tables under ``key`` (``count`` of them, if given)."""
+    value = t.raw(key)
+    if not isinstance(value, list) or (count and len(value) != count) or not value:
+        want = f"{count} curve tables" if count else "a list of curve tables"
+        raise t.error(key, f"must be {want}, not {type_name(value)}")
+    return [parse_curve(ctx, c, t.path + (key, i)) for i, c in enumerate(value)]
+
+
+def path_of(ctx: Context, t: Table, key: str) -> sw.PathFn:
+    """A path: a curve table, or { type = "expression", x = "...", y = "...", z = "..." } in s
+    over [0, 1] (functions of the safe numeric parser)."""
+    data = t.raw(key)
+    if isinstance(data, dict) and data.get("type") == "expression":
+        pt = Table(ctx, data, t.path + (key,), ("type", "x", "y", "z"))
+        fns = []
+        for axis in "xyz":
+            text = pt.string(axis, "0")
+            try:
+                fns.append(parse_function(text, "s"))
+            except ExpressionError as exc:
+                raise pt.error(axis, str(exc)) from None
+        return sw.expression_path(*fns)
+    return sw.curve_path(parse_curve(ctx, data, t.path + (key,)))
