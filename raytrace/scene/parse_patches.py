@@ -12,7 +12,6 @@ import numpy as np
 from .. import config
 from ..algebra import ExpressionError, parse_polynomial
 from ..algebra import implicitize as implicit
-from ..geometry.predicates import polygon_is_simple
 from ..patches import constructions as cons
 from ..patches import curves as cv
 from ..patches import nurbs as nb
@@ -30,8 +29,9 @@ from .parse_arrays import (
     read_range,
     read_weights,
 )
-from .parse_curves import curve_of, curves_of, parse_curve, path_of
+from .parse_curves import curve_of, curves_of, path_of
 from .parse_planes import parse_bundles
+from .parse_trims import read_trims
 from .reader import Context, Table, type_name
 
 SHADINGS = ("phong", "zebra", "isophotes", "gaussian", "mean")
@@ -363,68 +363,6 @@ def read_bundle_patch(ctx: Context, t: Table) -> PatchPieces:
                        implicit.from_forms(forms, 3))
 
 
-# -- trims -------------------------------------------------------------------------------------
-
-def _trim_loop(ctx, data, path) -> list[np.ndarray]:
-    """A closed loop of (u, v) curves -> homogeneous 2-D segments (w u, w v, w)."""
-    if isinstance(data, dict) and data.get("type") == "polygon":
-        t = Table(ctx, data, path, ("type", "points"))
-        pts = read_array(t, "points", 1, 2)
-        if len(pts) < 3:
-            raise t.error("points", "a polygon loop needs at least 3 points")
-        curves = cv.polygon(pts)
-        poly = pts  # (its own vertices: samples along straight edges are collinear, and
-        # rounding made neighbouring ones look crossed)
-    else:
-        if not isinstance(data, list) or not data:
-            raise ctx.error(path, "a trim loop is a list of curve tables in (u, v) joined end "
-                                  "to start, or { type = \"polygon\", points = [[u, v], ...] }")
-        curves = [parse_curve(ctx, c, path + (i,), dim=2) for i, c in enumerate(data)]
-        poly = None
-    if len(curves) * (1 if poly is not None else 64) > config.PATCH_MAX_TRIM_POINTS:
-        raise ctx.error(path, f"a trim loop of {len(curves)} "
-                              f"{'points' if poly is not None else 'curves'} is too long to "
-                              f"check for crossings (at most {config.PATCH_MAX_TRIM_POINTS} "
-                              "points, or 64 per curve); simplify it")
-    segs = []
-    for c in curves:
-        segs.extend(c.segments)
-    gap = cv.loop_gap(curves)
-    if gap is not None:
-        i, end, start = gap
-        raise ctx.error(path + (i,) if len(curves) > 1 else path,
-                        f"the trim loop is open: curve {i} ends at {list(np.round(end, 9))}"
-                        f" but the next starts at {list(np.round(start, 9))}")
-    if poly is None:
-        poly = cv.loop_points(curves, 64)
-    # exact orientation predicates (geometry/predicates.py): every simple polygon is accepted
-    # and every crossing or touching one refused; a curved loop is judged by 64 points a curve
-    if not polygon_is_simple(poly):
-        raise ctx.error(path, "the trim loop crosses or touches itself (or repeats a point); "
-                              "split it into simple loops")
-    return [np.stack([s[:, 0], s[:, 1], s[:, 3]], axis=1) for s in segs]
-
-
-def _trims(ctx, t: Table) -> list[list[np.ndarray]]:
-    if not t.has("trim"):
-        return []
-    tt = Table(ctx, t.raw("trim"), t.path + ("trim",), ("outer", "holes"))
-    loops = []
-    if tt.has("outer"):
-        loops.append(_trim_loop(ctx, tt.raw("outer"), tt.path + ("outer",)))
-    holes = tt.raw("holes", [])
-    if not isinstance(holes, list):
-        raise tt.error("holes", "must be a list of loops")
-    if len(holes) > config.PATCH_MAX_TRIM_LOOPS:
-        raise tt.error("holes", f"{len(holes)} holes; at most {config.PATCH_MAX_TRIM_LOOPS} "
-                                "per surface")
-    for i, h in enumerate(holes):
-        loops.append(_trim_loop(ctx, h, tt.path + ("holes", i)))
-    if not loops:
-        raise tt.error((), "give an outer loop, holes, or both")
-    return loops
-
-
 def _check_magnitude(t: Table, pieces) -> None:
     """Refuse control points double precision cannot trace (hull boxes, Newton and curvature
     lose every digit past ~1e9 x the patch's detail; 1e308 overflows into NaN), before any
@@ -469,7 +407,7 @@ def parse_patch_surface(ctx: Context, t: Table, kind: str, material,
         if max(p.cp.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
             raise t.error((), f"a piece of degree {p.cp.shape[0] - 1} x {p.cp.shape[1] - 1} "
                               f"is above the supported {config.PATCH_MAX_DEGREE}")
-    loops = _trims(ctx, t)
+    loops = read_trims(ctx, t)
     if loops and kind == "triangular":
         raise t.error("trim", "trims apply to rectangular patches, not triangles")
     if loops and not (isinstance(t.raw("trim"), dict) and "outer" in t.raw("trim")):
