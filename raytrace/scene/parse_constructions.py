@@ -13,15 +13,18 @@ from typing import Any
 from .. import config
 from ..algebra import ExpressionError, gens, parse_polynomial
 from ..algebra.poly import constant
+from ..patches.constructions import bundle_forms, pencil_quadric_shape
 from .model import AlgebraicSurface, Material
 from .parse_algebraic import computed_surface
+from .parse_curves import parse_curve
+from .parse_patches import parse_patch_surface
+from .parse_planes import parse_bundles, parse_pencils
 from .reader import Context, Table, check_vec3, type_name
 
 
 def read_interpolated(ctx: Context, t: Table) -> AlgebraicSurface:
     """A surface computed from the points (and curves, by Bezout's count) it must contain."""
     from ..algebra.interpolate import InterpolationError, curve_points, interpolate, monomial_basis
-    from .parse_curves import parse_curve
 
     path = t.path
     if t.has("basis"):
@@ -77,9 +80,6 @@ def read_interpolated(ctx: Context, t: Table) -> AlgebraicSurface:
 
 def read_pencils(ctx: Context, t: Table) -> AlgebraicSurface:
     """The ruled quadric P0 Q1 - P1 Q0 of two pencils of planes (Sederberg, Figure 9)."""
-    from ..patches.constructions import pencil_quadric_shape
-    from .parse_planes import parse_pencils
-
     path = t.path
     (p0, p1), (q0, q1) = parse_pencils(t, "planes", 2)
     poly = p0 * q1 - p1 * q0
@@ -91,9 +91,6 @@ def read_pencils(ctx: Context, t: Table) -> AlgebraicSurface:
 
 def read_bundles(ctx: Context, t: Table) -> AlgebraicSurface:
     """The cubic of three bundles of planes: the 3 x 3 determinant of their planes."""
-    from ..patches.constructions import bundle_forms
-    from .parse_planes import parse_bundles
-
     path = t.path
     poly, _ = bundle_forms(parse_bundles(t))
     if poly.is_zero() or poly.is_constant():
@@ -108,7 +105,6 @@ def read_implicitized(ctx: Context, t: Table, families: Mapping[str, Any]) -> Al
     registry's patch families by name (``surface_types.SurfaceType``: their own keys and
     reader)."""
     from ..algebra.implicitize import ImplicitizationError, implicitize
-    from .parse_patches import parse_patch_surface
 
     path = t.path
     if not t.has("patch"):
