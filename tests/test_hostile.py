@@ -408,7 +408,7 @@ def test_large_nets_are_refused_by_estimate():
     from raytrace.scene import parse_patches
     from raytrace.scene.reader import Context, Table
     table = Table(Context("s.toml", ""), {"control_points": big}, ("surface", 0),
-                   ("control_points",))
+                  ("control_points",))
     with pytest.raises(SceneError, match="about 1200000 numbers"):
         parse_patches._grid_cp(table)
 
