@@ -12,7 +12,8 @@ import sys
 import textwrap
 import threading
 
-from . import __version__, config
+from . import config
+from .version import __version__
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -296,7 +297,7 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
     import numpy as np
 
     from .patches import continuity
-    from .scene.parse_patches import size_of
+    from .patches.pack import extent
 
     degrees = sorted({(p.cp.shape[0] - 1, p.cp.shape[1] - 1) for p in surface.pieces})
     rational = any(not np.allclose(p.cp[..., 3], p.cp[..., 3].flat[0]) for p in surface.pieces)
@@ -309,7 +310,7 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
         print(f"  trimmed: {len(surface.loops)} loop(s)")
     if surface.parametrization is not None:
         _info_base_points(surface.parametrization)
-    lines = continuity.report(list(surface.pieces), size_of(surface))
+    lines = continuity.report(list(surface.pieces), extent(surface.pieces))
     print(lines[0])
     if verbose:
         for line in lines[1:]:
