@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import config
-from ..geometry.box_grid import box_cells, overlap_pairs
 from ..layout import TRIANGLES_PER_BOX
 from .bezier import project, split
 
@@ -173,6 +172,8 @@ def _point_grid(corners: np.ndarray, grow: float):
     """A uniform grid of the boxes' bounds, cells twice the median box size: a ray that
     starts inside a box never meets that box's entry face, so the walk looks its start point
     up here (the exit face may lie beyond the best hit, where Embree no longer looks)."""
+    from ..geometry.box_grid import box_cells  # (compiled: not loaded with the parser)
+
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
     size = float(np.median(np.max(hi - lo, axis=1))) if len(lo) else 1.0
@@ -186,6 +187,8 @@ def _point_grid(corners: np.ndarray, grow: float):
 def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]:
     """Pairs of boxes whose axis-aligned bounds (grown by ``grow``) overlap, as CSR lists
     (a uniform grid of twice the median box size, in Numba)."""
+    from ..geometry.box_grid import overlap_pairs  # (compiled: not loaded with the parser)
+
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
     size = np.median(np.max(hi - lo, axis=1))
