@@ -303,3 +303,17 @@ def test_only_io_imports_openimageio():
             if name.endswith(".py") and os.path.basename(dirpath) != "io":
                 mods = imported_modules(os.path.join(dirpath, name))
                 assert "OpenImageIO" not in mods, os.path.join(dirpath, name)
+
+
+def test_readme_names_every_module():
+    """README's "Where things live" table names every module of the package."""
+    readme = open(os.path.join(ROOT, "README.md")).read()
+    start = readme.index("| path |", readme.index("Where things live:"))
+    lines = readme[start:].splitlines()
+    table = "\n".join(lines[:next(k for k, line in enumerate(lines) if not line.startswith("|"))])
+    missing = []
+    for dirpath, _, files in os.walk(PACKAGE):
+        for name in files:
+            if name.endswith(".py") and name != "__init__.py" and f"{name}`" not in table:
+                missing.append(os.path.relpath(os.path.join(dirpath, name), ROOT))
+    assert not missing, f"README's 'Where things live' does not name {sorted(missing)}"
