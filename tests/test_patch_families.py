@@ -388,3 +388,32 @@ def test_open_mesh_is_refused():
 
     with pytest.raises(sd.MeshError, match="open"):
         sd.catmull_clark(CUBE_V, CUBE_F[:-1], 2)
+
+
+def test_continuity_finds_the_same_joints_as_comparing_every_pair_of_edges():
+    """joints() finds its candidates through a grid of edge midpoints; here every pair of
+    edges is compared at all samples, the definition of a shared edge."""
+    from raytrace.patches import subdivision as sd
+
+    pieces, _ = sd.catmull_clark(CUBE_V, CUBE_F, 2)
+    t = np.linspace(0.0, 1.0, continuity.SAMPLES)
+    sides = {"u=0": (0 * t, t), "u=1": (0 * t + 1, t), "v=0": (t, 0 * t), "v=1": (t, 0 * t + 1)}
+    edges, names = [], []
+    for i, p in enumerate(pieces):
+        for name, (u, v) in sides.items():
+            pts = np.array([bezier.patch_point(p.cp, a, b) for a, b in zip(u, v)])
+            if np.ptp(pts, axis=0).max() > 2e-9:  # (poles join nothing)
+                edges.append(pts)
+                names.append((i, name))
+    edges = np.array(edges)
+    reach = 1e3 * continuity.G0_TOLERANCE * 2.0
+    expected = set()
+    for x in range(len(edges)):
+        forward = np.linalg.norm(edges - edges[x], axis=2).max(axis=1)
+        backward = np.linalg.norm(edges[:, ::-1] - edges[x], axis=2).max(axis=1)
+        for y in np.flatnonzero((forward <= reach) | (backward <= reach)):
+            if y > x and names[x][0] != names[y][0]:
+                expected.add(names[x] + names[y])
+    found = {(j.a, j.edge_a, j.b, j.edge_b) for j in continuity.joints(pieces, 2.0)}
+    assert len(expected) > 100
+    assert found == expected

@@ -91,6 +91,30 @@ def _normal_curvature_across(cp, name, t):
     return n, kappa
 
 
+def _candidate_pairs(midpoints: list, reach: float) -> list[tuple[int, int]]:
+    """Index pairs (x < y, sorted) of edges whose midpoints lie within ``reach`` of each
+    other, through a hash grid of cells 2 x reach wide (each midpoint meets the 27 cells
+    around its own): edges that coincide to ``reach`` everywhere share their midpoint (t = 1/2
+    maps to itself when one edge runs backwards), so no joint is missed, and the work grows
+    with the number of edges, not its square (a 1,752-piece mesh took 10 minutes)."""
+    cell = 2.0 * reach if reach > 0.0 else 1.0
+    grid: dict[tuple[int, int, int], list[int]] = {}
+    keys = []
+    for index, point in enumerate(midpoints):
+        key = tuple(int(np.floor(c / cell)) for c in point)
+        keys.append(key)
+        grid.setdefault(key, []).append(index)
+    pairs = set()
+    for x, (a, b, c) in enumerate(keys):
+        for da in (-1, 0, 1):
+            for db in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    for y in grid.get((a + da, b + db, c + dc), ()):
+                        if y > x and np.linalg.norm(midpoints[x] - midpoints[y]) <= reach:
+                            pairs.add((x, y))
+    return sorted(pairs)
+
+
 def joints(pieces, size: float) -> list[Joint]:
     """Every pair of pieces sharing an edge, with its continuity measures."""
     t = np.linspace(0.0, 1.0, SAMPLES)
@@ -103,32 +127,31 @@ def joints(pieces, size: float) -> list[Joint]:
                 continue  # a pole
             edges.append((i, name, pts))
     out = []
-    for x in range(len(edges)):
+    for x, y in _candidate_pairs([pts[SAMPLES // 2] for _, _, pts in edges], 1e3 * tol):
         i, ni, pi = edges[x]
-        for y in range(x + 1, len(edges)):
-            j, nj, pj = edges[y]
-            if i == j:
-                continue
-            flip = None
-            if np.max(np.linalg.norm(pi - pj, axis=1)) <= 1e3 * tol:
-                flip = False
-            elif np.max(np.linalg.norm(pi - pj[::-1], axis=1)) <= 1e3 * tol:
-                flip = True
-            if flip is None:
-                continue
-            tj = 1.0 - t if flip else t
-            gap = float(np.max(np.linalg.norm(_edge_points(pieces[j].cp, nj, tj) - pi, axis=1)))
-            na, ka = _normal_curvature_across(pieces[i].cp, ni, t)
-            nb, kb = _normal_curvature_across(pieces[j].cp, nj, tj)
-            cos = np.clip(np.abs(np.sum(na * nb, axis=1)), 0.0, 1.0)
-            angle = float(np.degrees(np.max(np.arccos(cos))))
-            # across the edge the inward directions are opposite: curvature in a common
-            # direction flips sign with the normal's orientation
-            same = np.sign(np.sum(na * nb, axis=1))
-            jump = np.abs(ka - same * kb)
-            scale = np.maximum(np.maximum(np.abs(ka), np.abs(kb)).max(), 1.0 / size)
-            out.append(Joint(i, j, ni, nj, gap, angle, float(np.nanmax(jump) / scale),
-                             size_tol=tol))
+        j, nj, pj = edges[y]
+        if i == j:
+            continue
+        flip = None
+        if np.max(np.linalg.norm(pi - pj, axis=1)) <= 1e3 * tol:
+            flip = False
+        elif np.max(np.linalg.norm(pi - pj[::-1], axis=1)) <= 1e3 * tol:
+            flip = True
+        if flip is None:
+            continue
+        tj = 1.0 - t if flip else t
+        gap = float(np.max(np.linalg.norm(_edge_points(pieces[j].cp, nj, tj) - pi, axis=1)))
+        na, ka = _normal_curvature_across(pieces[i].cp, ni, t)
+        nb, kb = _normal_curvature_across(pieces[j].cp, nj, tj)
+        cos = np.clip(np.abs(np.sum(na * nb, axis=1)), 0.0, 1.0)
+        angle = float(np.degrees(np.max(np.arccos(cos))))
+        # across the edge the inward directions are opposite: curvature in a common
+        # direction flips sign with the normal's orientation
+        same = np.sign(np.sum(na * nb, axis=1))
+        jump = np.abs(ka - same * kb)
+        scale = np.maximum(np.maximum(np.abs(ka), np.abs(kb)).max(), 1.0 / size)
+        out.append(Joint(i, j, ni, nj, gap, angle, float(np.nanmax(jump) / scale),
+                         size_tol=tol))
     return out
 
 
