@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
@@ -20,9 +22,13 @@ from .tracer.exact import resolve_batch
 from .tracer.pipeline import RenderResult, render_arrays
 
 
-def load_scene(path: str | os.PathLike) -> Scene:
-    """Read and validate a TOML scene file (raises SceneError naming file, line and field)."""
-    return _load_scene(os.fspath(path))
+def load_scene(path: str | os.PathLike, parameters: Mapping[str, Fraction | int | str] | None
+               = None) -> Scene:
+    """Read and validate a TOML scene file (raises SceneError naming file, line and field).
+
+    ``parameters`` override the values its ``[parameters]`` table declares, e.g.
+    ``{"t": Fraction(1, 4)}`` (exact: see raytrace/scene/parameters.py)."""
+    return _load_scene(os.fspath(path), parameters)
 
 
 def _check_override(name: str, value: int | None, maximum: int) -> None:

@@ -65,6 +65,30 @@ def _pixel(text: str) -> tuple[int, int]:
     return x, y
 
 
+def _assignment(text: str):
+    from .scene.parameters import parse_assignment
+    try:
+        return parse_assignment(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _dask_spec(text: str) -> str:
+    if not (text == "local" or text.startswith("local:") or "://" in text or ":" in text):
+        raise argparse.ArgumentTypeError(f"expected a scheduler address such as "
+                                         f"tcp://host:8786 or local:N, not {text!r}")
+    return text
+
+
+def _add_motion_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", type=_assignment, action="append", default=[], metavar="NAME=VALUE",
+                   help="give a scene parameter a value, e.g. --set t=0.25 or --set t=1/3 "
+                        "(exact; repeatable)")
+    p.add_argument("--dask", type=_dask_spec, metavar="SCHEDULER",
+                   help="render on a Dask cluster: tcp://host:8786, or local:N for N local "
+                        "worker processes (needs raytrace[dask]); same bytes as a local render")
+
+
 def build_parser() -> argparse.ArgumentParser:
     fmt = argparse.RawDescriptionHelpFormatter
     parser = _Parser(
@@ -115,6 +139,38 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--pixel", type=_pixel, metavar="X,Y",
                    help="debug: trace only pixel X,Y (column, row from the top) and print "
                         "what its centre ray hits; writes no file")
+    _add_motion_arguments(r)
+
+    a = sub.add_parser(
+        "animate", help="render a sequence of frames as the scene's parameters move",
+        formatter_class=fmt,
+        description=textwrap.dedent("""\
+            Render frames of SCENE, its ranged parameters (t = { from = a, to = b }) spread
+            over the frames (exactly: frame k has t = a + (b - a) k / (N - 1), or eased by
+            [animation] easing = "smooth"); [animation] orbit = { center = [...] } turns the
+            camera. Each frame is written atomically; a frame already on disk with the same
+            settings is skipped, so an interrupted animation resumes where it stopped."""),
+        epilog="example:\n  raytrace animate scenes/motion_constant.toml --frames 48 "
+               "-o out/frame.%04d.exr --video out.gif")
+    a.add_argument("scene", help="TOML scene file")
+    a.add_argument("-o", "--output", required=True, metavar="PATTERN.exr",
+                   help="frame files with a frame-number field, e.g. out/frame.%%04d.exr")
+    a.add_argument("--frames", type=_positive_int,
+                   help="number of frames (default: [animation] frames)")
+    a.add_argument("--video", metavar="OUT.mp4|OUT.gif",
+                   help="also encode the frames (needs raytrace[video]: imageio, "
+                        "imageio-ffmpeg)")
+    a.add_argument("--fps", type=_positive_int, default=24, help="video frame rate (24)")
+    a.add_argument("--width", type=_positive_int, help="override [image] width (pixels)")
+    a.add_argument("--height", type=_positive_int, help="override [image] height (pixels)")
+    a.add_argument("--samples", type=_positive_int, help="override [image] samples per pixel")
+    a.add_argument("--threads", type=_positive_int, help="worker threads (default: all cores)")
+    a.add_argument("--half", action="store_true", help="half-float colour channels")
+    a.add_argument("--quiet", action="store_true", help="no progress bar and no summary line")
+    a.add_argument("--max-memory", type=_memory, default=config.DEFAULT_MAX_IMAGE_BYTES,
+                   metavar="SIZE", help="refuse images whose buffers exceed SIZE")
+    a.add_argument("--dask", type=_dask_spec, metavar="SCHEDULER",
+                   help="render the frames on a Dask cluster (tcp://host:8786 or local:N)")
 
     i = sub.add_parser("info", help="print each surface's degree, terms and factorization",
                        description="Print the scene's camera, image and, for each algebraic "
@@ -174,7 +230,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .io.exr import write_exr
     from .io.paths import check_output_path
 
-    scene = api.load_scene(args.scene)
+    scene = api.load_scene(args.scene, dict(args.set))
     arrays = api.prepare(scene, args.width, args.height, args.samples, args.max_memory)
     if args.pixel is not None:
         return _debug_pixel(arrays, args.pixel)
@@ -182,8 +238,15 @@ def _cmd_render(args: argparse.Namespace) -> int:
     check_output_path(output, (".exr",), "output", inputs=(args.scene,))
     if args.preview is not None:
         check_output_path(args.preview, (".png",), "preview", inputs=(args.scene, output))
-    from .tracer.pipeline import render_arrays
-    result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)
+    if args.dask is not None:
+        from .distributed import render_distributed
+        from .scene.parse import read_scene_file
+        result = render_distributed(args.dask, read_scene_file(args.scene), args.scene,
+                                    dict(args.set), args.width, args.height, args.samples,
+                                    args.max_memory, progress=not args.quiet)
+    else:
+        from .tracer.pipeline import render_arrays
+        result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)
     settings = {"width": arrays.width, "height": arrays.height, "samples": arrays.samples,
                 "threads": result.threads}
     metadata = {
@@ -194,6 +257,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
         "raytrace:compile_seconds": float(result.compile_seconds),
         "raytrace:render_seconds": float(result.render_seconds),
     }
+    if scene.parameters:
+        metadata["raytrace:parameters"] = json.dumps({n: str(v) for n, v in scene.parameters},
+                                                     sort_keys=True)
     if result.legend:  # the colour scale of curvature maps: value shown fully red / blue
         metadata["raytrace:legend"] = json.dumps(result.legend, sort_keys=True)
     write_exr(output, result, metadata, half=args.half, preview=args.preview)
@@ -205,6 +271,20 @@ def _cmd_render(args: argparse.Namespace) -> int:
         for key, value in (result.legend or {}).items():
             print(f"legend {key}: full red = +{value:.4g}, full blue = -{value:.4g}, white = 0",
                   file=sys.stderr)
+    return EXIT_OK
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .animate import animate
+    plan, skipped = animate(args.scene, args.output, args.frames, width=args.width,
+                            height=args.height, samples=args.samples, half=args.half,
+                            threads=args.threads, video=args.video, fps=args.fps,
+                            dask=args.dask, progress=not args.quiet,
+                            max_memory=args.max_memory)
+    if not args.quiet:
+        video = f" and {args.video}" if args.video else ""
+        print(f"wrote {len(plan) - skipped} frame(s) to {args.output}{video} ({skipped} "
+              "already rendered with these settings)", file=sys.stderr)
     return EXIT_OK
 
 
@@ -403,14 +483,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare,
-                   "gallery": _cmd_gallery}
+                   "gallery": _cmd_gallery, "animate": _cmd_animate}
         return handler[args.command](args)
     except RaytraceError as exc:
         print(f"raytrace: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         interrupt.done()
-        print("raytrace: interrupted; no output was written", file=sys.stderr)
+        print(f"raytrace: {exc or 'interrupted; no output was written'}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_FAIL

@@ -112,3 +112,20 @@ def _png(rgb: np.ndarray) -> tuple[oiio.ImageSpec, np.ndarray]:
     spec = oiio.ImageSpec(w, h, 3, oiio.TypeUInt8)
     spec.attribute("oiio:ColorSpace", "sRGB")
     return spec, data
+
+
+def read_header(path: str) -> dict[str, object]:
+    """The header attributes of an image file without reading its pixels ({} if unreadable)."""
+    image = oiio.ImageInput.open(path)
+    if image is None:
+        oiio.geterror()  # (clear it)
+        return {}
+    try:
+        return {a.name: a.value for a in image.spec().extra_attribs}
+    finally:
+        image.close()
+
+
+def srgb8(rgb: np.ndarray) -> np.ndarray:
+    """Linear ``rgb`` ((h, w, 3)) as 8-bit sRGB, exactly as the PNG previews are written."""
+    return _png(rgb)[1]

@@ -138,3 +138,4 @@ class Scene:
     image: ImageSettings
     lights: tuple[Light, ...]
     surfaces: tuple[AlgebraicSurface | RegionSurface | ParametricSurface, ...]
+    parameters: tuple = ()  # ((name, Fraction value), ...): the [parameters] bound here

@@ -10,6 +10,7 @@ import difflib
 import math
 import re
 import tomllib
+from collections.abc import Mapping
 from fractions import Fraction
 from typing import Any
 
@@ -29,6 +30,7 @@ from .model import (
     RegionSurface,
     Scene,
 )
+from .parameters import bind as bind_parameters
 from .toml_lines import Path, key_lines, line_of, nesting_depth
 
 _MISSING = object()
@@ -622,8 +624,10 @@ def _array_of_tables(ctx: _Context, top: dict, key: str) -> list:
     return value
 
 
-def parse_scene_text(text: str, path: str = "<string>") -> Scene:
-    """Parse scene TOML ``text``; ``path`` is used in error messages."""
+def parse_scene_text(text: str, path: str = "<string>",
+                     parameters: Mapping[str, Fraction | int | str] | None = None) -> Scene:
+    """Parse scene TOML ``text``; ``path`` is used in error messages. ``parameters`` override
+    the values the scene's ``[parameters]`` declare (scene/parameters.py)."""
     text = text.removeprefix("\ufeff")  # a byte-order mark: allowed, and says nothing
     depth, line = nesting_depth(text)
     if depth > config.MAX_TOML_NESTING:
@@ -638,7 +642,8 @@ def parse_scene_text(text: str, path: str = "<string>") -> Scene:
                              '"1e400"', path) from None
         raise _syntax_error(exc, path) from None
     ctx = _Context(path, text)
-    _Table(ctx, top, (), ("camera", "image", "light", "surface"))
+    _Table(ctx, top, (), ("camera", "image", "light", "surface", "parameters", "animation"))
+    top, values = bind_parameters(top, ctx.error, parameters)
     camera = _camera(ctx, top.get("camera", {}))
     image = _image(ctx, top.get("image", {}))
     lights = tuple(_light(ctx, d, i) for i, d in enumerate(_array_of_tables(ctx, top, "light")))
@@ -651,7 +656,8 @@ def parse_scene_text(text: str, path: str = "<string>") -> Scene:
         lights = (Light("point", position=_over_shoulder(camera)),)
     if not any(light.kind == "ambient" for light in lights):
         lights = lights + (Light("ambient", intensity=0.1),)
-    return Scene(path=path, camera=camera, image=image, lights=lights, surfaces=surfaces)
+    return Scene(path=path, camera=camera, image=image, lights=lights, surfaces=surfaces,
+                 parameters=tuple(values.items()))
 
 
 def _syntax_error(exc: ValueError, path: str) -> SceneError:
@@ -670,11 +676,17 @@ def _over_shoulder(camera: Camera) -> tuple:
     return tuple(p + 0.5 * dist * u / up_len for p, u in zip(camera.position, camera.up))
 
 
-def load_scene(path: str) -> Scene:
-    """Read and validate the scene file at ``path``.
+def load_scene(path: str, parameters: Mapping[str, Fraction | int | str] | None = None
+               ) -> Scene:
+    """Read and validate the scene file at ``path`` (``parameters``: see parse_scene_text).
 
     Raises :class:`raytrace.errors.SceneError` with file, line and field on any problem.
     """
+    return parse_scene_text(read_scene_file(path), path, parameters)
+
+
+def read_scene_file(path: str) -> str:
+    """The text of the scene file at ``path``: a regular UTF-8 file within the size limit."""
     import os
     import stat
     try:  # a FIFO or a device would block or never end: only regular files are read
@@ -702,4 +714,4 @@ def load_scene(path: str) -> Scene:
     except UnicodeDecodeError as exc:
         line = raw[:exc.start].count(b"\n") + 1
         raise SceneError("scene file is not UTF-8 text", path, line) from None
-    return parse_scene_text(text, path)
+    return text

@@ -1,0 +1,325 @@
+"""Animations: a scene's parameters spread over frames, each frame an EXR written atomically.
+
+Frame k's parameter values are exact rationals (``from + (to - from) * e(k / (n - 1))`` with
+``e`` the easing, itself rational), so every frame's polynomials are exact. A frame's header
+holds a key (a hash of the scene text, the values, the size and the format): a frame already
+on disk with the same key is not rendered again, so an interrupted animation resumes where it
+stopped. Frame headers carry no timings, so frame k is the same bytes whether it was rendered
+alone, in a sequence, after a resume or on another machine (raytrace/distributed.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import sys
+import tomllib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from fractions import Fraction
+
+from . import __version__
+from .errors import OutputError, RaytraceError, SceneError
+from .scene.model import Scene
+from .scene.parameters import Parameter, declared, file_error
+
+EASINGS = ("linear", "smooth")
+_FRAME_FIELD = re.compile(r"%0?(\d*)d")
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during an animation; the message says what was kept."""
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """The camera turning ``turns`` times about the axis through ``center`` over the frames."""
+
+    center: tuple[float, float, float]
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    turns: float = 1.0
+
+
+@dataclass(frozen=True)
+class Animation:
+    """What a scene file declares to animate: its parameters and its ``[animation]`` table."""
+
+    parameters: dict[str, Parameter]
+    frames: int | None = None
+    easing: str = "linear"
+    orbit: Orbit | None = None
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One frame: its number, parameter values, orbit phase (0..1) and output file."""
+
+    index: int
+    values: dict[str, Fraction]
+    phase: Fraction
+    path: str
+    key: str = ""
+
+
+def read_animation(text: str, path: str) -> Animation:
+    """The ``[parameters]`` and ``[animation]`` tables of a scene's text (its TOML already
+    accepted by the scene reader)."""
+    top = tomllib.loads(text.removeprefix("\ufeff"))
+    error = file_error(path, text)
+    params = declared(top, error)
+    raw = top.get("animation", {})
+    if not isinstance(raw, dict):
+        raise error(("animation",), "must be a table such as [animation] frames = 48")
+    known = ("frames", "easing", "orbit")
+    for key in raw:
+        if key not in known:
+            raise error(("animation", key), f"unknown key {key!r} (known keys: "
+                                            f"{', '.join(known)})")
+    frames = raw.get("frames")
+    if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int)
+                               or not 1 <= frames <= 100000):
+        raise error(("animation", "frames"), "must be a whole number from 1 to 100000")
+    easing = raw.get("easing", "linear")
+    if easing not in EASINGS:
+        raise error(("animation", "easing"), f"unknown easing {easing!r} (choose one of: "
+                                             f"{', '.join(EASINGS)})")
+    orbit = None
+    if "orbit" in raw:
+        orbit = _orbit(raw["orbit"], lambda k, m: error(("animation", "orbit") + k, m))
+    return Animation(params, frames, easing, orbit)
+
+
+def _orbit(raw, error: Callable[[tuple, str], SceneError]) -> Orbit:
+    if not isinstance(raw, dict):
+        raise error((), "must be a table such as { center = [0, 0, 0], turns = 1 }")
+    for key in raw:
+        if key not in ("center", "axis", "turns"):
+            raise error((key,), f"unknown key {key!r} (known keys: center, axis, turns)")
+
+    def vec(key, default):
+        v = raw.get(key, default)
+        if not (isinstance(v, list) and len(v) == 3 and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                for c in v)):
+            raise error((key,), "must be a list of 3 numbers")
+        return tuple(float(c) for c in v)
+
+    axis = vec("axis", [0, 0, 1])
+    if not any(axis):
+        raise error(("axis",), "must not be the zero vector")
+    turns = raw.get("turns", 1)
+    if isinstance(turns, bool) or not isinstance(turns, (int, float)) or \
+            not math.isfinite(turns) or abs(turns) > 1000:
+        raise error(("turns",), "must be a number of turns between -1000 and 1000")
+    return Orbit(vec("center", [0, 0, 0]), axis, float(turns))
+
+
+def ease(u: Fraction, easing: str) -> Fraction:
+    """``u`` in [0, 1] through the easing curve, exactly (smooth: 3u^2 - 2u^3)."""
+    if easing == "smooth":
+        return u * u * (3 - 2 * u)
+    return u
+
+
+def plan_frames(animation: Animation, frames: int, pattern: str) -> list[Frame]:
+    """The frames of an animation of ``frames`` frames, written to ``pattern % k``."""
+    ranged = {n: p for n, p in animation.parameters.items() if p.start is not None}
+    if not ranged and animation.orbit is None:
+        raise RaytraceError("the scene has nothing to animate: declare a parameter with a "
+                            "range, e.g. [parameters] t = { from = 0, to = 1 }, or "
+                            "[animation] orbit = { center = [0, 0, 0] }")
+    out = []
+    for k in range(frames):
+        u = Fraction(k, frames - 1) if frames > 1 else Fraction(0)
+        e = ease(u, animation.easing)
+        values = {n: p.default for n, p in animation.parameters.items()}
+        for n, p in ranged.items():
+            values[n] = p.start + (p.end - p.start) * e
+        # an orbit's last frame would repeat the first: it turns over frames, not frames - 1
+        phase = Fraction(k, frames)
+        out.append(Frame(k, values, phase, frame_path(pattern, k)))
+    return out
+
+
+def check_pattern(pattern: str) -> None:
+    """``pattern`` must hold one frame-number field such as %04d and end in .exr."""
+    if len(_FRAME_FIELD.findall(pattern)) != 1 or pattern.count("%") != 1:
+        raise OutputError("the frame names need one frame-number field such as %04d, e.g. "
+                          "out/frame.%04d.exr", pattern)
+    if not pattern.lower().endswith(".exr"):
+        raise OutputError("frames must end in .exr", pattern)
+
+
+def frame_path(pattern: str, index: int) -> str:
+    """The file of frame ``index``."""
+    return _FRAME_FIELD.sub(lambda m: f"{index:0{m.group(1) or 0}d}", pattern)
+
+
+def frame_key(text: str, frame: Frame, width: int, height: int, samples: int,
+              half: bool) -> str:
+    """A hash of everything a frame's pixels and header depend on."""
+    data = {"version": __version__, "scene": hashlib.sha256(text.encode()).hexdigest(),
+            "values": {n: str(v) for n, v in sorted(frame.values.items())},
+            "phase": str(frame.phase), "width": width, "height": height, "samples": samples,
+            "half": half, "index": frame.index}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def orbit_camera(scene: Scene, orbit: Orbit | None, phase: Fraction) -> Scene:
+    """``scene`` with its camera turned about the orbit's axis by ``phase`` of its turns."""
+    if orbit is None or phase == 0:
+        return scene
+    import numpy as np
+
+    angle = 2.0 * math.pi * orbit.turns * float(phase)
+    k = np.array(orbit.axis) / np.linalg.norm(orbit.axis)
+    c = np.array(orbit.center)
+
+    def turn(p) -> tuple:  # Rodrigues' rotation about k through c
+        v = np.array(p) - c
+        r = v * math.cos(angle) + np.cross(k, v) * math.sin(angle) + k * (k @ v) * (
+            1 - math.cos(angle))
+        return tuple(float(x) for x in r + c)
+
+    cam = scene.camera
+    up = np.array(cam.up)
+    up = up * math.cos(angle) + np.cross(k, up) * math.sin(angle) + k * (k @ up) * (
+        1 - math.cos(angle))
+    camera = dataclasses.replace(cam, position=turn(cam.position), look_at=turn(cam.look_at),
+                                 up=tuple(float(x) for x in up))
+    return dataclasses.replace(scene, camera=camera)
+
+
+def frame_scene(text: str, path: str, frame: Frame, orbit: Orbit | None) -> Scene:
+    """The scene of one frame: its parameters bound, its camera on the orbit."""
+    from .scene.parse import parse_scene_text
+    return orbit_camera(parse_scene_text(text, path, frame.values), orbit, frame.phase)
+
+
+def frame_metadata(path: str, frame: Frame) -> dict[str, object]:
+    """A frame's EXR header: no timings, so the bytes do not depend on where it was made."""
+    return {"Software": f"raytrace {__version__}", "raytrace:version": __version__,
+            "raytrace:scene": os.path.basename(path),
+            "raytrace:parameters": json.dumps({n: str(v) for n, v in frame.values.items()},
+                                              sort_keys=True),
+            "raytrace:frame": frame.index, "raytrace:frame_key": frame.key}
+
+
+def render_frame(text: str, path: str, frame: Frame, orbit: Orbit | None, width: int | None,
+                 height: int | None, samples: int | None, threads: int | None = None,
+                 max_memory: int | None = None):
+    """The channels of one frame (a RenderResult)."""
+    from . import api, config
+    from .tracer.pipeline import render_arrays
+    scene = frame_scene(text, path, frame, orbit)
+    arrays = api.prepare(scene, width, height, samples,
+                         max_memory or config.DEFAULT_MAX_IMAGE_BYTES)
+    return render_arrays(arrays, threads=threads)
+
+
+def is_done(frame: Frame) -> bool:
+    """Whether ``frame.path`` already holds this frame (same key)."""
+    from .io.exr import read_header
+    if not os.path.isfile(frame.path):
+        return False
+    return read_header(frame.path).get("raytrace:frame_key") == frame.key
+
+
+@dataclass
+class Progress:
+    """Frames done and skipped, shown by a tqdm bar on a terminal."""
+
+    total: int
+    enabled: bool
+    done: int = 0
+    skipped: int = 0
+
+    def __post_init__(self) -> None:
+        self._bar = None
+        if self.enabled and sys.stderr.isatty():
+            from tqdm import tqdm
+            self._bar = tqdm(total=self.total, unit="frame", desc="animate", leave=False,
+                             file=sys.stderr)
+
+    def advance(self, skipped: bool = False) -> None:
+        self.done += 1
+        self.skipped += skipped
+        if self._bar is not None:
+            self._bar.update(1)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def animate(scene_path: str, pattern: str, frames: int | None = None, *,
+            width: int | None = None, height: int | None = None, samples: int | None = None,
+            half: bool = False, threads: int | None = None, video: str | None = None,
+            fps: float = 24.0, dask: str | None = None, progress: bool = False,
+            max_memory: int | None = None) -> tuple[list[Frame], int]:
+    """Render the frames of ``scene_path`` to ``pattern`` (e.g. ``out/frame.%04d.exr``),
+    skipping those already rendered with the same settings; returns the frames and how many
+    were skipped. ``dask``: a scheduler address or ``local:N`` (raytrace/distributed.py)."""
+    from .io.paths import check_output_path
+    from .scene.parse import parse_scene_text, read_scene_file
+
+    text = read_scene_file(scene_path)
+    scene = parse_scene_text(text, scene_path)  # every error before any work
+    animation = read_animation(text, scene_path)
+    check_pattern(pattern)
+    count = frames or animation.frames
+    if count is None:
+        raise RaytraceError("give --frames N or [animation] frames = N in the scene")
+    plan = plan_frames(animation, count, pattern)
+    for f in plan:
+        check_output_path(f.path, (".exr",), "frame", inputs=(scene_path,))
+    if video is not None:
+        from .io.video import check_video
+        check_video(video, inputs=(scene_path,) + tuple(f.path for f in plan))
+    w, h = width or scene.image.width, height or scene.image.height
+    s = samples or scene.image.samples
+    plan = [dataclasses.replace(f, key=frame_key(text, f, w, h, s, half)) for f in plan]
+    # the first frame's scene is read and sized here: its errors come before any render
+    from . import api, config
+    api.prepare(frame_scene(text, scene_path, plan[0], animation.orbit), width, height,
+                samples, max_memory or config.DEFAULT_MAX_IMAGE_BYTES)
+    todo = [f for f in plan if not is_done(f)]
+    bar = Progress(len(plan), progress)
+    for _ in range(len(plan) - len(todo)):
+        bar.advance(skipped=True)
+    from .io.exr import write_exr
+    try:
+        if dask is None:
+            for f in todo:
+                result = render_frame(text, scene_path, f, animation.orbit, width, height,
+                                      samples, threads, max_memory)
+                write_exr(f.path, result, frame_metadata(scene_path, f), half=half)
+                bar.advance()
+        else:
+            from .distributed import render_frames
+            for f, result in render_frames(dask, text, scene_path, todo, animation.orbit,
+                                           width, height, samples, max_memory):
+                write_exr(f.path, result, frame_metadata(scene_path, f), half=half)
+                bar.advance()
+    except KeyboardInterrupt:
+        bar.close()
+        raise Interrupted(f"interrupted: {bar.done} of {len(plan)} frames are on disk (no "
+                          "partial file); run the same command again to resume") from None
+    bar.close()
+    if video is not None:
+        from .io.video import write_video
+        write_video(video, _frames_rgb(plan), fps)
+    return plan, len(plan) - len(todo)
+
+
+def _frames_rgb(plan: list[Frame]) -> Iterator:
+    import numpy as np
+
+    from .io.exr import read_exr
+    for f in plan:
+        channels, _ = read_exr(f.path)
+        yield np.stack([channels[c] for c in ("R", "G", "B")], axis=-1)

@@ -1,0 +1,211 @@
+"""Renders beyond one process with Dask (``dask.distributed``): an image split into bands of
+rows, an animation into frames, each a task on the cluster's workers.
+
+Tasks carry the scene as its text (and the parameter values), never pickled kernels: each
+worker parses and builds the scene itself (kept for the next band of the same scene) and runs
+its own compiled kernels (Numba's cache, ``NUMBA_CACHE_DIR``, may be shared on one machine).
+Scheduling, retries and the loss of a worker are Dask's: a band lost with its worker is
+computed again elsewhere. Since every pixel is a pure function of the scene and its
+coordinates, the assembled image is the same bytes as a local render.
+
+``--dask local:N`` starts a ``LocalCluster`` of N worker processes (one thread each) on the
+loopback interface; any other value is a scheduler address such as ``tcp://host:8786``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import math
+import os
+import sys
+from collections.abc import Iterator
+from fractions import Fraction
+
+from .errors import RaytraceError
+
+#: worker-side cache of built scenes: key -> SceneArrays (the last few only)
+_BUILT: dict[str, object] = {}
+_BUILT_MAX = 4
+
+
+def _require_dask():
+    try:
+        import distributed
+    except ImportError:
+        raise RaytraceError("--dask needs dask.distributed, which is not installed: pip "
+                            "install 'raytrace[dask]' (on the client and every worker)") from None
+    return distributed
+
+
+@contextlib.contextmanager
+def client_for(spec: str, threads: int | None = None) -> Iterator:
+    """A ``distributed.Client`` for ``spec``: ``local`` / ``local:N`` (a LocalCluster of N
+    processes on 127.0.0.1, closed afterwards) or a scheduler address."""
+    distributed = _require_dask()
+    import dask
+
+    if spec == "local" or spec.startswith("local:"):
+        n = spec.partition(":")[2] or "2"
+        if not n.isdigit() or not 1 <= int(n) <= 256:
+            raise RaytraceError(f"--dask {spec}: give local:N with N from 1 to 256 worker "
+                                "processes")
+        with dask.config.set({"distributed.worker.daemon": False,
+                              "logging.distributed": "error"}):
+            cluster = distributed.LocalCluster(
+                n_workers=int(n), threads_per_worker=1, processes=True, host="127.0.0.1",
+                dashboard_address=None, silence_logs=40)
+            try:
+                with distributed.Client(cluster) as client:
+                    yield client
+            finally:
+                cluster.close()
+        return
+    try:
+        client = distributed.Client(spec, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise RaytraceError(f"--dask {spec}: cannot reach the scheduler ({exc}); start one "
+                            "with `dask scheduler` and workers with `dask worker ADDRESS`, "
+                            "or use --dask local:N") from None
+    with client:
+        yield client
+
+
+def _threads_per_task(client) -> int | None:
+    """Numba threads per task: the worker machine's cores shared by its worker processes."""
+    info = client.scheduler_info().get("workers", {})
+    if not info:
+        return None
+    hosts: dict[str, int] = {}
+    for w in info.values():
+        hosts[w.get("host", "")] = hosts.get(w.get("host", ""), 0) + 1
+    cores = os.cpu_count() or 1  # (a LocalCluster: the workers are on this machine)
+    return max(1, cores // max(hosts.values()))
+
+
+def _built(text: str, path: str, values: dict[str, Fraction], orbit, phase, width, height,
+           samples, max_memory):
+    """The scene's kernel arrays on this worker (built once per scene and settings)."""
+    key = hashlib.sha256(repr((text, path, sorted(values.items()), orbit, phase, width, height,
+                               samples, max_memory)).encode()).hexdigest()
+    arrays = _BUILT.get(key)
+    if arrays is None:
+        from . import api, config
+        from .animate import Frame, frame_scene
+        scene = frame_scene(text, path, Frame(0, dict(values), phase, ""), orbit)
+        arrays = api.prepare(scene, width, height, samples,
+                             max_memory or config.DEFAULT_MAX_IMAGE_BYTES)
+        while len(_BUILT) >= _BUILT_MAX:
+            _BUILT.pop(next(iter(_BUILT)))
+        _BUILT[key] = arrays
+    return arrays
+
+
+def band_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, width, height,
+              samples, max_memory, row0: int, nrows: int, threads: int | None) -> dict:
+    """Worker side: rows ``row0 .. row0 + nrows - 1`` of the scene's image."""
+    from .tiles import render_band
+    arrays = _built(text, path, values, orbit, phase, width, height, samples, max_memory)
+    return render_band(arrays, row0, nrows, threads)
+
+
+def frame_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, width, height,
+               samples, max_memory, threads: int | None) -> dict:
+    """Worker side: a whole image (its channels and its legend, if any)."""
+    from .tracer.pipeline import render_arrays
+    arrays = _built(text, path, values, orbit, phase, width, height, samples, max_memory)
+    result = render_arrays(arrays, threads=threads)
+    return {"channels": dict(result), "legend": result.legend}
+
+
+def band_rows(height: int, rows_per_band: int) -> list[tuple[int, int]]:
+    """``(row0, nrows)`` of the bands of an image of ``height`` rows."""
+    return [(r, min(rows_per_band, height - r)) for r in range(0, height, rows_per_band)]
+
+
+def _bar(total: int, unit: str, enabled: bool):
+    if enabled and sys.stderr.isatty():
+        from tqdm import tqdm
+        return tqdm(total=total, unit=unit, desc=f"dask {unit}s", leave=False, file=sys.stderr)
+    return None
+
+
+def render_distributed(spec: str, text: str, path: str, values: dict[str, Fraction] | None = None,
+                       width: int | None = None, height: int | None = None,
+                       samples: int | None = None, max_memory: int | None = None,
+                       rows_per_band: int | None = None, progress: bool = False):
+    """Render a scene (its text) on the Dask cluster ``spec`` in bands of rows; returns the
+    assembled RenderResult, equal to a local render's."""
+    import time
+
+    from . import api, config
+    from .scene.parse import parse_scene_text
+    from .tiles import assemble, splittable
+    from .tracer.pipeline import RenderResult
+
+    scene = parse_scene_text(text, path, values)  # errors here, before any cluster starts
+    values = dict(scene.parameters)
+    arrays = api.prepare(scene, width, height, samples,
+                         max_memory or config.DEFAULT_MAX_IMAGE_BYTES)
+    w, h, s = arrays.width, arrays.height, arrays.samples
+    start = time.perf_counter()
+    with client_for(spec) as client:
+        threads = _threads_per_task(client)
+        common = (text, path, values, None, Fraction(0), w, h, s, max_memory)
+        if not splittable(arrays):  # patches: the wavefront renders whole images
+            out = client.submit(frame_task, *common, threads, pure=False).result()
+            result = RenderResult(out["channels"])
+            result.legend = out["legend"]
+        else:
+            workers = max(1, len(client.scheduler_info().get("workers", {})))
+            rows = rows_per_band or max(1, math.ceil(h / (4 * workers)))
+            futures = {client.submit(band_task, *common, r0, n, threads, pure=False): r0
+                       for r0, n in band_rows(h, rows)}
+            bar = _bar(len(futures), "band", progress)
+            bands = []
+            try:
+                from distributed import as_completed
+                for future in as_completed(futures):
+                    bands.append((futures[future], future.result()))
+                    if bar is not None:
+                        bar.update(1)
+            finally:
+                if bar is not None:
+                    bar.close()
+                client.cancel(list(futures))
+            result = assemble(bands, h)
+    result.render_seconds = time.perf_counter() - start
+    result.threads = threads or 1
+    return result
+
+
+def render_frames(spec: str, text: str, path: str, frames: list, orbit, width, height, samples,
+                  max_memory) -> Iterator:
+    """Yield ``(frame, RenderResult)`` as the cluster finishes each frame (any order)."""
+    from distributed import as_completed
+
+    from . import api, config
+    from .tracer.pipeline import RenderResult
+
+    if not frames:
+        return
+    arrays = api.prepare(_scene_of(text, path, frames[0], orbit), width, height, samples,
+                         max_memory or config.DEFAULT_MAX_IMAGE_BYTES)  # (the image size)
+    w, h, s = arrays.width, arrays.height, arrays.samples
+    with client_for(spec) as client:
+        threads = _threads_per_task(client)
+        futures = {client.submit(frame_task, text, path, f.values, orbit, f.phase, w, h, s,
+                                 max_memory, threads, pure=False): f for f in frames}
+        try:
+            for future in as_completed(futures):
+                out = future.result()
+                result = RenderResult(out["channels"])
+                result.legend = out["legend"]
+                yield futures[future], result
+        finally:
+            client.cancel(list(futures))
+
+
+def _scene_of(text, path, frame, orbit):
+    from .animate import frame_scene
+    return frame_scene(text, path, frame, orbit)
