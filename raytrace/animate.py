@@ -201,8 +201,10 @@ def frame_scene(text: str, path: str, frame: Frame, orbit: Orbit | None) -> Scen
 
 
 def frame_metadata(path: str, frame: Frame) -> dict[str, object]:
-    """A frame's EXR header: no timings, so the bytes do not depend on where it was made."""
+    """A frame's EXR header: no timings and no DateTime (an empty one stops OpenImageIO from
+    adding the clock's), so the bytes do not depend on when or where it was made."""
     return {"Software": f"raytrace {__version__}", "raytrace:version": __version__,
+            "DateTime": "",
             "raytrace:scene": os.path.basename(path),
             "raytrace:parameters": json.dumps({n: str(v) for n, v in frame.values.items()},
                                               sort_keys=True),

@@ -49,9 +49,10 @@ def write_video(video: str, frames: Iterable[np.ndarray], fps: float = 24.0) -> 
                 images = [srgb8(f) for f in frames]
                 imageio.mimsave(tmp, images, format="GIF", duration=1000.0 / fps, loop=0)
             else:
+                # (yuv420p, which players expect, needs even sizes: macro_block_size 2 pads)
                 writer = imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264",
                                             quality=8, macro_block_size=2,
-                                            output_params=["-pix_fmt", "yuv420p"])
+                                            ffmpeg_log_level="error")
                 try:
                     for f in frames:
                         writer.append_data(srgb8(f))
