@@ -39,36 +39,59 @@ def _require_dask():
 
 
 @contextlib.contextmanager
-def client_for(spec: str, threads: int | None = None) -> Iterator:
+def client_for(spec: str) -> Iterator:
     """A ``distributed.Client`` for ``spec``: ``local`` / ``local:N`` (a LocalCluster of N
-    processes on 127.0.0.1, closed afterwards) or a scheduler address."""
+    processes on 127.0.0.1, closed afterwards) or a scheduler address. The client and cluster
+    are closed with SIGINT ignored: the CLI's handler repeats Ctrl-C until the command returns,
+    which would interrupt the close (measured: 10 s to exit instead of under one)."""
     distributed = _require_dask()
     import dask
 
-    if spec == "local" or spec.startswith("local:"):
-        n = spec.partition(":")[2] or "2"
-        if not n.isdigit() or not 1 <= int(n) <= 256:
-            raise RaytraceError(f"--dask {spec}: give local:N with N from 1 to 256 worker "
-                                "processes")
-        with dask.config.set({"distributed.worker.daemon": False,
-                              "logging.distributed": "error"}):
-            cluster = distributed.LocalCluster(
-                n_workers=int(n), threads_per_worker=1, processes=True, host="127.0.0.1",
-                dashboard_address=None, silence_logs=40)
-            try:
-                with distributed.Client(cluster) as client:
-                    yield client
-            finally:
-                cluster.close()
-        return
+    cluster = client = None
     try:
-        client = distributed.Client(spec, timeout="10s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise RaytraceError(f"--dask {spec}: cannot reach the scheduler ({exc}); start one "
-                            "with `dask scheduler` and workers with `dask worker ADDRESS`, "
-                            "or use --dask local:N") from None
-    with client:
+        if spec == "local" or spec.startswith("local:"):
+            n = spec.partition(":")[2] or "2"
+            if not n.isdigit() or not 1 <= int(n) <= 256:
+                raise RaytraceError(f"--dask {spec}: give local:N with N from 1 to 256 worker "
+                                    "processes")
+            # worker processes started while SIGINT is ignored keep ignoring it (Python and
+            # asyncio install no handler then): Ctrl-C on a terminal, sent to the whole
+            # process group, stops this process, which stops them, without their tracebacks
+            with dask.config.set({"distributed.worker.daemon": False,
+                                  "logging.distributed": "error"}), _sigint_ignored():
+                cluster = distributed.LocalCluster(
+                    n_workers=int(n), threads_per_worker=1, processes=True, host="127.0.0.1",
+                    dashboard_address=None, silence_logs=40)
+            client = distributed.Client(cluster)
+        else:
+            try:
+                client = distributed.Client(spec, timeout="5s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise RaytraceError(f"--dask {spec}: cannot reach the scheduler ({exc}); start "
+                                    "one with `dask scheduler` and workers with `dask worker "
+                                    "ADDRESS`, or use --dask local:N") from None
         yield client
+    finally:
+        with _sigint_ignored():
+            if client is not None:
+                client.close()
+            if cluster is not None:
+                cluster.close(timeout=5)
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _threads_per_task(client) -> int | None:

@@ -1,0 +1,111 @@
+"""Dask-distributed renders (issue 17): bands of rows and frames rendered on the worker
+processes of one LocalCluster (loopback only, 2 processes of 1 thread) are the same bytes as
+a local render, also when a worker dies in the middle of a render."""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import distributed
+import pytest
+
+from conftest import SCENES
+from raytrace import api
+from raytrace.cli import main
+from raytrace.distributed import band_rows, render_distributed
+from raytrace.io.exr import read_exr
+from raytrace.scene.parse import read_scene_file
+
+FIGURE_3A = os.path.join(SCENES, "figure_3a.toml")
+MOTION = os.path.join(SCENES, "motion_constant.toml")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    api.render(FIGURE_3A, 8, 6, 1)  # compiled (or loaded) here once: the workers load it
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=40) as c:
+        yield c
+
+
+def same(a: dict, b: dict) -> bool:
+    return set(a) == set(b) and all(a[k].tobytes() == b[k].tobytes() for k in a)
+
+
+def test_band_rows_cover_the_image():
+    assert band_rows(10, 4) == [(0, 4), (4, 4), (8, 2)]
+    assert band_rows(3, 8) == [(0, 3)]
+
+
+def test_bands_are_the_local_render(cluster):
+    local = api.render(FIGURE_3A, 48, 36, 2)
+    text = read_scene_file(FIGURE_3A)
+    for rows in (5, 36):  # uneven bands, and one band
+        remote = render_distributed(cluster.scheduler_address, text, FIGURE_3A, width=48,
+                                    height=36, samples=2, rows_per_band=rows)
+        assert same(remote, local)
+
+
+def test_parameters_travel_with_the_scene(cluster):
+    text = read_scene_file(MOTION)
+    remote = render_distributed(cluster.scheduler_address, text, MOTION, {"c": -3}, 48, 36, 2)
+    assert same(remote, api.render(FIGURE_3A, 48, 36, 2))
+
+
+class _KillOnce(distributed.WorkerPlugin):
+    """Ends its worker's process when it starts its second band (once per test)."""
+
+    def __init__(self, flag: str) -> None:
+        self.flag = flag
+        self.started = 0
+
+    def transition(self, key, start, finish, **kwargs):
+        if finish == "executing" and "band_task" in str(key):
+            self.started += 1
+            if self.started == 2 and not os.path.exists(self.flag):
+                open(self.flag, "w").close()
+                os._exit(1)
+
+
+def test_a_worker_dies_mid_render(cluster, tmp_path):
+    flag = str(tmp_path / "killed")
+    with distributed.Client(cluster.scheduler_address) as client:
+        client.register_plugin(_KillOnce(flag), name="kill-once")
+        try:
+            text = read_scene_file(FIGURE_3A)
+            out = {}
+            run = threading.Thread(target=lambda: out.update(r=render_distributed(
+                cluster.scheduler_address, text, FIGURE_3A, width=48, height=36, samples=2,
+                rows_per_band=2)))
+            run.start()
+            run.join(120)
+            assert not run.is_alive()
+        finally:
+            client.unregister_worker_plugin("kill-once")
+        assert os.path.exists(flag), "no worker was killed"
+        client.wait_for_workers(2, timeout=60)
+    assert same(out["r"], api.render(FIGURE_3A, 48, 36, 2))
+
+
+def test_animate_frames_on_the_cluster(cluster, tmp_path, capsys):
+    local, remote = tmp_path / "local", tmp_path / "remote"
+    local.mkdir()
+    remote.mkdir()
+    common = ("animate", MOTION, "--frames", 3, "--width", 48, "--height", 36, "--samples", 1)
+    assert main([str(a) for a in common + ("-o", local / "f.%02d.exr")]) == 0
+    assert main([str(a) for a in common + ("-o", remote / "f.%02d.exr", "--dask",
+                                           cluster.scheduler_address)]) == 0
+    for k in range(3):
+        assert (local / f"f.{k:02d}.exr").read_bytes() == (remote / f"f.{k:02d}.exr").read_bytes()
+    frame0, _ = read_exr(str(remote / "f.00.exr"))
+    assert same(frame0, dict(api.render(FIGURE_3A, 48, 36, 1)))
+    capsys.readouterr()
+
+
+def test_bad_scheduler_is_one_line(capsys, tmp_path):
+    code = main(["render", FIGURE_3A, "-o", str(tmp_path / "o.exr"), "--dask", "tcp://127.0.0.1:9"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "cannot reach" in err, err
+    assert not os.listdir(tmp_path)
