@@ -18,40 +18,20 @@ import os
 import re
 import sys
 import tomllib
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 
 from . import __version__
-from .errors import OutputError, RaytraceError, SceneError
+from .errors import OutputError, RaytraceError
 from .scene.model import Scene
-from .scene.parameters import Parameter, declared, file_error
+from .scene.parameters import Animation, Orbit, animation_table, declared, file_error
 
-EASINGS = ("linear", "smooth")
 _FRAME_FIELD = re.compile(r"%0?(\d*)d")
 
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during an animation; the message says what was kept."""
-
-
-@dataclass(frozen=True)
-class Orbit:
-    """The camera turning ``turns`` times about the axis through ``center`` over the frames."""
-
-    center: tuple[float, float, float]
-    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    turns: float = 1.0
-
-
-@dataclass(frozen=True)
-class Animation:
-    """What a scene file declares to animate: its parameters and its ``[animation]`` table."""
-
-    parameters: dict[str, Parameter]
-    frames: int | None = None
-    easing: str = "linear"
-    orbit: Orbit | None = None
 
 
 @dataclass(frozen=True)
@@ -70,52 +50,7 @@ def read_animation(text: str, path: str) -> Animation:
     accepted by the scene reader)."""
     top = tomllib.loads(text.removeprefix("\ufeff"))
     error = file_error(path, text)
-    params = declared(top, error)
-    raw = top.get("animation", {})
-    if not isinstance(raw, dict):
-        raise error(("animation",), "must be a table such as [animation] frames = 48")
-    known = ("frames", "easing", "orbit")
-    for key in raw:
-        if key not in known:
-            raise error(("animation", key), f"unknown key {key!r} (known keys: "
-                                            f"{', '.join(known)})")
-    frames = raw.get("frames")
-    if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int)
-                               or not 1 <= frames <= 100000):
-        raise error(("animation", "frames"), "must be a whole number from 1 to 100000")
-    easing = raw.get("easing", "linear")
-    if easing not in EASINGS:
-        raise error(("animation", "easing"), f"unknown easing {easing!r} (choose one of: "
-                                             f"{', '.join(EASINGS)})")
-    orbit = None
-    if "orbit" in raw:
-        orbit = _orbit(raw["orbit"], lambda k, m: error(("animation", "orbit") + k, m))
-    return Animation(params, frames, easing, orbit)
-
-
-def _orbit(raw, error: Callable[[tuple, str], SceneError]) -> Orbit:
-    if not isinstance(raw, dict):
-        raise error((), "must be a table such as { center = [0, 0, 0], turns = 1 }")
-    for key in raw:
-        if key not in ("center", "axis", "turns"):
-            raise error((key,), f"unknown key {key!r} (known keys: center, axis, turns)")
-
-    def vec(key, default):
-        v = raw.get(key, default)
-        if not (isinstance(v, list) and len(v) == 3 and all(
-                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
-                for c in v)):
-            raise error((key,), "must be a list of 3 numbers")
-        return tuple(float(c) for c in v)
-
-    axis = vec("axis", [0, 0, 1])
-    if not any(axis):
-        raise error(("axis",), "must not be the zero vector")
-    turns = raw.get("turns", 1)
-    if isinstance(turns, bool) or not isinstance(turns, (int, float)) or \
-            not math.isfinite(turns) or abs(turns) > 1000:
-        raise error(("turns",), "must be a number of turns between -1000 and 1000")
-    return Orbit(vec("center", [0, 0, 0]), axis, float(turns))
+    return animation_table(top, error, declared(top, error))
 
 
 def ease(u: Fraction, easing: str) -> Fraction:
@@ -284,6 +219,13 @@ def animate(scene_path: str, pattern: str, frames: int | None = None, *,
         check_video(video, inputs=(scene_path,) + tuple(f.path for f in plan))
     w, h = width or scene.image.width, height or scene.image.height
     s = samples or scene.image.samples
+    if video is not None and video.lower().endswith(".gif"):
+        from . import config
+        need = len(plan) * w * h * 4  # (the GIF encoder holds every 8-bit frame at once)
+        if need > (max_memory or config.DEFAULT_MAX_IMAGE_BYTES):
+            raise OutputError(f"a GIF of {len(plan)} frames of {w}x{h} holds {need / 2**30:.1f} "
+                              "GiB of frames in memory, more than the limit; write an .mp4 "
+                              "(streamed) or raise --max-memory", video)
     plan = [dataclasses.replace(f, key=frame_key(text, f, w, h, s, half)) for f in plan]
     # the first frame's scene is read and sized here: its errors come before any render
     from . import api, config

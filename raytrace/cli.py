@@ -181,6 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("-v", "--verbose", action="store_true",
                    help="list every pair of adjacent patches with its gap, normal angle and "
                         "curvature jump")
+    i.add_argument("--set", type=_assignment, action="append", default=[], metavar="NAME=VALUE",
+                   help="give a scene parameter a value (exact), e.g. --set c=-3")
 
     g = sub.add_parser("gallery", help="render every scene to a PNG and write a Markdown page",
                        description="Render each scene (small: 240x180, 4 samples per pixel "
@@ -319,10 +321,12 @@ def _debug_pixel(arrays, pixel: tuple[int, int]) -> int:
 def _cmd_info(args: argparse.Namespace) -> int:
     from . import api
     from .scene.build import build_scene
-    scene = api.load_scene(args.scene)
+    scene = api.load_scene(args.scene, dict(args.set))
     arrays = build_scene(scene)
     cam, img = scene.camera, scene.image
     print(f"scene {args.scene}")
+    if scene.parameters:
+        print("  parameters: " + ", ".join(f"{n} = {v}" for n, v in scene.parameters))
     print(f"  camera {cam.projection} at {list(cam.position)} looking at {list(cam.look_at)}, "
           f"fov {cam.fov:g}")
     print(f"  image {img.width}x{img.height}, {img.samples} sample(s) per pixel")

@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import math
-import os
 import sys
 from collections.abc import Iterator
 from fractions import Fraction
@@ -94,16 +93,27 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def _threads_per_task(client) -> int | None:
-    """Numba threads per task: the worker machine's cores shared by its worker processes."""
-    info = client.scheduler_info().get("workers", {})
-    if not info:
-        return None
-    hosts: dict[str, int] = {}
-    for w in info.values():
-        hosts[w.get("host", "")] = hosts.get(w.get("host", ""), 0) + 1
-    cores = os.cpu_count() or 1  # (a LocalCluster: the workers are on this machine)
-    return max(1, cores // max(hosts.values()))
+def _threads_per_task(client) -> dict[str, int]:
+    """Task slots per worker host: its worker processes times their threads (the scheduler's
+    view); each task then runs ``cores // slots`` Numba threads on its worker (_threads)."""
+    slots: dict[str, int] = {}
+    for w in client.scheduler_info().get("workers", {}).values():
+        host = w.get("host", "")
+        slots[host] = slots.get(host, 0) + max(1, int(w.get("nthreads", 1)))
+    return slots
+
+
+def _threads(slots: dict[str, int]) -> int:
+    """Numba threads for a task on this worker: its machine's cores shared by the task slots
+    of the workers on it (so 2 processes on 2 cores run 1 thread each, not 2 each)."""
+    import numba
+    try:
+        from distributed import get_worker
+        host = get_worker().address.rpartition("://")[2].rpartition(":")[0]
+    except (ImportError, ValueError):
+        host = ""
+    cores = numba.config.NUMBA_NUM_THREADS
+    return max(1, min(cores, cores // max(1, slots.get(host, 1))))
 
 
 def _built(text: str, path: str, values: dict[str, Fraction], orbit, phase, width, height,
@@ -125,19 +135,19 @@ def _built(text: str, path: str, values: dict[str, Fraction], orbit, phase, widt
 
 
 def band_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, width, height,
-              samples, max_memory, row0: int, nrows: int, threads: int | None) -> dict:
+              samples, max_memory, row0: int, nrows: int, threads: dict[str, int]) -> dict:
     """Worker side: rows ``row0 .. row0 + nrows - 1`` of the scene's image."""
     from .tiles import render_band
     arrays = _built(text, path, values, orbit, phase, width, height, samples, max_memory)
-    return render_band(arrays, row0, nrows, threads)
+    return render_band(arrays, row0, nrows, _threads(threads))
 
 
 def frame_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, width, height,
-               samples, max_memory, threads: int | None) -> dict:
+               samples, max_memory, threads: dict[str, int]) -> dict:
     """Worker side: a whole image (its channels and its legend, if any)."""
     from .tracer.pipeline import render_arrays
     arrays = _built(text, path, values, orbit, phase, width, height, samples, max_memory)
-    result = render_arrays(arrays, threads=threads)
+    result = render_arrays(arrays, threads=_threads(threads))
     return {"channels": dict(result), "legend": result.legend}
 
 
@@ -198,7 +208,7 @@ def render_distributed(spec: str, text: str, path: str, values: dict[str, Fracti
                 client.cancel(list(futures))
             result = assemble(bands, h)
     result.render_seconds = time.perf_counter() - start
-    result.threads = threads or 1
+    result.threads = sum(threads.values())
     return result
 
 

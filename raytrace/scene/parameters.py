@@ -21,6 +21,7 @@ paths); ``s`` and ``t`` are refused only where they are a patch's own variables.
 
 from __future__ import annotations
 
+import math
 import re
 import tomllib
 from collections.abc import Callable, Mapping
@@ -134,6 +135,78 @@ def declared(top: dict, error: ErrorFn) -> dict[str, Parameter]:
         else:
             out[name] = Parameter(name, _exact(value, lambda m, p=path: error(p, m)))
     return out
+
+
+EASINGS = ("linear", "smooth")
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """The camera turning ``turns`` times about the axis through ``center`` over the frames."""
+
+    center: tuple[float, float, float]
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    turns: float = 1.0
+
+
+@dataclass(frozen=True)
+class Animation:
+    """What a scene declares to animate: its parameters and its ``[animation]`` table."""
+
+    parameters: dict[str, Parameter]
+    frames: int | None = None
+    easing: str = "linear"
+    orbit: Orbit | None = None
+
+
+def animation_table(top: dict, error: ErrorFn, params: dict[str, Parameter]) -> Animation:
+    """The ``[animation]`` table of a parsed TOML document: ``frames``, ``easing`` ("linear"
+    or "smooth") and ``orbit = { center = [...], axis = [...], turns = 1 }``."""
+    raw = top.get("animation", {})
+    if not isinstance(raw, dict):
+        raise error(("animation",), "must be a table such as [animation] frames = 48")
+    known = ("frames", "easing", "orbit")
+    for key in raw:
+        if key not in known:
+            raise error(("animation", key), f"unknown key {key!r} (known keys: "
+                                            f"{', '.join(known)})")
+    frames = raw.get("frames")
+    if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int)
+                               or not 1 <= frames <= 100000):
+        raise error(("animation", "frames"), "must be a whole number from 1 to 100000")
+    easing = raw.get("easing", "linear")
+    if easing not in EASINGS:
+        raise error(("animation", "easing"), f"unknown easing {easing!r} (choose one of: "
+                                             f"{', '.join(EASINGS)})")
+    orbit = None
+    if "orbit" in raw:
+        orbit = _orbit(raw["orbit"], lambda k, m: error(("animation", "orbit") + k, m))
+    return Animation(params, frames, easing, orbit)
+
+
+def _orbit(raw: Any, error: Callable[[Path, str], SceneError]) -> Orbit:
+    if not isinstance(raw, dict):
+        raise error((), "must be a table such as { center = [0, 0, 0], turns = 1 }")
+    for key in raw:
+        if key not in ("center", "axis", "turns"):
+            raise error((key,), f"unknown key {key!r} (known keys: center, axis, turns)")
+
+    def vec(key: str, default: list) -> tuple:
+        v = raw.get(key, default)
+        if not (isinstance(v, list) and len(v) == 3 and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+                and abs(c) <= config.MAX_COORDINATE for c in v)):
+            raise error((key,), "must be a list of 3 finite numbers, e.g. [0, 0, 1]")
+        return tuple(float(c) for c in v)
+
+    axis = vec("axis", [0, 0, 1])
+    if math.hypot(*axis) == 0:
+        raise error(("axis",), "must not be the zero vector")
+    turns = raw.get("turns", 1)
+    if isinstance(turns, bool) or not isinstance(turns, (int, float)) or \
+            not math.isfinite(turns) or abs(turns) > 1000:
+        raise error(("turns",), "must be a number of turns between -1000 and 1000")
+    return Orbit(vec("center", [0, 0, 0]), axis, float(turns))
 
 
 def _context(path: Path, parents: list[dict]) -> str:
@@ -265,6 +338,7 @@ def bind(top: dict, error: ErrorFn,
     parameter the scene does not declare is an error.
     """
     params = declared(top, error)
+    animation_table(top, error, params)  # (checked here: render refuses a bad one too)
     values = {name: p.default for name, p in params.items()}
     for name, value in (overrides or {}).items():
         if name not in params:
