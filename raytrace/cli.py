@@ -245,7 +245,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
         from .scene.parse import read_scene_file
         result = render_distributed(args.dask, read_scene_file(args.scene), args.scene,
                                     dict(args.set), args.width, args.height, args.samples,
-                                    args.max_memory, progress=not args.quiet)
+                                    args.max_memory, progress=not args.quiet,
+                                    arrays=arrays, threads=args.threads)
     else:
         from .tracer.pipeline import render_arrays
         result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)

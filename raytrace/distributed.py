@@ -103,10 +103,13 @@ def _threads_per_task(client) -> dict[str, int]:
     return slots
 
 
-def _threads(slots: dict[str, int]) -> int:
+def _threads(slots: dict[str, int] | int) -> int:
     """Numba threads for a task on this worker: its machine's cores shared by the task slots
-    of the workers on it (so 2 processes on 2 cores run 1 thread each, not 2 each)."""
+    of the workers on it (so 2 processes on 2 cores run 1 thread each, not 2 each), or the
+    number asked for (at most the cores)."""
     import numba
+    if isinstance(slots, int):
+        return max(1, min(slots, numba.config.NUMBA_NUM_THREADS))
     try:
         from distributed import get_worker
         host = get_worker().address.rpartition("://")[2].rpartition(":")[0]
@@ -166,9 +169,11 @@ def _bar(total: int, unit: str, enabled: bool):
 def render_distributed(spec: str, text: str, path: str, values: dict[str, Fraction] | None = None,
                        width: int | None = None, height: int | None = None,
                        samples: int | None = None, max_memory: int | None = None,
-                       rows_per_band: int | None = None, progress: bool = False):
+                       rows_per_band: int | None = None, progress: bool = False,
+                       arrays=None, threads: int | None = None):
     """Render a scene (its text) on the Dask cluster ``spec`` in bands of rows; returns the
-    assembled RenderResult, equal to a local render's."""
+    assembled RenderResult, equal to a local render's. ``arrays``: the scene already built
+    with these settings (api.prepare), if the caller has them."""
     import time
 
     from . import api, config
@@ -178,12 +183,14 @@ def render_distributed(spec: str, text: str, path: str, values: dict[str, Fracti
 
     scene = parse_scene_text(text, path, values)  # errors here, before any cluster starts
     values = dict(scene.parameters)
-    arrays = api.prepare(scene, width, height, samples,
-                         max_memory or config.DEFAULT_MAX_IMAGE_BYTES)
+    if arrays is None:  # (the workers build their own; this one finds errors first)
+        arrays = api.prepare(scene, width, height, samples,
+                             max_memory or config.DEFAULT_MAX_IMAGE_BYTES)
     w, h, s = arrays.width, arrays.height, arrays.samples
     start = time.perf_counter()
     with client_for(spec) as client:
-        threads = _threads_per_task(client)
+        slots = _threads_per_task(client)
+        threads = slots if threads is None else threads
         common = (text, path, values, None, Fraction(0), w, h, s, max_memory)
         if not splittable(arrays):  # patches: the wavefront renders whole images
             out = client.submit(frame_task, *common, threads, pure=False).result()
@@ -208,7 +215,7 @@ def render_distributed(spec: str, text: str, path: str, values: dict[str, Fracti
                 client.cancel(list(futures))
             result = assemble(bands, h)
     result.render_seconds = time.perf_counter() - start
-    result.threads = sum(threads.values())
+    result.threads = sum(slots.values())
     return result
 
 
