@@ -61,23 +61,32 @@ def ease(u: Fraction, easing: str) -> Fraction:
 
 
 def plan_frames(animation: Animation, frames: int, pattern: str) -> list[Frame]:
-    """The frames of an animation of ``frames`` frames, written to ``pattern % k``."""
-    ranged = {n: p for n, p in animation.parameters.items() if p.start is not None}
-    if not ranged and animation.orbit is None:
+    """The frames of an animation of ``frames`` frames, written to ``pattern % k``: each
+    moving parameter through its keyframes (from/to: two), eased between each pair."""
+    curves = {n: c for n in animation.parameters if (c := animation.curve(n)) is not None}
+    if not curves and animation.orbit is None:
         raise RaytraceError("the scene has nothing to animate: declare a parameter with a "
                             "range, e.g. [parameters] t = { from = 0, to = 1 }, or "
                             "[animation] orbit = { center = [0, 0, 0] }")
     out = []
     for k in range(frames):
         u = Fraction(k, frames - 1) if frames > 1 else Fraction(0)
-        e = ease(u, animation.easing)
         values = {n: p.default for n, p in animation.parameters.items()}
-        for n, p in ranged.items():
-            values[n] = p.start + (p.end - p.start) * e
+        for n, keys in curves.items():
+            values[n] = value_at(keys, u, animation.easing)
         # an orbit's last frame would repeat the first: it turns over frames, not frames - 1
         phase = Fraction(k, frames)
         out.append(Frame(k, values, phase, frame_path(pattern, k)))
     return out
+
+
+def value_at(keys: tuple[tuple[Fraction, Fraction], ...], u: Fraction, easing: str
+             ) -> Fraction:
+    """The value of keyframes ``keys`` at time ``u`` in [0, 1], exactly."""
+    for (u0, v0), (u1, v1) in zip(keys, keys[1:]):
+        if u <= u1:
+            return v0 + (v1 - v0) * ease((u - u0) / (u1 - u0), easing)
+    return keys[-1][1]
 
 
 def check_pattern(pattern: str) -> None:

@@ -264,3 +264,32 @@ def test_easing_and_orbit(tmp_path):
     assert np.allclose(cams[0].position, (6.0, -9.0, 5.0))
     quarter = np.array(cams[1].position) - (-1, 0, 0)  # a quarter turn about z through c
     assert np.allclose(quarter, [-(start[1] - 0), start[0] + 1, start[2]])
+
+
+def test_keyframes(tmp_path):
+    from raytrace.animate import plan_frames, read_animation
+    text = FIGURE_3A_C.replace("[camera]", "[animation]\nkeyframes = { c = [[0, -3], [0.25, 0], "
+                                           '[1, "3"]] }\n\n[camera]', 1)
+    plan = plan_frames(read_animation(text, "k.toml"), 9, str(tmp_path / "f.%d.exr"))
+    # linear from -3 to 0 over the first quarter, then from 0 to 3 over the rest
+    assert [str(f.values["c"]) for f in plan] == ["-3", "-3/2", "0", "1/2", "1", "3/2", "2",
+                                                  "5/2", "3"]
+    for bad, needle in [("{ q = [[0, 1], [1, 2]] }", "not a declared parameter"),
+                        ("{ c = [[0, 1], [0, 2], [1, 3]] }", "increase strictly"),
+                        ("{ c = [[0.5, 1], [1, 2]] }", "first time must be 0"),
+                        ("{ c = [[0, 1]] }", "2 to 1000")]:
+        broken = FIGURE_3A_C.replace("[camera]", f"[animation]\nkeyframes = {bad}\n\n[camera]", 1)
+        with pytest.raises(SceneError, match=needle):
+            parse_scene_text(broken, "k.toml")  # (render checks [animation] too)
+
+
+@pytest.mark.parametrize("value", ["1e400", "1e-400", 10**300, 1e308, "2^10000", '"x"',
+                                   "[1, 2]", '"__import__(\'os\')"'])
+def test_hostile_values_are_scene_errors(value):
+    """Huge, tiny and malformed values end in one SceneError, never another exception."""
+    toml_value = value if not isinstance(value, str) or value.startswith(("[", '"')) \
+        else f'"{value}"'
+    text = f"[parameters]\nc = {toml_value}\n\n" + scene_text(
+        '[[surface]]\nequation = "x^2 + y^2 + z^2 - c*c"', camera='fov = "40 + c"')
+    with pytest.raises(SceneError):
+        parse_scene_text(text, "h.toml")

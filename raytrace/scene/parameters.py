@@ -25,7 +25,7 @@ import math
 import re
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any
 
@@ -157,6 +157,15 @@ class Animation:
     frames: int | None = None
     easing: str = "linear"
     orbit: Orbit | None = None
+    #: name -> ((u, value), ...): u from 0 to 1 over the animation, strictly increasing
+    keyframes: dict[str, tuple[tuple[Fraction, Fraction], ...]] = field(default_factory=dict)
+
+    def curve(self, name: str) -> tuple[tuple[Fraction, Fraction], ...] | None:
+        """The keyframes of parameter ``name`` (from/to: two of them), or None: not moving."""
+        if name in self.keyframes:
+            return self.keyframes[name]
+        p = self.parameters[name]
+        return None if p.start is None else ((Fraction(0), p.start), (Fraction(1), p.end))
 
 
 def animation_table(top: dict, error: ErrorFn, params: dict[str, Parameter]) -> Animation:
@@ -165,7 +174,7 @@ def animation_table(top: dict, error: ErrorFn, params: dict[str, Parameter]) -> 
     raw = top.get("animation", {})
     if not isinstance(raw, dict):
         raise error(("animation",), "must be a table such as [animation] frames = 48")
-    known = ("frames", "easing", "orbit")
+    known = ("frames", "easing", "orbit", "keyframes")
     for key in raw:
         if key not in known:
             raise error(("animation", key), f"unknown key {key!r} (known keys: "
@@ -181,7 +190,38 @@ def animation_table(top: dict, error: ErrorFn, params: dict[str, Parameter]) -> 
     orbit = None
     if "orbit" in raw:
         orbit = _orbit(raw["orbit"], lambda k, m: error(("animation", "orbit") + k, m))
-    return Animation(params, frames, easing, orbit)
+    keys = _keyframes(raw.get("keyframes", {}), params,
+                      lambda k, m: error(("animation", "keyframes") + k, m))
+    return Animation(params, frames, easing, orbit, keys)
+
+
+def _keyframes(raw: Any, params: dict[str, Parameter], error: Callable[[Path, str], SceneError]
+               ) -> dict[str, tuple[tuple[Fraction, Fraction], ...]]:
+    """``keyframes = { c = [[0, -3], [0.5, 0], [1, 3]] }``: (time 0..1, value) pairs."""
+    if not isinstance(raw, dict):
+        raise error((), "must be a table such as { c = [[0, -3], [0.5, 0], [1, 3]] }")
+    out = {}
+    for name, keys in raw.items():
+        if name not in params:
+            raise error((name,), f"{name!r} is not a declared parameter (declare it in "
+                                 "[parameters])")
+        if not isinstance(keys, list) or not 2 <= len(keys) <= 1000:
+            raise error((name,), "must be a list of 2 to 1000 [time, value] pairs, times from "
+                                 "0 to 1")
+        pairs = []
+        for i, pair in enumerate(keys):
+            if not isinstance(pair, list) or len(pair) != 2:
+                raise error((name, i), "must be a pair [time, value], e.g. [0.5, 1]")
+            u = _exact(pair[0], lambda m, i=i, n=name: error((n, i, 0), m))
+            v = _exact(pair[1], lambda m, i=i, n=name: error((n, i, 1), m))
+            if pairs and u <= pairs[-1][0]:
+                raise error((name, i, 0), "times must increase strictly")
+            pairs.append((u, v))
+        if pairs[0][0] != 0 or pairs[-1][0] != 1:
+            raise error((name,), "the first time must be 0 and the last 1 (the animation's "
+                                 "start and end)")
+        out[name] = tuple(pairs)
+    return out
 
 
 def _orbit(raw: Any, error: Callable[[Path, str], SceneError]) -> Orbit:
