@@ -83,12 +83,13 @@ def main() -> None:
         first = run(cluster.scheduler_address, 60)  # warms: kernels loaded, scene built
         warm = time.perf_counter() - start
         assert all(first[k].tobytes() == reference[k].tobytes() for k in reference)
-        print("| rows per band | bands | local:2 seconds | speedup vs one process |")
-        print("| --- | --- | --- | --- |")
-        for rows in rows_list:
+        print("| rows per band | bands | local:2 seconds | one process, same moment | speedup |")
+        print("| --- | --- | --- | --- | --- |")
+        for rows in rows_list:  # (the baseline again beside each: the cores may be shared)
             t = median_time(lambda r=rows: run(cluster.scheduler_address, r), args.repeat)
+            base = median_time(lambda: api.render(args.scene, w, h, s), args.repeat)
             rows_time[rows] = t
-            print(f"| {rows} | {math.ceil(h / rows)} | {t:.3f} | {local / t:.2f} |")
+            print(f"| {rows} | {math.ceil(h / rows)} | {t:.3f} | {base:.3f} | {base / t:.2f} |")
         # (each task runs cores / 2 = 1 Numba thread: the two workers share the 2 cores)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None,
