@@ -77,7 +77,7 @@ def main() -> None:
     print(f"one process, all cores: {local:.3f} s; one thread: {one_thread:.3f} s\n")
     rows_time = {}
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None,
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                   silence_logs=40) as cluster:
         start = time.perf_counter()
         first = run(cluster.scheduler_address, 60)  # warms: kernels loaded, scene built
@@ -92,7 +92,7 @@ def main() -> None:
             print(f"| {rows} | {math.ceil(h / rows)} | {t:.3f} | {base:.3f} | {base / t:.2f} |")
         # (each task runs cores / 2 = 1 Numba thread: the two workers share the 2 cores)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None,
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                   silence_logs=40) as cluster:
         run(cluster.scheduler_address, h, 1)
         few = median_time(lambda: run(cluster.scheduler_address, h, 1), args.repeat)

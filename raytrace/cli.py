@@ -495,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt as exc:
         interrupt.done()
-        print(f"raytrace: {exc or 'interrupted; no output was written'}", file=sys.stderr)
+        print(f"raytrace: {str(exc) or 'interrupted; no output was written'}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return EXIT_FAIL

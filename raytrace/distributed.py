@@ -53,6 +53,7 @@ def client_for(spec: str) -> Iterator:
             if not n.isdigit() or not 1 <= int(n) <= 256:
                 raise RaytraceError(f"--dask {spec}: give local:N with N from 1 to 256 worker "
                                     "processes")
+            # (the scheduler's HTTP server on a free loopback port: 8787 may be taken)
             # worker processes started while SIGINT is ignored keep ignoring it (Python and
             # asyncio install no handler then): Ctrl-C on a terminal, sent to the whole
             # process group, stops this process, which stops them, without their tracebacks
@@ -60,7 +61,7 @@ def client_for(spec: str) -> Iterator:
                                   "logging.distributed": "error"}), _sigint_ignored():
                 cluster = distributed.LocalCluster(
                     n_workers=int(n), threads_per_worker=1, processes=True, host="127.0.0.1",
-                    dashboard_address=None, silence_logs=40)
+                    dashboard_address="127.0.0.1:0", silence_logs=40)
             client = distributed.Client(cluster)
         else:
             try:

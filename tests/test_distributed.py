@@ -25,7 +25,7 @@ MOTION = os.path.join(SCENES, "motion_constant.toml")
 def cluster():
     api.render(FIGURE_3A, 8, 6, 1)  # compiled (or loaded) here once: the workers load it
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None,
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                   silence_logs=40) as c:
         yield c
 
@@ -109,3 +109,15 @@ def test_bad_scheduler_is_one_line(capsys, tmp_path):
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "cannot reach" in err, err
     assert not os.listdir(tmp_path)
+
+
+def test_render_on_a_local_cluster_from_the_command_line(tmp_path, capsys):
+    """--dask local:1 starts (and closes) its own cluster; the EXR's channels are the local
+    render's."""
+    args = ["render", MOTION, "--set", "c=-3", "--width", "48", "--height", "36", "--samples",
+            "1", "--quiet"]
+    assert main(args + ["-o", str(tmp_path / "d.exr"), "--dask", "local:1"]) == 0
+    assert main(args + ["-o", str(tmp_path / "l.exr")]) == 0
+    remote, meta = read_exr(str(tmp_path / "d.exr"))
+    assert same(remote, read_exr(str(tmp_path / "l.exr"))[0])
+    assert meta["raytrace:parameters"] == '{"c": "-3"}'

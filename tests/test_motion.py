@@ -293,3 +293,28 @@ def test_hostile_values_are_scene_errors(value):
         '[[surface]]\nequation = "x^2 + y^2 + z^2 - c*c"', camera='fov = "40 + c"')
     with pytest.raises(SceneError):
         parse_scene_text(text, "h.toml")
+
+
+def test_interrupted_animation_keeps_finished_frames(capsys, tmp_path, monkeypatch):
+    """Ctrl-C during frame 2: frames 0 and 1 stay, no partial file, one line saying so; the
+    same command then renders only what is missing."""
+    from raytrace import animate as animation
+    real = animation.render_frame
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(animation, "render_frame", interrupted)
+    scene = tmp_path / "c.toml"
+    scene.write_text(FIGURE_3A_C)
+    args = ("animate", scene, "--frames", 4, "-o", tmp_path / "f.%d.exr", "--width", 24,
+            "--height", 18, "--samples", 1)
+    code, _, err = cli(capsys, *args)
+    assert code == 130 and "2 of 4 frames are on disk" in err and len(err.splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml", "f.0.exr", "f.1.exr"]
+    code, _, err = cli(capsys, *args)
+    assert code == 0 and "wrote 2 frame(s)" in err and "2 already" in err, err
