@@ -9,9 +9,11 @@ the overhead per band (tile) of rows, the best band size, and a model of larger 
   loaded once per worker, the scene built once per worker), the image in bands of R rows;
 * overhead per band: (time with many bands - time with few) / (extra bands), on one worker
   of one thread, so the pixels' cost cancels out;
-* the model: T(N workers) = setup + bands * t_band / N + bands * (t_sched + bytes / B) for
-  the client's serial part (scheduling, receiving, assembling), with t_band from the measured
-  cost per sample, t_sched the measured overhead per band and B an assumed network bandwidth.
+* the model: T(N workers) = setup + max(rounds * t_band, bands * t_sched + bytes / B): the
+  compute in whole rounds of bands beside the client's serial part (scheduling, receiving,
+  assembling), with t_band from the measured cost per sample, t_sched the measured overhead
+  per band and B an assumed network bandwidth; bands send 56 bytes a pixel, frames their
+  EXR (this scene's, measured).
 
 Prints Markdown. Times are medians of --repeat runs; the 2 cores may be shared.
 """
@@ -30,6 +32,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 
 BYTES_PER_PIXEL = 14 * 4  # the channels a band returns: 14 float32 planes
+# (a frame of `animate --dask` returns its zip-compressed EXR instead: measured per scene)
 
 
 def median_time(fn, repeat: int) -> float:
@@ -64,6 +67,8 @@ def main() -> None:
     local = median_time(lambda: api.render(args.scene, w, h, s), args.repeat)
     one_thread = median_time(lambda: api.render(args.scene, w, h, s, threads=1), args.repeat)
     reference = api.render(args.scene, w, h, s)
+    from raytrace.io.exr import exr_bytes
+    frame_bpp = len(exr_bytes(reference, {})) / (w * h)
 
     arrays = api.prepare(args.scene, w, h, s)
 
@@ -110,7 +115,8 @@ def main() -> None:
     # from the warm-up above, rounded up for remote machines)
     print(f"\nmeasured cost: {1e9 * per_sample:.0f} ns per sample on one core; model with "
           f"{args.bandwidth / 1e6:.0f} MB/s to the client, {1e3 * per_band:.2f} ms per band, "
-          f"{setup:.0f} s setup:\n")
+          f"{setup:.0f} s setup, bands of {BYTES_PER_PIXEL} and frames of {frame_bpp:.1f} "
+          "bytes a pixel:\n")
     print("| job | workers | bands or frames | compute | client serial | estimate |")
     print("| --- | --- | --- | --- | --- | --- |")
     jobs = {"16K poster 16384x9216, 64 spp": (16384, 9216, 64, 1),
@@ -122,7 +128,8 @@ def main() -> None:
                 units = max(4 * n, math.ceil(jh / 64))  # bands of rows, >= 4 per worker
             else:
                 units = frames
-            serial = units * per_band + jw * jh * frames * BYTES_PER_PIXEL / args.bandwidth
+            bpp = BYTES_PER_PIXEL if frames == 1 else frame_bpp
+            serial = units * per_band + jw * jh * frames * bpp / args.bandwidth
             compute = math.ceil(units / n) * total / units  # whole rounds of units
             print(f"| {name} | {n} | {units} | {compute:.0f} s | {serial:.0f} s | "
                   f"{setup + max(compute, serial):.0f} s |")

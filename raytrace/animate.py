@@ -254,9 +254,11 @@ def animate(scene_path: str, pattern: str, frames: int | None = None, *,
                 bar.advance()
         else:
             from .distributed import render_frames
-            for f, result in render_frames(dask, text, scene_path, todo, animation.orbit,
-                                           width, height, samples, max_memory):
-                write_exr(f.path, result, frame_metadata(scene_path, f), half=half)
+            from .io.paths import write_bytes
+            for f, data in render_frames(dask, text, scene_path, todo, animation.orbit, width,
+                                         height, samples, max_memory,
+                                         lambda f: frame_metadata(scene_path, f), half):
+                write_bytes(f.path, data)
                 bar.advance()
     except KeyboardInterrupt:
         bar.close()

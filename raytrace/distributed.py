@@ -18,7 +18,7 @@ import contextlib
 import hashlib
 import math
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from fractions import Fraction
 
 from .errors import RaytraceError
@@ -220,13 +220,25 @@ def render_distributed(spec: str, text: str, path: str, values: dict[str, Fracti
     return result
 
 
+def frame_exr_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, width,
+                   height, samples, max_memory, threads: dict[str, int],
+                   metadata: dict[str, object], half: bool) -> bytes:
+    """Worker side: a whole frame as the bytes of its EXR (zip-compressed: about 5x less to
+    send than its float channels; the same bytes the client would write)."""
+    from .io.exr import exr_bytes
+    out = frame_task(text, path, values, orbit, phase, width, height, samples, max_memory,
+                     threads)
+    return exr_bytes(out["channels"], metadata, half)
+
+
 def render_frames(spec: str, text: str, path: str, frames: list, orbit, width, height, samples,
-                  max_memory) -> Iterator:
-    """Yield ``(frame, RenderResult)`` as the cluster finishes each frame (any order)."""
+                  max_memory, metadata: Callable[[object], dict], half: bool = False
+                  ) -> Iterator:
+    """Yield ``(frame, EXR bytes)`` as the cluster finishes each frame (any order);
+    ``metadata(frame)`` is its header."""
     from distributed import as_completed
 
     from . import api, config
-    from .tracer.pipeline import RenderResult
 
     if not frames:
         return
@@ -235,14 +247,12 @@ def render_frames(spec: str, text: str, path: str, frames: list, orbit, width, h
     w, h, s = arrays.width, arrays.height, arrays.samples
     with client_for(spec) as client:
         threads = _threads_per_task(client)
-        futures = {client.submit(frame_task, text, path, f.values, orbit, f.phase, w, h, s,
-                                 max_memory, threads, pure=False): f for f in frames}
+        futures = {client.submit(frame_exr_task, text, path, f.values, orbit, f.phase, w, h, s,
+                                 max_memory, threads, metadata(f), half, pure=False): f
+                   for f in frames}
         try:
             for future in as_completed(futures):
-                out = future.result()
-                result = RenderResult(out["channels"])
-                result.legend = out["legend"]
-                yield futures[future], result
+                yield futures[future], future.result()
         finally:
             client.cancel(list(futures))
 

@@ -129,3 +129,22 @@ def read_header(path: str) -> dict[str, object]:
 def srgb8(rgb: np.ndarray) -> np.ndarray:
     """Linear ``rgb`` ((h, w, 3)) as 8-bit sRGB, exactly as the PNG previews are written."""
     return _png(rgb)[1]
+
+
+def exr_bytes(channels: dict[str, np.ndarray], metadata: dict[str, object],
+              half: bool = False) -> bytes:
+    """The bytes :func:`write_exr` would write (through a temporary file): what a Dask worker
+    sends for a frame, zip-compressed, instead of its float channels."""
+    import os
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="raytrace-frame-")
+    path = os.path.join(folder, "frame.exr")
+    try:
+        write_exr(path, channels, metadata, half=half)
+        with open(path, "rb") as handle:
+            return handle.read()
+    finally:
+        for name in os.listdir(folder):
+            os.unlink(os.path.join(folder, name))
+        os.rmdir(folder)
