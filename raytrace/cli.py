@@ -197,6 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--height", type=_positive_int, default=180, help="pixels (default 180)")
     g.add_argument("--samples", type=_positive_int, default=4,
                    help="samples per pixel (default 4)")
+    g.add_argument("--dask", type=_dask_spec, metavar="SCHEDULER",
+                   help="render the scenes as tasks on a Dask cluster (tcp://host:8786 or "
+                        "local:N)")
 
     c = sub.add_parser(
         "compare", help="compare two images (OpenImageIO ImageBufAlgo.compare)",
@@ -426,7 +429,7 @@ def _info_base_points(par) -> None:
 
 def _cmd_gallery(args: argparse.Namespace) -> int:
     from .gallery import make_gallery
-    make_gallery(args.scenes, args.out, args.width, args.height, args.samples)
+    make_gallery(args.scenes, args.out, args.width, args.height, args.samples, args.dask)
     return EXIT_OK
 
 

@@ -152,7 +152,8 @@ def frame_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, 
     from .tracer.pipeline import render_arrays
     arrays = _built(text, path, values, orbit, phase, width, height, samples, max_memory)
     result = render_arrays(arrays, threads=_threads(threads))
-    return {"channels": dict(result), "legend": result.legend}
+    return {"channels": dict(result), "legend": result.legend,
+            "seconds": result.render_seconds}
 
 
 def band_rows(height: int, rows_per_band: int) -> list[tuple[int, int]]:
@@ -253,6 +254,32 @@ def render_frames(spec: str, text: str, path: str, frames: list, orbit, width, h
         try:
             for future in as_completed(futures):
                 yield futures[future], future.result()
+        finally:
+            client.cancel(list(futures))
+
+
+def render_scenes(spec: str, scenes: dict[str, str], width: int, height: int, samples: int
+                  ) -> Iterator:
+    """Yield ``(name, RenderResult)`` for scene files ``{name: path}`` (their default
+    parameter values) as the cluster finishes each, one task per scene."""
+    from distributed import as_completed
+
+    from .scene.parse import read_scene_file
+    from .tracer.pipeline import RenderResult
+
+    texts = {name: read_scene_file(path) for name, path in scenes.items()}
+    with client_for(spec) as client:
+        threads = _threads_per_task(client)
+        futures = {client.submit(frame_task, texts[name], path, {}, None, Fraction(0), width,
+                                 height, samples, None, threads, pure=False): name
+                   for name, path in scenes.items()}
+        try:
+            for future in as_completed(futures):
+                out = future.result()
+                result = RenderResult(out["channels"])
+                result.legend = out["legend"]
+                result.render_seconds = out["seconds"]
+                yield futures[future], result
         finally:
             client.cancel(list(futures))
 

@@ -56,9 +56,11 @@ def _comment(path: str) -> str:
     return " ".join(comment).replace("|", "\\|")
 
 
-def make_gallery(scenes: list[str], out: str, width: int, height: int, samples: int) -> int:
+def make_gallery(scenes: list[str], out: str, width: int, height: int, samples: int,
+                 dask: str | None = None) -> int:
     """Render ``scenes`` to ``out``/NAME.png and write ``out``/README.md; returns the number
-    of rows on the page. Raises :class:`RaytraceError` before writing anything on bad input."""
+    of rows on the page. Raises :class:`RaytraceError` before writing anything on bad input.
+    ``dask``: render the scenes as tasks on that cluster (raytrace/distributed.py)."""
     from . import api
     from .io.exr import write_png
     from .io.paths import atomic_target, check_output_path
@@ -89,8 +91,13 @@ def make_gallery(scenes: list[str], out: str, width: int, height: int, samples: 
                           inputs=tuple(names.values()))
     check_output_path(page_path, (".md",), "page", inputs=tuple(names.values()))
     rows = dict(kept)
-    for name, scene in loaded.items():
-        image = api.render(scene, width, height, samples)
+    if dask is None:
+        renders = ((name, api.render(scene, width, height, samples))
+                   for name, scene in loaded.items())
+    else:
+        from .distributed import render_scenes
+        renders = render_scenes(dask, names, width, height, samples)
+    for name, image in renders:
         write_png(os.path.join(out, f"{name}.png"), image.rgb)
         rows[name] = f"| `{name}` | ![{name}]({name}.png) | {_comment(names[name])} |"
         print(f"{name}: {image.render_seconds:.2f} s", file=sys.stderr)

@@ -121,3 +121,18 @@ def test_render_on_a_local_cluster_from_the_command_line(tmp_path, capsys):
     remote, meta = read_exr(str(tmp_path / "d.exr"))
     assert same(remote, read_exr(str(tmp_path / "l.exr"))[0])
     assert meta["raytrace:parameters"] == '{"c": "-3"}'
+
+
+def test_gallery_on_the_cluster(cluster, tmp_path, capsys):
+    """`gallery --dask`: one task per scene, the same PNGs as a local gallery."""
+    scenes = [FIGURE_3A, MOTION]
+    common = ["gallery", *scenes, "--width", "48", "--height", "36", "--samples", "1"]
+    assert main(common + ["-o", str(tmp_path / "local")]) == 0
+    assert main(common + ["-o", str(tmp_path / "remote"), "--dask",
+                          cluster.scheduler_address]) == 0
+    for name in ("figure_3a", "motion_constant"):
+        assert (tmp_path / "local" / f"{name}.png").read_bytes() == \
+            (tmp_path / "remote" / f"{name}.png").read_bytes()
+    assert (tmp_path / "local" / "README.md").read_text() == \
+        (tmp_path / "remote" / "README.md").read_text().replace("remote", "local")
+    capsys.readouterr()
