@@ -23,6 +23,11 @@ from fractions import Fraction
 
 from .errors import RaytraceError
 
+#: seconds to wait for a scheduler to answer
+CONNECT_TIMEOUT = 5.0
+#: seconds to wait for a first worker of a scheduler that has none
+WAIT_FOR_WORKERS = 30.0
+
 #: worker-side cache of built scenes: key -> SceneArrays (the last few only)
 _BUILT: dict[str, object] = {}
 _BUILT_MAX = 4
@@ -65,11 +70,17 @@ def client_for(spec: str) -> Iterator:
             client = distributed.Client(cluster)
         else:
             try:
-                client = distributed.Client(spec, timeout="5s")
+                client = distributed.Client(spec, timeout=f"{CONNECT_TIMEOUT}s")
             except (OSError, TimeoutError, ValueError) as exc:
                 raise RaytraceError(f"--dask {spec}: cannot reach the scheduler ({exc}); start "
                                     "one with `dask scheduler` and workers with `dask worker "
                                     "ADDRESS`, or use --dask local:N") from None
+            try:  # (a scheduler without workers would leave the tasks waiting forever)
+                client.wait_for_workers(1, timeout=WAIT_FOR_WORKERS)
+            except (OSError, TimeoutError) as exc:
+                raise RaytraceError(f"--dask {spec}: the scheduler has no workers after "
+                                    f"{WAIT_FOR_WORKERS:g} s; start some with `dask worker "
+                                    f"{spec}`") from exc
         yield client
     finally:
         with _sigint_ignored():

@@ -104,7 +104,9 @@ def test_animate_frames_on_the_cluster(cluster, tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_bad_scheduler_is_one_line(capsys, tmp_path):
+def test_bad_scheduler_is_one_line(capsys, tmp_path, monkeypatch):
+    from raytrace import distributed as dist
+    monkeypatch.setattr(dist, "CONNECT_TIMEOUT", 1.0)
     code = main(["render", FIGURE_3A, "-o", str(tmp_path / "o.exr"), "--dask", "tcp://127.0.0.1:9"])
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "cannot reach" in err, err
@@ -136,3 +138,15 @@ def test_gallery_on_the_cluster(cluster, tmp_path, capsys):
     assert (tmp_path / "local" / "README.md").read_text() == \
         (tmp_path / "remote" / "README.md").read_text().replace("remote", "local")
     capsys.readouterr()
+
+
+def test_scheduler_without_workers_is_one_line(tmp_path, capsys, monkeypatch):
+    from raytrace import distributed as dist
+    monkeypatch.setattr(dist, "WAIT_FOR_WORKERS", 0.5)
+    with distributed.LocalCluster(n_workers=0, processes=True, host="127.0.0.1",
+                                  dashboard_address="127.0.0.1:0", silence_logs=40) as empty:
+        code = main(["render", FIGURE_3A, "-o", str(tmp_path / "o.exr"), "--width", "8",
+                     "--height", "6", "--dask", empty.scheduler_address])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "no workers" in err, err
+    assert not os.listdir(tmp_path)
