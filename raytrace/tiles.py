@@ -47,7 +47,7 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
     sid = np.zeros((rows, w), dtype=np.float32)
     roots = np.zeros((rows, w), dtype=np.float32)
     doubt = np.zeros((rows, w), dtype=np.float32)
-    geo = kernels.geometry_tuple(arrays)
+    geo = kernels.scene_record(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
             rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
     block = max(1, _MAX_RAYS_PER_BLOCK // (w * samples))
