@@ -1,4 +1,4 @@
-"""Shared test set-up: a fresh Numba cache, the --update-goldens switch, small helpers."""
+"""Shared test set-up: a fresh Numba cache, the golden-image plugin, small helpers."""
 
 from __future__ import annotations
 
@@ -16,14 +16,16 @@ SCENES = os.path.join(ROOT, "scenes")
 GOLDEN = os.path.join(ROOT, "golden_images")
 
 
-def pytest_addoption(parser: pytest.Parser) -> None:
-    parser.addoption("--update-goldens", action="store_true", default=False,
-                     help="re-render golden_images/*.exr from scenes/ instead of comparing")
+def _plugin_installed() -> bool:
+    """Whether pytest loads raytrace.pytest_plugin through its entry point (an installed
+    raytrace); a checkout on PYTHONPATH without one gets it from pytest_plugins below."""
+    from importlib.metadata import entry_points
+    return any(ep.value == "raytrace.pytest_plugin" for ep in entry_points(group="pytest11"))
 
 
-@pytest.fixture
-def update_goldens(request: pytest.FixtureRequest) -> bool:
-    return bool(request.config.getoption("--update-goldens"))
+#: Arguments that make an inner pytest run (pytester) load the plugin the same way.
+PLUGIN_ARGS: list[str] = [] if _plugin_installed() else ["-p", "raytrace.pytest_plugin"]
+pytest_plugins = ["pytester"] + ([] if _plugin_installed() else ["raytrace.pytest_plugin"])
 
 
 def scene_text(surfaces: str, camera: str = "", image: str = "", lights: str = "") -> str:

@@ -7,6 +7,7 @@ import OpenImageIO as oiio
 
 from ..errors import OutputError
 from .paths import atomic_target
+from .png import srgb8
 
 #: Channels kept in 32-bit float even with ``half`` (write_exr).
 FLOAT_CHANNELS = ("Z", "P.X", "P.Y", "P.Z", "id.surface", "diag.roots", "uv.U", "uv.V",
@@ -104,10 +105,7 @@ def write_png(path: str, rgb: np.ndarray) -> None:
 
 
 def _png(rgb: np.ndarray) -> tuple[oiio.ImageSpec, np.ndarray]:
-    linear = np.clip(np.nan_to_num(rgb, nan=0.0), 0.0, 1.0)
-    srgb = np.where(linear <= 0.0031308, 12.92 * linear,
-                    1.055 * np.power(linear, 1 / 2.4) - 0.055)
-    data = np.round(srgb * 255.0).astype(np.uint8)
+    data = srgb8(rgb)  # (the same bytes as the in-memory previews of notebooks and the viewer)
     h, w, _ = data.shape
     spec = oiio.ImageSpec(w, h, 3, oiio.TypeUInt8)
     spec.attribute("oiio:ColorSpace", "sRGB")
