@@ -79,7 +79,9 @@ def safe_name(name: str) -> str:
 def golden_metadata(scene_label: str, width: int, height: int, samples: int) -> dict:
     """Header of a golden: no timings, thread count or absolute path, so the same scene and
     version give the same bytes on any machine."""
+    # (OpenImageIO stamps the write time as DateTime unless given one; empty means none)
     return {"Software": f"raytrace {__version__}", "raytrace:version": __version__,
+            "DateTime": "",
             "raytrace:scene": scene_label,
             "raytrace:settings": json.dumps({"width": width, "height": height,
                                              "samples": samples}, sort_keys=True)}
@@ -91,13 +93,13 @@ def write_golden(render: dict[str, np.ndarray], path: str, metadata: dict) -> No
     write_exr(path, dict(render), metadata, what="golden image")
 
 
-def compare_with_golden(render: dict[str, np.ndarray], golden: str, results: str,
+def compare_with_golden(render: dict[str, np.ndarray], golden: str, folder: str,
                         name: str, thresholds: Thresholds = Thresholds(),
                         metadata: dict | None = None,
                         update_hint: str = "pytest --raytrace-update-goldens") -> GoldenResult:
     """Compare ``render`` with the EXR ``golden``.
 
-    The render is written to ``results``/``name``/actual.exr for the comparison; on failure
+    The render is written to ``folder``/actual.exr for the comparison; on failure
     that folder also gets expected.exr (a copy of the golden), diff.exr (|actual - golden|)
     and expected/actual/diff .png; on success the folder is removed. A missing golden is a
     failure whose message says how to create it (``update_hint``).
@@ -106,7 +108,6 @@ def compare_with_golden(render: dict[str, np.ndarray], golden: str, results: str
         return GoldenResult(name, golden, False, missing=True, message=(
             f"no golden image {golden}; create it with `{update_hint}` (and look at it "
             "before committing it)"))
-    folder = os.path.join(results, safe_name(name))
     _clear(folder)
     os.makedirs(folder, exist_ok=True)
     actual, diff = os.path.join(folder, "actual.exr"), os.path.join(folder, "diff.exr")

@@ -110,8 +110,11 @@ def raytrace_golden(request: pytest.FixtureRequest) -> Callable[..., GoldenResul
             used_samples = samples or scene.image.samples
         h, w = next(iter(render.values())).shape
         metadata = golden_metadata(scene_label, w, h, used_samples)
-        result = compare_with_golden(render, golden, results_dir(config), label, thresholds,
-                                     metadata, update_hint=_UPDATE_HINT)
+        # one results folder per test and golden (tests may share a golden)
+        key = f"{request.path.stem}.{request.node.name}" + (f".{name}" if name else "")
+        result = compare_with_golden(render, golden,
+                                     os.path.join(results_dir(config), safe_name(key)), label,
+                                     thresholds, metadata, update_hint=_UPDATE_HINT)
         if update and (not result.passed or result.note):
             write_golden(render, golden, metadata)
             config.stash[_WRITTEN].append(golden)

@@ -9,8 +9,6 @@ import tempfile
 # from an empty one unless the caller chose a cache folder (CI passes a fresh one).
 os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="raytrace-numba-"))
 
-import pytest  # noqa: E402
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENES = os.path.join(ROOT, "scenes")
 GOLDEN = os.path.join(ROOT, "golden_images")
