@@ -18,10 +18,19 @@ from .errors import RaytraceError, SceneError
 
 __version__ = "0.1.0"
 
-_API = ("Hits", "intersect", "load_scene", "prepare", "render")
+_API = ("Hits", "RenderImage", "Scene", "intersect", "load_scene", "prepare", "render", "show")
 
 if TYPE_CHECKING:
-    from .api import Hits, intersect, load_scene, prepare, render  # noqa: F401
+    from .api import (  # noqa: F401
+        Hits,
+        RenderImage,
+        Scene,
+        intersect,
+        load_scene,
+        prepare,
+        render,
+        show,
+    )
 
 
 def __getattr__(name: str):
@@ -31,5 +40,5 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'raytrace' has no attribute {name!r}")
 
 
-__all__ = ["Hits", "RaytraceError", "SceneError", "__version__", "intersect", "load_scene",
-           "prepare", "render"]
+__all__ = ["Hits", "RaytraceError", "RenderImage", "Scene", "SceneError", "__version__",
+           "intersect", "load_scene", "prepare", "render", "show"]

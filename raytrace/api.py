@@ -11,6 +11,7 @@ from . import __version__, config
 from .arrays import SceneArrays
 from .errors import RaytraceError
 from .layout import C_FAR
+from .notebook import RenderImage, show
 from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size
@@ -54,15 +55,17 @@ def prepare(scene: Scene | str | os.PathLike, width: int | None = None,
 def render(scene: Scene | str | os.PathLike, width: int | None = None,
            height: int | None = None, samples: int | None = None, *,
            threads: int | None = None, progress: bool = False,
-           max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES) -> RenderResult:
-    """Render ``scene``; returns ``{channel: (height, width) float32 array}``.
+           max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES) -> RenderImage:
+    """Render ``scene``; returns ``{channel: (height, width) float32 array}``, a
+    :class:`RenderImage` that also shows itself in Jupyter (raytrace/notebook.py).
 
     Channels: R G B A, Z (ray distance, inf on a miss), N.X N.Y N.Z (unit normal towards
     f > 0), P.X P.Y P.Z (hit point), id.surface (-1 on a miss), diag.roots (distinct real
     roots on the pixel-centre ray). ``width``/``height``/``samples`` override the scene's.
     """
     arrays = prepare(scene, width, height, samples, max_memory)
-    return render_arrays(arrays, threads=threads, progress=progress)
+    return RenderImage.wrap(render_arrays(arrays, threads=threads, progress=progress),
+                            arrays.samples)
 
 
 @dataclass(frozen=True)
@@ -175,5 +178,5 @@ def patch_tracer(arrays: SceneArrays):
     return tracer
 
 
-__all__ = ["Hits", "RenderResult", "__version__", "intersect", "load_scene", "prepare",
-           "render"]
+__all__ = ["Hits", "RenderImage", "RenderResult", "Scene", "__version__", "intersect",
+           "load_scene", "prepare", "render", "show"]

@@ -66,6 +66,9 @@ class GoldenResult:
     def __str__(self) -> str:
         return self.message
 
+    def __repr__(self) -> str:
+        return f"<GoldenResult {self.name}: {self.message}>"
+
     def _repr_html_(self) -> str:  # Jupyter: the verdict and the three images side by side
         return (f"<div><p><b>{'PASS' if self.passed else 'FAIL'}</b> {html.escape(self.name)}: "
                 f"{html.escape(self.message)}</p>{_figures(self.pictures, inline=True)}</div>")

@@ -138,3 +138,10 @@ class Scene:
     image: ImageSettings
     lights: tuple[Light, ...]
     surfaces: tuple[AlgebraicSurface | RegionSurface | ParametricSurface, ...]
+
+    @classmethod
+    def from_toml(cls, text: str, path: str = "<string>") -> Scene:
+        """A scene from TOML ``text``, with the checks and ``path:line: field:`` messages of
+        a scene file (raises SceneError)."""
+        from .parse import parse_scene_text  # (the parser builds these classes: import late)
+        return parse_scene_text(text, path)
