@@ -162,6 +162,20 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--channels", help="comma-separated channels to compare (default: those "
                                       "both images have)")
     c.add_argument("--diff", metavar="D.exr", help="write |A - B| here")
+
+    v = sub.add_parser("view", help="orbit a scene in the browser (a local web server)",
+                       description="Serve SCENE on http://127.0.0.1:PORT/ (this machine only) "
+                                   "and open it in the browser: drag to orbit, shift+drag to "
+                                   "pan, wheel to zoom, sliders for the camera; coarse while "
+                                   "dragging, full size when still. Editing the file reloads "
+                                   "the view; errors show on the page. Needs raytrace[view].")
+    v.add_argument("scene", help="TOML scene file")
+    v.add_argument("--port", type=int, default=8765,
+                   help="port on 127.0.0.1 (default 8765; 0: any free port)")
+    v.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    v.add_argument("--width", type=_positive_int, help="full picture width (default: scene's)")
+    v.add_argument("--height", type=_positive_int, help="full picture height (default: scene's)")
+    v.add_argument("--threads", type=_positive_int, help="worker threads (default: all cores)")
     return parser
 
 
@@ -345,6 +359,18 @@ def _cmd_gallery(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .errors import RaytraceError
+    try:
+        from .viewer.app import serve
+    except ImportError as exc:
+        raise RaytraceError(f"the viewer needs {exc.name}: pip install 'raytrace[view]'") from None
+    if not 0 <= args.port <= 65535:
+        raise RaytraceError(f"--port must be between 0 and 65535, not {args.port}")
+    serve(args.scene, args.port, not args.no_browser, args.width, args.height, args.threads)
+    return EXIT_OK
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     from .errors import RaytraceError
     from .io.compare import compare_images
@@ -403,7 +429,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         handler = {"render": _cmd_render, "info": _cmd_info, "compare": _cmd_compare,
-                   "gallery": _cmd_gallery}
+                   "gallery": _cmd_gallery, "view": _cmd_view}
         return handler[args.command](args)
     except RaytraceError as exc:
         print(f"raytrace: error: {exc}", file=sys.stderr)
