@@ -260,3 +260,21 @@ def test_the_page_is_one_file_of_our_own(viewer):
     with urllib.request.urlopen(url, timeout=30) as response:
         page = response.read().decode()
     assert "<script src" not in page and "http" not in page.split("<body")[1]  # no CDN
+
+
+def test_cli_view_errors_are_one_line(tmp_path, capsys):
+    from raytrace.cli import main
+    assert main(["view", str(tmp_path / "none.toml"), "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "none.toml: no such scene file" in err
+    scene = tmp_path / "s.toml"
+    scene.write_text(torus_scene())
+    busy = bind(0)  # a port already taken
+    try:
+        port = str(busy.getsockname()[1])
+        assert main(["view", str(scene), "--port", port, "--no-browser"]) == 2
+    finally:
+        busy.close()
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1].startswith(f"raytrace: error: cannot listen on 127.0.0.1:{port}: ")
+    assert "--port" in err[-1] and len(err) == 1

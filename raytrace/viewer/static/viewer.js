@@ -74,6 +74,7 @@
         const blob = await response.blob();
         const old = img.src;
         img.src = URL.createObjectURL(blob);
+        img.hidden = false;
         if (old) URL.revokeObjectURL(old);
         const ms = performance.now() - started;
         let text = `${info.quality} ${info.width}x${info.height}, render ${info.render_seconds.toFixed(3)} s` +
@@ -113,6 +114,7 @@
         if (state.error) {
           banner.dataset.scene = "1";
           showError(state.error);
+          if (!frames) status.textContent = "no picture yet: fix the scene file and it reloads";
         } else {
           delete banner.dataset.scene;
           showError("");
