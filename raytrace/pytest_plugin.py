@@ -18,10 +18,15 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import pytest
 
-from .golden import FAIL, FAIL_PERCENT, HARD_FAIL, GoldenResult, Thresholds, safe_name
+if TYPE_CHECKING:
+    from .golden import GoldenResult
+
+# (raytrace.golden, with numpy and OpenImageIO, is imported only when a test asks for the
+# fixture: every pytest run of a project that merely has raytrace installed loads this file)
 
 _RESULTS = pytest.StashKey[list]()
 _WRITTEN = pytest.StashKey[list]()
@@ -84,7 +89,16 @@ def raytrace_golden(request: pytest.FixtureRequest) -> Callable[..., GoldenResul
               golden_dir: str | None = None, threads: int | None = None,
               **overrides) -> GoldenResult:
         from . import api
-        from .golden import compare_with_golden, golden_metadata, write_golden
+        from .golden import (
+            FAIL,
+            FAIL_PERCENT,
+            HARD_FAIL,
+            Thresholds,
+            compare_with_golden,
+            golden_metadata,
+            safe_name,
+            write_golden,
+        )
         from .scene.model import Scene
 
         unknown = set(overrides) - {"fail", "failpercent", "hardfail", "channels", "ids"}

@@ -1,5 +1,9 @@
 """The golden-image pytest plugin, run as a user would: a small project in a temporary folder,
-pytest run on it (in this process, so the kernels are compiled once)."""
+pytest run on it (in this process, so the kernels are compiled once).
+
+pytester's in-process runs remove from sys.modules whatever they imported, and Numba imports
+modules lazily when it first loads a kernel: a re-import of those breaks later renders in
+this process. So the kernels are loaded here (_kernels_loaded) before any inner run."""
 
 from __future__ import annotations
 
@@ -8,7 +12,9 @@ import re
 
 import numpy as np
 import OpenImageIO as oiio
+import pytest
 
+import raytrace
 from conftest import PLUGIN_ARGS, scene_text
 from raytrace.golden import diff_picture
 from raytrace.io.exr import read_exr, write_exr
@@ -27,6 +33,11 @@ def test_lenient(raytrace_golden):
 def test_override(raytrace_golden):
     raytrace_golden("scene.toml", "test_part", width=32, height=24, fail=1.0, hardfail=2.0)
 '''
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _kernels_loaded() -> None:
+    raytrace.render(raytrace.Scene.from_toml(scene_text(SPHERE.format(c=0.8))), 8, 6)
 
 
 def _project(pytester, color: float = 0.8) -> None:

@@ -59,6 +59,8 @@ def create_app(session: Session, token: str | None = None) -> Starlette:
                                             body.get("quality", "full"))
         except RaytraceError as exc:
             return JSONResponse({"error": str(exc)}, 422)
+        except Exception as exc:  # a bug: say so on the page rather than a bare 500
+            return JSONResponse({"error": f"internal error while rendering: {exc!r}"}, 500)
         return Response(frame.png, media_type="image/png",
                         headers={"X-Raytrace-Info": json.dumps(frame.info),
                                  "Cache-Control": "no-store"})
