@@ -76,9 +76,10 @@ def _golden_dir(request: pytest.FixtureRequest) -> str:
 def raytrace_golden(request: pytest.FixtureRequest) -> Callable[..., GoldenResult]:
     """``check(scene, name=None, *, width=None, height=None, samples=None, fail=0.004,
     failpercent=2, hardfail=0.012, channels=("R","G","B","A"), ids=("id.surface",),
-    golden_dir=None, threads=None)``: render ``scene`` (a path, a Scene, or an existing
-    render's channels) and compare it with ``golden_dir``/``name``.exr; fails the test with
-    the figures and the results folder, or returns the :class:`GoldenResult`."""
+    golden_dir=None, threads=None)``: render ``scene`` (a path, relative to the rootdir; a
+    Scene; or an existing render's channels) and compare it with ``golden_dir``/``name``.exr;
+    fails the test with the figures and the results folder, or returns the
+    :class:`GoldenResult`."""
     marker = request.node.get_closest_marker("raytrace_golden")
     defaults = dict(marker.kwargs) if marker else {}
     update = request.config.getoption("--raytrace-update-goldens")
@@ -115,10 +116,11 @@ def raytrace_golden(request: pytest.FixtureRequest) -> Callable[..., GoldenResul
         folder = golden_dir or _golden_dir(request)
         golden = os.path.join(folder, safe_name(label) + ".exr")
         if isinstance(scene, dict):  # already rendered
-            render, scene_label, used_samples = scene, "(a render given to the fixture)", 0
+            render, scene_label = scene, "(a render given to the fixture)"
+            used_samples = getattr(scene, "samples", 0)
         else:
-            if not isinstance(scene, Scene):
-                scene = api.load_scene(scene)
+            if not isinstance(scene, Scene):  # a path: relative to the rootdir, as goldens are
+                scene = api.load_scene(os.path.join(str(config.rootpath), os.fspath(scene)))
             render = api.render(scene, width, height, samples, threads=threads)
             scene_label = _label(scene.path, str(config.rootpath))
             used_samples = samples or scene.image.samples
