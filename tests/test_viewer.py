@@ -208,6 +208,38 @@ def test_slider_rerenders(page):
     assert coverage(after) > coverage(before) + 0.15
 
 
+def centroid(pixels: np.ndarray) -> np.ndarray:
+    background = pixels[0, 0].astype(int)
+    ys, xs = np.nonzero(np.abs(pixels.astype(int) - background).max(axis=2) > 12)
+    return np.array([xs.mean(), ys.mean()])
+
+
+def test_wheel_zooms_and_shift_drag_pans_with_the_mouse(page):
+    before = picture(page)
+    start = frames(page)
+    box = page.locator("#stage").bounding_box()
+    distance = page.evaluate("window.raytraceValues().distance")
+    page.mouse.move(box["x"] + 30, box["y"] + 20)
+    page.mouse.wheel(0, 400)  # away from the user: farther, smaller
+    wait_full(page, start)
+    assert page.evaluate("window.raytraceValues().distance") > 1.5 * distance
+    smaller = picture(page)
+    assert coverage(smaller) < coverage(before) - 0.1
+    assert 0.05 < coverage(smaller) and smaller[0].max() - smaller[0].min() < 13  # not clipped
+    start = frames(page)
+    x, y = box["x"] + 20, box["y"] + 20
+    page.keyboard.down("Shift")
+    page.mouse.move(x, y)
+    page.mouse.down()
+    page.mouse.move(x + 6, y + 4, steps=3)  # right and down, 6 and 4 screen pixels
+    page.mouse.up()
+    page.keyboard.up("Shift")
+    wait_full(page, start)
+    shift = centroid(picture(page)) - centroid(smaller)
+    # the surface follows the mouse (the picture is shown at its own size: 1 px = 1 px)
+    assert shift[0] == pytest.approx(6, abs=1.5) and shift[1] == pytest.approx(4, abs=1.5)
+
+
 def test_broken_scene_shows_its_error_and_a_fix_reloads(page, viewer):
     _, path, _ = viewer
     good = path.read_text()

@@ -82,6 +82,8 @@ class Session:
                 "sliders": [s.to_json() for s in controls.sliders(scene)] if scene else [],
                 "values": controls.view_values(scene) if scene else {},
                 "frame": controls.Orbit.of(scene.camera).frame() if scene else None,
+                "projection": scene.camera.projection if scene else None,
+                "view_height": scene.camera.height if scene else None,
                 "size": list(self.size()) if scene else None, "coarse": COARSE,
                 "save_as": [f"{stem}-view.toml", f"{stem}-view.exr"],
                 "version": __version__}

@@ -7,6 +7,7 @@
   let values = {}, fileValues = {}, sliders = [], size = [320, 240], coarse = 4;
   let generation = -1, pending = null, inflight = false, fullTimer = null, frames = 0;
   let frame = null;  // the orbit frame e1, e2, e3 (for panning in the view plane)
+  let ortho = false, orthoHeight = 2;
   window.raytraceFrames = [];
   window.raytraceValues = () => ({ ...values });  // the view as the server gets it
 
@@ -81,6 +82,9 @@
                    `, frame ${(ms / 1000).toFixed(3)} s, re-solved ${info.resolved}`;
         if (info.undecided !== undefined) text += `, undecided ${info.undecided}`;
         if (info.band !== undefined) text += `, band ${info.band}`;
+        const now = performance.now();
+        const recent = window.raytraceFrames.filter((f) => now - f.shown_at < 1000).length + 1;
+        if (recent > 1) text += `, ${recent} frames/s`;
         status.textContent = text;
         frames += 1;
         info.shown_at = performance.now();
@@ -127,6 +131,8 @@
           size = state.size;
           coarse = state.coarse;
           frame = state.frame;
+          ortho = state.projection === "orthographic";
+          orthoHeight = state.view_height;
           img.width = size[0];
           img.height = size[1];
           buildSliders();
@@ -173,8 +179,10 @@
     const back = [0, 1, 2].map((k) => Math.cos(el) * (Math.cos(az) * e1[k] + Math.sin(az) * e2[k]) + Math.sin(el) * e3[k]);
     const right = [0, 1, 2].map((k) => Math.sin(az) * e1[k] - Math.cos(az) * e2[k]);
     const up = [0, 1, 2].map((k) => back[(k + 1) % 3] * right[(k + 2) % 3] - back[(k + 2) % 3] * right[(k + 1) % 3]);
-    const fov = (values.fov || 40) * rad;
-    const perPixel = 2 * values.distance * Math.tan(fov / 2) / img.height;
+    // world units per screen pixel at the target: the view height over the picture height
+    const height = ortho ? orthoHeight * values.distance / fileValues.distance
+                         : 2 * values.distance * Math.tan(values.fov * rad / 2);
+    const perPixel = height / img.height;
     const names = ["target_x", "target_y", "target_z"];
     names.forEach((name, k) => { values[name] += perPixel * (dx * right[k] - dy * up[k]); });
   }
