@@ -71,8 +71,7 @@ class RenderImage(RenderResult):
     def wrap(cls, result: RenderResult, samples: int = 1) -> RenderImage:
         """The same channels and attributes as ``result``, as a RenderImage."""
         image = cls(result)
-        for key in ("compile_seconds", "legend", "render_seconds", "threads"):
-            setattr(image, key, getattr(result, key))
+        image.__dict__.update(result.__dict__)  # timings, legend, threads, and any added later
         image.samples = samples
         return image
 
