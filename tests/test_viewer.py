@@ -310,3 +310,28 @@ def test_cli_view_errors_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.splitlines()
     assert err[-1].startswith(f"raytrace: error: cannot listen on 127.0.0.1:{port}: ")
     assert "--port" in err[-1] and len(err) == 1
+
+
+def test_raytrace_view_serves_and_stops_on_ctrl_c(tmp_path):
+    import re
+    import signal
+    import subprocess
+    import sys
+    scene = tmp_path / "s.toml"
+    scene.write_text(torus_scene())
+    proc = subprocess.Popen([sys.executable, "-m", "raytrace.cli", "view", str(scene),
+                             "--port", "0", "--no-browser"], stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stderr.readline()
+        url = re.search(r"http://127\.0\.0\.1:\d+/", line)
+        assert url, line
+        with urllib.request.urlopen(url.group(0), timeout=30) as response:
+            assert response.status == 200 and b"raytrace-token" in response.read()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0
+        assert proc.stderr.read().strip() == "raytrace view: stopped"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

@@ -132,4 +132,8 @@ def serve(path: str, port: int = 8765, open_browser: bool = True, width: int | N
     print(f"raytrace view: {url} (Ctrl-C to stop)", file=sys.stderr)
     if open_browser:
         threading.Timer(0.5, webbrowser.open, (url,)).start()
-    make_server(session, sock).run(sockets=[sock])
+    try:
+        make_server(session, sock).run(sockets=[sock])
+    except KeyboardInterrupt:  # (uvicorn re-raises the Ctrl-C it shut down on)
+        pass
+    print("raytrace view: stopped", file=sys.stderr)
