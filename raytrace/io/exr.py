@@ -124,11 +124,6 @@ def read_header(path: str) -> dict[str, object]:
         image.close()
 
 
-def srgb8(rgb: np.ndarray) -> np.ndarray:
-    """Linear ``rgb`` ((h, w, 3)) as 8-bit sRGB, exactly as the PNG previews are written."""
-    return _png(rgb)[1]
-
-
 def exr_bytes(channels: dict[str, np.ndarray], metadata: dict[str, object],
               half: bool = False) -> bytes:
     """The bytes :func:`write_exr` would write (through a temporary file): what a Dask worker

@@ -39,7 +39,7 @@ def write_video(video: str, frames: Iterable[np.ndarray], fps: float = 24.0) -> 
     """Encode linear-RGB ``frames`` ((h, w, 3) float) to ``video``, written atomically."""
     import imageio.v2 as imageio
 
-    from .exr import srgb8
+    from .png import srgb8
 
     check_video(video)
     gif = video.lower().endswith(".gif")
