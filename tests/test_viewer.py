@@ -116,7 +116,12 @@ def test_server_refuses_other_hosts_and_calls_without_the_token(viewer):
 @pytest.fixture(scope="module")
 def page(viewer, tmp_path_factory):
     from playwright.sync_api import sync_playwright
-    assert os.path.exists(CHROMIUM), "install Debian's chromium (see .ci/run)"
+    if not os.path.exists(CHROMIUM):
+        message = ("no Chromium at /usr/bin/chromium: the browser tests need Debian's chromium "
+                   "(apt-get install chromium; .ci/run installs it)")
+        # CI requires them (.ci/run sets this); elsewhere they are reported as skipped
+        assert os.environ.get("RAYTRACE_BROWSER_TESTS") != "required", message
+        pytest.skip(message)
     with sync_playwright() as p:
         context = p.chromium.launch_persistent_context(
             str(tmp_path_factory.mktemp("chromium-profile")), executable_path=CHROMIUM,
