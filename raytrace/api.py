@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -13,7 +13,7 @@ from . import config
 from .arrays import SceneArrays
 from .errors import RaytraceError
 from .layout import C_FAR
-from .notebook import RenderImage, show
+from .notebook import RenderImage
 from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size
@@ -183,6 +183,14 @@ def patch_tracer(arrays: SceneArrays):
         tracer = PatchTracer(arrays.patches)
         arrays._patch_tracer = tracer
     return tracer
+
+
+def show(scene, width: int | None = None, height: int | None = None,
+         samples: int | None = None, channel: str | None = None,
+         cmap: str | Callable[[np.ndarray], np.ndarray] | None = None, *,
+         threads: int | None = None) -> None:
+    """Render ``scene`` (a path or a Scene) and display it (or ``channel``) in Jupyter."""
+    render(scene, width, height, samples, threads=threads).show(channel, cmap)
 
 
 __all__ = ["Hits", "RenderImage", "RenderResult", "Scene", "__version__", "intersect",

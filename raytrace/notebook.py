@@ -239,12 +239,3 @@ def _hsv(h: np.ndarray, s: float, v: float) -> np.ndarray:
         sel = i == n
         out[sel] = np.stack([np.broadcast_to(c, h.shape)[sel] for c in (r, g, b)], -1)
     return out
-
-
-def show(scene, width: int | None = None, height: int | None = None,
-         samples: int | None = None, channel: str | None = None,
-         cmap: str | Callable[[np.ndarray], np.ndarray] | None = None, *,
-         threads: int | None = None) -> None:
-    """Render ``scene`` (a path or a Scene) and display it (or ``channel``) in Jupyter."""
-    from . import api
-    api.render(scene, width, height, samples, threads=threads).show(channel, cmap)

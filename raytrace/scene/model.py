@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from ..algebra import Polynomial
@@ -144,5 +145,16 @@ class Scene:
     def from_toml(cls, text: str, path: str = "<string>") -> Scene:
         """A scene from TOML ``text``, with the checks and ``path:line: field:`` messages of
         a scene file (raises SceneError)."""
-        from .parse import parse_scene_text  # (the parser builds these classes: import late)
-        return parse_scene_text(text, path)
+        return _toml_reader(text, path)
+
+
+#: The scene reader, scene/parse.py's parse_scene_text: it registers itself here when it
+#: loads (the package's __init__ loads it), because these classes cannot import the parser
+#: that builds them (an import cycle).
+_toml_reader: Callable[[str, str], Scene] | None = None
+
+
+def register_toml_reader(reader: Callable[[str, str], Scene]) -> None:
+    """Called once by scene/parse.py: the reader behind :meth:`Scene.from_toml`."""
+    global _toml_reader
+    _toml_reader = reader

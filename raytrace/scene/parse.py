@@ -15,7 +15,7 @@ from typing import Any
 
 from .. import config
 from ..errors import SceneError
-from .model import Camera, ImageSettings, Light, Scene
+from .model import Camera, ImageSettings, Light, Scene, register_toml_reader
 from .parameters import bind as bind_parameters
 from .reader import Context, Table, type_name
 from .surface_types import SURFACE_TYPES, Surface
@@ -216,3 +216,6 @@ def read_scene_file(path: str) -> str:
         line = raw[:exc.start].count(b"\n") + 1
         raise SceneError("scene file is not UTF-8 text", path, line) from None
     return text
+
+
+register_toml_reader(parse_scene_text)
