@@ -12,10 +12,12 @@ import re
 import threading
 import time
 from dataclasses import dataclass
+from fractions import Fraction
 
 from .. import __version__
 from ..errors import RaytraceError
 from ..scene.model import Camera, Scene
+from ..scene.parameters import Parameter
 from . import controls
 
 #: The coarse picture (while the mouse drags) has 1/COARSE of the full width and height.
@@ -54,20 +56,17 @@ class Session:
 
     def reload_if_changed(self) -> bool:
         """Re-read the file if it changed since the last look; returns whether it did."""
-        from .. import api
+        from ..scene.parse import parse_scene_text, read_scene_file
         stamp = self._file_stamp()
         if stamp == self._stamp and self._stamp is not None:
             return False
         with self._lock:
             self._stamp = stamp
             try:
-                scene = api.load_scene(self.path)
-                with open(self.path, encoding="utf-8") as handle:
-                    text = handle.read()
+                text = read_scene_file(self.path)  # (one read: parameters re-read this text)
+                scene = parse_scene_text(text, self.path)
             except RaytraceError as exc:
                 self.error = str(exc)
-            except OSError as exc:  # (vanished between the two reads)
-                self.error = f"{self.path}: cannot read the scene file: {exc.strerror}"
             else:
                 self.scene, self.text, self.error = scene, text, None
             self.generation += 1
@@ -79,7 +78,8 @@ class Session:
         scene = self.scene
         stem = os.path.splitext(os.path.basename(self.path))[0]
         return {"path": self.path, "generation": self.generation, "error": self.error,
-                "sliders": [s.to_json() for s in controls.sliders(scene)] if scene else [],
+                "sliders": [s.to_json() for s in controls.sliders(scene, self.text)]
+                if scene else [],
                 "values": controls.view_values(scene) if scene else {},
                 "frame": controls.Orbit.of(scene.camera).frame() if scene else None,
                 "projection": scene.camera.projection if scene else None,
@@ -95,7 +95,7 @@ class Session:
     def _scene(self, values: dict) -> Scene:
         if self.scene is None:
             raise RaytraceError(self.error or "no scene loaded")
-        return controls.apply(self.scene, values)
+        return controls.apply(self.scene, values, self.text)
 
     def render(self, values: dict, quality: str = "full") -> Frame:
         """The scene seen as ``values`` say, at ``quality`` "coarse" or "full"."""
@@ -116,12 +116,15 @@ class Session:
                 "render_seconds": round(image.render_seconds, 4),
                 "compile_seconds": round(image.compile_seconds, 3),
                 "seconds": round(time.perf_counter() - start, 4),
-                "generation": self.generation, **image.diagnostics()}
+                "generation": self.generation, **image.diagnostics(),
+                "parameters": {controls.PARAMETER + name: controls.format_exact(value)
+                               for name, value in scene.parameters}}
         return Frame(png, info)
 
     def save(self, values: dict, scene_out: str | None, exr_out: str | None) -> list[str]:
-        """Write the current view as a scene file (the file's text with a new [camera]) and/or
-        an EXR at full size; relative names are relative to the scene's folder."""
+        """Write the current view as a scene file (the file's text with a new [camera] and
+        [parameters] of the view's values) and/or an EXR at full size; relative names are
+        relative to the scene's folder."""
         from .. import api
         from ..io.exr import write_exr
         from ..io.paths import atomic_target, check_output_path
@@ -140,11 +143,18 @@ class Session:
                 raise RaytraceError("give a scene file name or an EXR name to save")
             if "scene" in targets:
                 text = replace_camera(self.text, scene.camera)
+                if scene.parameters:
+                    text = replace_parameters(text, controls.declared_parameters(
+                        self.text, self.path), dict(scene.parameters))
                 check = parse_scene_text(text, targets["scene"])  # the same checks as a file
                 if check.camera != scene.camera:
                     raise RaytraceError("the saved scene would not read back with this camera "
                                         "(is the camera given outside a [camera] table?)",
                                         self.path)
+                if check.parameters != scene.parameters:
+                    raise RaytraceError("the saved scene would not read back with these "
+                                        "parameter values (are they given outside a "
+                                        "[parameters] table?)", self.path)
             if "exr" in targets:
                 w, h = self.size()
                 image = api.render(scene, w, h, threads=self.threads)
@@ -166,6 +176,7 @@ class Session:
 
 _HEADER = re.compile(r"^\s*\[")
 _CAMERA = re.compile(r"^\s*\[\s*camera\s*\]\s*(#.*)?$")
+_PARAMETERS = re.compile(r"^\s*\[\s*parameters\s*(\.[^\]]*)?\]\s*(#.*)?$")
 
 
 def camera_toml(camera: Camera) -> str:
@@ -185,14 +196,59 @@ def camera_toml(camera: Camera) -> str:
 def replace_camera(text: str, camera: Camera) -> str:
     """``text`` with its [camera] table replaced by ``camera``'s (or one added first); the
     rest of the file, comments included, is kept as written."""
+    return _replace_tables(text, _CAMERA, camera_toml(camera))
+
+
+def toml_exact(value: Fraction) -> str:
+    """An exact rational as a TOML value the parameter reader reads back exactly: an integer,
+    a decimal (when its shortest double literal is the value itself) or a string "p/q"."""
+    if value.denominator == 1 and abs(value.numerator) < 2**63:
+        return str(value.numerator)
+    if value.denominator != 1 and Fraction(repr(float(value))) == value:
+        return repr(float(value))
+    return f'"{value.numerator}/{value.denominator}"'
+
+
+def parameters_toml(declared: dict[str, Parameter], values: dict[str, Fraction]) -> str:
+    """A [parameters] table giving each parameter its value in ``values``: the default of a
+    ranged one (its from and to kept), the value of the others."""
+    lines = ["[parameters]"]
+    for name, p in declared.items():
+        value = toml_exact(values.get(name, p.default))
+        if p.start is None:
+            lines.append(f"{name} = {value}")
+        else:
+            lines.append(f"{name} = {{ from = {toml_exact(p.start)}, to = "
+                         f"{toml_exact(p.end)}, default = {value} }}")
+    return "\n".join(lines) + "\n"
+
+
+def replace_parameters(text: str, declared: dict[str, Parameter],
+                       values: dict[str, Fraction]) -> str:
+    """``text`` with its [parameters] table (and any [parameters.NAME] tables) replaced by
+    :func:`parameters_toml`; the rest of the file is kept as written."""
+    return _replace_tables(text, _PARAMETERS, parameters_toml(declared, values))
+
+
+def _replace_tables(text: str, header: re.Pattern, new: str) -> str:
+    """``text`` with the tables whose header matches ``header`` removed and ``new`` written
+    where the first one was (or first in the file)."""
     lines = text.splitlines(keepends=True)
-    start = next((i for i, line in enumerate(lines) if _CAMERA.match(line)), None)
-    new = camera_toml(camera)
-    if start is None:
+    starts = [i for i, line in enumerate(lines) if header.match(line)]
+    if not starts:
         return new + "\n" + text
-    end = next((i for i in range(start + 1, len(lines)) if _HEADER.match(lines[i])),
-               len(lines))
-    while end > start + 1 and (not lines[end - 1].strip()
-                               or lines[end - 1].lstrip().startswith("#")):
-        end -= 1  # (blank lines and the next table's comment stay with the next table)
-    return "".join(lines[:start]) + new + "".join(lines[end:])
+    out, i = [], 0
+    for start in starts:
+        if start < i:
+            continue
+        end = next((j for j in range(start + 1, len(lines)) if _HEADER.match(lines[j])),
+                   len(lines))
+        while end > start + 1 and (not lines[end - 1].strip()
+                                   or lines[end - 1].lstrip().startswith("#")):
+            end -= 1  # (blank lines and the next table's comment stay with the next table)
+        out.extend(lines[i:start])
+        if start == starts[0]:
+            out.append(new)
+        i = end
+    out.extend(lines[i:])
+    return "".join(out)
