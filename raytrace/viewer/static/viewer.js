@@ -23,17 +23,29 @@
     banner.hidden = !text;
   }
 
+  // element ids: "slider-NAME", "value-NAME" (a parameter's "parameters.c": "parameters-c")
+  const ident = (name) => name.replace(/\./g, "-");
+  let exact = {};  // parameter name -> { sent: the value sent, text: the server's rational }
+
   function buildSliders() {
     const form = $("sliders");
     form.replaceChildren();
+    let group = null;
     for (const s of sliders) {
+      if (s.group !== group) {
+        group = s.group;
+        const heading = document.createElement("h3");
+        heading.textContent = group === "parameters" ? "scene parameters" : group;
+        heading.className = "group";
+        form.append(heading);
+      }
       const label = document.createElement("label");
       const input = document.createElement("input");
       Object.assign(input, { type: "range", min: s.min, max: s.max, step: s.step,
-                             name: s.name, id: "slider-" + s.name });
+                             name: s.name, id: "slider-" + ident(s.name) });
       input.value = values[s.name];
       const out = document.createElement("output");
-      out.id = "value-" + s.name;
+      out.id = "value-" + ident(s.name);
       label.append(s.label + " ", out, input);
       input.addEventListener("input", () => { values[s.name] = Number(input.value); changed(); });
       form.append(label);
@@ -43,10 +55,14 @@
 
   function syncSliders() {
     for (const s of sliders) {
-      const input = $("slider-" + s.name);
+      const input = $("slider-" + ident(s.name));
       if (input) input.value = values[s.name];
-      const out = $("value-" + s.name);
-      if (out) out.textContent = Number(values[s.name]).toPrecision(4);
+      const out = $("value-" + ident(s.name));
+      if (!out) continue;
+      const known = exact[s.name];
+      // a parameter shows the exact rational the server bound, once its frame is back
+      out.textContent = known && known.sent === values[s.name] ? known.text
+                                                               : Number(values[s.name]).toPrecision(4);
     }
   }
 
@@ -68,8 +84,9 @@
     pending = null;
     inflight = true;
     const started = performance.now();
+    const sent = { ...values };
     try {
-      const response = await api("/api/render", { values, quality });
+      const response = await api("/api/render", { values: sent, quality });
       if (response.ok) {
         const info = JSON.parse(response.headers.get("X-Raytrace-Info"));
         const blob = await response.blob();
@@ -92,6 +109,10 @@
         window.raytraceFrames.push(info);  // (what the browser tests and the frame rate read)
         document.body.dataset.frames = frames;
         document.body.dataset.quality = info.quality;
+        for (const [name, text] of Object.entries(info.parameters || {})) {
+          exact[name] = { sent: sent[name], text };
+        }
+        syncSliders();
         if (!banner.dataset.scene) showError("");
       } else {
         const body = await response.json();
@@ -122,10 +143,13 @@
         } else {
           delete banner.dataset.scene;
           showError("");
-          // keep the user's view, except where the file's own value changed
+          // keep the user's view, except where the file's own value changed (and drop the
+          // names the file no longer has, such as a removed parameter)
           for (const [key, value] of Object.entries(state.values)) {
             if (!(key in values) || fileValues[key] !== value) values[key] = value;
           }
+          for (const key of Object.keys(values)) if (!(key in state.values)) delete values[key];
+          exact = {};
           fileValues = state.values;
           sliders = state.sliders;
           size = state.size;
