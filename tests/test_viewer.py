@@ -10,14 +10,16 @@ import threading
 import time
 import urllib.error
 import urllib.request
+from fractions import Fraction
 
 import numpy as np
 import OpenImageIO as oiio
 import pytest
 
 import raytrace
-from conftest import scene_text
+from conftest import ROOT, scene_text
 from raytrace.io.exr import read_exr
+from raytrace.io.png import srgb8
 from raytrace.scene.parse import parse_scene_text
 from raytrace.viewer import controls
 from raytrace.viewer.app import bind, make_server
@@ -73,12 +75,80 @@ def test_saved_camera_replaces_the_table_and_keeps_the_rest():
     assert parse_scene_text(replace_camera(no_table, camera), "y.toml").camera == camera
 
 
+MOTION = os.path.join(ROOT, "scenes", "motion_constant.toml")
+
+
+def small_motion() -> str:
+    """scenes/motion_constant.toml (c from -3 to 3) at 64x48, one sample."""
+    text = open(MOTION).read()
+    small = text.replace("width = 320\nheight = 240\nsamples = 4",
+                         "width = 64\nheight = 48\nsamples = 1")
+    assert small != text
+    return small
+
+
+def same_render(a, b) -> bool:
+    return all(np.array_equal(a[c], b[c]) for c in ("R", "G", "B", "A", "Z", "id.surface"))
+
+
+def test_parameter_slider_has_the_declared_range_and_binds_exactly():
+    text = open(MOTION).read()
+    scene = raytrace.load_scene(MOTION)
+    c = controls.sliders(scene, text)[-1]
+    assert (c.name, c.group, c.label) == ("parameters.c", "parameters", "c")
+    assert (c.minimum, c.maximum, c.value, c.step) == (-3.0, 3.0, 0.0, 6 / controls.STEPS)
+    assert controls.view_values(scene)["parameters.c"] == 0.0
+    # a slider's float is the exact grid point nearest it; strings and Fractions are exact
+    grid = controls.parameter_ranges(scene, text)["c"]
+    assert grid.exact(-1.4999999) == Fraction(-3, 2) and grid.exact(0.123) == Fraction(3, 25)
+    assert grid.exact("1/3") == Fraction(1, 3) and grid.exact(Fraction(2, 7)) == Fraction(2, 7)
+    moved = controls.apply(scene, {**controls.view_values(scene), "parameters.c": -1.5}, text)
+    assert moved.parameters == (("c", Fraction(-3, 2)),) and moved.camera == scene.camera
+    expected = raytrace.load_scene(MOTION, {"c": Fraction(-3, 2)})
+    assert moved.surfaces == expected.surfaces
+    assert same_render(raytrace.render(moved, 40, 30, 1), raytrace.render(expected, 40, 30, 1))
+    assert not same_render(raytrace.render(moved, 40, 30, 1), raytrace.render(scene, 40, 30, 1))
+    with pytest.raises(raytrace.RaytraceError, match="unknown view value.*parameters.d"):
+        controls.apply(scene, {"parameters.d": 1.0}, text)
+    with pytest.raises(raytrace.RaytraceError, match="must be a finite number"):
+        controls.apply(scene, {"parameters.c": float("nan")}, text)
+    # a parameter declared without a range: 0 to twice its value
+    plain = raytrace.Scene.from_toml(text.replace("c = { from = -3, to = 3, default = 0 }",
+                                                  "c = 0.5"))
+    c = controls.sliders(plain)[-1]
+    assert (c.minimum, c.maximum, c.value) == (0.0, 1.0, 0.5) and "no range" in c.label
+
+
+def test_saved_parameters_replace_the_table_and_read_back():
+    from raytrace.viewer.session import replace_parameters
+    text = small_motion()
+    decl = controls.declared_parameters(text)
+    out = replace_parameters(text, decl, {"c": Fraction(1, 3)})
+    assert 'c = { from = -3, to = 3, default = "1/3" }' in out
+    assert parse_scene_text(out).parameters == (("c", Fraction(1, 3)),)
+    assert out.split("[animation]")[1] == text.split("[animation]")[1]
+    sub = text.replace("c = { from = -3, to = 3, default = 0 }",
+                       "[parameters.c]\nfrom = -3\nto = 3").replace("[parameters]\n", "")
+    out = replace_parameters(sub, controls.declared_parameters(sub), {"c": Fraction(-3, 2)})
+    assert parse_scene_text(out).parameters == (("c", Fraction(-3, 2)),)
+    assert "default = -1.5" in out and "[parameters.c]" not in out
+
+
 @pytest.fixture(scope="module")
 def viewer(tmp_path_factory):
     """A viewer server for a small torus, on a free port; yields (url, scene path, session)."""
-    folder = tmp_path_factory.mktemp("viewer")
+    yield from serve_scene(tmp_path_factory.mktemp("viewer"), torus_scene())
+
+
+@pytest.fixture(scope="module")
+def motion_viewer(tmp_path_factory):
+    """A viewer server for motion_constant (a parameter c) at 64x48."""
+    yield from serve_scene(tmp_path_factory.mktemp("motion"), small_motion())
+
+
+def serve_scene(folder, text: str):
     path = folder / "scene.toml"
-    path.write_text(torus_scene())
+    path.write_text(text)
     session = Session(str(path))
     sock = bind(0)
     server = make_server(session, sock)
@@ -114,7 +184,8 @@ def test_server_refuses_other_hosts_and_calls_without_the_token(viewer):
 # -- in the browser -----------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def page(viewer, tmp_path_factory):
+def browser(tmp_path_factory):
+    """One headless Chromium for the module (a context; tabs are opened in it)."""
     from playwright.sync_api import sync_playwright
     if not os.path.exists(CHROMIUM):
         message = ("no Chromium at /usr/bin/chromium: the browser tests need Debian's chromium "
@@ -126,10 +197,24 @@ def page(viewer, tmp_path_factory):
         context = p.chromium.launch_persistent_context(
             str(tmp_path_factory.mktemp("chromium-profile")), executable_path=CHROMIUM,
             headless=True, args=ARGS, viewport={"width": 900, "height": 600})
-        tab = context.new_page()
-        tab.goto(viewer[0])
-        yield tab
+        yield context
         context.close()
+
+
+@pytest.fixture(scope="module")
+def page(browser, viewer):
+    tab = browser.new_page()
+    tab.goto(viewer[0])
+    yield tab
+    tab.close()
+
+
+@pytest.fixture(scope="module")
+def motion_page(browser, motion_viewer):
+    tab = browser.new_page()
+    tab.goto(motion_viewer[0])
+    yield tab
+    tab.close()
 
 
 def frames(page) -> int:
@@ -290,6 +375,40 @@ def test_save_writes_the_view_as_scene_and_exr(page, viewer):
     page.wait_for_function("document.getElementById('saved').textContent.includes('input')",
                            timeout=20_000)
     assert "[camera]" in path.read_text()
+
+
+def test_parameter_slider_rerenders_the_exact_scene_and_saves_it(motion_page, motion_viewer):
+    page = motion_page
+    _, path, session = motion_viewer
+    wait_full(page, 0)
+    before = picture(page)
+    assert page.inner_text("#value-parameters-c") == "0"
+    assert page.get_attribute("#slider-parameters-c", "min") == "-3"
+    start = frames(page)
+    page.locator("#slider-parameters-c").fill("2.4")  # Figure 3b: a closed piece and a sheet
+    info = wait_full(page, start)
+    assert info["parameters"] == {"parameters.c": "12/5"}
+    page.wait_for_function("document.getElementById('value-parameters-c').textContent"
+                           " === '12/5'", timeout=10_000)  # the exact value on the page
+    after = picture(page)
+    assert np.mean(np.abs(after.astype(int) - before.astype(int))) > 3
+    exact = raytrace.render(raytrace.load_scene(path, {"c": Fraction(12, 5)}), 64, 48)
+    assert np.array_equal(after, srgb8(exact.rgb))  # the picture is the exact tracer's
+    page.fill("#save-scene", "c.toml")
+    page.fill("#save-exr", "")
+    page.click("#save")
+    page.wait_for_function("document.getElementById('saved').textContent.startsWith('wrote')",
+                           timeout=30_000)
+    saved = raytrace.load_scene(path.parent / "c.toml")
+    assert saved.parameters == (("c", Fraction(12, 5)),)
+    assert "c = { from = -3, to = 3, default = 2.4 }" in (path.parent / "c.toml").read_text()
+    assert same_render(raytrace.render(saved), exact)  # the saved scene: the same picture
+    # editing the file reloads the slider (here its range) and keeps the value
+    start = frames(page)
+    path.write_text(path.read_text().replace("to = 3,", "to = 5,"))
+    page.wait_for_function("document.getElementById('slider-parameters-c').max === '5'",
+                           timeout=20_000)
+    assert wait_full(page, start)["parameters"] == {"parameters.c": "12/5"}
 
 
 def test_the_page_is_one_file_of_our_own(viewer):
