@@ -217,7 +217,7 @@ def view_values(scene: Scene) -> dict[str, float]:
     return values
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=4)
 def _bound(text: str, path: str, values: tuple[tuple[str, Fraction], ...]) -> Scene:
     from ..scene.parse import parse_scene_text  # (the parser builds scenes: import late)
     return parse_scene_text(text, path, dict(values))
