@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,11 @@ from .tracer.pipeline import RenderResult, render_arrays
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
-    """Read and validate a TOML scene file (raises SceneError naming file, line and field)."""
+    """Read and validate a TOML scene file, or a CAD file (.step .stp .iges .igs .3dm: its
+    faces framed by a default camera and lights); raises SceneError naming file and field."""
+    from .scene.parse_cad import cad_kind, load_cad_scene
+    if cad_kind(os.fspath(path)):
+        return load_cad_scene(os.fspath(path), progress=sys.stderr.isatty())
     return _load_scene(os.fspath(path))
 
 

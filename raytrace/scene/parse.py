@@ -383,6 +383,9 @@ def _surface(ctx: _Context, data: Any, index: int):
         raise ctx.error(path, f"must be a table, not {_type_name(data)}")
     from . import parse_patches  # (imports this module: a cycle at load time otherwise)
 
+    if data.get("type") in ("step", "iges", "3dm"):  # a CAD file: a tuple, one per face
+        from .parse_cad import parse_cad_surface
+        return parse_cad_surface(ctx, data, path)
     kind = _Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
         "type", choices=("algebraic", "region", "interpolated", "implicitized", "pencils",
                          "bundles")
@@ -644,6 +647,7 @@ def parse_scene_text(text: str, path: str = "<string>") -> Scene:
     lights = tuple(_light(ctx, d, i) for i, d in enumerate(_array_of_tables(ctx, top, "light")))
     surfaces = tuple(_surface(ctx, d, i)
                      for i, d in enumerate(_array_of_tables(ctx, top, "surface")))
+    surfaces = tuple(f for s in surfaces for f in (s if isinstance(s, tuple) else (s,)))
     if not surfaces:
         raise SceneError("the scene has no [[surface]]; add one, e.g. [[surface]] "
                          "equation = \"x^2 + y^2 + z^2 - 1\"", path)

@@ -1,0 +1,253 @@
+"""One B-rep face (OCP TopoDS_Face) -> rational Bezier pieces and trim loops, the record a
+``nurbs`` surface with a ``trim`` becomes in the scene parser.
+
+The face is first converted by OpenCASCADE's BRepBuilderAPI_NurbsConvert: planes, cylinders,
+cones, spheres, tori, surfaces of revolution and extrusion become exact rational B-spline
+surfaces, and the face's pcurves are re-expressed in the new parameters. The B-spline surface is
+split into Bezier pieces by knot insertion (patches/nurbs.py), each pcurve into 2-D rational
+Bezier segments; both are mapped to the unit domain the tracer's trims live in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..patches import nurbs as nb
+from ..patches.pack import Piece
+from . import CadError
+
+#: End gaps between consecutive pcurves of a wire up to this (in units of the face's parameter
+#: span) are closed by moving both ends to their midpoint; larger ones are an open loop.
+LOOP_GAP = 1e-6
+
+
+@dataclass
+class FaceRecord:
+    """A face converted: what a trimmed ``nurbs`` surface holds, plus what ``info`` prints."""
+
+    pieces: list[Piece]
+    loops: list[list[np.ndarray]]  # each (degree + 1, 3) homogeneous (w u, w v, w) segments
+    reversed: bool  # TopAbs_REVERSED: the outward side is -(S_u x S_v)
+    surface_type: str  # the face's own geometry before conversion: "plane", "cylinder", ...
+    tolerance: float  # the largest OpenCASCADE edge tolerance of the face (3-D units)
+    domain: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 1.0)  # OCC (u, v) of [0, 1]^2
+    edges: list = field(default_factory=list)  # the face's oriented edges (TopoDS_Edge)
+
+
+def _array1(arr) -> np.ndarray:
+    return np.array([arr.Value(i) for i in range(arr.Lower(), arr.Upper() + 1)])
+
+
+def surface_type(face) -> str:
+    """The face's geometry type as OpenCASCADE names it (GeomAbs_Plane -> "plane")."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    name = BRepAdaptor_Surface(face).GetType().name.removeprefix("GeomAbs_")
+    return {"SurfaceOfExtrusion": "extrusion", "SurfaceOfRevolution": "revolution",
+            "BSplineSurface": "bspline", "BezierSurface": "bezier",
+            "OffsetSurface": "offset", "OtherSurface": "other"}.get(name, name.lower())
+
+
+def _bspline_surface(face):
+    """The face's surface as a non-periodic Geom_BSplineSurface (a copy), and its periods."""
+    from OCP.BRep import BRep_Tool
+    from OCP.Geom import Geom_BSplineSurface
+    from OCP.GeomConvert import GeomConvert
+
+    s = BRep_Tool.Surface_s(face)  # (the face's location applied)
+    if not isinstance(s, Geom_BSplineSurface):
+        s = GeomConvert.SurfaceToBSplineSurface_s(s)
+    s = s.Copy()
+    periods = [s.UPeriod() if s.IsUPeriodic() else 0.0, s.VPeriod() if s.IsVPeriodic() else 0.0]
+    if s.IsUPeriodic():
+        s.SetUNotPeriodic()
+    if s.IsVPeriodic():
+        s.SetVNotPeriodic()
+    return s, periods
+
+
+def _net(s) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    nu, nv = s.NbUPoles(), s.NbVPoles()
+    cp = np.empty((nu, nv, 4))
+    for i in range(nu):
+        for j in range(nv):
+            p = s.Pole(i + 1, j + 1)
+            w = s.Weight(i + 1, j + 1)
+            cp[i, j] = (w * p.X(), w * p.Y(), w * p.Z(), w)
+    return (cp, _array1(s.UKnotSequence()), _array1(s.VKnotSequence()), s.UDegree(),
+            s.VDegree())
+
+
+def _pcurve_segments(edge, face) -> list[np.ndarray]:
+    """The edge's pcurve on the face, in the wire's direction, as homogeneous 2-D Bezier
+    segments (degree + 1, 3) of (w u, w v, w) in OpenCASCADE's (u, v)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.Geom2d import Geom2d_BSplineCurve, Geom2d_TrimmedCurve
+    from OCP.Geom2dConvert import Geom2dConvert
+    from OCP.TopAbs import TopAbs_REVERSED
+
+    curve = BRep_Tool.CurveOnSurface_s(edge, face, 0.0, 0.0)
+    if curve is None:
+        raise CadError("an edge has no curve on the face (pcurve); the B-rep is incomplete")
+    a, b = BRep_Tool.Range_s(edge, face)
+    if isinstance(curve, Geom2d_BSplineCurve) and not curve.IsPeriodic() and \
+            abs(curve.FirstParameter() - a) < 1e-15 and abs(curve.LastParameter() - b) < 1e-15:
+        bs = curve.Copy()
+    else:
+        bs = Geom2dConvert.CurveToBSplineCurve_s(Geom2d_TrimmedCurve(curve, a, b))
+    if bs.IsPeriodic():
+        bs.SetNotPeriodic()
+    if edge.Orientation() == TopAbs_REVERSED:
+        bs.Reverse()
+    n = bs.NbPoles()
+    cp = np.zeros((n, 4))
+    for i in range(n):
+        p, w = bs.Pole(i + 1), bs.Weight(i + 1)
+        cp[i] = (w * p.X(), w * p.Y(), 0.0, w)
+    knots = _array1(bs.KnotSequence())
+    return [np.stack([c[:, 0], c[:, 1], c[:, 3]], axis=1)
+            for _, _, c in nb.bezier_pieces(cp, knots, bs.Degree())]
+
+
+def _close(loop: list[list[np.ndarray]], span: float, index: int) -> list[np.ndarray]:
+    """Join each edge's end to the next edge's start (their midpoint), refusing real gaps."""
+    for i, segs in enumerate(loop):
+        nxt = loop[(i + 1) % len(loop)][0]
+        end, start = segs[-1][-1], nxt[0]
+        a, b = end[:2] / end[2], start[:2] / start[2]
+        gap = float(np.max(np.abs(a - b)))
+        if gap > LOOP_GAP * span:
+            raise CadError(f"trim loop {index} does not close: edge {i} ends at "
+                           f"{list(np.round(a, 9))} but edge {(i + 1) % len(loop)} starts at "
+                           f"{list(np.round(b, 9))} in (u, v)")
+        mid = 0.5 * (a + b)
+        segs[-1][-1, :2] = mid * end[2]
+        nxt[0, :2] = mid * start[2]
+    return [s for segs in loop for s in segs]
+
+
+def _wires(face) -> list:
+    from OCP.BRepTools import BRepTools
+    from OCP.TopAbs import TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    outer = BRepTools.OuterWire_s(face)
+    wires = [outer] if not outer.IsNull() else []
+    ex = TopExp_Explorer(face, TopAbs_WIRE)
+    while ex.More():
+        w = TopoDS.Wire(ex.Current())
+        if outer.IsNull() or not w.IsSame(outer):
+            wires.append(w)
+        ex.Next()
+    return wires
+
+
+def convert_face(face, converted) -> FaceRecord:
+    """``face`` (for its type) and ``converted`` (its BRepBuilderAPI_NurbsConvert image) ->
+    a :class:`FaceRecord`. Raises CadError for a face that cannot be represented."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepTools import BRepTools_WireExplorer
+    from OCP.TopAbs import TopAbs_REVERSED
+
+    s, periods = _bspline_surface(converted)
+    cp, ku, kv, p, q = _net(s)
+    lo = np.array([ku[p], kv[q]])
+    hi = np.array([ku[cp.shape[0]], kv[cp.shape[1]]])
+    raw_loops, edges, tol = [], [], 0.0
+    for wire in _wires(converted):
+        loop = []
+        we = BRepTools_WireExplorer(wire, converted)
+        while we.More():
+            edge = we.Current()
+            edges.append(edge)
+            tol = max(tol, BRep_Tool.Tolerance_s(edge))
+            loop.append(_pcurve_segments(edge, converted))
+            we.Next()
+        if not loop:
+            raise CadError(f"wire {len(raw_loops)} of the face has no edges")
+        raw_loops.append(loop)
+    if not raw_loops:
+        raise CadError("the face has no boundary wire")
+    # periodic surfaces: a loop may sit one period away from [lo, hi] (or straddle the seam);
+    # move each loop by whole periods, then repeat the pieces over whatever it still covers
+    shifts = [np.zeros(2) for _ in raw_loops]
+    for k, loop in enumerate(raw_loops):
+        pts = np.concatenate([s_[:, :2] / s_[:, 2:] for segs in loop for s_ in segs])
+        mid = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+        for axis in (0, 1):
+            if periods[axis]:
+                shifts[k][axis] = -np.floor((mid[axis] - lo[axis]) / periods[axis]) * \
+                    periods[axis]
+    for loop, shift in zip(raw_loops, shifts):
+        for segs in loop:
+            for s_ in segs:
+                s_[:, :2] += shift * s_[:, 2:]
+    pts = np.concatenate([s_[:, :2] / s_[:, 2:] for loop in raw_loops for segs in loop
+                          for s_ in segs])
+    reps = []
+    for axis in (0, 1):
+        k0 = k1 = 0
+        if periods[axis]:
+            eps = 1e-9 * periods[axis]
+            k0 = int(np.floor((pts[:, axis].min() + eps - lo[axis]) / periods[axis]))
+            k1 = int(np.ceil((pts[:, axis].max() - eps - hi[axis]) / periods[axis]))
+        reps.append((k0, k1))
+    full_lo = lo + np.array([reps[0][0] * periods[0], reps[1][0] * periods[1]])
+    full_hi = hi + np.array([reps[0][1] * periods[0], reps[1][1] * periods[1]])
+    size = full_hi - full_lo
+    pieces = []
+    bez = nb.surface_pieces(cp, ku, kv, p, q)
+    for i in range(reps[0][0], reps[0][1] + 1):
+        for j in range(reps[1][0], reps[1][1] + 1):
+            off = np.array([i * periods[0], j * periods[1]])
+            for (u0, u1, v0, v1), net in bez:
+                a0, b0 = (np.array([u0, v0]) + off - full_lo) / size
+                a1, b1 = (np.array([u1, v1]) + off - full_lo) / size
+                pieces.append(Piece(net, (a0, a1, b0, b1), patch=len(pieces)))
+    loops = []
+    for k, loop in enumerate(raw_loops):
+        for segs in loop:
+            for s_ in segs:
+                s_[:, :2] = (s_[:, :2] - full_lo * s_[:, 2:]) / size
+        loops.append(_close(loop, 1.0, k))
+    return FaceRecord(pieces=pieces, loops=loops,
+                      reversed=face.Orientation() == TopAbs_REVERSED,
+                      surface_type=surface_type(face), tolerance=tol,
+                      domain=(full_lo[0], full_hi[0], full_lo[1], full_hi[1]), edges=edges)
+
+
+def shape_faces(shape) -> list:
+    """The faces of ``shape`` in explorer order (the order of the scene's surfaces)."""
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    out = []
+    ex = TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        out.append(TopoDS.Face(ex.Current()))
+        ex.Next()
+    return out
+
+
+def convert_shape(shape, progress=None, faces: list | None = None) -> list[FaceRecord]:
+    """Every face of ``shape`` (or the given ``faces`` of it) converted (``progress(done,
+    total)`` called as it goes). A face that fails raises CadError naming its index and
+    type."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+    from OCP.TopoDS import TopoDS
+
+    faces = shape_faces(shape) if faces is None else faces
+    conv = BRepBuilderAPI_NurbsConvert(shape, True)
+    out = []
+    for i, face in enumerate(faces):
+        try:
+            image = TopoDS.Face(conv.ModifiedShape(face))
+            out.append(convert_face(face, image))
+        except CadError as exc:
+            raise CadError(f"face {i} ({surface_type(face)}): {exc}") from None
+        if progress is not None:
+            progress(i + 1, len(faces))
+    return out

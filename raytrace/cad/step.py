@@ -1,0 +1,152 @@
+"""STEP and IGES files -> an OpenCASCADE shape (OCP), with file errors as :class:`CadError`."""
+
+from __future__ import annotations
+
+import os
+
+from . import EXTRA_MESSAGE, CadError
+
+
+def _ocp():
+    try:
+        from OCP.Message import Message, Message_Gravity
+    except ImportError:
+        raise CadError(EXTRA_MESSAGE) from None
+    # OpenCASCADE prints its own diagnostics and statistics to stdout; ours is one line
+    printers = Message.DefaultMessenger_s().Printers()
+    for i in range(1, printers.Length() + 1):
+        printers.Value(i).SetTraceLevel(Message_Gravity.Message_Fail)
+
+
+def read_shape(path: str, kind: str):
+    """The shape in the STEP (``kind = "step"``) or IGES (``"iges"``) file at ``path``.
+
+    Raises CadError for a missing file, a file that is not STEP / IGES, or one whose
+    transfer gives no faces (a truncated file typically)."""
+    _ocp()
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+
+    if not os.path.exists(path):
+        raise CadError("no such file; check the path")
+    if not os.path.isfile(path):
+        raise CadError("is not a regular file")
+    name = "STEP" if kind == "step" else "IGES"
+    if kind == "step":
+        with open(path, "rb") as handle:  # OpenCASCADE reads any text "successfully"
+            head = handle.read(64).lstrip()
+        if not head.startswith(b"ISO-10303-21"):
+            raise CadError("is not a STEP file (it does not start with ISO-10303-21;)")
+        from OCP.STEPControl import STEPControl_Reader
+        reader = STEPControl_Reader()
+    else:
+        from OCP.IGESControl import IGESControl_Reader
+        reader = IGESControl_Reader()
+    status = reader.ReadFile(path)
+    if status != IFSelect_ReturnStatus.IFSelect_RetDone:
+        raise CadError(f"OpenCASCADE cannot read this {name} file (status "
+                       f"{status.name.removeprefix('IFSelect_Ret')}): truncated or not {name}")
+    if reader.TransferRoots() == 0:
+        raise CadError(f"the {name} file holds no shape OpenCASCADE can transfer")
+    shape = reader.OneShape()
+    if shape.IsNull() or not TopExp_Explorer(shape, TopAbs_FACE).More():
+        raise CadError(f"the {name} file holds no faces (truncated?)")
+    return shape
+
+
+def write_step(shape, path: str) -> None:
+    """Write ``shape`` to a STEP file (AP214), for tests and the scene generator."""
+    _ocp()
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.Interface import Interface_Static
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    writer = STEPControl_Writer()
+    Interface_Static.SetCVal_s("write.step.schema", "AP214")
+    writer.Transfer(shape, STEPControl_AsIs)
+    if writer.Write(path) != IFSelect_ReturnStatus.IFSelect_RetDone:
+        raise CadError(f"OpenCASCADE could not write {path}")
+
+
+def count_solids(shape) -> int:
+    """Solids in ``shape`` (a bare shell or face set counts as one body)."""
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    n, ex = 0, TopExp_Explorer(shape, TopAbs_SOLID)
+    while ex.More():
+        n += 1
+        ex.Next()
+    return max(n, 1)
+
+
+def read_shape_colors(path: str, kind: str):
+    """(shape, faces, per-face colour or None) of a STEP or IGES file. STEP colours come
+    through XCAF: a face's own colour, else the nearest coloured shape containing it."""
+    shape = read_shape(path, kind)
+    from .faces import shape_faces
+    faces = shape_faces(shape)
+    if kind == "step":
+        try:
+            top, got = _xcaf_faces(path)
+            if len(got) == len(faces) and any(c is not None for _, c in got):
+                return top, [f for f, _ in got], [c for _, c in got]
+        except Exception:  # colours are a nicety: a file XCAF cannot read keeps its grey
+            pass
+    return shape, faces, [None] * len(faces)
+
+
+def _xcaf_faces(path: str) -> list:
+    """(shape, [(face, colour or None)] in explorer order), from the XCAF reading of the
+    file (the shape: its free shapes, in one compound if several)."""
+    from OCP.BRep import BRep_Builder
+    from OCP.Quantity import Quantity_Color
+    from OCP.STEPCAFControl import STEPCAFControl_Reader
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDF import TDF_LabelSequence
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Iterator
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+
+    doc = TDocStd_Document(TCollection_ExtendedString("raytrace"))
+    reader = STEPCAFControl_Reader()
+    reader.SetColorMode(True)
+    reader.ReadFile(path)
+    reader.Transfer(doc)
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    labels = TDF_LabelSequence()
+    shapes.GetFreeShapes(labels)
+    kinds = (XCAFDoc_ColorType.XCAFDoc_ColorSurf, XCAFDoc_ColorType.XCAFDoc_ColorGen)
+
+    def color_of(s):
+        c = Quantity_Color()
+        for k in kinds:
+            if colors.GetColor(s, k, c):
+                return (c.Red(), c.Green(), c.Blue())
+        return None
+
+    out: list = []
+
+    def walk(s, inherited):  # depth first, as TopExp_Explorer visits the faces
+        c = color_of(s) or inherited
+        if s.ShapeType() == TopAbs_FACE:
+            out.append((TopoDS.Face(s), c))
+            return
+        it = TopoDS_Iterator(s)
+        while it.More():
+            walk(it.Value(), c)
+            it.Next()
+
+    tops = [shapes.GetShape_s(labels.Value(i)) for i in range(1, labels.Length() + 1)]
+    for top in tops:
+        walk(top, None)
+    if len(tops) == 1:
+        return tops[0], out
+    compound, builder = TopoDS_Compound(), BRep_Builder()
+    builder.MakeCompound(compound)
+    for top in tops:
+        builder.Add(compound, top)
+    return compound, out

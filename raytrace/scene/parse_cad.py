@@ -1,0 +1,165 @@
+"""[[surface]] tables of ``type = "step" | "iges" | "3dm"``, and CAD files given directly to
+``raytrace render part.step``: every B-rep face becomes one :class:`ParametricSurface`
+(trimmed rational Bezier pieces, raytrace/cad/faces.py), traced like any trimmed ``nurbs``.
+
+Keys: ``path`` (relative to the scene file), ``transform`` (a 4 x 4 row-major affine matrix
+applied to the part, ``[[a, b, c, tx], [d, e, f, ty], [g, h, i, tz], [0, 0, 0, 1]]``) or
+``scale`` (a number) and ``translate`` ([x, y, z]) applied in that order, ``name``, the
+material keys and ``shading``. Without ``color``, faces take the file's colours where it has
+them (STEP through XCAF, 3dm object colours), else the default grey.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from ..cad import CadError
+from ..errors import SceneError
+from ..patches.pack import Piece
+from .model import Camera, ImageSettings, Light, Material, ParametricSurface, Scene
+from .parse import _check_number, _Context, _material, _Table, _type_name
+
+CAD_TYPES = ("step", "iges", "3dm")
+CAD_KEYS = ("type", "path", "name", "color", "back_color", "ambient", "diffuse", "specular",
+            "shininess", "shading", "transform", "scale", "translate")
+#: File name endings read directly by ``raytrace render`` / ``info`` (no scene file).
+CAD_SUFFIXES = {".step": "step", ".stp": "step", ".iges": "iges", ".igs": "iges", ".3dm": "3dm"}
+
+
+@dataclasses.dataclass
+class CadPart:
+    """A CAD file read and converted: one record per face, and the file's colour per face."""
+
+    records: list  # raytrace.cad.faces.FaceRecord
+    colors: list  # (r, g, b) or None, per face
+    bodies: int  # solids (STEP/IGES) or Breps (3dm)
+
+
+def cad_kind(path: str) -> str | None:
+    """"step", "iges" or "3dm" for a file name with a CAD ending, else None."""
+    return CAD_SUFFIXES.get(os.path.splitext(path)[1].lower())
+
+
+def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
+    """Read and convert the CAD file at ``path`` (raises CadError)."""
+    report = None
+    if progress:
+        import sys
+
+        def report(done: int, total: int) -> None:
+            if done == total or done % 200 == 0:
+                print(f"\r{os.path.basename(path)}: {done}/{total} faces converted",
+                      end="\n" if done == total else "", file=sys.stderr, flush=True)
+    if kind == "3dm":
+        from ..cad import rhino
+        return CadPart(*rhino.read_part(path, report))
+    from ..cad import faces, step
+    shape, face_list, colors = step.read_shape_colors(path, kind)
+    records = faces.convert_shape(shape, report, face_list)
+    return CadPart(records, colors, step.count_solids(shape))
+
+
+def _transform(t: _Table) -> np.ndarray:
+    """The 4 x 4 affine matrix of ``transform``, or of ``scale`` then ``translate``."""
+    if t.has("transform"):
+        if t.has("scale") or t.has("translate"):
+            raise t.error("transform", "give either transform or scale/translate, not both")
+        rows = t.raw("transform")
+        if not isinstance(rows, list) or len(rows) != 4 or not all(
+                isinstance(r, list) and len(r) == 4 for r in rows):
+            raise t.error("transform", f"must be 4 rows of 4 numbers, not {_type_name(rows)}")
+        m = np.array([[_check_number(t, ("transform", i, j), v) for j, v in enumerate(r)]
+                      for i, r in enumerate(rows)])
+        if not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
+            raise t.error(("transform", 3), "the last row of an affine transform is "
+                                            "[0, 0, 0, 1]")
+        if abs(np.linalg.det(m[:3, :3])) <= 1e-12 * max(np.abs(m[:3, :3]).max(), 1e-300) ** 3:
+            raise t.error("transform", "is singular: it flattens the part")
+        return m
+    m = np.eye(4)
+    m[:3, :3] *= t.number("scale", 1.0, minimum=0, exclusive_min=True)
+    m[:3, 3] = t.vec3("translate", [0.0, 0.0, 0.0])
+    return m
+
+
+def _moved(pieces: list[Piece], m: np.ndarray) -> tuple:
+    if np.array_equal(m, np.eye(4)):
+        return tuple(pieces)
+    # an affine map of the projected points is the same map of the homogeneous ones: exact
+    return tuple(dataclasses.replace(p, cp=p.cp @ m.T) for p in pieces)
+
+
+def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: str,
+                shading: str = "phong", matrix: np.ndarray | None = None) -> tuple:
+    """One ParametricSurface per face of ``part``."""
+    m = np.eye(4) if matrix is None else matrix
+    flip = np.linalg.det(m[:3, :3]) < 0  # a mirror turns S_u x S_v inside out
+    out = []
+    for i, (rec, color) in enumerate(zip(part.records, part.colors)):
+        mat = material if own_color or color is None else dataclasses.replace(
+            material, color=tuple(color))
+        out.append(ParametricSurface(
+            kind="cad face", pieces=_moved(rec.pieces, m), loops=tuple(rec.loops),
+            material=mat, loc=loc, name=f"{name} face {i} ({rec.surface_type})",
+            front="negative" if rec.reversed != flip else "positive", shading=shading,
+            note=f"exact: OpenCASCADE's NURBS conversion of a {rec.surface_type}, edge "
+                 f"tolerance {rec.tolerance:.1g}"))
+    return tuple(out)
+
+
+def parse_cad_surface(ctx: _Context, data: Any, path: tuple) -> tuple:
+    """A [[surface]] table of a CAD type -> a tuple of ParametricSurface, one per face."""
+    from .parse_patches import SHADINGS
+    t = _Table(ctx, data, path, CAD_KEYS)
+    kind = t.string("type", choices=CAD_TYPES)
+    rel = t.string("path")
+    base = os.path.dirname(ctx.path) if ctx.path not in ("", "<string>") else "."
+    file = os.path.normpath(os.path.join(base, rel))
+    matrix = _transform(t)
+    try:
+        part = read_part(file, kind)
+    except CadError as exc:
+        raise t.error("path", f"{rel}: {exc}") from None
+    return surfaces_of(part, _material(t), t.has("color"), ctx.loc(path + ("type",)),
+                       t.string("name", os.path.basename(rel)),
+                       t.string("shading", "phong", choices=SHADINGS), matrix)
+
+
+def default_view(surfaces: tuple) -> tuple[Camera, tuple[Light, ...]]:
+    """A camera framing the surfaces' control boxes from the front right, above, and two
+    lights (a key light over the camera's shoulder, a fill light, ambient)."""
+    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
+                          for s in surfaces for p in s.pieces])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
+    view = np.array([1.0, -1.6, 0.9])
+    view /= np.linalg.norm(view)
+    fov = 35.0
+    dist = 1.15 * radius / math.sin(math.radians(fov) / 2)
+    eye = centre + dist * view
+    camera = Camera(position=tuple(eye), look_at=tuple(centre), up=(0.0, 0.0, 1.0), fov=fov)
+    key = centre + dist * np.array([0.6, -1.0, 1.4]) / np.linalg.norm([0.6, -1.0, 1.4])
+    fill = centre + dist * np.array([-1.2, -0.4, 0.3]) / np.linalg.norm([-1.2, -0.4, 0.3])
+    return camera, (Light("point", position=tuple(key), intensity=0.9),
+                    Light("point", position=tuple(fill), intensity=0.35, shadows=False),
+                    Light("ambient", intensity=0.12))
+
+
+def load_cad_scene(path: str, progress: bool = False) -> Scene:
+    """A CAD file as a whole scene: its faces, a camera framing it, default lights."""
+    try:
+        part = read_part(path, cad_kind(path), progress)
+    except CadError as exc:
+        raise SceneError(str(exc), path) from None
+    from .model import FileLoc
+    surfaces = surfaces_of(part, Material(color=(0.75, 0.77, 0.8)), False,
+                           FileLoc(path, None, "face"), os.path.basename(path))
+    camera, lights = default_view(surfaces)
+    return Scene(path=path, camera=camera, image=ImageSettings(640, 480),
+                 lights=lights, surfaces=surfaces)
