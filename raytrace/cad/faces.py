@@ -15,12 +15,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..patches import nurbs as nb
+from ..patches.bezier import patch_derivatives, split
 from ..patches.pack import Piece
 from . import CadError
 
 #: End gaps between consecutive pcurves of a wire up to this (in units of the face's parameter
 #: span) are closed by moving both ends to their midpoint; larger ones are an open loop.
 LOOP_GAP = 1e-6
+#: Trim loops are pushed outwards by SEAM_TOLERANCES x the face's edge tolerance in space (at
+#: least SEAM_RELATIVE x the face's size), so that two faces sharing an edge overlap by that
+#: much instead of leaving a crack: their pcurves agree with the edge only to its tolerance, and
+#: even exact ones leave rounding gaps where a ray aimed at the edge misses both trims.
+SEAM_TOLERANCES = 3.0
+SEAM_RELATIVE = 1e-10
+#: The largest push in the unit (u, v) domain (near a pole the surface's speed vanishes), and
+#: how far the border pieces are extended past the domain to carry it.
+SEAM_MAX_UV = 1e-5
 
 
 @dataclass
@@ -212,10 +222,103 @@ def convert_face(face, converted) -> FaceRecord:
             for s_ in segs:
                 s_[:, :2] = (s_[:, :2] - full_lo * s_[:, 2:]) / size
         loops.append(_close(loop, 1.0, k))
+    pts3 = np.concatenate([(p_.cp[..., :3] / p_.cp[..., 3:]).reshape(-1, 3) for p_ in pieces])
+    reach = SEAM_TOLERANCES * tol + SEAM_RELATIVE * float(np.ptp(pts3, axis=0).max())
+    _dilate(loops, pieces, reach)
+    pieces = [_extend(p_, 2 * SEAM_MAX_UV) for p_ in pieces]
     return FaceRecord(pieces=pieces, loops=loops,
                       reversed=face.Orientation() == TopAbs_REVERSED,
                       surface_type=surface_type(face), tolerance=tol,
                       domain=(full_lo[0], full_hi[0], full_lo[1], full_hi[1]), edges=edges)
+
+
+def _speed(pieces: list[Piece], u: float, v: float, n: np.ndarray) -> float:
+    """|dS/ds| along the unit (u, v) direction n at (u, v) (clamped into the nearest piece)."""
+    piece = min(pieces, key=lambda p: max(p.domain[0] - u, u - p.domain[1],
+                                          p.domain[2] - v, v - p.domain[3]))
+    a0, a1, b0, b1 = piece.domain
+    der = patch_derivatives(piece.cp, np.clip((u - a0) / (a1 - a0), 0.0, 1.0),
+                            np.clip((v - b0) / (b1 - b0), 0.0, 1.0))
+    return float(np.linalg.norm(der["Su"] * n[0] / (a1 - a0) + der["Sv"] * n[1] / (b1 - b0)))
+
+
+def _dilate(loops: list[list[np.ndarray]], pieces: list[Piece], reach: float) -> None:
+    """Push every loop outwards of the face (the outer loop out, holes in) by ``reach`` in
+    space: each control point moves along the loop's normal there, by reach over the surface's
+    speed in that direction (capped at SEAM_MAX_UV); where segments join, both ends move by the
+    same mitred vector, so the loop stays closed. Lines move exactly; curves by a convex
+    combination of their control points' moves (what the exactness of a crack-free seam
+    needs is only "outwards, by about reach")."""
+    for k, loop in enumerate(loops):
+        proj = [seg[:, :2] / seg[:, 2:] for seg in loop]
+        poly = np.concatenate([p[:-1] for p in proj])
+        area = 0.5 * float(np.sum(poly[:, 0] * np.roll(poly[:, 1], -1)
+                                  - np.roll(poly[:, 0], -1) * poly[:, 1]))
+        # the right-hand normal (t_y, -t_x) points out of a counter-clockwise loop; a hole's
+        # outside-of-the-face is its inside
+        sign = 1.0 if (area > 0) == (k == 0) else -1.0
+
+        def normal(t, sign=sign):
+            length = float(np.hypot(t[0], t[1]))
+            return None if length == 0 else sign * np.array([t[1], -t[0]]) / length
+
+        normals = []
+        for p in proj:
+            n = len(p) - 1
+            ns = []
+            for i in range(n + 1):
+                lo_, hi_ = max(i - 1, 0), min(i + 1, n)
+                ns.append(normal(p[hi_] - p[lo_]))
+            normals.append(ns)
+        for j, p in enumerate(proj):  # interior control points
+            for i in range(1, len(p) - 1):
+                if normals[j][i] is None:
+                    normals[j][i] = normals[j][i - 1] if normals[j][i - 1] is not None \
+                        else np.zeros(2)
+        moves = [np.zeros_like(p) for p in proj]
+        for j in range(len(proj)):
+            nxt = (j + 1) % len(proj)
+            a, b = normals[j][-1], normals[nxt][0]
+            if a is None or b is None:
+                m = a if b is None else b
+                m = np.zeros(2) if m is None else m
+            else:
+                c = 1.0 + float(a @ b)
+                m = (a + b) / c if c > 0.25 else (a + b) / max(np.linalg.norm(a + b), 0.5)
+            normals[j][-1] = normals[nxt][0] = m
+        for j, p in enumerate(proj):
+            for i in range(len(p)):
+                n = normals[j][i]
+                size = float(np.linalg.norm(n))
+                if size == 0:
+                    continue
+                speed = _speed(pieces, p[i, 0], p[i, 1], n / size)
+                step = reach / speed if speed > 0 else SEAM_MAX_UV
+                moves[j][i] = n * min(step, SEAM_MAX_UV)
+        for j in range(len(proj)):  # a joint moves once, the same for both segments
+            nxt = (j + 1) % len(proj)
+            moves[nxt][0] = moves[j][-1]
+        for seg, p, mv in zip(loop, proj, moves):
+            seg[:, :2] = (p + mv) * seg[:, 2:]
+
+
+def _extend(piece: Piece, margin: float) -> Piece:
+    """The piece continued by ``margin`` (unit-domain units) past each side that lies on the
+    domain's border (de Casteljau extrapolates exactly), so the pushed-out trims have surface
+    to keep."""
+    a0, a1, b0, b1 = piece.domain
+    cp = piece.cp
+    lo = [-margin / (a1 - a0) if a0 <= 0.0 else 0.0, -margin / (b1 - b0) if b0 <= 0.0 else 0.0]
+    hi = [1 + margin / (a1 - a0) if a1 >= 1.0 else 1.0,
+          1 + margin / (b1 - b0) if b1 >= 1.0 else 1.0]
+    for axis in (0, 1):
+        if hi[axis] > 1.0:
+            cp = split(cp, hi[axis], axis)[0]
+        if lo[axis] < 0.0:
+            cp = split(cp, lo[axis] / hi[axis], axis)[1]
+    du, dv = a1 - a0, b1 - b0
+    return Piece(cp, (a0 + lo[0] * du, a0 + hi[0] * du, b0 + lo[1] * dv, b0 + hi[1] * dv),
+                 kind=piece.kind, patch=piece.patch)
 
 
 def shape_faces(shape) -> list:

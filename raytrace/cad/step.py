@@ -81,6 +81,17 @@ def count_solids(shape) -> int:
     return max(n, 1)
 
 
+def bounds(shape) -> tuple:
+    """The shape's tight bounding box ((x0, y0, z0), (x1, y1, z1)) from its exact geometry."""
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    box = Bnd_Box()
+    BRepBndLib.AddOptimal_s(shape, box, False, False)
+    lo, hi = box.CornerMin(), box.CornerMax()
+    return (lo.X(), lo.Y(), lo.Z()), (hi.X(), hi.Y(), hi.Z())
+
+
 def read_shape_colors(path: str, kind: str):
     """(shape, faces, per-face colour or None) of a STEP or IGES file. STEP colours come
     through XCAF: a face's own colour, else the nearest coloured shape containing it."""

@@ -38,6 +38,7 @@ class CadPart:
     records: list  # raytrace.cad.faces.FaceRecord
     colors: list  # (r, g, b) or None, per face
     bodies: int  # solids (STEP/IGES) or Breps (3dm)
+    bounds: tuple | None = None  # ((x0, y0, z0), (x1, y1, z1)) of the faces, for framing
 
 
 def cad_kind(path: str) -> str | None:
@@ -61,7 +62,7 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
     from ..cad import faces, step
     shape, face_list, colors = step.read_shape_colors(path, kind)
     records = faces.convert_shape(shape, report, face_list)
-    return CadPart(records, colors, step.count_solids(shape))
+    return CadPart(records, colors, step.count_solids(shape), step.bounds(shape))
 
 
 def _transform(t: _Table) -> np.ndarray:
@@ -130,12 +131,14 @@ def parse_cad_surface(ctx: _Context, data: Any, path: tuple) -> tuple:
                        t.string("shading", "phong", choices=SHADINGS), matrix)
 
 
-def default_view(surfaces: tuple) -> tuple[Camera, tuple[Light, ...]]:
-    """A camera framing the surfaces' control boxes from the front right, above, and two
-    lights (a key light over the camera's shoulder, a fill light, ambient)."""
-    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
-                          for s in surfaces for p in s.pieces])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
+def default_view(surfaces: tuple, bounds=None) -> tuple[Camera, tuple[Light, ...]]:
+    """A camera framing ``bounds`` (else the surfaces' control points) from the front right,
+    above, and two lights (a key light over the camera's shoulder, a fill light, ambient)."""
+    if bounds is None:
+        pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
+                              for s in surfaces for p in s.pieces])
+        bounds = pts.min(axis=0), pts.max(axis=0)
+    lo, hi = np.array(bounds[0], dtype=float), np.array(bounds[1], dtype=float)
     centre = 0.5 * (lo + hi)
     radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
     view = np.array([1.0, -1.6, 0.9])
@@ -160,6 +163,6 @@ def load_cad_scene(path: str, progress: bool = False) -> Scene:
     from .model import FileLoc
     surfaces = surfaces_of(part, Material(color=(0.75, 0.77, 0.8)), False,
                            FileLoc(path, None, "face"), os.path.basename(path))
-    camera, lights = default_view(surfaces)
+    camera, lights = default_view(surfaces, part.bounds)
     return Scene(path=path, camera=camera, image=ImageSettings(640, 480),
                  lights=lights, surfaces=surfaces)

@@ -1,0 +1,374 @@
+"""CAD parts built with OCP, written to STEP, traced exactly, and compared with OpenCASCADE's
+own tessellation of the same file (BRepMesh at a fine deflection, traced by embreex directly:
+no code shared with the tracer, the converter or our camera).
+
+The comparison band: every point of the BRepMesh triangulation lies within the deflection d of
+the exact surface (its vertices are on it, its chords sag by at most d), and its face borders
+are polylines through points of the exact edges. So coverage or the face seen can only differ
+where the ray passes within about d of a silhouette or an edge. A ray is in the band when any
+of 8 parallel rays on a circle of radius 3 d around it sees, on the mesh, a different face (or
+a miss): a line passing closer than 1.5 d to a feature curve puts at least one of the 8 on the
+feature's other side. Outside the band the face must agree exactly and the depth to within the
+deflection along the normal: |t - t_mesh| |cos| <= 2 d (BRepMesh meets its deflection at its
+own check points, not everywhere: 1.8 d was measured on the bottle's torus at d = 2e-4, where a
+mesh 4 x finer on the same face gives 0.7 of its own d, so the excess is the mesh's).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("OCP", reason="the [cad] extra (cadquery-ocp-novtk) is not installed")
+
+import raytrace  # noqa: E402
+from conftest import ROOT  # noqa: E402
+from raytrace.errors import SceneError  # noqa: E402
+
+WIDTH, HEIGHT = 80, 60
+DEFLECTION = 1e-4  # absolute, for parts about 2 units across: 1/80 of a pixel's footprint
+BAND = 3 * DEFLECTION
+PART_NAMES = ("filleted_box", "revolved_hole", "loft", "bottle")
+
+
+# -- the reference: OCP only -------------------------------------------------------------------
+
+def _read_step(path):
+    from OCP.STEPControl import STEPControl_Reader
+    reader = STEPControl_Reader()
+    reader.ReadFile(str(path))
+    reader.TransferRoots()
+    return reader.OneShape()
+
+
+def _faces(shape):
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+    out, ex = [], TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        out.append(TopoDS.Face(ex.Current()))
+        ex.Next()
+    return out
+
+
+def _edges(face):
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+    out, ex = [], TopExp_Explorer(face, TopAbs_EDGE)
+    while ex.More():
+        out.append(TopoDS.Edge(ex.Current()))
+        ex.Next()
+    return out
+
+
+def mesh_of(shape, deflection):
+    """BRepMesh triangles of every face: (vertices, triangles, face index per triangle)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.TopLoc import TopLoc_Location
+    BRepMesh_IncrementalMesh(shape, deflection, False, 0.1, True)
+    verts, tris, owner, base = [], [], [], 0
+    for k, face in enumerate(_faces(shape)):
+        loc = TopLoc_Location()
+        tri = BRep_Tool.Triangulation_s(face, loc)
+        trsf = loc.Transformation()
+        for i in range(1, tri.NbNodes() + 1):
+            p = tri.Node(i).Transformed(trsf)
+            verts.append((p.X(), p.Y(), p.Z()))
+        for i in range(1, tri.NbTriangles() + 1):
+            t = tri.Triangle(i)
+            tris.append([base + t.Value(j) - 1 for j in (1, 2, 3)])
+            owner.append(k)
+        base += tri.NbNodes()
+    return np.array(verts), np.array(tris, dtype=np.int32), np.array(owner)
+
+
+class MeshTracer:
+    """Closest hits on a triangle mesh with embreex (robust mode)."""
+
+    def __init__(self, verts, tris, owner):
+        from embreex import mesh_construction, rtcore_scene
+        self.scene = rtcore_scene.EmbreeScene(robust=True)
+        mesh_construction.TriangleMesh(self.scene, verts.astype(np.float32), tris)
+        self.owner = owner
+
+    def __call__(self, o, d):
+        out = self.scene.run(o.astype(np.float32), d.astype(np.float32), output=1)
+        prim = out["primID"]
+        face = np.where(prim >= 0, self.owner[np.maximum(prim, 0)], -1)
+        return face, np.where(prim >= 0, out["tfar"], np.inf)
+
+
+def camera_rays(camera, width, height):
+    """Pinhole rays through pixel centres (vertical field of view), written out here."""
+    eye, at = np.array(camera.position), np.array(camera.look_at)
+    fwd = (at - eye) / np.linalg.norm(at - eye)
+    right = np.cross(fwd, camera.up)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    tan = math.tan(math.radians(camera.fov) / 2)
+    x, y = np.meshgrid((np.arange(width) + 0.5) / width, (np.arange(height) + 0.5) / height)
+    d = (fwd + ((2 * x - 1) * tan * width / height)[..., None] * right
+         + ((1 - 2 * y) * tan)[..., None] * up).reshape(-1, 3)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    # rays exactly representable in float32, so Embree and the tracer see the same lines
+    d = d.astype(np.float32).astype(np.float64)
+    o = np.broadcast_to(eye.astype(np.float32).astype(np.float64), d.shape).copy()
+    return o, d
+
+
+# -- fixtures ----------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def parts(tmp_path_factory):
+    """Each sample part written to STEP once per module: {name: path}."""
+    from raytrace.cad import samples, step
+    folder = tmp_path_factory.mktemp("cad")
+    out = {}
+    for name in PART_NAMES:
+        path = folder / f"{name}.step"
+        step.write_step(samples.PARTS[name](), str(path))
+        out[name] = path
+    return out
+
+
+@pytest.fixture(scope="module")
+def loaded(parts):
+    """{name: (scene, arrays, timings)} with the arrays built at the test size."""
+    out = {}
+    for name, path in parts.items():
+        t0 = time.perf_counter()
+        scene = raytrace.load_scene(path)
+        t1 = time.perf_counter()
+        arrays = raytrace.prepare(scene, WIDTH, HEIGHT, 1)
+        t2 = time.perf_counter()
+        out[name] = (scene, arrays, {"load": t1 - t0, "build": t2 - t1})
+    return out
+
+
+# -- per-pixel comparison with BRepMesh --------------------------------------------------------
+
+@pytest.mark.parametrize("name", PART_NAMES)
+def test_matches_opencascade_tessellation(name, parts, loaded):
+    scene, arrays, timing = loaded[name]
+    shape = _read_step(parts[name])
+    mesh = MeshTracer(*mesh_of(shape, DEFLECTION))
+    assert len(_faces(shape)) == len(scene.surfaces)
+    o, d = camera_rays(scene.camera, WIDTH, HEIGHT)
+    t0 = time.perf_counter()
+    hits = raytrace.intersect(arrays, o, d)
+    timing["render"] = time.perf_counter() - t0
+    face_m, t_m = mesh(o, d)
+    # the band: a parallel ray 3 d away sees another face (or nothing) on the mesh
+    helper = np.where(np.abs(d[:, :1]) < 0.9, [[1.0, 0, 0]], [[0, 1.0, 0]])
+    e1 = np.cross(d, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(d, e1)
+    band = np.zeros(len(d), dtype=bool)
+    for a in np.arange(8) * np.pi / 4:
+        f, _ = mesh(o + BAND * (np.cos(a) * e1 + np.sin(a) * e2), d)
+        band |= f != face_m
+    face_e = hits.surface
+    both = (face_e >= 0) & (face_m >= 0) & ~band
+    cos = np.abs(np.sum(hits.normal * d, axis=1))
+    coverage = int(np.sum(((face_e >= 0) != (face_m >= 0)) & ~band))
+    wrong_face = int(np.sum((face_e != face_m) & both))
+    same = both & (face_e == face_m)
+    normal_gap = np.zeros(len(d))
+    normal_gap[same] = np.abs(hits.t[same] - t_m[same]) * cos[same]
+    depth = int(np.sum(normal_gap > 2 * DEFLECTION))
+    in_band = int(band.sum())
+    band_disagree = int(np.sum(band & (face_e != face_m)))
+    print(f"\n{name}: {len(scene.surfaces)} faces, {WIDTH}x{HEIGHT}: outside the band "
+          f"{int((~band).sum())} rays, disagreements coverage {coverage}, face {wrong_face}, "
+          f"depth {depth} (largest normal gap {normal_gap.max():.2g} = "
+          f"{normal_gap.max() / DEFLECTION:.2f} d); in the band {in_band} rays, of which "
+          f"{band_disagree} see another face or nothing; load {timing['load']:.2f} s, build "
+          f"{timing['build']:.2f} s, trace {timing['render']:.2f} s")
+    assert coverage == 0 and wrong_face == 0 and depth == 0
+    assert np.sum(face_e >= 0) > 0.05 * len(d)  # (the part is in view)
+
+
+def test_same_bytes_at_one_and_two_threads(loaded):
+    scene, arrays, _ = loaded["bottle"]
+    one = raytrace.render(scene, WIDTH, HEIGHT, 1, threads=1)
+    two = raytrace.render(scene, WIDTH, HEIGHT, 1, threads=2)
+    for channel in one:
+        assert one[channel].tobytes() == two[channel].tobytes(), channel
+
+
+# -- shared edges ------------------------------------------------------------------------------
+
+def _outward_normal(face, edge, t):
+    """The face's outward unit normal at the edge's parameter t (through its pcurve)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve2d, BRepAdaptor_Surface
+    from OCP.gp import gp_Pnt, gp_Vec
+    from OCP.TopAbs import TopAbs_REVERSED
+    uv = BRepAdaptor_Curve2d(edge, face).Value(t)
+    s = BRepAdaptor_Surface(face)
+    p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+    s.D1(uv.X(), uv.Y(), p, du, dv)
+    n = du.Crossed(dv)
+    if n.Magnitude() < 1e-12:
+        return None
+    n = np.array([n.X(), n.Y(), n.Z()]) / n.Magnitude()
+    return -n if face.Orientation() == TopAbs_REVERSED else n
+
+
+@pytest.mark.parametrize("name", PART_NAMES)
+def test_rays_at_shared_edges_hit_one_face(name, parts, loaded):
+    """Rays from outside aimed exactly at points of the edges between two faces (sampled from
+    the 3-D edge curves) stop there, on one of the two faces: no crack lets one through."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    scene, arrays, _ = loaded[name]
+    shape = _read_step(parts[name])
+    groups = []  # [edge, [(face index, face)]]
+    for k, face in enumerate(_faces(shape)):
+        for e in _edges(face):
+            if BRep_Tool.Degenerated_s(e):
+                continue
+            for g in groups:
+                if g[0].IsSame(e):
+                    g[1].append((k, face))
+                    break
+            else:
+                groups.append([e, [(k, face)]])
+    origins, dirs, owners = [], [], []
+    for edge, faces in groups:
+        curve = BRepAdaptor_Curve(edge)
+        a, b = curve.FirstParameter(), curve.LastParameter()
+        for t in a + (b - a) * (np.arange(5) + 0.5) / 5:
+            normals = [_outward_normal(f, edge, t) for _, f in faces]
+            if any(n is None for n in normals):
+                continue
+            p = curve.Value(t)
+            p = np.array([p.X(), p.Y(), p.Z()])
+            mean = np.sum(normals, axis=0)
+            if np.linalg.norm(mean) < 1e-6:
+                continue
+            for w in ((0.5, 0.5), (0.8, 0.2), (0.2, 0.8))[:len(normals) + 1]:
+                n = mean if len(normals) == 1 else w[0] * normals[0] + w[1] * normals[-1]
+                n = n / np.linalg.norm(n)
+                origins.append(p + 0.01 * n)
+                dirs.append(-n)
+                owners.append({k for k, _ in faces})
+    o, d = np.array(origins), np.array(dirs)
+    hits = raytrace.intersect(arrays, o, d)
+    tol = 1e-6  # edge tolerance 1e-7 of parts 2 units across, with room for rounding
+    stopped = np.abs(hits.t - 0.01) <= tol
+    right = np.array([s in own for s, own in zip(hits.surface, owners)])
+    through = int(np.sum(~stopped | ~right))
+    print(f"\n{name}: {len(o)} rays at {sum(len(f) == 2 for _, f in groups)} shared edges: "
+          f"{through} pass through or hit another face")
+    assert through == 0, np.argwhere(~stopped | ~right)[:10].ravel()
+
+
+# -- the conversion itself, against OCC's 3-D edges --------------------------------------------
+
+def test_trim_loops_lie_on_the_edges(parts):
+    """Every trim loop mapped through its face's Bezier pieces lands on the face's 3-D edges
+    (OpenCASCADE's distance to the face's wires), within 1e-6 of a 2-unit part."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+    from OCP.gp import gp_Pnt
+    from OCP.TopAbs import TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+
+    from raytrace.cad import faces as cad_faces
+    from raytrace.cad import step
+    from raytrace.patches.bezier import curve_point, patch_point
+    worst, count = 0.0, 0
+    for name in PART_NAMES:
+        shape = step.read_shape(str(parts[name]), "step")
+        for face, rec in zip(_faces(shape), cad_faces.convert_shape(shape)):
+            wires, ex = [], TopExp_Explorer(face, TopAbs_WIRE)
+            while ex.More():
+                wires.append(ex.Current())
+                ex.Next()
+            for loop in rec.loops:
+                for seg in loop:
+                    h = np.concatenate([seg[:, :2], np.zeros((len(seg), 1)), seg[:, 2:]], 1)
+                    for u, v, _ in curve_point(h, np.array([0.0, 0.37, 0.81])):
+                        piece = min(rec.pieces, key=lambda p: max(
+                            p.domain[0] - u, u - p.domain[1], p.domain[2] - v, v - p.domain[3]))
+                        a0, a1, b0, b1 = piece.domain
+                        x = patch_point(piece.cp, np.clip((u - a0) / (a1 - a0), 0, 1),
+                                        np.clip((v - b0) / (b1 - b0), 0, 1))
+                        vertex = BRepBuilderAPI_MakeVertex(gp_Pnt(*x)).Vertex()
+                        worst = max(worst, min(BRepExtrema_DistShapeShape(vertex, w).Value()
+                                               for w in wires))
+                        count += 1
+    print(f"\n{count} trim-loop points: largest distance from the face's edges {worst:.2g}")
+    # (the loops are pushed out by 3 x the edge tolerance 1e-7, faces/SEAM_TOLERANCES)
+    assert worst < 5e-7
+
+
+# -- info, errors ------------------------------------------------------------------------------
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "raytrace", *args], capture_output=True,
+                          text=True, cwd=cwd, env={**os.environ, "PYTHONPATH": ROOT},
+                          timeout=600)
+
+
+def test_info_lists_faces_by_type(parts):
+    proc = run_cli("info", str(parts["filleted_box"]))
+    assert proc.returncode == 0, proc.stderr
+    assert "1 body, 26 faces: 12 cylinder, 6 plane, 8 sphere" in proc.stdout, proc.stdout
+    assert "trim loops: 26 outer, 0 holes" in proc.stdout, proc.stdout
+
+
+def _bad_files(tmp_path, parts):
+    good = parts["filleted_box"].read_bytes()
+    (tmp_path / "truncated.step").write_bytes(good[:len(good) // 2])
+    (tmp_path / "text.step").write_text("this is not a STEP file\n")
+    (tmp_path / "header.step").write_bytes(good[:200])
+    return {"truncated.step": "truncated", "text.step": "not a STEP file",
+            "header.step": "", "missing.step": "no such file"}
+
+
+def test_bad_cad_files_in_a_scene(tmp_path, parts):
+    for file, needle in _bad_files(tmp_path, parts).items():
+        scene = tmp_path / "s.toml"
+        scene.write_text(f'[[surface]]\ntype = "step"\npath = "{file}"\n')
+        with pytest.raises(SceneError) as info:
+            raytrace.load_scene(scene)
+        text = str(info.value)
+        assert text.startswith(f"{scene}:3: surface[0].path: {file}: "), text
+        assert needle in text and "\n" not in text, text
+
+
+def test_bad_cad_files_on_the_command_line(tmp_path, parts):
+    for file, needle in _bad_files(tmp_path, parts).items():
+        proc = run_cli("render", str(tmp_path / file), "-o", str(tmp_path / "out.exr"))
+        assert proc.returncode == 2, (file, proc.returncode, proc.stderr)
+        lines = [x for x in proc.stderr.splitlines() if x.strip()]
+        assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+        assert file in lines[0] and needle in lines[0], lines[0]
+        assert not proc.stdout.strip(), proc.stdout  # (OpenCASCADE's own chatter silenced)
+
+
+def test_scene_keys_transform_and_colour(tmp_path, parts):
+    """A scene surface with path relative to the scene file, scale/translate, its colour."""
+    (tmp_path / "part.step").write_bytes(parts["filleted_box"].read_bytes())
+    scene = tmp_path / "s.toml"
+    scene.write_text('[[surface]]\ntype = "step"\npath = "part.step"\nscale = 2.0\n'
+                     'translate = [1.0, 0.0, 0.0]\ncolor = [0.9, 0.2, 0.1]\n')
+    s = raytrace.load_scene(scene)
+    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
+                          for f in s.surfaces for p in f.pieces])
+    assert np.allclose(pts.min(axis=0), [-1.0, -1.5, -1.0], atol=1e-9)
+    assert np.allclose(pts.max(axis=0), [3.0, 1.5, 1.0], atol=1e-9)
+    assert all(f.material.color == (0.9, 0.2, 0.1) for f in s.surfaces)
+    scene.write_text('[[surface]]\ntype = "step"\npath = "part.step"\nscale = -1\n')
+    with pytest.raises(SceneError, match=r"s.toml:4: surface\[0\].scale"):
+        raytrace.load_scene(scene)
