@@ -239,6 +239,9 @@ def _debug_pixel(arrays, pixel: tuple[int, int]) -> int:
 def _cmd_info(args: argparse.Namespace) -> int:
     from . import api
     from .scene.build import build_scene
+    from .scene.parse_cad import cad_kind, info_lines
+    if cad_kind(args.scene):  # a CAD file: the part's summary, then its faces as below
+        print("\n".join(info_lines(args.scene)))
     scene = api.load_scene(args.scene)
     arrays = build_scene(scene)
     cam, img = scene.camera, scene.image

@@ -325,6 +325,22 @@ def test_info_lists_faces_by_type(parts):
     assert proc.returncode == 0, proc.stderr
     assert "1 body, 26 faces: 12 cylinder, 6 plane, 8 sphere" in proc.stdout, proc.stdout
     assert "trim loops: 26 outer, 0 holes" in proc.stdout, proc.stdout
+    assert "shared edges: 48, continuity across them: G0 0, G1 48, G2 0" in proc.stdout
+    assert "surface[25] filleted_box.step face 25 (sphere)" in proc.stdout
+
+
+def test_without_the_extra_one_clear_line(tmp_path, parts):
+    """Without OCP installed, a CAD surface is one line naming the file, field and extra."""
+    scene = tmp_path / "s.toml"
+    scene.write_text(f'[[surface]]\ntype = "step"\npath = "{parts["loft"]}"\n')
+    code = ("import sys; sys.modules['OCP'] = None; sys.modules['OCP.Message'] = None\n"
+            "import raytrace\n"
+            f"try: raytrace.load_scene({str(scene)!r})\n"
+            "except raytrace.SceneError as e: print(e)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": ROOT}).stdout.strip()
+    assert out.startswith(f"{scene}:3: surface[0].path: ") and "pip install 'raytrace[cad]'" \
+        in out and "\n" not in out, out
 
 
 def _bad_files(tmp_path, parts):
@@ -364,10 +380,11 @@ def test_scene_keys_transform_and_colour(tmp_path, parts):
     scene.write_text('[[surface]]\ntype = "step"\npath = "part.step"\nscale = 2.0\n'
                      'translate = [1.0, 0.0, 0.0]\ncolor = [0.9, 0.2, 0.1]\n')
     s = raytrace.load_scene(scene)
-    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
-                          for f in s.surfaces for p in f.pieces])
-    assert np.allclose(pts.min(axis=0), [-1.0, -1.5, -1.0], atol=1e-9)
-    assert np.allclose(pts.max(axis=0), [3.0, 1.5, 1.0], atol=1e-9)
+    plain = raytrace.load_scene(tmp_path / "part.step")
+    for f, g in zip(s.surfaces, plain.surfaces):
+        for p, q in zip(f.pieces, g.pieces):
+            assert np.allclose(p.cp[..., :3] / p.cp[..., 3:],
+                               2 * q.cp[..., :3] / q.cp[..., 3:] + [1.0, 0.0, 0.0], atol=1e-12)
     assert all(f.material.color == (0.9, 0.2, 0.1) for f in s.surfaces)
     scene.write_text('[[surface]]\ntype = "step"\npath = "part.step"\nscale = -1\n')
     with pytest.raises(SceneError, match=r"s.toml:4: surface\[0\].scale"):

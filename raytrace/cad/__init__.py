@@ -10,7 +10,12 @@ from __future__ import annotations
 
 
 class CadError(ValueError):
-    """A CAD file that cannot be read or converted; the message says why (and which face)."""
+    """A CAD file that cannot be read or converted; the message says why (and which face).
+    ``line``: the line of the file the reader stopped at, where it says."""
+
+    def __init__(self, message: str, line: int | None = None) -> None:
+        super().__init__(message)
+        self.line = line
 
 
 EXTRA_MESSAGE = ("reading CAD files needs the optional extra: pip install 'raytrace[cad]' "

@@ -2,9 +2,40 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
+import sys
+import tempfile
 
 from . import EXTRA_MESSAGE, CadError
+
+
+@contextlib.contextmanager
+def _captured_stdout(into: list):
+    """OpenCASCADE's STEP parser prints its errors with C++ stdio, past Python: catch file
+    descriptor 1 for the duration, and hand back its lines (the first error goes into ours)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 1)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read().decode("utf-8", "replace")
+            into.extend(re.sub(r"\x1b\[[0-9;]*m", "", text).splitlines())
+
+
+def _first_error(lines: list[str]) -> str:
+    for line in lines:
+        if "ERR" in line or "Error" in line:
+            text = line.strip(" *\t")
+            text = re.sub(r"^ERR\s+\w+\s*:\s*", "", text)
+            return "; " + re.sub(r"\s+", " ", text).strip(" *")
+    return ""
 
 
 def _ocp():
@@ -43,12 +74,18 @@ def read_shape(path: str, kind: str):
     else:
         from OCP.IGESControl import IGESControl_Reader
         reader = IGESControl_Reader()
-    status = reader.ReadFile(path)
+    said: list[str] = []
+    with _captured_stdout(said):
+        status = reader.ReadFile(path)
+        transferred = reader.TransferRoots() if status == IFSelect_ReturnStatus.IFSelect_RetDone \
+            else 0
     if status != IFSelect_ReturnStatus.IFSelect_RetDone:
-        raise CadError(f"OpenCASCADE cannot read this {name} file (status "
-                       f"{status.name.removeprefix('IFSelect_Ret')}): truncated or not {name}")
-    if reader.TransferRoots() == 0:
-        raise CadError(f"the {name} file holds no shape OpenCASCADE can transfer")
+        m = re.search(r"Line (\d+)", _first_error(said))
+        raise CadError(f"OpenCASCADE cannot read this {name} file (truncated, or not "
+                       f"{name}){_first_error(said)}", int(m.group(1)) if m else None)
+    if transferred == 0:
+        raise CadError(f"the {name} file holds no shape OpenCASCADE can transfer"
+                       f"{_first_error(said)}")
     shape = reader.OneShape()
     if shape.IsNull() or not TopExp_Explorer(shape, TopAbs_FACE).More():
         raise CadError(f"the {name} file holds no faces (truncated?)")

@@ -39,6 +39,7 @@ class CadPart:
     colors: list  # (r, g, b) or None, per face
     bodies: int  # solids (STEP/IGES) or Breps (3dm)
     bounds: tuple | None = None  # ((x0, y0, z0), (x1, y1, z1)) of the faces, for framing
+    shape: object = None  # the OpenCASCADE shape (STEP / IGES), for info's edge continuity
 
 
 def cad_kind(path: str) -> str | None:
@@ -62,7 +63,7 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
     from ..cad import faces, step
     shape, face_list, colors = step.read_shape_colors(path, kind)
     records = faces.convert_shape(shape, report, face_list)
-    return CadPart(records, colors, step.count_solids(shape), step.bounds(shape))
+    return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape)
 
 
 def _transform(t: _Table) -> np.ndarray:
@@ -146,11 +147,13 @@ def default_view(surfaces: tuple, bounds=None) -> tuple[Camera, tuple[Light, ...
     fov = 35.0
     dist = 1.15 * radius / math.sin(math.radians(fov) / 2)
     eye = centre + dist * view
-    camera = Camera(position=tuple(eye), look_at=tuple(centre), up=(0.0, 0.0, 1.0), fov=fov)
+    camera = Camera(position=tuple(map(float, eye)), look_at=tuple(map(float, centre)),
+                    up=(0.0, 0.0, 1.0), fov=fov)
     key = centre + dist * np.array([0.6, -1.0, 1.4]) / np.linalg.norm([0.6, -1.0, 1.4])
     fill = centre + dist * np.array([-1.2, -0.4, 0.3]) / np.linalg.norm([-1.2, -0.4, 0.3])
-    return camera, (Light("point", position=tuple(key), intensity=0.9),
-                    Light("point", position=tuple(fill), intensity=0.35, shadows=False),
+    return camera, (Light("point", position=tuple(map(float, key)), intensity=0.9),
+                    Light("point", position=tuple(map(float, fill)), intensity=0.35,
+                          shadows=False),
                     Light("ambient", intensity=0.12))
 
 
@@ -159,10 +162,20 @@ def load_cad_scene(path: str, progress: bool = False) -> Scene:
     try:
         part = read_part(path, cad_kind(path), progress)
     except CadError as exc:
-        raise SceneError(str(exc), path) from None
+        raise SceneError(str(exc), path, exc.line) from None
     from .model import FileLoc
     surfaces = surfaces_of(part, Material(color=(0.75, 0.77, 0.8)), False,
                            FileLoc(path, None, "face"), os.path.basename(path))
     camera, lights = default_view(surfaces, part.bounds)
     return Scene(path=path, camera=camera, image=ImageSettings(640, 480),
                  lights=lights, surfaces=surfaces)
+
+
+def info_lines(path: str) -> list[str]:
+    """``raytrace info part.step``: the part's bodies, faces by type, trims, edge continuity."""
+    from ..cad import report
+    try:
+        part = read_part(path, cad_kind(path), progress=False)
+        return [f"CAD file {path} ({cad_kind(path)})"] + report.describe(part, part.shape)
+    except CadError as exc:
+        raise SceneError(str(exc), path, exc.line) from None

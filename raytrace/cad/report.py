@@ -1,0 +1,120 @@
+"""What ``raytrace info part.step`` prints: bodies, faces by surface type, trim loops, and the
+continuity across each shared edge (G0 / G1 / G2 from the two faces' normals and normal
+curvatures across the edge, sampled at points of the edge curve)."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+#: Across a shared edge: normals within this angle (radians) are G1; normal curvatures across
+#: the edge within this (relative to the larger, or absolute for flat) are G2.
+G1_ANGLE = 1e-6
+G2_RELATIVE = 1e-4
+
+
+def _curvature_across(face, edge, t: float):
+    """(outward unit normal, normal curvature in the direction across the edge) of ``face``
+    at the edge's parameter t, or None where the surface is singular."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
+    from OCP.BRepLProp import BRepLProp_SLProps
+    from OCP.gp import gp_Dir
+    from OCP.TopAbs import TopAbs_REVERSED
+
+    uv = BRepAdaptor_Curve2d(edge, face).Value(t)
+    props = BRepLProp_SLProps(BRepAdaptor_Surface(face), uv.X(), uv.Y(), 2, 1e-9)
+    if not props.IsNormalDefined() or not props.IsCurvatureDefined():
+        return None
+    n = props.Normal()
+    normal = np.array([n.X(), n.Y(), n.Z()])
+    sign = -1.0 if face.Orientation() == TopAbs_REVERSED else 1.0
+    from OCP.gp import gp_Pnt, gp_Vec
+    p, tan = gp_Pnt(), gp_Vec()
+    BRepAdaptor_Curve(edge).D1(t, p, tan)
+    across = np.cross(normal, [tan.X(), tan.Y(), tan.Z()])
+    if np.linalg.norm(across) == 0:
+        return None
+    across /= np.linalg.norm(across)
+    # normal curvature along `across`: Euler's formula with the principal directions
+    d1, d2 = gp_Dir(), gp_Dir()
+    props.CurvatureDirections(d1, d2)
+    c1 = float(np.dot(across, [d1.X(), d1.Y(), d1.Z()]))
+    k = props.MaxCurvature() * c1 * c1 + props.MinCurvature() * (1 - c1 * c1)
+    return sign * normal, sign * k
+
+
+def edge_continuity(shape) -> Counter:
+    """{"G0": n, "G1": n, "G2": n} over the edges shared by two faces (seams excluded)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Curve
+    from OCP.TopAbs import TopAbs_EDGE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    from .faces import shape_faces
+
+    groups: list = []
+    for face in shape_faces(shape):
+        ex = TopExp_Explorer(face, TopAbs_EDGE)
+        while ex.More():
+            e = TopoDS.Edge(ex.Current())
+            ex.Next()
+            if BRep_Tool.Degenerated_s(e):
+                continue
+            for g in groups:
+                if g[0].IsSame(e):
+                    if not g[1][-1].IsSame(face):
+                        g[1].append(face)
+                    break
+            else:
+                groups.append([e, [face]])
+    out: Counter = Counter()
+    for edge, faces in groups:
+        if len(faces) != 2:
+            continue
+        curve = BRepAdaptor_Curve(edge)
+        a, b = curve.FirstParameter(), curve.LastParameter()
+        level = 2
+        for t in a + (b - a) * np.array([0.21, 0.5, 0.79]):
+            sa, sb = (_curvature_across(f, edge, t) for f in faces)
+            if sa is None or sb is None:
+                continue
+            angle = float(np.arccos(np.clip(sa[0] @ sb[0], -1.0, 1.0)))
+            if angle > G1_ANGLE:
+                level = 0
+                break
+            # the two faces lie on opposite sides of the edge: "across" flips with the face,
+            # the normal curvature along a line does not
+            if abs(sa[1] - sb[1]) > G2_RELATIVE * max(abs(sa[1]), abs(sb[1]), 1.0):
+                level = min(level, 1)
+        out[f"G{level}"] += 1
+    return out
+
+
+def describe(part, shape=None) -> list[str]:
+    """The lines ``raytrace info`` prints for a CAD part (parse_cad.CadPart), with edge
+    continuity when the OpenCASCADE ``shape`` is given."""
+    records = part.records
+    kinds = Counter(r.surface_type for r in records)
+    holes = sum(len(r.loops) - 1 for r in records)
+    pieces = sum(len(r.pieces) for r in records)
+    degrees = Counter((p.cp.shape[0] - 1, p.cp.shape[1] - 1) for r in records
+                      for p in r.pieces)
+    body = "body" if part.bodies == 1 else "bodies"
+    lines = [f"  {part.bodies} {body}, {len(records)} faces: " + ", ".join(
+        f"{n} {k}" for k, n in sorted(kinds.items())),
+        f"  trim loops: {len(records)} outer, {holes} holes",
+        f"  {pieces} rational Bezier pieces of degree " + ", ".join(
+            f"{m} x {n} ({c})" for (m, n), c in sorted(degrees.items())),
+        f"  faces reversed (TopAbs_REVERSED): {sum(r.reversed for r in records)}",
+        f"  largest edge tolerance {max(r.tolerance for r in records):.2g}; trims pushed out "
+        f"by 3 x it, so neighbours overlap instead of cracking"]
+    if part.bounds is not None:
+        lo, hi = part.bounds
+        lines.append(f"  bounds {[round(v, 6) for v in lo]} to {[round(v, 6) for v in hi]}")
+    if shape is not None:
+        cont = edge_continuity(shape)
+        lines.append(f"  shared edges: {sum(cont.values())}, continuity across them: " +
+                     ", ".join(f"{k} {cont[k]}" for k in ("G0", "G1", "G2")))
+    return lines
