@@ -389,3 +389,105 @@ def test_scene_keys_transform_and_colour(tmp_path, parts):
     scene.write_text('[[surface]]\ntype = "step"\npath = "part.step"\nscale = -1\n')
     with pytest.raises(SceneError, match=r"s.toml:4: surface\[0\].scale"):
         raytrace.load_scene(scene)
+
+
+# -- Rhino .3dm: analytic reference ------------------------------------------------------------
+
+def _analytic_hits(o, d):
+    """Closest hits of rays on the sphere, capped cylinder and box of samples.RHINO_* by the
+    textbook formulas: (t, solid index 0 / 1 / 2, or -1)."""
+    from raytrace.cad.samples import RHINO_BOX, RHINO_CYLINDER, RHINO_SPHERE
+    n = len(o)
+    best, which = np.full(n, np.inf), np.full(n, -1)
+    with np.errstate(all="ignore"):
+        c, r = np.array(RHINO_SPHERE[0]), RHINO_SPHERE[1]
+        oc = o - c
+        a = np.sum(d * d, 1)  # (not 1: the rays are rounded to float32)
+        b = np.sum(oc * d, 1)
+        disc = b * b - a * (np.sum(oc * oc, 1) - r * r)
+        t = (-b - np.sqrt(disc)) / a
+        ts = [np.where(disc >= 0, t, np.inf)]
+        (cx, cy), cr, (z0, z1) = RHINO_CYLINDER
+        ox, oy = o[:, 0] - cx, o[:, 1] - cy
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = ox * d[:, 0] + oy * d[:, 1]
+        disc = b * b - a * (ox * ox + oy * oy - cr * cr)
+        t_side = (-b - np.sqrt(disc)) / a
+        z = o[:, 2] + t_side * d[:, 2]
+        side = np.where((disc >= 0) & (z >= z0) & (z <= z1), t_side, np.inf)
+        caps = []
+        for zc in (z0, z1):
+            t_cap = (zc - o[:, 2]) / d[:, 2]
+            px, py = ox + t_cap * d[:, 0], oy + t_cap * d[:, 1]
+            caps.append(np.where((px * px + py * py <= cr * cr) & (t_cap > 0), t_cap, np.inf))
+        ts.append(np.minimum(side, np.minimum(*caps)))
+        lo, hi = np.array(RHINO_BOX[0]), np.array(RHINO_BOX[1])
+        t1, t2 = (lo - o) / d, (hi - o) / d
+        near = np.max(np.minimum(t1, t2), 1)
+        far = np.min(np.maximum(t1, t2), 1)
+        ts.append(np.where((near <= far) & (near > 0), near, np.inf))
+    for k, t in enumerate(ts):
+        closer = t < best
+        best[closer], which[closer] = t[closer], k
+    return best, which
+
+
+def test_rhino_3dm_matches_the_analytic_solids(tmp_path):
+    """A .3dm written with rhino3dm (sphere with seam and poles, capped cylinder, box) traced
+    per pixel against the textbook ray-solid formulas: the same solid and depth to 1e-9
+    everywhere except rays within 1e-6 of a silhouette or edge (in-band figure printed)."""
+    from raytrace.cad import samples
+    path = tmp_path / "prims.3dm"
+    samples.write_rhino_primitives(str(path))
+    scene = raytrace.load_scene(path)
+    body = np.repeat([0, 1, 2], [1, 3, 6])  # faces per solid, in file order
+    assert len(scene.surfaces) == len(body)
+    arrays = raytrace.prepare(scene, WIDTH, HEIGHT, 1)
+    o, d = camera_rays(scene.camera, WIDTH, HEIGHT)
+    hits = raytrace.intersect(arrays, o, d)
+    t_ref, which = _analytic_hits(o, d)
+    ours = np.where(hits.surface >= 0, body[np.maximum(hits.surface, 0)], -1)
+    # the band: a parallel ray 1e-6 away meets another solid, or nothing, or another side
+    e1 = np.cross(d, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(d, e1)
+    band = np.zeros(len(d), dtype=bool)
+    for a in np.arange(8) * np.pi / 4:
+        t_off, w_off = _analytic_hits(o + 1e-6 * (np.cos(a) * e1 + np.sin(a) * e2), d)
+        with np.errstate(invalid="ignore"):  # (inf - inf on rays that miss both)
+            band |= (w_off != which) | (np.abs(t_off - t_ref) > 1e-4)
+    wrong = int(np.sum((ours != which) & ~band))
+    both = (ours >= 0) & (which >= 0) & ~band
+    depth = np.abs(hits.t[both] - t_ref[both])
+    print(f"\n3dm: {len(scene.surfaces)} faces; {int(band.sum())} of {len(d)} rays in the band; "
+          f"outside it {wrong} disagree on the solid, largest depth difference "
+          f"{depth.max():.2g}")
+    assert wrong == 0 and depth.max() < 1e-9
+    assert scene.surfaces[0].material.color == pytest.approx((200 / 255, 120 / 255, 60 / 255))
+    # rays at the sphere's poles and seam, the cylinder's rims and seam, the box's edges, each
+    # from outside along the outward (mean) normal: they stop at the point, never pass through
+    v = np.linspace(-1.5, 1.5, 13)
+    a = np.linspace(0.0, 2 * np.pi, 13)
+    pts = [np.stack([np.cos(v), 0 * v, np.sin(v)], 1), [[0, 0, 1.0], [0, 0, -1.0]]]
+    nrm = [pts[0], pts[1]]
+    for z, nz in ((-1.0, -1.0), (1.0, 1.0)):
+        rim = np.stack([2.5 + 0.7 * np.cos(a), 0.7 * np.sin(a), np.full_like(a, z)], 1)
+        pts.append(rim)
+        nrm.append(np.stack([np.cos(a), np.sin(a), np.full_like(a, nz)], 1))
+    seam = np.stack([np.full_like(v, 3.2), 0 * v, v / 1.6], 1)
+    pts.append(seam)
+    nrm.append(np.tile([1.0, 0, 0], (len(v), 1)))
+    s_ = np.linspace(0.05, 0.95, 7)
+    pts.append(np.stack([-3.5 + 1.5 * s_, np.full_like(s_, -0.6), np.full_like(s_, 0.5)], 1))
+    nrm.append(np.tile([0, -1.0, 1.0], (len(s_), 1)))
+    p, n = np.concatenate(pts), np.concatenate(nrm)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    edge_hits = raytrace.intersect(arrays, p + 0.01 * n, -n)
+    assert np.all(np.abs(edge_hits.t - 0.01) < 1e-9), edge_hits.t
+
+
+def test_bad_3dm_file(tmp_path):
+    (tmp_path / "bad.3dm").write_text("not a rhino file")
+    proc = run_cli("info", str(tmp_path / "bad.3dm"))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert "bad.3dm: rhino3dm cannot read this file" in proc.stderr, proc.stderr

@@ -106,10 +106,17 @@ def _pcurve_segments(edge, face) -> list[np.ndarray]:
         bs = curve.Copy()
     else:
         bs = Geom2dConvert.CurveToBSplineCurve_s(Geom2d_TrimmedCurve(curve, a, b))
-    if bs.IsPeriodic():
-        bs.SetNotPeriodic()
     if edge.Orientation() == TopAbs_REVERSED:
         bs.Reverse()
+    return bspline2d_segments(bs)
+
+
+def bspline2d_segments(bs) -> list[np.ndarray]:
+    """A Geom2d_BSplineCurve -> homogeneous (w u, w v, w) Bezier segments (a copy is made
+    non-periodic first)."""
+    if bs.IsPeriodic():
+        bs = bs.Copy()
+        bs.SetNotPeriodic()
     n = bs.NbPoles()
     cp = np.zeros((n, 4))
     for i in range(n):
@@ -163,8 +170,6 @@ def convert_face(face, converted) -> FaceRecord:
 
     s, periods = _bspline_surface(converted)
     cp, ku, kv, p, q = _net(s)
-    lo = np.array([ku[p], kv[q]])
-    hi = np.array([ku[cp.shape[0]], kv[cp.shape[1]]])
     raw_loops, edges, tol = [], [], 0.0
     for wire in _wires(converted):
         loop = []
@@ -180,6 +185,20 @@ def convert_face(face, converted) -> FaceRecord:
         raw_loops.append(loop)
     if not raw_loops:
         raise CadError("the face has no boundary wire")
+    return build_record(cp, ku, kv, p, q, periods, raw_loops, tol,
+                        reversed=face.Orientation() == TopAbs_REVERSED,
+                        surface_type=surface_type(face), edges=edges)
+
+
+def build_record(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int,
+                 periods, raw_loops: list, tol: float, reversed: bool, surface_type: str,
+                 edges: list | None = None) -> FaceRecord:
+    """A face from its B-spline net (homogeneous ``cp``, full knot vectors ``ku``, ``kv``,
+    degrees ``p``, ``q``; ``periods`` per direction, 0 if not periodic) and its trim loops
+    ``raw_loops`` (per loop, per edge in order, homogeneous (w u, w v, w) Bezier segments in
+    the net's parameters): pieces and loops in the unit domain, loops closed and pushed out."""
+    lo = np.array([ku[p], kv[q]])
+    hi = np.array([ku[cp.shape[0]], kv[cp.shape[1]]])
     # periodic surfaces: a loop may sit one period away from [lo, hi] (or straddle the seam);
     # move each loop by whole periods, then repeat the pieces over whatever it still covers
     shifts = [np.zeros(2) for _ in raw_loops]
@@ -226,10 +245,10 @@ def convert_face(face, converted) -> FaceRecord:
     reach = SEAM_TOLERANCES * tol + SEAM_RELATIVE * float(np.ptp(pts3, axis=0).max())
     _dilate(loops, pieces, reach)
     pieces = [_extend(p_, 2 * SEAM_MAX_UV) for p_ in pieces]
-    return FaceRecord(pieces=pieces, loops=loops,
-                      reversed=face.Orientation() == TopAbs_REVERSED,
-                      surface_type=surface_type(face), tolerance=tol,
-                      domain=(full_lo[0], full_hi[0], full_lo[1], full_hi[1]), edges=edges)
+    return FaceRecord(pieces=pieces, loops=loops, reversed=reversed,
+                      surface_type=surface_type, tolerance=tol,
+                      domain=(full_lo[0], full_hi[0], full_lo[1], full_hi[1]),
+                      edges=edges or [])
 
 
 def _speed(pieces: list[Piece], u: float, v: float, n: np.ndarray) -> float:

@@ -157,3 +157,33 @@ def bottle(width: float = 1.0, height: float = 1.4, thickness: float = 0.6):
 
 PARTS = {"filleted_box": filleted_box, "revolved_hole": revolved_with_hole, "loft": loft,
          "bottle": bottle}
+
+
+#: The solids of :func:`write_rhino_primitives`: a unit sphere at the origin, a capped cylinder
+#: (axis z through (2.5, 0), radius 0.7, z in [-1, 1]) and a box, for analytic references.
+RHINO_SPHERE = ((0.0, 0.0, 0.0), 1.0)
+RHINO_CYLINDER = ((2.5, 0.0), 0.7, (-1.0, 1.0))
+RHINO_BOX = ((-3.5, -0.6, -1.0), (-2.0, 0.6, 0.5))
+
+
+def write_rhino_primitives(path: str) -> None:
+    """A .3dm file (rhino3dm) of a sphere (one face: a seam and two poles), a capped cylinder
+    and a box, coloured per object."""
+    import rhino3dm as r
+
+    model = r.File3dm()
+    (c, radius) = RHINO_SPHERE
+    (cx, cy), cr, (z0, z1) = RHINO_CYLINDER
+    lo, hi = RHINO_BOX
+    breps = [r.Brep.CreateFromSphere(r.Sphere(r.Point3d(*c), radius)),
+             r.Brep.CreateFromCylinder(r.Cylinder(r.Circle(r.Point3d(cx, cy, z0), cr), z1 - z0),
+                                       True, True),
+             r.Brep.CreateFromBox(r.Box(r.BoundingBox(*lo, *hi)))]
+    for brep, color in zip(breps, ((200, 120, 60, 255), (70, 130, 200, 255),
+                                   (110, 180, 90, 255))):
+        attrs = r.ObjectAttributes()
+        attrs.ColorSource = r.ObjectColorSource.ColorFromObject
+        attrs.ObjectColor = color
+        model.Objects.AddBrep(brep, attrs)
+    if not model.Write(path, 7):
+        raise OSError(f"rhino3dm could not write {path}")
