@@ -386,6 +386,12 @@ def test_scene_keys_transform_and_colour(tmp_path, parts):
             assert np.allclose(p.cp[..., :3] / p.cp[..., 3:],
                                2 * q.cp[..., :3] / q.cp[..., 3:] + [1.0, 0.0, 0.0], atol=1e-12)
     assert all(f.material.color == (0.9, 0.2, 0.1) for f in s.surfaces)
+    # a mirror as a 4 x 4 transform: the same faces, each front on the other side
+    scene.write_text('[[surface]]\ntype = "step"\npath = "part.step"\ntransform = [[-1, 0, 0, 0], '
+                     '[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n')
+    mirrored = raytrace.load_scene(scene)
+    assert [f.front for f in mirrored.surfaces] == [
+        "negative" if g.front == "positive" else "positive" for g in plain.surfaces]
     scene.write_text('[[surface]]\ntype = "step"\npath = "part.step"\nscale = -1\n')
     with pytest.raises(SceneError, match=r"s.toml:4: surface\[0\].scale"):
         raytrace.load_scene(scene)

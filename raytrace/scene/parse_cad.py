@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import config
 from ..cad import CadError
 from ..errors import SceneError
 from ..patches.pack import Piece
@@ -80,8 +81,8 @@ def _transform(t: _Table) -> np.ndarray:
         if not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
             raise t.error(("transform", 3), "the last row of an affine transform is "
                                             "[0, 0, 0, 1]")
-        if abs(np.linalg.det(m[:3, :3])) <= 1e-12 * max(np.abs(m[:3, :3]).max(), 1e-300) ** 3:
-            raise t.error("transform", "is singular: it flattens the part")
+        if np.linalg.slogdet(m[:3, :3])[0] == 0 or np.linalg.cond(m[:3, :3]) > 1e12:
+            raise t.error("transform", "is singular (or nearly): it flattens the part")
         return m
     m = np.eye(4)
     m[:3, :3] *= t.number("scale", 1.0, minimum=0, exclusive_min=True)
@@ -100,7 +101,7 @@ def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: s
                 shading: str = "phong", matrix: np.ndarray | None = None) -> tuple:
     """One ParametricSurface per face of ``part``."""
     m = np.eye(4) if matrix is None else matrix
-    flip = np.linalg.det(m[:3, :3]) < 0  # a mirror turns S_u x S_v inside out
+    flip = np.linalg.slogdet(m[:3, :3])[0] < 0  # a mirror turns S_u x S_v inside out
     out = []
     for i, (rec, color) in enumerate(zip(part.records, part.colors)):
         mat = material if own_color or color is None else dataclasses.replace(
@@ -127,9 +128,18 @@ def parse_cad_surface(ctx: _Context, data: Any, path: tuple) -> tuple:
         part = read_part(file, kind)
     except CadError as exc:
         raise t.error("path", f"{rel}: {exc}") from None
-    return surfaces_of(part, _material(t), t.has("color"), ctx.loc(path + ("type",)),
-                       t.string("name", os.path.basename(rel)),
-                       t.string("shading", "phong", choices=SHADINGS), matrix)
+    out = surfaces_of(part, _material(t), t.has("color"), ctx.loc(path + ("type",)),
+                      t.string("name", os.path.basename(rel)),
+                      t.string("shading", "phong", choices=SHADINGS), matrix)
+    limit = config.PATCH_MAX_COORDINATE  # (as for every patch: what doubles can trace)
+    with np.errstate(all="ignore"):
+        big = max(float(np.max(np.abs(p.cp[..., :3] / p.cp[..., 3:]))) for f in out
+                  for p in f.pieces)
+    if not big <= limit:
+        key = "transform" if t.has("transform") else "scale" if t.has("scale") else "path"
+        raise t.error(key, f"puts the part's control points {big:.3g} from the origin; beyond "
+                           f"{limit:g} double precision cannot trace them (scale it down)")
+    return out
 
 
 def default_view(surfaces: tuple, bounds=None) -> tuple[Camera, tuple[Light, ...]]:
