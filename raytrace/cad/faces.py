@@ -251,14 +251,23 @@ def build_record(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int,
                       edges=edges or [])
 
 
-def _speed(pieces: list[Piece], u: float, v: float, n: np.ndarray) -> float:
-    """|dS/ds| along the unit (u, v) direction n at (u, v) (clamped into the nearest piece)."""
-    piece = min(pieces, key=lambda p: max(p.domain[0] - u, u - p.domain[1],
-                                          p.domain[2] - v, v - p.domain[3]))
-    a0, a1, b0, b1 = piece.domain
-    der = patch_derivatives(piece.cp, np.clip((u - a0) / (a1 - a0), 0.0, 1.0),
-                            np.clip((v - b0) / (b1 - b0), 0.0, 1.0))
-    return float(np.linalg.norm(der["Su"] * n[0] / (a1 - a0) + der["Sv"] * n[1] / (b1 - b0)))
+def _speeds(pieces: list[Piece], uv: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """|dS/ds| along unit (u, v) directions n (N, 2) at points uv (N, 2), each evaluated on
+    the piece nearest to it (clamped into it)."""
+    dom = np.array([p.domain for p in pieces])
+    outside = np.max(np.stack([dom[None, :, 0] - uv[:, :1], uv[:, :1] - dom[None, :, 1],
+                               dom[None, :, 2] - uv[:, 1:], uv[:, 1:] - dom[None, :, 3]]),
+                     axis=0)
+    nearest = np.argmin(outside, axis=1)
+    out = np.empty(len(uv))
+    for k in np.unique(nearest):
+        sel = nearest == k
+        a0, a1, b0, b1 = dom[k]
+        der = patch_derivatives(pieces[k].cp, np.clip((uv[sel, 0] - a0) / (a1 - a0), 0, 1),
+                                np.clip((uv[sel, 1] - b0) / (b1 - b0), 0, 1))
+        out[sel] = np.linalg.norm(der["Su"] * (n[sel, :1] / (a1 - a0))
+                                  + der["Sv"] * (n[sel, 1:] / (b1 - b0)), axis=-1)
+    return out
 
 
 def _dilate(loops: list[list[np.ndarray]], pieces: list[Piece], reach: float) -> None:
@@ -305,15 +314,22 @@ def _dilate(loops: list[list[np.ndarray]], pieces: list[Piece], reach: float) ->
                 c = 1.0 + float(a @ b)
                 m = (a + b) / c if c > 0.25 else (a + b) / max(np.linalg.norm(a + b), 0.5)
             normals[j][-1] = normals[nxt][0] = m
+        where, pts, dirs, vecs = [], [], [], []
         for j, p in enumerate(proj):
             for i in range(len(p)):
                 n = normals[j][i]
                 size = float(np.linalg.norm(n))
-                if size == 0:
-                    continue
-                speed = _speed(pieces, p[i, 0], p[i, 1], n / size)
-                step = reach / speed if speed > 0 else SEAM_MAX_UV
-                moves[j][i] = n * min(step, SEAM_MAX_UV)
+                if size > 0:
+                    where.append((j, i))
+                    pts.append(p[i])
+                    dirs.append(n / size)
+                    vecs.append(n)
+        if where:
+            speed = _speeds(pieces, np.array(pts), np.array(dirs))
+            with np.errstate(divide="ignore"):
+                step = np.minimum(np.where(speed > 0, reach / speed, SEAM_MAX_UV), SEAM_MAX_UV)
+            for (j, i), n, st in zip(where, vecs, step):
+                moves[j][i] = n * st
         for j in range(len(proj)):  # a joint moves once, the same for both segments
             nxt = (j + 1) % len(proj)
             moves[nxt][0] = moves[j][-1]

@@ -119,12 +119,13 @@ def count_solids(shape) -> int:
 
 
 def bounds(shape) -> tuple:
-    """The shape's tight bounding box ((x0, y0, z0), (x1, y1, z1)) from its exact geometry."""
+    """The shape's bounding box ((x0, y0, z0), (x1, y1, z1)) from its geometry (OCC's quick
+    box, a little loose on curved faces: it frames the default camera)."""
     from OCP.Bnd import Bnd_Box
     from OCP.BRepBndLib import BRepBndLib
 
     box = Bnd_Box()
-    BRepBndLib.AddOptimal_s(shape, box, False, False)
+    BRepBndLib.Add_s(shape, box, False)
     lo, hi = box.CornerMin(), box.CornerMax()
     return (lo.X(), lo.Y(), lo.Z()), (hi.X(), hi.Y(), hi.Z())
 
