@@ -207,20 +207,23 @@ def test_same_bytes_at_one_and_two_threads(loaded):
 
 # -- shared edges ------------------------------------------------------------------------------
 
-def _outward_normal(face, edge, t):
-    """The face's outward unit normal at the edge's parameter t (through its pcurve)."""
+def _outward_normals(face, edge, ts):
+    """The face's outward unit normals at the edge's parameters ts (through its pcurve);
+    None where the surface is singular."""
     from OCP.BRepAdaptor import BRepAdaptor_Curve2d, BRepAdaptor_Surface
     from OCP.gp import gp_Pnt, gp_Vec
     from OCP.TopAbs import TopAbs_REVERSED
-    uv = BRepAdaptor_Curve2d(edge, face).Value(t)
-    s = BRepAdaptor_Surface(face)
-    p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
-    s.D1(uv.X(), uv.Y(), p, du, dv)
-    n = du.Crossed(dv)
-    if n.Magnitude() < 1e-12:
-        return None
-    n = np.array([n.X(), n.Y(), n.Z()]) / n.Magnitude()
-    return -n if face.Orientation() == TopAbs_REVERSED else n
+    pcurve, s = BRepAdaptor_Curve2d(edge, face), BRepAdaptor_Surface(face)
+    sign = -1.0 if face.Orientation() == TopAbs_REVERSED else 1.0
+    out = []
+    for t in ts:
+        uv = pcurve.Value(t)
+        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+        s.D1(uv.X(), uv.Y(), p, du, dv)
+        n = du.Crossed(dv)
+        out.append(None if n.Magnitude() < 1e-12 else
+                   sign * np.array([n.X(), n.Y(), n.Z()]) / n.Magnitude())
+    return out
 
 
 @pytest.mark.parametrize("name", PART_NAMES)
@@ -246,8 +249,10 @@ def test_rays_at_shared_edges_hit_one_face(name, parts, loaded):
     for edge, faces in groups:
         curve = BRepAdaptor_Curve(edge)
         a, b = curve.FirstParameter(), curve.LastParameter()
-        for t in a + (b - a) * (np.arange(5) + 0.5) / 5:
-            normals = [_outward_normal(f, edge, t) for _, f in faces]
+        ts = a + (b - a) * (np.arange(5) + 0.5) / 5
+        per_face = [_outward_normals(f, edge, ts) for _, f in faces]
+        for m, t in enumerate(ts):
+            normals = [nf[m] for nf in per_face]
             if any(n is None for n in normals):
                 continue
             p = curve.Value(t)
