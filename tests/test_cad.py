@@ -502,3 +502,20 @@ def test_bad_3dm_file(tmp_path):
     proc = run_cli("info", str(tmp_path / "bad.3dm"))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     assert "bad.3dm: rhino3dm cannot read this file" in proc.stderr, proc.stderr
+
+
+def test_iges_reads_like_step(tmp_path, loaded):
+    """The filleted box written as IGES (B-rep mode) traces like its STEP file: the same
+    coverage, depth to 1e-12, the same face types."""
+    from raytrace.cad import samples, step
+    path = tmp_path / "box.igs"
+    step.write_iges(samples.filleted_box(), str(path))
+    scene_step, arrays_step, _ = loaded["filleted_box"]
+    scene = raytrace.load_scene(path)
+    assert sorted(s.name.split("(")[1] for s in scene.surfaces) == sorted(
+        s.name.split("(")[1] for s in scene_step.surfaces)
+    o, d = camera_rays(scene_step.camera, WIDTH, HEIGHT)
+    a = raytrace.intersect(raytrace.prepare(scene, WIDTH, HEIGHT, 1), o, d)
+    b = raytrace.intersect(arrays_step, o, d)
+    assert np.array_equal(a.hit, b.hit)
+    assert np.max(np.abs(a.t[a.hit] - b.t[b.hit])) < 1e-12

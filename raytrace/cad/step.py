@@ -199,3 +199,15 @@ def _xcaf_faces(path: str) -> list:
     for top in tops:
         builder.Add(compound, top)
     return compound, out
+
+
+def write_iges(shape, path: str) -> None:
+    """Write ``shape`` to an IGES file (5.3, B-rep mode), for tests."""
+    _ocp()
+    from OCP.IGESControl import IGESControl_Writer
+
+    writer = IGESControl_Writer("MM", 1)
+    writer.AddShape(shape)
+    writer.ComputeModel()
+    if not writer.Write(path):
+        raise CadError(f"OpenCASCADE could not write {path}")
