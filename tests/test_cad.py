@@ -357,6 +357,25 @@ def _bad_files(tmp_path, parts):
             "header.step": "", "missing.step": "no such file"}
 
 
+def test_open_solid_is_refused():
+    """A solid whose shell misses a face is refused, naming the body and a face at the hole
+    (STEP writes such a thing as a surface model, an open shell, which renders as it is)."""
+    from OCP.BRep import BRep_Builder
+    from OCP.TopoDS import TopoDS_Shell, TopoDS_Solid
+
+    from raytrace.cad import CadError, samples, step
+    builder, shell, solid = BRep_Builder(), TopoDS_Shell(), TopoDS_Solid()
+    builder.MakeShell(shell)
+    for face in _faces(samples.filleted_box())[1:]:  # one face left out
+        builder.Add(shell, face)
+    builder.MakeSolid(solid)
+    builder.Add(solid, shell)
+    with pytest.raises(CadError, match=r"body 0 is not closed: 4 edge\(s\) bound only one "
+                                       r"face \(the first at face \d+\)"):
+        step.check_solids_closed(solid, _faces(solid))
+    step.check_solids_closed(samples.bottle(), [])  # (closed: nothing to say)
+
+
 def test_bad_cad_files_in_a_scene(tmp_path, parts):
     for file, needle in _bad_files(tmp_path, parts).items():
         scene = tmp_path / "s.toml"

@@ -211,3 +211,36 @@ def write_iges(shape, path: str) -> None:
     writer.ComputeModel()
     if not writer.Write(path):
         raise CadError(f"OpenCASCADE could not write {path}")
+
+
+def check_solids_closed(shape, faces: list) -> None:
+    """Refuse a solid whose shells are open (an edge bounding one face only, seams and
+    degenerate edges aside): its inside would show through. Faces outside solids (surface
+    models) are not checked."""
+    from OCP.BRep import BRep_Tool
+    from OCP.collections import (
+        IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher as EdgeFaces,
+    )
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SOLID
+    from OCP.TopExp import TopExp, TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    ex, body = TopExp_Explorer(shape, TopAbs_SOLID), 0
+    while ex.More():
+        edge_faces = EdgeFaces()
+        TopExp.MapShapesAndAncestors_s(ex.Current(), TopAbs_EDGE, TopAbs_FACE, edge_faces)
+        free = []
+        for i in range(1, edge_faces.Size() + 1):
+            owners = edge_faces.FindFromIndex(i)
+            if owners.Size() != 1:
+                continue
+            edge = TopoDS.Edge(edge_faces.FindKey(i))
+            face = TopoDS.Face(owners.First())
+            if not BRep_Tool.Degenerated_s(edge) and not BRep_Tool.IsClosed_s(edge, face):
+                free.append(face)
+        if free:
+            index = next((k for k, f in enumerate(faces) if f.IsSame(free[0])), "?")
+            raise CadError(f"body {body} is not closed: {len(free)} edge(s) bound only one "
+                           f"face (the first at face {index}); its inside would show")
+        body += 1
+        ex.Next()

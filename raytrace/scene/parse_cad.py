@@ -63,6 +63,7 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
         return CadPart(*rhino.read_part(path, report))
     from ..cad import faces, step
     shape, face_list, colors = step.read_shape_colors(path, kind)
+    step.check_solids_closed(shape, face_list)
     records = faces.convert_shape(shape, report, face_list)
     return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape)
 
