@@ -538,3 +538,20 @@ def test_iges_reads_like_step(tmp_path, loaded):
     b = raytrace.intersect(arrays_step, o, d)
     assert np.array_equal(a.hit, b.hit)
     assert np.max(np.abs(a.t[a.hit] - b.t[b.hit])) < 1e-12
+
+
+def test_step_colours_through_xcaf(tmp_path):
+    """Colours written with the part (one for the part, one for face 0) come back per face;
+    a scene's own ``color`` overrides them."""
+    from raytrace.cad import samples, step
+    path = tmp_path / "coloured.step"
+    step.write_step_colors(samples.filleted_box(), str(path), (0.2, 0.4, 0.9),
+                           {0: (0.9, 0.1, 0.1)})
+    scene = raytrace.load_scene(path)
+    colours = [s.material.color for s in scene.surfaces]
+    assert colours[0] == pytest.approx((0.9, 0.1, 0.1), abs=1e-6)
+    assert all(c == pytest.approx((0.2, 0.4, 0.9), abs=1e-6) for c in colours[1:])
+    toml = tmp_path / "s.toml"
+    toml.write_text('[[surface]]\ntype = "step"\npath = "coloured.step"\n'
+                    'color = [0.5, 0.5, 0.5]\n')
+    assert {s.material.color for s in raytrace.load_scene(toml).surfaces} == {(0.5, 0.5, 0.5)}

@@ -141,6 +141,8 @@ def read_shape_colors(path: str, kind: str):
             top, got = _xcaf_faces(path)
             if len(got) == len(faces) and any(c is not None for _, c in got):
                 return top, [f for f, _ in got], [c for _, c in got]
+        except (ImportError, AttributeError, NameError):
+            raise  # (our bug, not the file's)
         except Exception:  # colours are a nicety: a file XCAF cannot read keeps its grey
             pass
     return shape, faces, [None] * len(faces)
@@ -150,10 +152,10 @@ def _xcaf_faces(path: str) -> list:
     """(shape, [(face, colour or None)] in explorer order), from the XCAF reading of the
     file (the shape: its free shapes, in one compound if several)."""
     from OCP.BRep import BRep_Builder
+    from OCP.collections import Sequence_TDF_Label
     from OCP.Quantity import Quantity_Color
     from OCP.STEPCAFControl import STEPCAFControl_Reader
     from OCP.TCollection import TCollection_ExtendedString
-    from OCP.TDF import TDF_LabelSequence
     from OCP.TDocStd import TDocStd_Document
     from OCP.TopAbs import TopAbs_FACE
     from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Iterator
@@ -166,7 +168,7 @@ def _xcaf_faces(path: str) -> list:
     reader.Transfer(doc)
     shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
     colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
-    labels = TDF_LabelSequence()
+    labels = Sequence_TDF_Label()
     shapes.GetFreeShapes(labels)
     kinds = (XCAFDoc_ColorType.XCAFDoc_ColorSurf, XCAFDoc_ColorType.XCAFDoc_ColorGen)
 
@@ -244,3 +246,33 @@ def check_solids_closed(shape, faces: list) -> None:
                            f"face (the first at face {index}); its inside would show")
         body += 1
         ex.Next()
+
+
+def write_step_colors(shape, path: str, color, face_colors: dict | None = None) -> None:
+    """Write ``shape`` to STEP through XCAF with a colour for the part and, optionally, for
+    some faces ({face index in explorer order: (r, g, b)}), for tests and scenes."""
+    _ocp()
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_AsIs
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+
+    from .faces import shape_faces
+    rgb = Quantity_TypeOfColor.Quantity_TOC_RGB
+    doc = TDocStd_Document(TCollection_ExtendedString("raytrace"))
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    label = shapes.AddShape(shape, False)
+    colors.SetColor(label, Quantity_Color(*color, rgb), XCAFDoc_ColorType.XCAFDoc_ColorGen)
+    faces = shape_faces(shape)
+    for index, c in (face_colors or {}).items():
+        sub = shapes.AddSubShape(label, faces[index])
+        colors.SetColor(sub, Quantity_Color(*c, rgb), XCAFDoc_ColorType.XCAFDoc_ColorSurf)
+    writer = STEPCAFControl_Writer()
+    writer.SetColorMode(True)
+    writer.Transfer(doc, STEPControl_AsIs)
+    if writer.Write(path) != IFSelect_ReturnStatus.IFSelect_RetDone:
+        raise CadError(f"OpenCASCADE could not write {path}")
