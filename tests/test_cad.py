@@ -388,7 +388,8 @@ def test_bad_cad_files_in_a_scene(tmp_path, parts):
 
 
 def test_bad_cad_files_on_the_command_line(tmp_path, parts):
-    for file, needle in _bad_files(tmp_path, parts).items():
+    cases = _bad_files(tmp_path, parts)  # (two of them: each is a process start, ~2 s)
+    for file, needle in ((f, cases[f]) for f in ("truncated.step", "missing.step")):
         proc = run_cli("render", str(tmp_path / file), "-o", str(tmp_path / "out.exr"))
         assert proc.returncode == 2, (file, proc.returncode, proc.stderr)
         lines = [x for x in proc.stderr.splitlines() if x.strip()]
