@@ -34,7 +34,7 @@ from raytrace.errors import SceneError  # noqa: E402
 WIDTH, HEIGHT = 80, 60
 DEFLECTION = 1e-4  # absolute, for parts about 2 units across: 1/80 of a pixel's footprint
 BAND = 3 * DEFLECTION
-PART_NAMES = ("filleted_box", "revolved_hole", "loft", "bottle")
+PART_NAMES = ("filleted_box", "revolved_hole", "loft", "bottle", "cone_sphere")
 
 
 # -- the reference: OCP only -------------------------------------------------------------------
@@ -556,3 +556,21 @@ def test_step_colours_through_xcaf(tmp_path):
     toml.write_text('[[surface]]\ntype = "step"\npath = "coloured.step"\n'
                     'color = [0.5, 0.5, 0.5]\n')
     assert {s.material.color for s in raytrace.load_scene(toml).surfaces} == {(0.5, 0.5, 0.5)}
+
+
+def test_rays_at_the_apex_and_the_poles(loaded):
+    """The cone's apex and the sphere's poles (degenerate edges: no 3-D length, a pcurve along
+    the domain's border) are hit exactly, from straight on and tilted."""
+    scene, arrays, _ = loaded["cone_sphere"]
+    targets = [((-1.1, 0.0, 0.8), (0, 0, 1.0)), ((1.0, 0.0, 0.8), (0, 0, 1.0)),
+               ((1.0, 0.0, -0.8), (0, 0, -1.0))]
+    origins, dirs = [], []
+    for point, up in targets:
+        for tilt in (0.0, 0.2, 0.45):
+            for az in (0.0, 2.1, 4.2):
+                n = np.array([math.sin(tilt) * math.cos(az), math.sin(tilt) * math.sin(az),
+                              math.cos(tilt) * up[2]])
+                origins.append(np.array(point) + 0.01 * n)
+                dirs.append(-n)
+    hits = raytrace.intersect(arrays, np.array(origins), np.array(dirs))
+    assert np.all(np.abs(hits.t - 0.01) < 1e-9), hits.t

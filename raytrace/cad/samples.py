@@ -155,7 +155,25 @@ def bottle(width: float = 1.0, height: float = 1.4, thickness: float = 0.6):
     return shell.Shape()
 
 
-PARTS = {"filleted_box": filleted_box, "revolved_hole": revolved_with_hole, "loft": loft,
+def cone_and_sphere():
+    """Two bodies in one compound: a cone with its apex (a degenerate edge) and a whole
+    sphere (one face: a seam and two poles)."""
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeCone, BRepPrimAPI_MakeSphere
+    from OCP.gp import gp_Ax2, gp_Dir, gp_Pnt
+    from OCP.TopoDS import TopoDS_Compound
+
+    cone = BRepPrimAPI_MakeCone(gp_Ax2(gp_Pnt(-1.1, 0, -0.6), gp_Dir(0, 0, 1)), 0.8, 0.0,
+                                1.4).Shape()
+    sphere = BRepPrimAPI_MakeSphere(gp_Pnt(1.0, 0, 0), 0.8).Shape()
+    compound, builder = TopoDS_Compound(), BRep_Builder()
+    builder.MakeCompound(compound)
+    builder.Add(compound, cone)
+    builder.Add(compound, sphere)
+    return compound
+
+
+PARTS = {"filleted_box": filleted_box, "cone_sphere": cone_and_sphere, "revolved_hole": revolved_with_hole, "loft": loft,
          "bottle": bottle}
 
 
