@@ -107,7 +107,8 @@ def describe(part, shape=None) -> list[str]:
         f"  trim loops: {len(records)} outer, {holes} holes",
         f"  {pieces} rational Bezier pieces of degree " + ", ".join(
             f"{m} x {n} ({c})" for (m, n), c in sorted(degrees.items())),
-        f"  faces reversed (TopAbs_REVERSED): {sum(r.reversed for r in records)}",
+        f"  reversed faces (front on the -(S_u x S_v) side): "
+        f"{sum(r.reversed for r in records)}",
         f"  largest edge tolerance {max(r.tolerance for r in records):.2g}; trims pushed out "
         f"by 3 x it, so neighbours overlap instead of cracking"]
     if part.bounds is not None:

@@ -203,7 +203,7 @@ def read_part(path: str, progress=None):
             colors.append(rgb)
             if progress is not None:
                 progress(len(records), total)
-    bounds = (tuple(np.min(lo3, axis=0)), tuple(np.max(hi3, axis=0)))
+    bounds = (tuple(map(float, np.min(lo3, axis=0))), tuple(map(float, np.max(hi3, axis=0))))
     return records, colors, len(breps), bounds
 
 

@@ -173,8 +173,8 @@ def cone_and_sphere():
     return compound
 
 
-PARTS = {"filleted_box": filleted_box, "cone_sphere": cone_and_sphere, "revolved_hole": revolved_with_hole, "loft": loft,
-         "bottle": bottle}
+PARTS = {"filleted_box": filleted_box, "cone_sphere": cone_and_sphere,
+         "revolved_hole": revolved_with_hole, "loft": loft, "bottle": bottle}
 
 
 #: The solids of :func:`write_rhino_primitives`: a unit sphere at the origin, a capped cylinder
