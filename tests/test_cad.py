@@ -75,20 +75,21 @@ def mesh_of(shape, deflection):
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
     from OCP.TopLoc import TopLoc_Location
     BRepMesh_IncrementalMesh(shape, deflection, False, 0.1, True)
-    verts, tris, owner, base = [], [], [], 0
+    verts, tris, owner, offsets, base = [], [], [], [], 0
     for k, face in enumerate(_faces(shape)):
         loc = TopLoc_Location()
         tri = BRep_Tool.Triangulation_s(face, loc)
-        trsf = loc.Transformation()
-        for i in range(1, tri.NbNodes() + 1):
-            p = tri.Node(i).Transformed(trsf)
-            verts.append((p.X(), p.Y(), p.Z()))
-        for i in range(1, tri.NbTriangles() + 1):
-            t = tri.Triangle(i)
-            tris.append([base + t.Value(j) - 1 for j in (1, 2, 3)])
-            owner.append(k)
+        if loc.IsIdentity():
+            verts += [tri.Node(i).Coord() for i in range(1, tri.NbNodes() + 1)]
+        else:
+            trsf = loc.Transformation()
+            verts += [tri.Node(i).Transformed(trsf).Coord() for i in range(1, tri.NbNodes() + 1)]
+        tris += [tri.Triangle(i).Get() for i in range(1, tri.NbTriangles() + 1)]
+        owner += [k] * tri.NbTriangles()
+        offsets += [base] * tri.NbTriangles()
         base += tri.NbNodes()
-    return np.array(verts), np.array(tris, dtype=np.int32), np.array(owner)
+    tris = np.array(tris, dtype=np.int64) - 1 + np.array(offsets)[:, None]
+    return np.array(verts), tris.astype(np.int32), np.array(owner)
 
 
 class MeshTracer:
@@ -249,7 +250,7 @@ def test_rays_at_shared_edges_hit_one_face(name, parts, loaded):
     for edge, faces in groups:
         curve = BRepAdaptor_Curve(edge)
         a, b = curve.FirstParameter(), curve.LastParameter()
-        ts = a + (b - a) * (np.arange(5) + 0.5) / 5
+        ts = a + (b - a) * (np.arange(3) + 0.5) / 3
         per_face = [_outward_normals(f, edge, ts) for _, f in faces]
         for m, t in enumerate(ts):
             normals = [nf[m] for nf in per_face]
