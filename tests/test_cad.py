@@ -575,3 +575,31 @@ def test_rays_at_the_apex_and_the_poles(loaded):
                 dirs.append(-n)
     hits = raytrace.intersect(arrays, np.array(origins), np.array(dirs))
     assert np.all(np.abs(hits.t - 0.01) < 1e-9), hits.t
+
+
+def test_open_trim_loop_is_refused():
+    """A loop whose edges do not meet (here: a unit square with its last side missing) is
+    refused, naming the loop and the edges; a gap of rounding size is closed."""
+    from raytrace.cad import CadError
+    from raytrace.cad.faces import build_record
+
+    cp = np.zeros((2, 2, 4))
+    cp[..., 3] = 1.0
+    cp[1, :, 0] = 1.0
+    cp[:, 1, 1] = 1.0
+    knots = np.array([0.0, 0.0, 1.0, 1.0])
+
+    def line(a, b):
+        return [np.array([[a[0], a[1], 1.0], [b[0], b[1], 1.0]])]
+
+    def square():
+        corners = [(0, 0), (1, 0), (1, 1), (0, 1)]
+        return [line(corners[i], corners[(i + 1) % 4]) for i in range(4)]
+
+    closed = square()
+    closed[3][0][1, 0] = 1e-12  # (rounding: joined at the midpoint)
+    record = build_record(cp, knots, knots, 1, 1, (0.0, 0.0), [closed], 1e-7, False, "plane")
+    assert len(record.loops) == 1
+    with pytest.raises(CadError, match=r"trim loop 0 does not close: edge 2 ends at \[0\.0, "
+                                       r"1\.0\] but edge 0 starts at \[0\.0, 0\.0\]"):
+        build_record(cp, knots, knots, 1, 1, (0.0, 0.0), [square()[:3]], 1e-7, False, "plane")

@@ -136,8 +136,8 @@ def _close(loop: list[list[np.ndarray]], span: float, index: int) -> list[np.nda
         gap = float(np.max(np.abs(a - b)))
         if gap > LOOP_GAP * span:
             raise CadError(f"trim loop {index} does not close: edge {i} ends at "
-                           f"{list(np.round(a, 9))} but edge {(i + 1) % len(loop)} starts at "
-                           f"{list(np.round(b, 9))} in (u, v)")
+                           f"{[round(float(x), 9) for x in a]} but edge {(i + 1) % len(loop)} "
+                           f"starts at {[round(float(x), 9) for x in b]} in (u, v)")
         mid = 0.5 * (a + b)
         segs[-1][-1, :2] = mid * end[2]
         nxt[0, :2] = mid * start[2]
@@ -196,7 +196,8 @@ def build_record(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int,
     """A face from its B-spline net (homogeneous ``cp``, full knot vectors ``ku``, ``kv``,
     degrees ``p``, ``q``; ``periods`` per direction, 0 if not periodic) and its trim loops
     ``raw_loops`` (per loop, per edge in order, homogeneous (w u, w v, w) Bezier segments in
-    the net's parameters): pieces and loops in the unit domain, loops closed and pushed out."""
+    the net's parameters): pieces and loops in the unit domain, loops closed and pushed out.
+    The segment arrays of ``raw_loops`` are reused (changed in place)."""
     lo = np.array([ku[p], kv[q]])
     hi = np.array([ku[cp.shape[0]], kv[cp.shape[1]]])
     # periodic surfaces: a loop may sit one period away from [lo, hi] (or straddle the seam);
