@@ -12,16 +12,14 @@ them (STEP through XCAF, 3dm object colours), else the default grey.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from typing import Any
 
 import numpy as np
 
 from .. import config
-from ..cad import CadError
+from ..cad import CadError, placement
 from ..errors import SceneError
-from ..patches.pack import Piece
 from .model import Camera, ImageSettings, Light, Material, ParametricSurface, Scene
 from .parse import _check_number, _Context, _material, _Table, _type_name
 
@@ -68,7 +66,7 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
     return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape)
 
 
-def _transform(t: _Table) -> np.ndarray:
+def _transform(t: _Table):
     """The 4 x 4 affine matrix of ``transform``, or of ``scale`` then ``translate``."""
     if t.has("transform"):
         if t.has("scale") or t.has("translate"):
@@ -79,36 +77,25 @@ def _transform(t: _Table) -> np.ndarray:
             raise t.error("transform", f"must be 4 rows of 4 numbers, not {_type_name(rows)}")
         m = np.array([[_check_number(t, ("transform", i, j), v) for j, v in enumerate(r)]
                       for i, r in enumerate(rows)])
-        if not np.array_equal(m[3], [0.0, 0.0, 0.0, 1.0]):
-            raise t.error(("transform", 3), "the last row of an affine transform is "
-                                            "[0, 0, 0, 1]")
-        if np.linalg.slogdet(m[:3, :3])[0] == 0 or np.linalg.cond(m[:3, :3]) > 1e12:
-            raise t.error("transform", "is singular (or nearly): it flattens the part")
+        problem = placement.affine_problem(m)
+        if problem:
+            raise t.error("transform", problem)
         return m
-    m = np.eye(4)
-    m[:3, :3] *= t.number("scale", 1.0, minimum=0, exclusive_min=True)
-    m[:3, 3] = t.vec3("translate", [0.0, 0.0, 0.0])
-    return m
-
-
-def _moved(pieces: list[Piece], m: np.ndarray) -> tuple:
-    if np.array_equal(m, np.eye(4)):
-        return tuple(pieces)
-    # an affine map of the projected points is the same map of the homogeneous ones: exact
-    return tuple(dataclasses.replace(p, cp=p.cp @ m.T) for p in pieces)
+    return placement.affine(t.number("scale", 1.0, minimum=0, exclusive_min=True),
+                            t.vec3("translate", [0.0, 0.0, 0.0]))
 
 
 def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: str,
-                shading: str = "phong", matrix: np.ndarray | None = None) -> tuple:
-    """One ParametricSurface per face of ``part``."""
-    m = np.eye(4) if matrix is None else matrix
-    flip = np.linalg.slogdet(m[:3, :3])[0] < 0  # a mirror turns S_u x S_v inside out
+                shading: str = "phong", matrix=None) -> tuple:
+    """One ParametricSurface per face of ``part`` (moved by the 4 x 4 ``matrix``)."""
+    m = placement.affine() if matrix is None else matrix
+    flip = placement.mirrors(m)  # a mirror turns S_u x S_v inside out
     out = []
     for i, (rec, color) in enumerate(zip(part.records, part.colors)):
         mat = material if own_color or color is None else dataclasses.replace(
             material, color=tuple(color))
         out.append(ParametricSurface(
-            kind="cad face", pieces=_moved(rec.pieces, m), loops=tuple(rec.loops),
+            kind="cad face", pieces=placement.moved(rec.pieces, m), loops=tuple(rec.loops),
             material=mat, loc=loc, name=f"{name} face {i} ({rec.surface_type})",
             front="negative" if rec.reversed != flip else "positive", shading=shading,
             note=f"exact: OpenCASCADE's NURBS conversion of a {rec.surface_type}, edge "
@@ -133,9 +120,7 @@ def parse_cad_surface(ctx: _Context, data: Any, path: tuple) -> tuple:
                       t.string("name", os.path.basename(rel)),
                       t.string("shading", "phong", choices=SHADINGS), matrix)
     limit = config.PATCH_MAX_COORDINATE  # (as for every patch: what doubles can trace)
-    with np.errstate(all="ignore"):
-        big = max(float(np.max(np.abs(p.cp[..., :3] / p.cp[..., 3:]))) for f in out
-                  for p in f.pieces)
+    big = placement.largest_coordinate(p for f in out for p in f.pieces)
     if not big <= limit:
         key = "transform" if t.has("transform") else "scale" if t.has("scale") else "path"
         raise t.error(key, f"puts the part's control points {big:.3g} from the origin; beyond "
@@ -146,25 +131,10 @@ def parse_cad_surface(ctx: _Context, data: Any, path: tuple) -> tuple:
 def default_view(surfaces: tuple, bounds=None) -> tuple[Camera, tuple[Light, ...]]:
     """A camera framing ``bounds`` (else the surfaces' control points) from the front right,
     above, and two lights (a key light over the camera's shoulder, a fill light, ambient)."""
-    if bounds is None:
-        pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
-                              for s in surfaces for p in s.pieces])
-        bounds = pts.min(axis=0), pts.max(axis=0)
-    lo, hi = np.array(bounds[0], dtype=float), np.array(bounds[1], dtype=float)
-    centre = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-9)
-    view = np.array([1.0, -1.6, 0.9])
-    view /= np.linalg.norm(view)
-    fov = 35.0
-    dist = 1.15 * radius / math.sin(math.radians(fov) / 2)
-    eye = centre + dist * view
-    camera = Camera(position=tuple(map(float, eye)), look_at=tuple(map(float, centre)),
-                    up=(0.0, 0.0, 1.0), fov=fov)
-    key = centre + dist * np.array([0.6, -1.0, 1.4]) / np.linalg.norm([0.6, -1.0, 1.4])
-    fill = centre + dist * np.array([-1.2, -0.4, 0.3]) / np.linalg.norm([-1.2, -0.4, 0.3])
-    return camera, (Light("point", position=tuple(map(float, key)), intensity=0.9),
-                    Light("point", position=tuple(map(float, fill)), intensity=0.35,
-                          shadows=False),
+    v = placement.default_view([p for s in surfaces for p in s.pieces], bounds)
+    camera = Camera(position=v["eye"], look_at=v["centre"], up=(0.0, 0.0, 1.0), fov=v["fov"])
+    return camera, (Light("point", position=v["key"], intensity=0.9),
+                    Light("point", position=v["fill"], intensity=0.35, shadows=False),
                     Light("ambient", intensity=0.12))
 
 
