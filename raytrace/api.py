@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
-from . import __version__, config
+from . import config
 from .arrays import SceneArrays
 from .errors import RaytraceError
 from .layout import C_FAR
+from .notebook import RenderImage, show
 from .scene.build import build_scene
 from .scene.model import Scene
 from .scene.parse import check_image_size
@@ -19,15 +22,20 @@ from .scene.parse import load_scene as _load_scene
 from .tracer import kernels
 from .tracer.exact import resolve_batch
 from .tracer.pipeline import RenderResult, render_arrays
+from .version import __version__
 
 
-def load_scene(path: str | os.PathLike) -> Scene:
-    """Read and validate a TOML scene file, or a CAD file (.step .stp .iges .igs .3dm: its
-    faces framed by a default camera and lights); raises SceneError naming file and field."""
+def load_scene(path: str | os.PathLike, parameters: Mapping[str, Fraction | int | str] | None
+               = None) -> Scene:
+    """Read and validate a TOML scene file (raises SceneError naming file, line and field), or
+    a CAD file (.step .stp .iges .igs .3dm: its faces framed by a default camera and lights).
+
+    ``parameters`` override the values its ``[parameters]`` table declares, e.g.
+    ``{"t": Fraction(1, 4)}`` (exact: see raytrace/scene/parameters.py)."""
     from .scene.parse_cad import cad_kind, load_cad_scene
-    if cad_kind(os.fspath(path)):
+    if cad_kind(os.fspath(path)):  # (a CAD file has no parameters)
         return load_cad_scene(os.fspath(path), progress=sys.stderr.isatty())
-    return _load_scene(os.fspath(path))
+    return _load_scene(os.fspath(path), parameters)
 
 
 def _check_override(name: str, value: int | None, maximum: int) -> None:
@@ -59,15 +67,17 @@ def prepare(scene: Scene | str | os.PathLike, width: int | None = None,
 def render(scene: Scene | str | os.PathLike, width: int | None = None,
            height: int | None = None, samples: int | None = None, *,
            threads: int | None = None, progress: bool = False,
-           max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES) -> RenderResult:
-    """Render ``scene``; returns ``{channel: (height, width) float32 array}``.
+           max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES) -> RenderImage:
+    """Render ``scene``; returns ``{channel: (height, width) float32 array}``, a
+    :class:`RenderImage` that also shows itself in Jupyter (raytrace/notebook.py).
 
     Channels: R G B A, Z (ray distance, inf on a miss), N.X N.Y N.Z (unit normal towards
     f > 0), P.X P.Y P.Z (hit point), id.surface (-1 on a miss), diag.roots (distinct real
     roots on the pixel-centre ray). ``width``/``height``/``samples`` override the scene's.
     """
     arrays = prepare(scene, width, height, samples, max_memory)
-    return render_arrays(arrays, threads=threads, progress=progress)
+    return RenderImage.wrap(render_arrays(arrays, threads=threads, progress=progress),
+                            arrays.samples)
 
 
 @dataclass(frozen=True)
@@ -136,7 +146,7 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     normal = np.empty((n, 3))
     roots = np.empty(n, dtype=np.int64)
     doubt = np.zeros(n, dtype=np.bool_)
-    kernels.intersect_rays(o, d, lo, hi, kernels.geometry_tuple(arrays), True, t, poly, normal,
+    kernels.intersect_rays(o, d, lo, hi, kernels.scene_record(arrays), True, t, poly, normal,
                            roots, doubt)
     resolve_batch(arrays, o, d, lo, hi, t, poly, normal, doubt)
     if arrays.poly_surface.size:
@@ -180,5 +190,5 @@ def patch_tracer(arrays: SceneArrays):
     return tracer
 
 
-__all__ = ["Hits", "RenderResult", "__version__", "intersect", "load_scene", "prepare",
-           "render"]
+__all__ = ["Hits", "RenderImage", "RenderResult", "Scene", "__version__", "intersect",
+           "load_scene", "prepare", "render", "show"]

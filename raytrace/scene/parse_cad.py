@@ -21,7 +21,8 @@ from .. import config
 from ..cad import CadError, placement
 from ..errors import SceneError
 from .model import Camera, ImageSettings, Light, Material, ParametricSurface, Scene
-from .parse import _check_number, _Context, _material, _Table, _type_name
+from .parse_algebraic import read_material
+from .reader import Context, Table, check_number, type_name
 
 CAD_TYPES = ("step", "iges", "3dm")
 CAD_KEYS = ("type", "path", "name", "color", "back_color", "ambient", "diffuse", "specular",
@@ -66,7 +67,7 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
     return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape)
 
 
-def _transform(t: _Table):
+def _transform(t: Table):
     """The 4 x 4 affine matrix of ``transform``, or of ``scale`` then ``translate``."""
     if t.has("transform"):
         if t.has("scale") or t.has("translate"):
@@ -74,8 +75,8 @@ def _transform(t: _Table):
         rows = t.raw("transform")
         if not isinstance(rows, list) or len(rows) != 4 or not all(
                 isinstance(r, list) and len(r) == 4 for r in rows):
-            raise t.error("transform", f"must be 4 rows of 4 numbers, not {_type_name(rows)}")
-        m = np.array([[_check_number(t, ("transform", i, j), v) for j, v in enumerate(r)]
+            raise t.error("transform", f"must be 4 rows of 4 numbers, not {type_name(rows)}")
+        m = np.array([[check_number(t, ("transform", i, j), v) for j, v in enumerate(r)]
                       for i, r in enumerate(rows)])
         problem = placement.affine_problem(m)
         if problem:
@@ -103,10 +104,10 @@ def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: s
     return tuple(out)
 
 
-def parse_cad_surface(ctx: _Context, data: Any, path: tuple) -> tuple:
+def parse_cad_surface(ctx: Context, data: Any, path: tuple) -> tuple:
     """A [[surface]] table of a CAD type -> a tuple of ParametricSurface, one per face."""
     from .parse_patches import SHADINGS
-    t = _Table(ctx, data, path, CAD_KEYS)
+    t = Table(ctx, data, path, CAD_KEYS)
     kind = t.string("type", choices=CAD_TYPES)
     rel = t.string("path")
     base = os.path.dirname(ctx.path) if ctx.path not in ("", "<string>") else "."
@@ -116,7 +117,7 @@ def parse_cad_surface(ctx: _Context, data: Any, path: tuple) -> tuple:
         part = read_part(file, kind)
     except CadError as exc:
         raise t.error("path", f"{rel}: {exc}") from None
-    out = surfaces_of(part, _material(t), t.has("color"), ctx.loc(path + ("type",)),
+    out = surfaces_of(part, read_material(t), t.has("color"), ctx.loc(path + ("type",)),
                       t.string("name", os.path.basename(rel)),
                       t.string("shading", "phong", choices=SHADINGS), matrix)
     limit = config.PATCH_MAX_COORDINATE  # (as for every patch: what doubles can trace)

@@ -4,16 +4,14 @@ field, like the rest of the parser."""
 
 from __future__ import annotations
 
-import math
-from typing import Any
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import config
 from ..algebra import ExpressionError, parse_polynomial
 from ..algebra import implicitize as implicit
-from ..algebra.numeric import parse_function
-from ..geometry.predicates import polygon_is_simple
 from ..patches import constructions as cons
 from ..patches import curves as cv
 from ..patches import nurbs as nb
@@ -23,291 +21,55 @@ from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
 from ..patches.pack import TRIANGLE, Piece
 from .model import ParametricSurface, Section
-from .parse import _check_number, _Context, _Table, _type_name
+from .parse_arrays import (
+    check_degenerate,
+    read_array,
+    read_bools,
+    read_degree,
+    read_range,
+    read_weights,
+)
+from .parse_curves import curve_of, curves_of, path_of
+from .parse_planes import parse_bundles
+from .parse_trims import read_trims
+from .reader import Context, Table, type_name
 
-#: Keys every patch surface accepts, besides its family's own.
-COMMON_KEYS = ("type", "name", "color", "back_color", "ambient", "diffuse", "specular",
-               "shininess", "front", "shading", "trim")
 SHADINGS = ("phong", "zebra", "isophotes", "gaussian", "mean")
 
-CURVE_KEYS = {
-    "line": ("type", "points"),
-    "bezier": ("type", "points", "weights"),
-    "nurbs": ("type", "points", "weights", "degree", "knots", "periodic"),
-    "bspline": ("type", "points", "degree", "knots", "periodic"),
-    "hermite": ("type", "points", "tangents"),
-    "lagrange": ("type", "points", "params"),
-    "arc": ("type", "center", "normal", "radius", "start", "angle"),
-    "pencils": ("type", "planes", "t_range"),
-}
 
-FAMILY_KEYS = {
-    "bezier": ("control_points", "weights"),
-    "bezier_mesh": ("vertices", "patches", "degree", "index_base"),
-    "height_field": ("heights", "x_range", "y_range"),
-    "nurbs": ("control_points", "weights", "degree", "knots_u", "knots_v", "periodic"),
-    "bspline": ("control_points", "degree", "knots_u", "knots_v", "periodic"),
-    "triangular": ("degree", "control_points", "weights"),
-    "plane": ("points",),
-    "bilinear": ("corners",),
-    "ruled": ("curves",),
-    "tabulated": ("curve", "vector"),
-    "cone": ("curve", "apex"),
-    "revolution": ("profile", "axis_point", "axis", "angle"),
-    "coons": ("u0", "u1", "v0", "v1"),
-    "gordon": ("u_curves", "v_params", "v_curves", "u_params"),
-    "hermite": ("points", "du", "dv", "twist"),
-    "catmull_rom": ("points",),
-    "rational": ("x", "y", "z", "w", "s_range", "t_range"),
-    "swept": ("profile", "path"),
-    "catmull_clark": ("vertices", "faces", "index_base", "levels"),
-    "bundle_patch": ("planes",),
-    "section": ("equation", "center", "normal", "up", "size", "positive_color",
-                "negative_color", "line_color", "line_width"),
-    "tube": ("curve", "radius"),
-}
+@dataclass
+class PatchPieces:
+    """What every family reader returns: the rational Bezier pieces, how exact they are (for
+    ``raytrace info``), and the one rational parametrization when there is one (for base points
+    and implicitization; a single Bezier patch gets its own later)."""
 
-
-# -- numeric arrays ----------------------------------------------------------------------------
-
-def _array(t: _Table, key: str | tuple, depth: int, width: int | None = 3,
-           value: Any = None, minimum: float | None = None) -> np.ndarray:
-    """A regular nested list of numbers: ``depth`` list levels above rows of ``width`` numbers
-    (width None: the innermost level is numbers). Errors name the offending element."""
-    path = (key,) if isinstance(key, str) else key
-    if value is None:
-        value = t.raw(path[0]) if len(path) == 1 else None
-    count, v = 1, value  # the size its first elements imply, refused before the walk
-    for _ in range(depth + (width is not None)):
-        if not isinstance(v, list) or not v:
-            break
-        count, v = count * len(v), v[0]
-    if count > config.PATCH_MAX_NUMBERS:
-        raise t.error(path, f"about {count} numbers; at most {config.PATCH_MAX_NUMBERS} are "
-                            "accepted in one array (split the surface into several)")
-
-    def walk(v, sub, level):
-        if level == depth:
-            if width is None:
-                return _check_number(t, sub, v, minimum=minimum)
-            if not isinstance(v, list) or len(v) != width:
-                raise t.error(sub, f"must be a list of {width} numbers, e.g. "
-                                   f"{[0.0] * width}, not {_type_name(v)}")
-            return [_check_number(t, sub + (i,), x, minimum=minimum) for i, x in enumerate(v)]
-        if not isinstance(v, list) or not v:
-            raise t.error(sub, f"must be a non-empty list, not {_type_name(v)}")
-        return [walk(x, sub + (i,), level + 1) for i, x in enumerate(v)]
-
-    nested = walk(value, path, 0)
-    try:
-        arr = np.array(nested, dtype=np.float64)
-    except ValueError:
-        raise t.error(path, "rows have different lengths; the control net must be a full "
-                            "rectangular grid") from None
-    want = depth + (1 if width is not None else 0)
-    if arr.ndim != want:
-        raise t.error(path, "rows have different lengths; the control net must be a full "
-                            "rectangular grid")
-    return arr
-
-
-def _weights(t: _Table, shape: tuple, key: str = "weights") -> np.ndarray | None:
-    if not t.has(key):
-        return None
-    w = _array(t, key, len(shape) - 1, None)
-    if w.shape != shape[:-1]:
-        raise t.error(key, f"must match the control points' shape {list(shape[:-1])}, "
-                           f"not {list(w.shape)}")
-    if np.any(w <= 0):
-        raise t.error(key, "weights must be positive (a zero or negative weight sends the "
-                           "surface through infinity)")
-    return w
-
-
-def _degree(t: _Table, key: str, count: int | None = None) -> list[int]:
-    value = t.raw(key)
-    items = value if isinstance(value, list) else [value]
-    if count is not None and len(items) != count:
-        raise t.error(key, f"must be {count} whole numbers [degree_u, degree_v], not "
-                           f"{_type_name(value)}")
-    out = []
-    for i, d in enumerate(items):
-        sub = (key, i) if isinstance(value, list) else (key,)
-        if isinstance(d, bool) or not isinstance(d, int):
-            raise t.error(sub, f"a degree must be a whole number, not {_type_name(d)}")
-        if not 1 <= d <= config.PATCH_MAX_DEGREE:
-            raise t.error(sub, f"a degree must be between 1 and {config.PATCH_MAX_DEGREE}, "
-                               f"not {d}")
-        out.append(d)
-    return out
-
-
-def _range(t: _Table, key: str, default=None) -> tuple[float, float]:
-    value = t.raw(key, default)
-    if not isinstance(value, list) or len(value) != 2:
-        raise t.error(key, f"must be [low, high], not {_type_name(value)}")
-    lo, hi = (_check_number(t, (key, i), v, minimum=-config.PATCH_MAX_PARAMETER,
-                            maximum=config.PATCH_MAX_PARAMETER) for i, v in enumerate(value))
-    if not lo < hi:
-        raise t.error(key, f"is empty: {lo:g} is not below {hi:g}")
-    return lo, hi
-
-
-def _bools(t: _Table, key: str, count: int) -> list[bool]:
-    value = t.raw(key, [False] * count)
-    if isinstance(value, bool):
-        value = [value] * count
-    if not isinstance(value, list) or len(value) != count or not all(
-            isinstance(v, bool) for v in value):
-        raise t.error(key, f"must be true/false or a list of {count} of them")
-    return value
-
-
-def _degenerate(t: _Table, key, pts: np.ndarray) -> None:
-    span = np.ptp(pts.reshape(-1, pts.shape[-1]), axis=0).max()
-    if not span > 0:
-        raise t.error(key, "all points coincide: the curve or surface is degenerate")
-
-
-# -- curves ------------------------------------------------------------------------------------
-
-def parse_curve(ctx: _Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
-    """A curve table (3-D, or 2-D with dim = 2 for trims) -> exact Bezier segments."""
-    if not isinstance(data, dict):
-        raise ctx.error(path, f"must be a curve table such as {{ type = \"bezier\", points = "
-                              f"[...] }}, not {_type_name(data)}")
-    kind_t = _Table(ctx, {"type": data.get("type", "")}, path, ("type",))
-    kind = kind_t.string("type", choices=tuple(CURVE_KEYS))
-    t = _Table(ctx, data, path, CURVE_KEYS[kind])
-    if kind == "pencils":
-        if dim != 3:
-            raise t.error("type", "pencil curves live in space, not in the (u, v) domain")
-        pencils = parse_pencils(t, "planes", 3)
-        try:
-            return cons.pencil_curve([tuple(plane_vector(p) for p in pair) for pair in pencils],
-                                     _range(t, "t_range", [0.0, 1.0]))
-        except cons.ConstructionError as exc:
-            raise t.error("planes", str(exc)) from None
-    if kind == "arc":
-        if dim != 3:
-            raise t.error("type", "use a nurbs curve for circles in the (u, v) domain")
-        radius = t.number("radius", minimum=0, exclusive_min=True)
-        angle = t.number("angle", 360.0, minimum=0, maximum=360, exclusive_min=True)
-        normal = t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True)
-        start = t.vec3("start", [1.0, 0.0, 0.0], nonzero=True)
-        if np.linalg.norm(np.cross(normal, start)) <= 1e-12 * np.linalg.norm(start) * \
-                np.linalg.norm(normal):
-            raise t.error("start", "is parallel to the normal; give a direction in the "
-                                   "circle's plane")
-        return cv.arc(t.vec3("center", [0.0, 0.0, 0.0]), normal, radius, start, angle)
-    pts = _array(t, "points", 1, dim)
-    if dim == 2:
-        pts = np.concatenate([pts, np.zeros((len(pts), 1))], axis=1)
-    need = {"line": 2, "hermite": 2}.get(kind)
-    if need and len(pts) != need:
-        raise t.error("points", f"a {kind} curve takes exactly {need} points, not {len(pts)}")
-    if len(pts) < 2:
-        raise t.error("points", "a curve needs at least 2 points")
-    _degenerate(t, "points", pts)
-    if kind == "line":
-        return cv.line(pts[0], pts[1])
-    if kind == "hermite":
-        tan = _array(t, "tangents", 1, dim)
-        if len(tan) != 2:
-            raise t.error("tangents", "give the two end tangents [[...], [...]]")
-        if dim == 2:
-            tan = np.concatenate([tan, np.zeros((2, 1))], axis=1)
-        return cv.hermite(pts[0], pts[1], tan[0], tan[1])
-    if kind == "lagrange":
-        if len(pts) - 1 > config.PATCH_MAX_DEGREE:
-            raise t.error("points", f"at most {config.PATCH_MAX_DEGREE + 1} points")
-        params = None
-        if t.has("params"):
-            params = _array(t, "params", 1, None)
-            if params.shape != (len(pts),):
-                raise t.error("params", f"needs one parameter per point ({len(pts)})")
-            if np.any(np.diff(params) <= 0):
-                raise t.error("params", "parameters must increase strictly")
-            params = (params - params[0]) / (params[-1] - params[0])
-        return cv.lagrange(pts, params)
-    weights = _weights(t, pts.shape) if kind != "bspline" else None
-    if kind == "bezier":
-        if len(pts) - 1 > config.PATCH_MAX_DEGREE:
-            raise t.error("points", f"degree {len(pts) - 1} is above the supported "
-                                    f"{config.PATCH_MAX_DEGREE}")
-        return cv.bezier(pts, weights)
-    degree = _degree(t, "degree")[0] if t.has("degree") else min(3, len(pts) - 1)
-    periodic = t.boolean("periodic", False)
-    if degree > len(pts) - 1:
-        raise t.error("degree", f"degree {degree} needs at least {degree + 1} points")
-    knots = None
-    if t.has("knots"):
-        if periodic:
-            raise t.error("knots", "a periodic curve uses uniform knots; leave knots out")
-        knots = _array(t, "knots", 1, None)
-    try:
-        return cv.nurbs(pts, degree, knots, weights, periodic)
-    except nb.KnotError as exc:
-        raise t.error("knots", str(exc)) from None
-
-
-def parse_pencils(t: _Table, key: str, count: int) -> list:
-    """``count`` pencils of planes, each a pair of plane equations ["P0", "P1"] meaning the
-    planes (1 - t) P0 + t P1; returns exact polynomials [(P0, P1), ...]."""
-    raw = t.raw(key)
-    if not isinstance(raw, list) or len(raw) != count:
-        raise t.error(key, f"must be {count} pencils, each a pair of plane equations such as "
-                           f"[\"x\", \"x - 1\"], not {_type_name(raw)}")
-    out = []
-    for i, pair in enumerate(raw):
-        if not isinstance(pair, list) or len(pair) != 2:
-            raise t.error((key, i), "a pencil is a pair of plane equations [\"P0\", \"P1\"]")
-        planes = []
-        for j, text in enumerate(pair):
-            if not isinstance(text, str):
-                raise t.error((key, i, j), f"must be a string, not {_type_name(text)}")
-            try:
-                poly = parse_polynomial(text)
-            except ExpressionError as exc:
-                raise t.error((key, i, j), str(exc)) from None
-            if poly.total_degree() != 1:
-                raise t.error((key, i, j), f"must be a plane a x + b y + c z + d (degree 1), "
-                                           f"not degree {poly.total_degree()}")
-            planes.append(poly)
-        out.append(tuple(planes))
-    return out
-
-
-def plane_vector(poly) -> tuple[float, float, float, float]:
-    """(a, b, c, d) of the plane a x + b y + c z + d."""
-    coef = {tuple(int(v) for v in m): int(c.p) / int(c.q)
-            for m, c in zip(poly.monoms(), poly.coeffs())}
-    return (coef.get((1, 0, 0), 0.0), coef.get((0, 1, 0), 0.0), coef.get((0, 0, 1), 0.0),
-            coef.get((0, 0, 0), 0.0))
+    pieces: list[Piece]
+    note: str = "exact"
+    parametrization: implicit.Parametrization | None = None
 
 
 # -- families ----------------------------------------------------------------------------------
 
-def _grid_cp(t: _Table, key: str = "control_points") -> np.ndarray:
-    pts = _array(t, key, 2, 3)
+def _grid_cp(t: Table, key: str = "control_points") -> np.ndarray:
+    pts = read_array(t, key, 2, 3)
     if pts.shape[0] < 2 or pts.shape[1] < 2:
         raise t.error(key, f"a control net needs at least 2 x 2 points, not "
                            f"{pts.shape[0]} x {pts.shape[1]}")
-    _degenerate(t, key, pts)
+    check_degenerate(t, key, pts)
     return pts
 
 
-def _bezier(ctx, t):
+def read_bezier(ctx: Context, t: Table) -> PatchPieces:
     pts = _grid_cp(t)
     if max(pts.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
         raise t.error("control_points", f"degree {pts.shape[0] - 1} x {pts.shape[1] - 1} is "
                                         f"above the supported {config.PATCH_MAX_DEGREE}")
-    return [Piece(homogeneous(pts, _weights(t, pts.shape)))]
+    return PatchPieces([Piece(homogeneous(pts, read_weights(t, pts.shape)))])
 
 
-def _bezier_mesh(ctx, t):
-    verts = _array(t, "vertices", 1, 3)
-    du, dv = _degree(t, "degree", 2) if t.has("degree") else (3, 3)
+def read_bezier_mesh(ctx: Context, t: Table) -> PatchPieces:
+    verts = read_array(t, "vertices", 1, 3)
+    du, dv = read_degree(t, "degree", 2) if t.has("degree") else (3, 3)
     base = t.integer("index_base", 0, minimum=0, maximum=1)
     patches = t.raw("patches")
     if not isinstance(patches, list) or not patches:
@@ -318,32 +80,36 @@ def _bezier_mesh(ctx, t):
         sub = ("patches", k)
         if not isinstance(idx, list) or len(idx) != need:
             raise t.error(sub, f"a degree {du} x {dv} patch lists {need} vertex indices, "
-                               f"not {_type_name(idx)}")
+                               f"not {type_name(idx)}")
         for i, v in enumerate(idx):
             if isinstance(v, bool) or not isinstance(v, int) or not \
                     base <= v < len(verts) + base:
                 raise t.error(sub + (i,), f"vertex index must be a whole number from {base} "
                                           f"to {len(verts) - 1 + base}, not {v!r}")
         cp = verts[np.asarray(idx) - base].reshape(du + 1, dv + 1, 3)
-        _degenerate(t, sub, cp)
+        check_degenerate(t, sub, cp)
         pieces.append(Piece(homogeneous(cp), patch=k))
-    return pieces
+    return PatchPieces(pieces)
 
 
-def _height_field(ctx, t):
-    h = _array(t, "heights", 2, None)
+def read_height_field(ctx: Context, t: Table) -> PatchPieces:
+    h = read_array(t, "heights", 2, None)
     if h.shape[0] < 2 or h.shape[1] < 2:
         raise t.error("heights", "needs at least a 2 x 2 grid of heights")
-    return cons.height_field(h, _range(t, "x_range", [0.0, 1.0]),
-                             _range(t, "y_range", [0.0, 1.0]))
+    return PatchPieces(cons.height_field(h, read_range(t, "x_range", [0.0, 1.0]),
+                                         read_range(t, "y_range", [0.0, 1.0])))
 
 
-def _nurbs(ctx, t, rational=True):
+def read_bspline(ctx: Context, t: Table) -> PatchPieces:
+    return read_nurbs(ctx, t, rational=False)
+
+
+def read_nurbs(ctx: Context, t: Table, rational: bool = True) -> PatchPieces:
     pts = _grid_cp(t)
-    w = _weights(t, pts.shape) if rational else None
-    p, q = _degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
-                                                             min(3, pts.shape[1] - 1))
-    periodic = _bools(t, "periodic", 2)
+    w = read_weights(t, pts.shape) if rational else None
+    p, q = read_degree(t, "degree", 2) if t.has("degree") else (min(3, pts.shape[0] - 1),
+                                                                 min(3, pts.shape[1] - 1))
+    periodic = read_bools(t, "periodic", 2)
     # Boehm insertion copies the net per inserted knot: about 15 n^3 row copies for a bicubic
     # n x n net (measured 7e6 a second); refuse what would take long, before it starts
     nu, nv = pts.shape[:2]
@@ -367,7 +133,7 @@ def _nurbs(ctx, t, rational=True):
                 raise t.error(key, "a periodic direction uses uniform knots; leave it out")
             cp, k = nb.periodic(cp, deg, axis)
         else:
-            k = _array(t, key, 1, None) if t.has(key) else nb.uniform_knots(deg, count)
+            k = read_array(t, key, 1, None) if t.has(key) else nb.uniform_knots(deg, count)
         try:
             knots.append(nb.check_knots(k, deg, cp.shape[axis]))
         except nb.KnotError as exc:
@@ -380,91 +146,81 @@ def _nurbs(ctx, t, rational=True):
         dom = ((u0 - lo_u) / (hi_u - lo_u), (u1 - lo_u) / (hi_u - lo_u),
                (v0 - lo_v) / (hi_v - lo_v), (v1 - lo_v) / (hi_v - lo_v))
         pieces.append(Piece(piece, dom, patch=len(pieces)))
-    return pieces
+    return PatchPieces(pieces)
 
 
-def _triangular(ctx, t):
-    n = _degree(t, "degree")[0]
+def read_triangular(ctx: Context, t: Table) -> PatchPieces:
+    n = read_degree(t, "degree")[0]
     rows = t.raw("control_points")
     if not isinstance(rows, list) or len(rows) != n + 1:
         raise t.error("control_points", f"a degree {n} triangle has {n + 1} rows of control "
                                         f"points (n + 1, n, ..., 1 points), not "
-                                        f"{_type_name(rows)}")
+                                        f"{type_name(rows)}")
     weights = t.raw("weights", None)
     if weights is not None and (not isinstance(weights, list) or len(weights) != n + 1):
         raise t.error("weights", f"needs {n + 1} rows matching control_points")
     hrows = []
     for k, row in enumerate(rows):
-        pts = _array(t, ("control_points", k), 1, 3, value=row)
+        pts = read_array(t, ("control_points", k), 1, 3, value=row)
         if len(pts) != n + 1 - k:
             raise t.error(("control_points", k), f"row {k} of a degree {n} triangle has "
                                                  f"{n + 1 - k} points, not {len(pts)}")
         w = None
         if weights is not None:
-            w = _array(t, ("weights", k), 1, None, value=weights[k])
+            w = read_array(t, ("weights", k), 1, None, value=weights[k])
             if w.shape != (n + 1 - k,):
                 raise t.error(("weights", k), f"needs {n + 1 - k} weights")
             if np.any(w <= 0):
                 raise t.error(("weights", k), "weights must be positive")
         hrows.append(homogeneous(pts, w))
-    _degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
-    return [Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)], "exact", implicit.from_triangle(
-        hrows, n)
+    check_degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
+    return PatchPieces([Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)], "exact",
+                       implicit.from_triangle(hrows, n))
 
 
-def _plane(ctx, t):
-    pts = _array(t, "points", 1, 3)
+def read_plane(ctx: Context, t: Table) -> PatchPieces:
+    pts = read_array(t, "points", 1, 3)
     if len(pts) != 3:
         raise t.error("points", f"give exactly three points, not {len(pts)}")
-    return cons.plane(*pts)
+    return PatchPieces(cons.plane(*pts))
 
 
-def _bilinear(ctx, t):
-    c = _array(t, "corners", 1, 3)
+def read_bilinear(ctx: Context, t: Table) -> PatchPieces:
+    c = read_array(t, "corners", 1, 3)
     if len(c) != 4:
         raise t.error("corners", "give four corners [p00, p10, p01, p11]")
-    _degenerate(t, "corners", c)
-    return cons.bilinear(*c)
+    check_degenerate(t, "corners", c)
+    return PatchPieces(cons.bilinear(*c))
 
 
-def _curve_key(ctx, t, key):
-    return parse_curve(ctx, t.raw(key), t.path + (key,))
+def read_ruled(ctx: Context, t: Table) -> PatchPieces:
+    return PatchPieces(cons.ruled(*curves_of(ctx, t, "curves", 2)))
 
 
-def _curve_list(ctx, t, key, count=None):
-    value = t.raw(key)
-    if not isinstance(value, list) or (count and len(value) != count) or not value:
-        want = f"{count} curve tables" if count else "a list of curve tables"
-        raise t.error(key, f"must be {want}, not {_type_name(value)}")
-    return [parse_curve(ctx, c, t.path + (key, i)) for i, c in enumerate(value)]
+def read_tabulated(ctx: Context, t: Table) -> PatchPieces:
+    return PatchPieces(cons.tabulated(curve_of(ctx, t, "curve"),
+                                      t.vec3("vector", nonzero=True)))
 
 
-def _ruled(ctx, t):
-    return cons.ruled(*_curve_list(ctx, t, "curves", 2))
+def read_cone(ctx: Context, t: Table) -> PatchPieces:
+    return PatchPieces(cons.ruled(curve_of(ctx, t, "curve"), cv.point_curve(t.vec3("apex"))))
 
 
-def _tabulated(ctx, t):
-    return cons.tabulated(_curve_key(ctx, t, "curve"), t.vec3("vector", nonzero=True))
+def read_revolution(ctx: Context, t: Table) -> PatchPieces:
+    pieces = cons.revolution(curve_of(ctx, t, "profile"), t.vec3("axis_point", [0, 0, 0]),
+                             t.vec3("axis", [0.0, 0.0, 1.0], nonzero=True),
+                             t.number("angle", 360.0, minimum=0, maximum=360,
+                                      exclusive_min=True))
+    return PatchPieces(pieces)
 
 
-def _cone(ctx, t):
-    return cons.ruled(_curve_key(ctx, t, "curve"), cv.point_curve(t.vec3("apex")))
-
-
-def _revolution(ctx, t):
-    return cons.revolution(_curve_key(ctx, t, "profile"), t.vec3("axis_point", [0, 0, 0]),
-                           t.vec3("axis", [0.0, 0.0, 1.0], nonzero=True),
-                           t.number("angle", 360.0, minimum=0, maximum=360,
-                                    exclusive_min=True))
-
-
-def _coons(ctx, t):
-    cs = [_curve_key(ctx, t, k) for k in ("u0", "u1", "v0", "v1")]
-    return cons.coons(*cs)
+def read_coons(ctx: Context, t: Table) -> PatchPieces:
+    cs = [curve_of(ctx, t, k) for k in ("u0", "u1", "v0", "v1")]
+    return PatchPieces(cons.coons(*cs))
 
 
 def _params(t, key, count):
-    p = _array(t, key, 1, None)
+    p = read_array(t, key, 1, None)
     if p.shape != (count,):
         raise t.error(key, f"needs {count} parameters, one per curve")
     if np.any(np.diff(p) <= 0) or p[0] < 0 or p[-1] > 1:
@@ -472,31 +228,31 @@ def _params(t, key, count):
     return p
 
 
-def _gordon(ctx, t):
-    uc = _curve_list(ctx, t, "u_curves")
-    vc = _curve_list(ctx, t, "v_curves")
-    return cons.gordon(uc, _params(t, "v_params", len(uc)), vc,
-                       _params(t, "u_params", len(vc)))
+def read_gordon(ctx: Context, t: Table) -> PatchPieces:
+    uc = curves_of(ctx, t, "u_curves")
+    vc = curves_of(ctx, t, "v_curves")
+    return PatchPieces(cons.gordon(uc, _params(t, "v_params", len(uc)), vc,
+                                   _params(t, "u_params", len(vc))))
 
 
-def _hermite(ctx, t):
+def read_hermite(ctx: Context, t: Table) -> PatchPieces:
     arrays = []
     for key in ("points", "du", "dv", "twist"):
-        a = _array(t, key, 2, 3) if key != "twist" or t.has(key) else np.zeros((2, 2, 3))
+        a = read_array(t, key, 2, 3) if key != "twist" or t.has(key) else np.zeros((2, 2, 3))
         if a.shape != (2, 2, 3):
             raise t.error(key, "must be a 2 x 2 grid [[p00, p01], [p10, p11]] of vectors")
         arrays.append(a)
-    return cons.hermite_patch(*arrays)
+    return PatchPieces(cons.hermite_patch(*arrays))
 
 
-def _catmull_rom(ctx, t):
-    g = _array(t, "points", 2, 3)
+def read_catmull_rom(ctx: Context, t: Table) -> PatchPieces:
+    g = read_array(t, "points", 2, 3)
     if g.shape[0] < 4 or g.shape[1] < 4:
         raise t.error("points", "a Catmull-Rom surface needs at least a 4 x 4 grid of points")
-    return cons.catmull_rom(g)
+    return PatchPieces(cons.catmull_rom(g))
 
 
-def _rational(ctx, t):
+def read_rational(ctx: Context, t: Table) -> PatchPieces:
     polys, exact = [], []
     for key in ("x", "y", "z", "w"):
         text = t.string(key, "1" if key == "w" else None)
@@ -514,60 +270,37 @@ def _rational(ctx, t):
     if not polys[3]:
         raise t.error("w", "the denominator is zero")
     try:
-        pieces = cons.rational_patch(polys[:3], polys[3], _range(t, "s_range", [-1.0, 1.0]),
-                                     _range(t, "t_range", [-1.0, 1.0]))
-        return pieces, "exact", implicit.from_expressions(exact)
+        pieces = cons.rational_patch(polys[:3], polys[3], read_range(t, "s_range", [-1.0, 1.0]),
+                                     read_range(t, "t_range", [-1.0, 1.0]))
+        return PatchPieces(pieces, "exact", implicit.from_expressions(exact))
     except cons.ConstructionError as exc:
         raise t.error("w", str(exc)) from None
 
 
-def _path(ctx, t, key):
-    """A path: a curve table, or { type = "expression", x = "...", y = "...", z = "..." } in s
-    over [0, 1] (functions of the safe numeric parser)."""
-    data = t.raw(key)
-    if isinstance(data, dict) and data.get("type") == "expression":
-        pt = _Table(ctx, data, t.path + (key,), ("type", "x", "y", "z"))
-        fns = []
-        for axis in "xyz":
-            text = pt.string(axis, "0")
-            try:
-                fns.append(parse_function(text, "s"))
-            except ExpressionError as exc:
-                raise pt.error(axis, str(exc)) from None
-        return sw.expression_path(*fns)
-    return sw.curve_path(parse_curve(ctx, data, t.path + (key,)))
-
-
-def _path_size(path) -> float:
-    pts = path(np.linspace(0.0, 1.0, 257))
-    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), 1e-300))
-
-
-def _swept(ctx, t):
-    profile = _curve_key(ctx, t, "profile")
-    path = _path(ctx, t, "path")
+def read_swept(ctx: Context, t: Table) -> PatchPieces:
+    profile = curve_of(ctx, t, "profile")
+    path = path_of(ctx, t, "path")
     try:
-        size = _path_size(path) + max(float(np.abs(s[:, :3] / s[:, 3:]).max())
-                                      for s in profile.segments)
-        pieces, error = sw.sweep(profile, path, size)
+        pieces, error = sw.sweep(profile, path, sw.sweep_size(profile, path))
     except sw.SweepError as exc:
         raise t.error("path", str(exc)) from None
-    return pieces, f"path and frame interpolated: within {error:.2g} of the true sweep"
+    return PatchPieces(pieces, f"path and frame interpolated: within {error:.2g} of the true "
+                               "sweep")
 
 
-def _tube(ctx, t):
-    curve = _curve_key(ctx, t, "curve")
+def read_tube(ctx: Context, t: Table) -> PatchPieces:
+    curve = curve_of(ctx, t, "curve")
     radius = t.number("radius", minimum=0, exclusive_min=True)
     path = sw.curve_path(curve)
     try:
-        pieces, error = sw.tube(curve, radius, _path_size(path) + radius)
+        pieces, error = sw.tube(curve, radius, sw.path_size(path) + radius)
     except sw.SweepError as exc:
         raise t.error("curve", str(exc)) from None
-    return pieces, f"frame interpolated: within {error:.2g} of the true tube"
+    return PatchPieces(pieces, f"frame interpolated: within {error:.2g} of the true tube")
 
 
-def _catmull_clark(ctx, t):
-    verts = _array(t, "vertices", 1, 3)
+def read_catmull_clark(ctx: Context, t: Table) -> PatchPieces:
+    verts = read_array(t, "vertices", 1, 3)
     base = t.integer("index_base", 0, minimum=0, maximum=1)
     levels = t.integer("levels", 4, minimum=0, maximum=10)
     faces = t.raw("faces")
@@ -577,7 +310,7 @@ def _catmull_clark(ctx, t):
     for k, face in enumerate(faces):
         sub = ("faces", k)
         if not isinstance(face, list) or len(face) < 3:
-            raise t.error(sub, f"a face lists at least 3 vertex indices, not {_type_name(face)}")
+            raise t.error(sub, f"a face lists at least 3 vertex indices, not {type_name(face)}")
         for i, v in enumerate(face):
             if isinstance(v, bool) or not isinstance(v, int) or not \
                     base <= v < len(verts) + base:
@@ -590,29 +323,21 @@ def _catmull_clark(ctx, t):
         pieces, error = subdivision.catmull_clark(verts, out, levels)
     except subdivision.MeshError as exc:
         raise t.error("faces", str(exc)) from None
-    return pieces, (f"exact bicubic patches; the quads left at extraordinary vertices after "
-                    f"{levels} local levels are bilinear, within {error:.2g} of the limit "
-                    f"surface")
+    return PatchPieces(pieces, f"exact bicubic patches; the quads left at extraordinary "
+                               f"vertices after {levels} local levels are bilinear, within "
+                               f"{error:.2g} of the limit surface")
 
 
-def _section_plane(ctx, t):
-    centre = np.array(t.vec3("center", [0.0, 0.0, 0.0]))
-    normal = np.array(t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True))
-    normal /= np.linalg.norm(normal)
-    up = np.array(t.vec3("up", [0.0, 1.0, 0.0] if abs(normal[1]) < 0.9 else [0.0, 0.0, 1.0],
-                         nonzero=True))
-    up = up - (up @ normal) * normal
-    if np.linalg.norm(up) <= 1e-9:
+def read_section(ctx: Context, t: Table) -> PatchPieces:
+    centre = t.vec3("center", [0.0, 0.0, 0.0])
+    normal = t.vec3("normal", [0.0, 0.0, 1.0], nonzero=True)
+    frame = cons.section_frame(normal, t.vec3("up", cons.section_up(normal), nonzero=True))
+    if frame is None:
         raise t.error("up", "is parallel to the normal; give a direction in the plane")
-    up /= np.linalg.norm(up)
-    right = np.cross(up, normal)
-    size = _array(t, "size", 1, None, value=t.raw("size", [4.0, 4.0]))
+    size = read_array(t, "size", 1, None, value=t.raw("size", [4.0, 4.0]))
     if size.shape != (2,) or np.any(size <= 0):
         raise t.error("size", "must be [width, height], both positive")
-    w, h = size / 2
-    corners = [centre - w * right - h * up, centre + w * right - h * up,
-               centre - w * right + h * up, centre + w * right + h * up]
-    return cons.bilinear(*corners)
+    return PatchPieces(cons.section_rectangle(centre, frame, size))
 
 
 def _section_data(t):
@@ -632,112 +357,13 @@ def _section_data(t):
                                        exclusive_min=True))
 
 
-def parse_bundles(t: _Table, key: str = "planes") -> list:
-    """Three bundles, each three plane equations [P_s, P_t, P_u]."""
-    raw = t.raw(key)
-    if not isinstance(raw, list) or len(raw) != 3:
-        raise t.error(key, "must be three bundles, each three plane equations [Ps, Pt, Pu]")
-    out = []
-    for i, bundle in enumerate(raw):
-        if not isinstance(bundle, list) or len(bundle) != 3:
-            raise t.error((key, i), "a bundle is three plane equations [\"Ps\", \"Pt\", \"Pu\"]")
-        planes = []
-        for j, text in enumerate(bundle):
-            sub = _Table(t.ctx, {"p": text}, t.path + (key, i, j), ("p",))
-            try:
-                poly = parse_polynomial(sub.string("p"))
-            except ExpressionError as exc:
-                raise t.error((key, i, j), str(exc)) from None
-            if poly.total_degree() != 1:
-                raise t.error((key, i, j), "must be a plane a x + b y + c z + d (degree 1)")
-            planes.append(poly)
-        out.append(tuple(planes))
-    return out
-
-
-def _bundle_patch(ctx, t):
+def read_bundle_patch(ctx: Context, t: Table) -> PatchPieces:
     _, forms = cons.bundle_forms(parse_bundles(t))
-    return [Piece(cons.bundle_patch(forms), kind=TRIANGLE)], "exact", implicit.from_forms(
-        forms, 3)
+    return PatchPieces([Piece(cons.bundle_patch(forms), kind=TRIANGLE)], "exact",
+                       implicit.from_forms(forms, 3))
 
 
-FAMILIES = {"bezier": _bezier, "bezier_mesh": _bezier_mesh, "height_field": _height_field,
-            "nurbs": _nurbs, "bspline": lambda c, t: _nurbs(c, t, rational=False),
-            "triangular": _triangular, "plane": _plane, "bilinear": _bilinear,
-            "ruled": _ruled, "tabulated": _tabulated, "cone": _cone,
-            "revolution": _revolution, "coons": _coons, "gordon": _gordon,
-            "hermite": _hermite, "catmull_rom": _catmull_rom, "rational": _rational,
-            "swept": _swept, "tube": _tube, "catmull_clark": _catmull_clark,
-            "section": _section_plane, "bundle_patch": _bundle_patch}
-
-
-# -- trims -------------------------------------------------------------------------------------
-
-def _trim_loop(ctx, data, path) -> list[np.ndarray]:
-    """A closed loop of (u, v) curves -> homogeneous 2-D segments (w u, w v, w)."""
-    if isinstance(data, dict) and data.get("type") == "polygon":
-        t = _Table(ctx, data, path, ("type", "points"))
-        pts = _array(t, "points", 1, 2)
-        if len(pts) < 3:
-            raise t.error("points", "a polygon loop needs at least 3 points")
-        curves = [cv.line(np.append(a, 0), np.append(b, 0))
-                  for a, b in zip(pts, np.roll(pts, -1, axis=0))]
-        poly = pts  # (its own vertices: samples along straight edges are collinear, and
-        # rounding made neighbouring ones look crossed)
-    else:
-        if not isinstance(data, list) or not data:
-            raise ctx.error(path, "a trim loop is a list of curve tables in (u, v) joined end "
-                                  "to start, or { type = \"polygon\", points = [[u, v], ...] }")
-        curves = [parse_curve(ctx, c, path + (i,), dim=2) for i, c in enumerate(data)]
-        poly = None
-    if len(curves) * (1 if poly is not None else 64) > config.PATCH_MAX_TRIM_POINTS:
-        raise ctx.error(path, f"a trim loop of {len(curves)} "
-                              f"{'points' if poly is not None else 'curves'} is too long to "
-                              f"check for crossings (at most {config.PATCH_MAX_TRIM_POINTS} "
-                              "points, or 64 per curve); simplify it")
-    segs = []
-    for c in curves:
-        segs.extend(c.segments)
-    # closed: each curve ends where the next starts, the last where the first starts
-    ends = [(c.point(1.0)[:2], c.point(0.0)[:2]) for c in curves]
-    for i in range(len(curves)):
-        end, start = ends[i][0], ends[(i + 1) % len(curves)][1]
-        if np.linalg.norm(end - start) > 1e-9:
-            raise ctx.error(path + (i,) if len(curves) > 1 else path,
-                            f"the trim loop is open: curve {i} ends at {list(np.round(end, 9))}"
-                            f" but the next starts at {list(np.round(start, 9))}")
-    if poly is None:
-        poly = np.concatenate([c.point(np.linspace(0, 1, 64, endpoint=False))[:, :2]
-                               for c in curves])
-    # exact orientation predicates (geometry/predicates.py): every simple polygon is accepted
-    # and every crossing or touching one refused; a curved loop is judged by 64 points a curve
-    if not polygon_is_simple(poly):
-        raise ctx.error(path, "the trim loop crosses or touches itself (or repeats a point); "
-                              "split it into simple loops")
-    return [np.stack([s[:, 0], s[:, 1], s[:, 3]], axis=1) for s in segs]
-
-
-def _trims(ctx, t: _Table) -> list[list[np.ndarray]]:
-    if not t.has("trim"):
-        return []
-    tt = _Table(ctx, t.raw("trim"), t.path + ("trim",), ("outer", "holes"))
-    loops = []
-    if tt.has("outer"):
-        loops.append(_trim_loop(ctx, tt.raw("outer"), tt.path + ("outer",)))
-    holes = tt.raw("holes", [])
-    if not isinstance(holes, list):
-        raise tt.error("holes", "must be a list of loops")
-    if len(holes) > config.PATCH_MAX_TRIM_LOOPS:
-        raise tt.error("holes", f"{len(holes)} holes; at most {config.PATCH_MAX_TRIM_LOOPS} "
-                                "per surface")
-    for i, h in enumerate(holes):
-        loops.append(_trim_loop(ctx, h, tt.path + ("holes", i)))
-    if not loops:
-        raise tt.error((), "give an outer loop, holes, or both")
-    return loops
-
-
-def _check_magnitude(t: _Table, pieces) -> None:
+def _check_magnitude(t: Table, pieces) -> None:
     """Refuse control points double precision cannot trace (hull boxes, Newton and curvature
     lose every digit past ~1e9 x the patch's detail; 1e308 overflows into NaN), before any
     numerical work on them (an SVD of 1e308 entries never returns)."""
@@ -754,12 +380,14 @@ def _check_magnitude(t: _Table, pieces) -> None:
                               "to smaller numbers")
 
 
-def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> ParametricSurface:
-    """One [[surface]] of a parametric family (``kind``), validated and converted."""
+def parse_patch_surface(ctx: Context, t: Table, kind: str, material,
+                        build: Callable[[Context, Table], PatchPieces]) -> ParametricSurface:
+    """One [[surface]] of the parametric family ``kind`` (whose reader is ``build``): its
+    pieces, trims and the keys all patches share, validated and converted."""
     path = t.path
     try:
         with np.errstate(over="raise", invalid="raise", divide="raise"):
-            pieces = FAMILIES[kind](ctx, t)
+            built = build(ctx, t)
     except cons.ConstructionError as exc:
         raise t.error((), str(exc)) from None
     except (OverflowError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError):
@@ -767,10 +395,7 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         raise t.error((), "building this surface overflows double precision (or divides by "
                           "zero); rescale its coordinates or parameter ranges to smaller "
                           "numbers") from None
-    note, parametrization = "exact", None
-    if isinstance(pieces, tuple):  # (pieces, how the approximation was made and its error[,
-        # the exact rational parametrization])
-        pieces, note, parametrization = (pieces + (None,))[:3]
+    pieces, note, parametrization = built.pieces, built.note, built.parametrization
     _check_magnitude(t, pieces)
     if parametrization is None and len(pieces) == 1 and pieces[0].kind != TRIANGLE and \
             tuple(pieces[0].domain) == (0.0, 1.0, 0.0, 1.0):
@@ -782,7 +407,7 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         if max(p.cp.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
             raise t.error((), f"a piece of degree {p.cp.shape[0] - 1} x {p.cp.shape[1] - 1} "
                               f"is above the supported {config.PATCH_MAX_DEGREE}")
-    loops = _trims(ctx, t)
+    loops = read_trims(ctx, t)
     if loops and kind == "triangular":
         raise t.error("trim", "trims apply to rectangular patches, not triangles")
     if loops and not (isinstance(t.raw("trim"), dict) and "outer" in t.raw("trim")):
@@ -806,8 +431,3 @@ def parse_patch_surface(ctx: _Context, t: _Table, kind: str, material) -> Parame
         parametrization=parametrization)
 
 
-def size_of(surface: ParametricSurface) -> float:
-    """Largest extent of the surface's control points (for the scene's scale)."""
-    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3)
-                          for p in surface.pieces])
-    return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), math.ulp(1.0)))

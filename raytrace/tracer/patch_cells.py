@@ -6,7 +6,7 @@ A sub-patch is searched as a tree of parameter cells, nearest first. Each cell i
   ray, does not hold the ray, or lies wholly before ``tmin`` or beyond the best hit);
 * decided by the Krawczyk test of interval analysis (Krawczyk 1969; Moore, Kearfott and Cloud,
   *Introduction to Interval Analysis*, ch. 8) applied to F(a, b) = (f1, f2), the two plane
-  conditions of the ray (see patch_kernels): with Y the inverse Jacobian at the cell's centre
+  conditions of the ray (see patch_hit): with Y the inverse Jacobian at the cell's centre
   m and J(X) an enclosure of the Jacobian over the cell X (from the Bernstein coefficients of
   the partial derivatives), K(X) = m - Y F(m) + (I - Y J(X)) (X - m). If K(X) misses X, F has
   no zero in X; if K(X) lies inside X, F has exactly one zero in X, which Newton then finds to
@@ -31,18 +31,8 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from .patch_kernels import (
-    _MAXD,
-    _accept,
-    _basis,
-    _hit_t,
-    _segment_line,
-    accept_t,
-    evaluate,
-    newton,
-    points_miss,
-    ray_planes,
-)
+from .patch_eval import _MAXD, _basis, evaluate
+from .patch_hit import _accept, _hit_t, _segment_line, accept_t, newton, points_miss, ray_planes
 
 _WIDEN = config.PATCH_CELL_WIDEN  # each side, in cell widths
 _DEPTH = config.PATCH_CELL_DEPTH
@@ -50,17 +40,6 @@ _CELLS = config.PATCH_CELL_LIMIT
 _ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, relative (as
 # points_miss: the dot products and about 24 de Casteljau steps of extraction, each within
 # 2 ulp of the magnitudes involved)
-
-
-@njit(cache=True)
-def new_cell_scratch():
-    """Work arrays of the cell search: the cell stack (a0, a1, b0, b1, depth, and an estimate
-    of t that only orders the search),
-    three nets (two work, one result) and the projected net (f1, f2, t w, w)."""
-    stack = np.zeros((4 * _DEPTH + 8, 6))
-    cell = np.zeros((3, _MAXD, _MAXD, 4))
-    proj = np.zeros((4, _MAXD * _MAXD))
-    return stack, cell, proj
 
 
 @njit(cache=True)
@@ -327,14 +306,14 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
     none nearer than ``best``; ``undecided`` counts cells left when the cell limit was reached
     (0 in every scene measured); ``in_band`` counts band decisions. With ``any_hit`` the search
     stops at the first crossing found (shadow rays)."""
-    sub_cp, sub_start, sub_deg = pgeo[0], pgeo[1], pgeo[2]
+    sub_cp, sub_start, sub_deg = pgeo.sub_cp, pgeo.sub_start, pgeo.sub_deg
     m, n = sub_deg[sub, 0], sub_deg[sub, 1]
     start = sub_start[sub]
     count = (m + 1) * (n + 1)
-    basis = scratch[0]
-    stack, cell, proj = cells
+    basis = scratch.basis
+    stack, cell, proj = cells.stack, cells.nets, cells.proj
     ax, ay, az, bx, by, bz = ray_planes(dx, dy, dz)
-    ray = scratch[4]
+    ray = scratch.ray
     ray[0], ray[1], ray[2], ray[3] = ax, ay, az, ax * ox + ay * oy + az * oz
     ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
     best_t, best_a, best_b = best, -1.0, -1.0
@@ -353,7 +332,7 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
         wa, wb = _WIDEN * (a1 - a0), _WIDEN * (b1 - b0)
         lo_a, hi_a, lo_b, hi_b = a0 - wa, a1 + wa, b0 - wb, b1 + wb
         if depth == 0:  # the widened root net, made once per scene (patches/pack.py); the
-            c = pgeo[16][start:start + count]  # sub-patch's own net was not culled above
+            c = pgeo.sub_wide[start:start + count]  # sub-patch's own net was not culled above
         else:
             c = extract_cell(sub_cp, start, m, n, lo_a, hi_a, lo_b, hi_b, cell)
             if points_miss(c, 0, count, ray, ox, oy, oz, dx, dy, dz, tmin, best_t):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import sys
 import time
 
 import numba
@@ -15,10 +13,9 @@ from ..errors import RaytraceError
 from ..jit import CompileWatch
 from ..layout import C_FAR, C_NEAR
 from . import kernels
-
-#: Channels in the order they are written; EXR layer.channel names.
-CHANNELS = ("R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "id.surface",
-            "diag.roots", "diag.resolved")
+from .channels import CHANNELS
+from .progress import progress_bar
+from .records import new_trace_scratch
 
 
 class RenderResult(dict):
@@ -51,20 +48,6 @@ def set_threads(threads: int | None) -> int:
     return threads
 
 
-@contextlib.contextmanager
-def progress_bar(rows: int, enabled: bool):
-    """A tqdm bar over ``rows`` on a terminal (nothing otherwise); yields ``advance(n)``."""
-    bar = None
-    if enabled and sys.stderr.isatty():
-        from tqdm import tqdm
-        bar = tqdm(total=rows, unit="row", desc="render", leave=False, file=sys.stderr)
-    try:
-        yield (bar.update if bar is not None else (lambda n: None))
-    finally:
-        if bar is not None:
-            bar.close()
-
-
 def render_arrays(arrays: SceneArrays, threads: int | None = None,
                   progress: bool = False) -> RenderResult:
     """Render every pixel of ``arrays``; the result does not depend on ``threads``."""
@@ -79,7 +62,7 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     sid = np.zeros((h, w), dtype=np.float32)
     roots = np.zeros((h, w), dtype=np.float32)
     doubt = np.zeros((h, w), dtype=np.float32)
-    geo = kernels.geometry_tuple(arrays)
+    geo = kernels.scene_record(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
             rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
 
@@ -120,7 +103,7 @@ def _compile_exact_path(arrays: SceneArrays, geo) -> float:
     """Compile (or load) the kernels the exact re-render calls from Python, on a ray that
     misses everything; returns the seconds it took (reported as compile time, not render)."""
     start = time.perf_counter()
-    scratch = kernels.new_trace_scratch()
+    scratch = new_trace_scratch()
     cam = arrays.camera
     kernels.camera_ray(cam, arrays.width, arrays.height, 0.5, 0.5)
     if arrays.poly_start.size > 1:
@@ -136,7 +119,7 @@ def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, 
 
     cam, w, h, samples = arrays.camera, arrays.width, arrays.height, arrays.samples
     near, far = cam[C_NEAR], cam[C_FAR]
-    scratch = kernels.new_trace_scratch()
+    scratch = new_trace_scratch()
 
     def trace(sx: float, sy: float):
         ray = kernels.camera_ray(cam, w, h, sx, sy)
