@@ -138,8 +138,11 @@ def _residual(poly: Polynomial, points) -> float:
     worst = 0.0
     for p in points:
         x, y, z = (float(v) for v in p)
-        value = sum(c * x ** i * y ** j * z ** k for (i, j, k), c in terms)
-        size = sum(abs(c * x ** i * y ** j * z ** k) for (i, j, k), c in terms)
+        try:
+            value = sum(c * x ** i * y ** j * z ** k for (i, j, k), c in terms)
+            size = sum(abs(c * x ** i * y ** j * z ** k) for (i, j, k), c in terms)
+        except OverflowError:  # (a point near 1e308: the diagnostic says so, not a traceback)
+            return float("inf")
         worst = max(worst, abs(value) / max(size, scale * 1e-300))
     return worst
 
