@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from fractions import Fraction
@@ -26,10 +27,14 @@ from .version import __version__
 
 def load_scene(path: str | os.PathLike, parameters: Mapping[str, Fraction | int | str] | None
                = None) -> Scene:
-    """Read and validate a TOML scene file (raises SceneError naming file, line and field).
+    """Read and validate a TOML scene file (raises SceneError naming file, line and field), or
+    a CAD file (.step .stp .iges .igs .3dm: its faces framed by a default camera and lights).
 
     ``parameters`` override the values its ``[parameters]`` table declares, e.g.
     ``{"t": Fraction(1, 4)}`` (exact: see raytrace/scene/parameters.py)."""
+    from .scene.parse_cad import cad_kind, load_cad_scene
+    if cad_kind(os.fspath(path)):  # (a CAD file has no parameters)
+        return load_cad_scene(os.fspath(path), progress=sys.stderr.isatty())
     return _load_scene(os.fspath(path), parameters)
 
 
