@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bezier import curvatures, patch_derivatives
+from .bezier import curvatures, patch_derivatives, patch_point
 
 SAMPLES = 33
 G0_TOLERANCE = 1e-9  # relative to the surface's size
@@ -57,7 +57,7 @@ class Joint:
 def _edge_points(cp, name, t):
     uv, _ = _EDGES[name]
     u, v = uv(t)
-    return patch_derivatives(cp, u, v)["S"]
+    return patch_point(cp, u, v)  # (the same bits as patch_derivatives' S, a sixth of the work)
 
 
 def _normal_curvature_across(cp, name, t):
