@@ -13,8 +13,14 @@ import numpy as np
 from .arrays import SceneArrays
 from .errors import RaytraceError
 from .tracer import kernels
-from .tracer.channels import CHANNELS
-from .tracer.pipeline import RenderResult, render_arrays, set_threads
+from .tracer.pipeline import (
+    FusedBuffers,
+    RenderResult,
+    render_arrays,
+    render_pixel_exactly,
+    rows_per_block,
+    set_threads,
+)
 
 
 def splittable(arrays: SceneArrays) -> bool:
@@ -35,29 +41,17 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
         return {name: np.ascontiguousarray(plane[row0:row0 + nrows])
                 for name, plane in whole.items()}
     set_threads(threads)
-    from .tracer.pipeline import _MAX_RAYS_PER_BLOCK, _render_pixel_exactly
-
-    # buffers of the image's rows up to the band's last (the kernel indexes rows absolutely);
-    # np.zeros maps untouched pages lazily, so the rows above the band cost no memory
     rows = row0 + nrows
-    rgba = np.zeros((4, rows, w), dtype=np.float32)
-    zbuf = np.zeros((rows, w), dtype=np.float32)
-    nbuf = np.zeros((3, rows, w), dtype=np.float32)
-    pbuf = np.zeros((3, rows, w), dtype=np.float32)
-    sid = np.zeros((rows, w), dtype=np.float32)
-    roots = np.zeros((rows, w), dtype=np.float32)
-    doubt = np.zeros((rows, w), dtype=np.float32)
+    out = FusedBuffers.zeros(rows, w)
     geo = kernels.scene_record(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
-            rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
-    block = max(1, _MAX_RAYS_PER_BLOCK // (w * samples))
+            *out.kernel_args())
+    block = rows_per_block(arrays)
     for start in range(row0, rows, block):
         kernels.render_rows(start, min(block, rows - start), *args)
-    for j, i in zip(*np.nonzero(doubt[row0:] > 0.0)):
-        _render_pixel_exactly(arrays, geo, int(i), int(j) + row0, rgba, zbuf, nbuf, pbuf, sid)
-    planes = [rgba[0], rgba[1], rgba[2], rgba[3], zbuf, nbuf[0], nbuf[1], nbuf[2], pbuf[0],
-              pbuf[1], pbuf[2], sid, roots, doubt]
-    return {name: np.ascontiguousarray(plane[row0:]) for name, plane in zip(CHANNELS, planes)}
+    for j, i in zip(*np.nonzero(out.doubt[row0:] > 0.0)):
+        render_pixel_exactly(arrays, geo, int(i), int(j) + row0, out)
+    return out.channels(row0)
 
 
 def assemble(bands: list[tuple[int, dict[str, np.ndarray]]], height: int) -> RenderResult:

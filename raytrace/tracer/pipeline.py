@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -48,6 +49,45 @@ def set_threads(threads: int | None) -> int:
     return threads
 
 
+@dataclass
+class FusedBuffers:
+    """The fused kernel's output planes for image rows 0 .. rows - 1, each channel contiguous
+    (the kernel indexes rows absolutely; np.zeros maps untouched pages lazily, so rows above a
+    band that starts further down cost no memory)."""
+
+    rgba: np.ndarray  # (4, rows, width)
+    zbuf: np.ndarray  # (rows, width)
+    nbuf: np.ndarray  # (3, rows, width)
+    pbuf: np.ndarray  # (3, rows, width)
+    sid: np.ndarray
+    roots: np.ndarray
+    doubt: np.ndarray  # 1 where a ray was not decidable in double precision
+
+    @classmethod
+    def zeros(cls, rows: int, width: int) -> FusedBuffers:
+        def plane(*lead: int) -> np.ndarray:
+            return np.zeros((*lead, rows, width), dtype=np.float32)
+        return cls(plane(4), plane(), plane(3), plane(3), plane(), plane(), plane())
+
+    def kernel_args(self) -> tuple:
+        """The buffers in the order ``kernels.render_rows`` takes them."""
+        return (self.rgba, self.zbuf, self.nbuf, self.pbuf, self.sid, self.roots, self.doubt)
+
+    def channels(self, first_row: int = 0) -> dict[str, np.ndarray]:
+        """``{channel: rows first_row .. of its plane}``, in CHANNELS order, contiguous."""
+        planes = [*self.rgba, self.zbuf, *self.nbuf, *self.pbuf, self.sid, self.roots,
+                  self.doubt]
+        return {name: np.ascontiguousarray(plane[first_row:])
+                for name, plane in zip(CHANNELS, planes)}
+
+
+def rows_per_block(arrays: SceneArrays) -> int:
+    """Rows per call of the fused kernel: Ctrl-C and the progress bar are seen between
+    calls, so fewer rows when each has very many rays."""
+    rays = arrays.width * arrays.samples
+    return max(1, min(config.ROWS_PER_BLOCK, _MAX_RAYS_PER_BLOCK // rays))
+
+
 def render_arrays(arrays: SceneArrays, threads: int | None = None,
                   progress: bool = False) -> RenderResult:
     """Render every pixel of ``arrays``; the result does not depend on ``threads``."""
@@ -55,16 +95,10 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     if arrays.patches is not None:
         return _render_with_patches(arrays, used, progress)
     w, h, samples = arrays.width, arrays.height, arrays.samples
-    rgba = np.zeros((4, h, w), dtype=np.float32)  # planes: each channel contiguous
-    zbuf = np.zeros((h, w), dtype=np.float32)
-    nbuf = np.zeros((3, h, w), dtype=np.float32)
-    pbuf = np.zeros((3, h, w), dtype=np.float32)
-    sid = np.zeros((h, w), dtype=np.float32)
-    roots = np.zeros((h, w), dtype=np.float32)
-    doubt = np.zeros((h, w), dtype=np.float32)
+    out = FusedBuffers.zeros(h, w)
     geo = kernels.scene_record(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
-            rgba, zbuf, nbuf, pbuf, sid, roots, doubt)
+            *out.kernel_args())
 
     with CompileWatch(progress) as watch:  # (real compiles, wherever they happen)
         start = time.perf_counter()
@@ -72,27 +106,23 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
         warm = time.perf_counter() - start
         compiled_in_warm = watch.seconds
         with progress_bar(h, progress) as advance:
-            # Ctrl-C is seen between blocks: fewer rows when each has very many rays
-            block = max(1, min(config.ROWS_PER_BLOCK, _MAX_RAYS_PER_BLOCK // (w * samples)))
+            block = rows_per_block(arrays)
             for row0 in range(0, h, block):
                 nrows = min(block, h - row0)
                 kernels.render_rows(row0, nrows, *args)
                 advance(nrows)
         exact_load = 0.0
-        doubtful = np.nonzero(doubt > 0.0)  # (a bool mask: 5x faster than nonzero on floats)
+        doubtful = np.nonzero(out.doubt > 0.0)  # (a bool mask: 5x faster than on floats)
         if doubtful[0].size:
             before = watch.seconds
             exact_load = _compile_exact_path(arrays, geo) - (watch.seconds - before)
         for j, i in zip(*doubtful):
-            _render_pixel_exactly(arrays, geo, int(i), int(j), rgba, zbuf, nbuf, pbuf, sid)
+            render_pixel_exactly(arrays, geo, int(i), int(j), out)
         done = time.perf_counter()
     compile_seconds = warm + exact_load + (watch.seconds - compiled_in_warm)
 
     result = RenderResult()
-    planes = [rgba[0], rgba[1], rgba[2], rgba[3], zbuf, nbuf[0], nbuf[1], nbuf[2], pbuf[0],
-              pbuf[1], pbuf[2], sid, roots, doubt]
-    for name, plane in zip(CHANNELS, planes):
-        result[name] = np.ascontiguousarray(plane)
+    result.update(out.channels())
     result.compile_seconds = compile_seconds  # (and cache loads)
     result.render_seconds = max(done - start - compile_seconds, 0.0)
     result.threads = used
@@ -111,8 +141,7 @@ def _compile_exact_path(arrays: SceneArrays, geo) -> float:
     return time.perf_counter() - start
 
 
-def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, nbuf, pbuf,
-                          sid) -> None:
+def render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, out: FusedBuffers) -> None:
     """Pixel (i, j) again, every ray's hit re-solved exactly (tracer/exact.py): the pixels the
     kernel marked as not decidable in double precision. Shading is the kernel's own."""
     from .exact import closest_hit_exact
@@ -129,6 +158,7 @@ def _render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, rgba, zbuf, 
         return ray, t, poly, kernels.shade(*ray, t, poly, geo, arrays.shadow_offset, far,
                                            scratch)
 
+    rgba, zbuf, nbuf, pbuf, sid = out.rgba, out.zbuf, out.nbuf, out.pbuf, out.sid
     ray, t, poly, shaded = trace(i + 0.5, j + 0.5)
     hit = poly >= 0
     zbuf[j, i] = t if hit else np.inf
