@@ -95,17 +95,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="raytrace", formatter_class=fmt,
         description=textwrap.dedent("""\
-            Exact ray tracing of algebraic surfaces f(x, y, z) = 0 of any degree.
+            Exact ray tracing of algebraic surfaces f(x, y, z) = 0 of any degree, and of
+            parametric patches (Bezier, B-spline, NURBS, trimmed, CAD files).
 
             Each ray is reduced to a polynomial in t and its real roots are isolated with
             Sturm sequences, so singular points, tangent rays and reducible surfaces come
-            out right. Scenes are TOML files; see the README for every key."""),
+            out right; patches are hit by a certified subdivision and Newton's method on
+            the true surface. Scenes are TOML files; see the README for every key."""),
         epilog=textwrap.dedent("""\
             examples:
               raytrace render scenes/figure_1.toml -o cubic.exr --preview cubic.png
               raytrace render scenes/torus.toml --width 160 --height 120 --samples 1
               raytrace info scenes/kummer.toml
-              raytrace compare new.exr golden_images/torus.exr --diff diff.exr"""))
+              raytrace compare new.exr golden_images/torus.exr --diff diff.exr
+              raytrace animate scenes/motion_constant.toml -o out/f.%04d.exr --video c.gif
+              raytrace view scenes/teapot.toml"""))
     parser.add_argument("--version", action="version", version=f"raytrace {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=_Parser)
