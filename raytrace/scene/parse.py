@@ -110,9 +110,6 @@ def _surface(ctx: Context, data: Any, index: int) -> Surface:
     path = ("surface", index)
     if not isinstance(data, dict):
         raise ctx.error(path, f"must be a table, not {type_name(data)}")
-    if data.get("type") in ("step", "iges", "3dm"):  # a CAD file: a tuple, one per face
-        from .parse_cad import parse_cad_surface
-        return parse_cad_surface(ctx, data, path)
     kind = Table(ctx, {"type": data.get("type", "algebraic")}, path, ("type",)).string(
         "type", choices=tuple(SURFACE_TYPES))
     entry = SURFACE_TYPES[kind]
@@ -153,6 +150,7 @@ def parse_scene_text(text: str, path: str = "<string>",
     lights = tuple(_light(ctx, d, i) for i, d in enumerate(_array_of_tables(ctx, top, "light")))
     surfaces = tuple(_surface(ctx, d, i)
                      for i, d in enumerate(_array_of_tables(ctx, top, "surface")))
+    # (a CAD file's entry reads one surface per face)
     surfaces = tuple(f for s in surfaces for f in (s if isinstance(s, tuple) else (s,)))
     if not surfaces:
         raise SceneError("the scene has no [[surface]]; add one, e.g. [[surface]] "

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from . import parse_patches as pp
 from .model import AlgebraicSurface, ParametricSurface, RegionSurface
 from .parse_algebraic import read_algebraic, read_material, read_region
+from .parse_cad import CAD_KEYS, parse_cad_surface
 from .parse_constructions import (
     read_bundles,
     read_implicitized,
@@ -38,7 +39,8 @@ from .parse_constructions import (
 )
 from .reader import Context, Table
 
-#: What every reader returns.
+#: What every reader returns (a CAD file's reader: a tuple of them, one per face, which
+#: parse.py flattens into the scene's surfaces).
 Surface = AlgebraicSurface | RegionSurface | ParametricSurface
 
 
@@ -72,6 +74,11 @@ def family(name: str, keys: tuple[str, ...], build: Callable[[Context, Table], p
         return pp.parse_patch_surface(ctx, t, name, read_material(t), build)
 
     return SurfaceType(name, doc, PATCH_KEYS + keys, read, family_keys=keys, build=build)
+
+
+def _cad_file(ctx: Context, t: Table) -> tuple[ParametricSurface, ...]:
+    # (the CAD reader checks its own keys: the same CAD_KEYS as this entry's)
+    return parse_cad_surface(ctx, t.data, t.path)
 
 
 def _implicitized(ctx: Context, t: Table) -> AlgebraicSurface:
@@ -134,4 +141,10 @@ SURFACE_TYPES: dict[str, SurfaceType] = {s.name: s for s in (
            "a plane rectangle coloured by the sign of f, its zero curve drawn"),
     family("bundle_patch", ("planes",), pp.read_bundle_patch,
            "the cubic triangular patch of three bundles of planes"),
+    SurfaceType("step", "every face of a STEP part, as trimmed NURBS (the [cad] extra)",
+                CAD_KEYS, _cad_file),
+    SurfaceType("iges", "every face of an IGES part, as trimmed NURBS (the [cad] extra)",
+                CAD_KEYS, _cad_file),
+    SurfaceType("3dm", "every face of a Rhino .3dm file, as trimmed NURBS (the [cad] extra)",
+                CAD_KEYS, _cad_file),
 )}
