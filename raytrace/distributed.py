@@ -205,7 +205,7 @@ def render_distributed(spec: str, text: str, path: str, values: dict[str, Fracti
         slots = _threads_per_task(client)
         threads = slots if threads is None else threads
         common = (text, path, values, None, Fraction(0), w, h, s, max_memory)
-        if not splittable(arrays):  # patches: the wavefront renders whole images
+        if not splittable(arrays):  # a curvature map's legend: the whole image in one task
             out = client.submit(frame_task, *common, threads, pure=False).result()
             result = RenderResult(out["channels"])
             result.legend = out["legend"]

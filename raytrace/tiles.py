@@ -12,6 +12,7 @@ import numpy as np
 
 from .arrays import SceneArrays
 from .errors import RaytraceError
+from .layout import SHADE_GAUSSIAN, SHADE_MEAN
 from .tracer import kernels
 from .tracer.pipeline import (
     FusedBuffers,
@@ -21,11 +22,16 @@ from .tracer.pipeline import (
     rows_per_block,
     set_threads,
 )
+from .tracer.wavefront import render_wavefront
 
 
 def splittable(arrays: SceneArrays) -> bool:
-    """Whether ``arrays`` can be rendered in bands of rows (no patch surfaces)."""
-    return arrays.patches is None
+    """Whether ``arrays`` can be rendered in bands of rows: any scene but one showing a
+    curvature map (its colour scale, the EXR's legend, is measured over the whole surface
+    and travels with a whole image)."""
+    if arrays.patches is None:
+        return True
+    return not np.isin(arrays.patches.surf_shading, (SHADE_GAUSSIAN, SHADE_MEAN)).any()
 
 
 def render_band(arrays: SceneArrays, row0: int, nrows: int,
@@ -40,7 +46,10 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
         whole = render_arrays(arrays, threads=threads)
         return {name: np.ascontiguousarray(plane[row0:row0 + nrows])
                 for name, plane in whole.items()}
-    set_threads(threads)
+    used = set_threads(threads)
+    if arrays.patches is not None:  # the wavefront, on these rows only
+        planes = render_wavefront(arrays, threads=used, rows=(row0, nrows))[0]
+        return {name: np.ascontiguousarray(plane) for name, plane in planes.items()}
     rows = row0 + nrows
     out = FusedBuffers.zeros(rows, w)
     geo = kernels.scene_record(arrays)

@@ -19,6 +19,7 @@ from raytrace.scene.parse import read_scene_file
 
 FIGURE_3A = os.path.join(SCENES, "figure_3a.toml")
 MOTION = os.path.join(SCENES, "motion_constant.toml")
+TEAPOT = os.path.join(SCENES, "teapot.toml")
 
 
 @pytest.fixture(scope="module")
@@ -46,6 +47,18 @@ def test_bands_are_the_local_render(cluster):
         remote = render_distributed(cluster.scheduler_address, text, FIGURE_3A, width=48,
                                     height=36, samples=2, rows_per_band=rows)
         assert same(remote, local)
+
+
+def test_bands_of_a_patch_scene_are_its_local_render():
+    """The wavefront renders a band of rows (what a worker runs) as those rows of the whole
+    image: the teapot in two uneven bands and one band, on every channel."""
+    from raytrace.tiles import assemble, render_band, splittable
+
+    arrays = api.prepare(TEAPOT, 40, 30, 2)
+    assert arrays.patches is not None and splittable(arrays)
+    local = api.render(TEAPOT, 40, 30, 2)
+    for bands in ([(0, 13), (13, 17)], [(0, 30)]):
+        assert same(assemble([(r0, render_band(arrays, r0, n)) for r0, n in bands], 30), local)
 
 
 def test_parameters_travel_with_the_scene(cluster):

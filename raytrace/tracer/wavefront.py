@@ -281,27 +281,31 @@ def curvature_ranges(arrays: SceneArrays, tracer: PatchTracer | None) -> dict:
 
 
 def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block: int | None = None,
-                     threads: int | None = None):
+                     threads: int | None = None, rows: tuple[int, int] | None = None):
     """Render a scene that has patches; returns (planes dict, compile seconds, render
-    seconds, extra metadata). ``threads``: the patch walk's threads (default: up to 2)."""
+    seconds, extra metadata). ``threads``: the patch walk's threads (default: up to 2).
+    ``rows = (first, count)``: only those rows (a band of the image, for distributed
+    renders: every ray is a pure function of the scene and its pixel, so a band is those rows
+    of the whole image, byte for byte); the planes then hold ``count`` rows."""
     w, h, samples = arrays.width, arrays.height, arrays.samples
+    first, count_rows = rows if rows is not None else (0, h)
     start = time.perf_counter()
     # (no patches: the algebraic surfaces alone, as the fused kernel draws them; tests)
     tracer = PatchTracer(arrays.patches, threads=threads) if arrays.patches else None
     watch = CompileWatch(progress)  # (real compiles, in whichever block they happen)
     names = CHANNELS + PATCH_CHANNELS
-    planes = {name: np.zeros((h, w), dtype=np.float32) for name in names}
+    planes = {name: np.zeros((count_rows, w), dtype=np.float32) for name in names}
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
     extra = samples if samples > 1 else 0
     with watch:
         ranges = curvature_ranges(arrays, tracer)
-        with progress_bar(h, progress) as advance:
+        with progress_bar(count_rows, progress) as advance:
             # blocks of about 32,768 pixels: few enough Python rounds, and Ctrl-C and the
             # progress bar answer between blocks
             if rows_per_block is None:
                 rows_per_block = max(1, min(h, 32768 // max(w, 1)))
-            for row0 in range(0, h, rows_per_block):
-                nrows = min(rows_per_block, h - row0)
+            for row0 in range(first, first + count_rows, rows_per_block):
+                nrows = min(rows_per_block, first + count_rows - row0)
                 npix = nrows * w
                 count = npix * (1 + extra)
                 o = np.empty((count, 3))
@@ -312,7 +316,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
                 centre = closest_hits(arrays, tracer, o[:npix], d[:npix], tmin[:npix],
                                       tmax[:npix], True)
                 rgb_c = shade_hits(arrays, tracer, centre, o[:npix], d[:npix], ranges)
-                rows = slice(row0, row0 + nrows)
+                rows = slice(row0 - first, row0 - first + nrows)
                 hit = centre.hit
                 put = lambda name, v: planes[name].__setitem__(rows, v.reshape(nrows, w))  # noqa
                 pos = o[:npix] + np.where(hit, centre.t, 0.0)[:, None] * d[:npix]
