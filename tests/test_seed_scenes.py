@@ -136,3 +136,36 @@ def test_figure_6_parabolas_in_general_position_give_a_unique_cubic():
         for q in curve_points(parse_curve(None, c, ("curve",)).segments[0], 19):
             assert s.polynomial(*[_q(v) for v in q]) == 0
     assert len(pts) == 18 and interpolate(pts, monomial_basis(3)).conditions == 18
+
+
+def test_figure_10_draws_all_nine_planes_of_the_three_pencils():
+    """The seed: "P0, P'0 and P''0 are white; P1, P'1 and P''1 are red; and P(.5), P'(.5) and
+    P''(.5) are pink". Each drawn section must be one of the pencils' planes at its t, in its
+    colour, and all nine must be there."""
+    data = _data("figure_10")["surface"]
+    pencils = data[0]["curve"]["planes"]
+    sections = [s for s in data if s.get("type") == "section"]
+    assert len(sections) == 9
+    colour = {F(0): [0.9, 0.9, 0.9], F(1): [0.85, 0.2, 0.15], F(1, 2): [0.95, 0.6, 0.7]}
+    x, y, z = (parse_polynomial(v) for v in "xyz")
+    found = set()
+    for s in sections:
+        centre = [F(v) for v in s["center"]]
+        normal = [F(v) for v in s["normal"]]
+        plane = sum((_q(n) * g for n, g in zip(normal, (x, y, z))), parse_polynomial("0"))
+        plane = plane - _q(sum(n * c for n, c in zip(normal, centre)))
+        match = []
+        for k, (p0, p1) in enumerate(pencils):
+            for t in colour:
+                pt = parse_polynomial(p0) * _q(1 - t) + parse_polynomial(p1) * _q(t)
+                # the same plane: proportional coefficients
+                ratio = [a / b for a, b in zip(plane.coeffs(), pt.coeffs())] \
+                    if len(plane.coeffs()) == len(pt.coeffs()) else []
+                if ratio and plane.monoms() == pt.monoms() and len(set(ratio)) == 1:
+                    match.append((k, t))
+        assert len(match) == 1, s["name"]
+        k, t = match[0]
+        assert s["positive_color"] == s["negative_color"] == colour[t]
+        assert centre == [t, t * t, t ** 3]  # the curve point where the three planes of t meet
+        found.add((k, t))
+    assert len(found) == 9
