@@ -169,3 +169,164 @@ def test_figure_10_draws_all_nine_planes_of_the_three_pencils():
         assert centre == [t, t * t, t ** 3]  # the curve point where the three planes of t meet
         found.add((k, t))
     assert len(found) == 9
+
+
+# --- seed 001's ruled-surface gallery, Figure 2.3, and seed 002's Hermite example -------------
+
+def _samples(surface, n=9):
+    """(u, v, point, derivatives) on every piece of a patch surface, interior and edges."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_derivatives
+
+    g = np.linspace(0.0, 1.0, n)
+    u, v = np.meshgrid(g, g, indexing="ij")
+    out = []
+    for p in surface.pieces:
+        u0, u1, v0, v1 = p.domain
+        d = patch_derivatives(p.cp, u, v)
+        out.append((u0 + (u1 - u0) * u, v0 + (v1 - v0) * v, d["S"], d))
+    return out
+
+
+def _surface(name, index=0):
+    return load_scene(os.path.join(SCENES, f"{name}.toml")).surfaces[index]
+
+
+def test_ruled_hyperboloid_is_doubly_ruled():
+    import numpy as np
+
+    s = _surface("ruled_hyperboloid")
+    zs = []
+    for _, _, p, _ in _samples(s):
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        assert np.abs(2 * x * x + 2 * y * y - z * z - 1).max() < 1e-12
+        zs.append(z)
+    assert np.isclose(min(z.min() for z in zs), -1) and np.isclose(max(z.max() for z in zs), 1)
+    tubes = [c["curve"]["points"] for c in _data("ruled_hyperboloid")["surface"][1:]]
+    assert len(tubes) == 24  # twelve rulings of each family
+    t = np.linspace(0, 1, 7)[:, None]
+    for a, b in tubes:
+        q = np.asarray(a) + t * (np.asarray(b) - np.asarray(a))
+        assert np.abs(2 * q[:, 0] ** 2 + 2 * q[:, 1] ** 2 - q[:, 2] ** 2 - 1).max() < 1e-12
+    turns = {round(float(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0],
+                                               a[0] * b[0] + a[1] * b[1]))))
+             for a, b in tubes}
+    assert turns == {90, -90}  # the two families twist opposite ways
+
+
+def test_ruled_oblique_cone_and_cylinder():
+    import numpy as np
+
+    data = _data("ruled_oblique")["surface"]
+    cone, cyl = _surface("ruled_oblique", 0), _surface("ruled_oblique", 1)
+    apex = np.asarray(data[0]["apex"], dtype=float)
+    centre, radius = np.asarray(data[0]["curve"]["center"], dtype=float), data[0]["curve"]["radius"]
+    assert np.linalg.norm(np.cross(apex - centre, [0, 0, 1])) > 0.5  # oblique: apex off the axis
+    for _, _, p, _ in _samples(cone):  # the line from the apex through P meets z = 0 on the circle
+        p = p.reshape(-1, 3)
+        p = p[np.abs(p[:, 2] - apex[2]) > 1e-6]
+        q = apex + (p - apex) * (apex[2] / (apex[2] - p[:, 2]))[:, None]
+        assert np.abs(np.linalg.norm(q - centre, axis=1) - radius).max() < 1e-12
+    n = np.asarray(data[1]["vector"], dtype=float)
+    centre, radius = np.asarray(data[1]["curve"]["center"], dtype=float), data[1]["curve"]["radius"]
+    assert np.linalg.norm(np.cross(n, [0, 0, 1])) > 0.5  # oblique: rulings not normal to z = 0
+    for _, _, p, _ in _samples(cyl):  # P moved back along n to z = 0 is on the circle
+        q = p.reshape(-1, 3) - (p.reshape(-1, 3)[:, 2] / n[2])[:, None] * n
+        assert np.abs(np.linalg.norm(q - centre, axis=1) - radius).max() < 1e-12
+
+
+def test_ruled_conoid_rulings_meet_the_line_parallel_to_the_director_plane():
+    import numpy as np
+
+    s = _surface("ruled_conoid")
+    h = 1.5
+    for _, _, p, d in _samples(s):
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        assert np.abs(h * h * x * x - (h - z) ** 2 * (1 - y * y)).max() < 1e-12
+        assert np.abs(d["Sv"][..., 1]).max() < 1e-12  # rulings (v lines) keep y: parallel to y = 0
+        assert np.abs(x[:, 0] ** 2 + y[:, 0] ** 2 - 1).max() < 1e-12 and np.abs(z[:, 0]).max() == 0
+        assert np.abs(x[:, -1]).max() < 1e-15 and np.abs(z[:, -1] - h).max() < 1e-12
+
+
+def test_ruled_moebius_strip_is_the_textbook_strip_and_one_sided():
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    s = _surface("ruled_moebius")
+    w = 0.4
+    for u, v, p, _ in _samples(s):
+        a = 2 * np.arctan(2 * u - 1)  # t = tan(a / 2) runs over [-1, 1] as u over [0, 1]
+        r = (2 * v - 1) * w
+        want = np.stack([(1 + r * np.cos(a)) * np.cos(2 * a), (1 + r * np.cos(a)) * np.sin(2 * a),
+                         r * np.sin(a)], axis=-1)
+        assert np.abs(p - want).max() < 1e-12
+    first, last = s.pieces[0].cp, s.pieces[-1].cp
+    g = np.linspace(0, 1, 5)
+    # the ruling at u = 0 is the one at u = 1 reversed: the strip's two edges are one curve
+    assert np.abs(patch_point(first, 0 * g, g) - patch_point(last, 0 * g + 1, 1 - g)).max() < 1e-12
+
+
+def test_figure_2_3_cone_is_tangent_to_the_planes_along_lines():
+    import numpy as np
+
+    f = parse_polynomial("x y - (x + y - z)^2")
+    for y in range(3):  # on x = 0 the cone's equation is -(y - z)^2: a double line
+        for z in range(3):
+            assert f(_q(0), _q(y), _q(z)) == -_q((y - z) ** 2) and f(_q(y), _q(0), _q(z)) == \
+                -_q((y - z) ** 2)
+    cone, wall_x, wall_y = (_surface("g1_cone_planes", k) for k in range(3))
+    for _, _, p, d in _samples(cone):
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        assert np.abs(x * y - (x + y - z) ** 2).max() < 1e-12
+        assert x.min() >= -1e-15 and y.min() >= -1e-15 and (x + y - z).max() < 1e-12
+        n = np.cross(d["Su"], d["Sv"])
+        # along the lines x = 0, y = z and y = 0, x = z the cone's normal is the plane's: G1
+        on_x = np.abs(x) < 1e-14
+        on_y = np.abs(y) < 1e-14
+        good = np.linalg.norm(n, axis=-1) > 1e-9  # (not at the apex)
+        assert (on_x & good).sum() >= 5 and (on_y & good).sum() >= 5
+        unit = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+        assert np.abs(np.abs(unit[on_x & good][:, 0]) - 1).max() < 1e-12
+        assert np.abs(np.abs(unit[on_y & good][:, 1]) - 1).max() < 1e-12
+        assert np.abs(y[on_x] - z[on_x]).max() < 1e-12 and np.abs(x[on_y] - z[on_y]).max() < 1e-12
+    for wall, k in ((wall_x, 0), (wall_y, 1)):
+        for _, _, p, _ in _samples(wall):
+            assert np.abs(p[..., k]).max() == 0 and (p[..., 1 - k] - p[..., 2]).min() >= -1e-15
+
+
+def test_hermite_worked_example_seed_002():
+    """P(0) = (2, 20, 2), P(1) = (10, 20, 2), P'(0) = (x1, 0, 4 x1), P'(1) = (x2, 0, -2 x2),
+    P(0.5) = (6, 20, 6): the seed finds x1 = x2 = 16/3."""
+    import numpy as np
+
+    from raytrace.patches import curves
+
+    t = F(1, 2)
+    m = [[2, -2, 1, 1], [-3, 3, -2, -1], [0, 0, 1, 0], [1, 0, 0, 0]]  # the seed's matrix
+    h = [sum(F(c) * t ** (3 - k) for k, c in enumerate(col)) for col in zip(*m)]  # basis at t
+    assert h == [F(1, 2), F(1, 2), F(1, 8), F(-1, 8)]
+    # x: 6 = h0 2 + h1 10 + h2 x1 + h3 x2;  z: 6 = h0 2 + h1 2 + h2 4 x1 + h3 (-2) x2
+    a = [[h[2], h[3]], [4 * h[2], -2 * h[3]]]
+    rhs = [6 - h[0] * 2 - h[1] * 10, 6 - h[0] * 2 - h[1] * 2]
+    det = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+    x1 = (rhs[0] * a[1][1] - a[0][1] * rhs[1]) / det
+    x2 = (a[0][0] * rhs[1] - rhs[0] * a[1][0]) / det
+    assert x1 == x2 == F(16, 3)
+    t0, t1 = (x1, 0, 4 * x1), (x2, 0, -2 * x2)
+    assert t0 == (F(16, 3), 0, F(64, 3)) and t1 == (F(16, 3), 0, F(-32, 3))
+    c = curves.hermite((2, 20, 2), (10, 20, 2), [float(v) for v in t0], [float(v) for v in t1])
+    assert np.abs(c.point(0.5) - (6, 20, 6)).max() < 1e-12
+    assert np.abs(c.point(np.array([0.0, 1.0])) - [(2, 20, 2), (10, 20, 2)]).max() < 1e-15
+    # the scene draws that curve: its tube's curve table is the same Hermite cubic
+    data = _data("hermite_curve")["surface"]
+    table = data[0]["curve"]
+    assert table["type"] == "hermite" and table["points"] == [[2, 20, 2], [10, 20, 2]]
+    assert np.abs(np.asarray(table["tangents"]) - np.asarray([t0, t1], dtype=float)).max() < 1e-14
+    drawn = parse_curve(None, table, ("curve",))
+    assert np.abs(drawn.point(0.5) - (6, 20, 6)).max() < 1e-12
+    # its tangent legs are the Bezier control polygon's: P0 + P'(0)/3 and P1 - P'(1)/3
+    legs = [d["curve"]["points"] for d in data[1:3]]
+    assert np.abs(np.asarray(legs[0][1]) - drawn.segments[0][1, :3]).max() < 1e-14
+    assert np.abs(np.asarray(legs[1][1]) - drawn.segments[0][2, :3]).max() < 1e-14
