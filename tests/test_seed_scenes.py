@@ -330,3 +330,58 @@ def test_hermite_worked_example_seed_002():
     legs = [d["curve"]["points"] for d in data[1:3]]
     assert np.abs(np.asarray(legs[0][1]) - drawn.segments[0][1, :3]).max() < 1e-14
     assert np.abs(np.asarray(legs[1][1]) - drawn.segments[0][2, :3]).max() < 1e-14
+
+
+def test_bezier_c1_join_worked_example_seed_002():
+    """Q1'(1) = Q2'(0): 3 [3 - x, 4 - y, 3 - z] = 3 [2 - 3, 6 - 4, 0 - 3] gives (4, 2, 6)."""
+    import numpy as np
+
+    data = _data("bezier_c1_join")["surface"]
+    q1, q2 = (d["curve"]["points"] for d in data[:2])
+    assert q1[3] == q2[0] == [3, 4, 3] and q2[1] == [2, 6, 0]
+    v2 = [F(a) - (F(c) - F(b)) for a, b, c in zip(q1[3], q2[0], q2[1])]  # V3 - (V1* - V0*)
+    assert v2 == [4, 2, 6] and q1[2] == [4, 2, 6]
+    c1, c2 = (parse_curve(None, d["curve"], ("curve",)) for d in data[:2])
+    h = 1e-6  # the project's curves: equal end derivatives (one-sided differences)
+    d1 = (c1.point(1.0) - c1.point(1.0 - h)) / h
+    d2 = (c2.point(h) - c2.point(0.0)) / h
+    assert np.allclose(d1, 3 * np.subtract(q1[3], q1[2]), atol=1e-4)
+    assert np.allclose(d2, d1, atol=1e-4) and np.allclose(c1.point(1.0), c2.point(0.0))
+
+
+def test_closed_quadratic_bspline_is_the_notes_matrix_form():
+    import numpy as np
+
+    data = _data("bspline_closed_quadratic")["surface"][0]["curve"]
+    v = np.asarray(data["points"], dtype=float)
+    assert data["periodic"] and data["degree"] == 2 and len(v) == 6
+    c = parse_curve(None, data, ("curve",))
+    assert len(c.segments) == 6  # six control points, six segments
+    m = np.array([[1, -2, 1], [-2, 2, 0], [1, 1, 0]]) / 2  # the notes' matrix
+    t = np.linspace(0, 1, 9)
+    basis = np.stack([t * t, t, np.ones_like(t)], axis=1) @ m
+    starts = set()
+    for i in range(6):
+        seg = c.point(np.asarray(c.breaks[i]) + t * (c.breaks[i + 1] - c.breaks[i]))
+        starts.add(tuple(np.round(seg[0], 12)))
+        # each segment is the matrix form on three consecutive control points V(j-1), V(j), V(j+1)
+        assert any(np.abs(seg - basis @ np.roll(v, -j, axis=0)[:3]).max() < 1e-12
+                   for j in range(6)), i
+    mids = {tuple(np.round((v[i] + v[(i + 1) % 6]) / 2, 12)) for i in range(6)}
+    assert starts == mids  # segments start (and end) at the midpoints of the polygon's sides
+    assert np.allclose(c.point(0.0), c.point(1.0))  # closed
+
+
+def test_closed_bezier_and_moving_a_control_point():
+    import numpy as np
+
+    data = _data("bezier_closed")["surface"]
+    a, b = (d["curve"]["points"] for d in data[:2])
+    assert a[0] == a[-1] and b[0] == b[-1]  # first and last control points coincide: closed
+    moved = [i for i in range(len(a)) if a[i] != b[i]]
+    assert moved == [2]
+    ca, cb = (parse_curve(None, d["curve"], ("curve",)) for d in data[:2])
+    assert np.allclose(ca.point(0.0), ca.point(1.0))
+    t = np.linspace(0, 1, 41)
+    gap = np.linalg.norm(ca.point(t) - cb.point(t), axis=1)
+    assert gap[0] == gap[-1] == 0 and gap[1:-1].min() > 0  # no local control: all of it moves
