@@ -365,6 +365,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(f"  degree {poly.total_degree()}, {len(poly.monoms())} terms")
         if surface.construction:
             print(f"  {surface.construction}")
+            if surface.construction.startswith("interpolated"):
+                sphere = _sphere_of(poly)
+                if sphere:
+                    print(f"  {sphere}")
         print(f"  expanded: {poly} = 0")
         print(f"  factored: {fz.format()} = 0")
         factors = ", ".join(f"degree {f.total_degree()}" + (f" (multiplicity {m})" if m > 1
@@ -411,6 +415,8 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
     print(f"  {len(surface.pieces)} {'rational ' if rational else ''}Bezier piece(s) of degree "
           + ", ".join(f"{m} x {n}" for m, n in degrees))
     print(f"  representation: {surface.note}")
+    if surface.section is not None:
+        _info_section(surface)
     if surface.loops:
         print(f"  trimmed: {len(surface.loops)} loop(s)")
     if surface.parametrization is not None:
@@ -420,6 +426,81 @@ def _info_patches(index: int, surface, verbose: bool) -> None:
     if verbose:
         for line in lines[1:]:
             print(line)
+
+
+def _info_section(surface) -> None:
+    """What a section draws: its polynomial and factors, and (for a plane x, y or z = c) the
+    plane curve f = 0 there, exactly, with its irreducible factors (one line each)."""
+    from fractions import Fraction
+
+    import numpy as np
+
+    from .algebra import factor
+    from .algebra.poly import CONTEXT, gens
+
+    f = surface.section.polynomial
+    print(f"  section of f = {f}")
+    print(f"  factored: {factor(f).format()}")
+    cp = surface.pieces[0].cp
+    corners = [cp[i, j, :3] / cp[i, j, 3] for i in (0, -1) for j in (0, -1)]
+    centre = np.mean(corners, axis=0)
+    normal = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+    axis = [k for k in range(3) if normal[k] != 0]
+    if len(axis) != 1:
+        n = normal / np.linalg.norm(normal)
+        print(f"  in the plane through ({', '.join(f'{v:.9g}' for v in centre)}) with normal "
+              f"({', '.join(f'{v:.9g}' for v in n)}): the curve drawn is f = 0 there")
+        return
+    k = axis[0]
+    c = Fraction(repr(float(corners[0][k])))  # (the decimal the plane was written as)
+    x, y, z = gens()
+    args = [x, y, z]
+    args[k] = CONTEXT.constant(0) + _fmpq(c)
+    g = f.compose(*args)
+    name = "xyz"[k]
+    if g.is_zero():
+        print(f"  in the plane {name} = {c}: f vanishes on the whole plane")
+        return
+    if g.is_constant():
+        print(f"  in the plane {name} = {c}: f = {g}, no curve")
+        return
+    fz = factor(g)
+    print(f"  in the plane {name} = {c}: the curve drawn is {g} = 0, degree {g.total_degree()}")
+    print(f"    factored: {fz.format()} = 0 (" + ", ".join(
+        f"degree {h.total_degree()}" + (f" (multiplicity {m})" if m > 1 else "")
+        for h, m in fz.factors) + ")")
+
+
+def _fmpq(value):
+    import flint
+
+    return flint.fmpq(value.numerator, value.denominator)
+
+
+def _sphere_of(poly) -> str | None:
+    """"sphere: centre (a, b, c), radius r" when the quadric is k (x^2 + y^2 + z^2) + linear
+    terms with a real radius, exactly; None otherwise."""
+    from fractions import Fraction
+    from math import isqrt
+
+    if poly.total_degree() != 2:
+        return None
+    coef = {tuple(int(v) for v in m): Fraction(int(c.p), int(c.q))
+            for m, c in zip(poly.monoms(), poly.coeffs())}
+    k = coef.get((2, 0, 0), 0)
+    if k == 0 or coef.get((0, 2, 0), 0) != k or coef.get((0, 0, 2), 0) != k or any(
+            coef.get(m, 0) for m in ((1, 1, 0), (1, 0, 1), (0, 1, 1))):
+        return None
+    centre = [-coef.get(m, 0) / (2 * k) for m in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
+    r2 = sum(c * c for c in centre) - coef.get((0, 0, 0), 0) / k
+    if r2 <= 0:
+        return None
+    p, q = r2.numerator, r2.denominator
+    if isqrt(p) ** 2 == p and isqrt(q) ** 2 == q:
+        radius = str(Fraction(isqrt(p), isqrt(q)))
+    else:
+        radius = f"sqrt({r2}) = {float(r2) ** 0.5:.17g}"
+    return f"sphere: centre ({', '.join(str(c) for c in centre)}), radius {radius}"
 
 
 def _info_base_points(par) -> None:

@@ -385,3 +385,35 @@ def test_closed_bezier_and_moving_a_control_point():
     t = np.linspace(0, 1, 41)
     gap = np.linalg.norm(ca.point(t) - cb.point(t), axis=1)
     assert gap[0] == gap[-1] == 0 and gap[1:-1].min() > 0  # no local control: all of it moves
+
+
+# --- `raytrace info` prints what the seeds' numbers are ------------------------------------------
+
+def _info(name, capsys):
+    from raytrace.cli import main
+
+    assert main(["info", os.path.join(SCENES, f"{name}.toml")]) == 0
+    return capsys.readouterr().out
+
+
+def test_info_prints_the_section_curve_and_its_factors(capsys):
+    out = _info("figure_2a", capsys)  # Sederberg's two circles: a quartic, two conics
+    assert "in the plane z = 0: the curve drawn is x^4 + 2*x^2*y^2 + y^4" in out
+    assert "factored: (x^2 + y^2 - 4) * (x^2 + y^2 - 4*x) = 0 (degree 2, degree 2)" in out
+    out = _info("section_torus", capsys)
+    assert "in the plane z = 3/20: the curve drawn is" in out
+
+
+def test_info_prints_the_interpolated_sphere_s_centre_and_radius(capsys):
+    assert "sphere: centre (1, 2, 3), radius 1" in _info("sphere_four_points", capsys)
+
+
+def test_info_prints_the_pencils_twisted_cubic(capsys):
+    out = _info("figure_10", capsys)
+    assert "three pencils meet (Cramer's rule, exact): (x, y, z) = (t, t^2, t^3)" in out
+    from raytrace.scene.parse_curves import pencil_cubic_text
+
+    table = {"type": "pencils", "planes": [["x - 1", "2 x - 1"], ["y", "y - x"], ["z", "z"]]}
+    # (1 + t) x = 1, y = t x, z = 0: the rational curve (1, t, 0) / (1 + t)
+    assert pencil_cubic_text(None, table, ("curve",)) == \
+        "(x, y, z) = (1, t, 0) / (t + 1), t in [0, 1]"

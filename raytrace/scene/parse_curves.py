@@ -140,3 +140,85 @@ def path_of(ctx: Context, t: Table, key: str) -> sw.PathFn:
                 raise pt.error(axis, str(exc)) from None
         return sw.expression_path(*fns)
     return sw.curve_path(parse_curve(ctx, data, t.path + (key,)))
+
+
+def pencil_cubic_text(ctx: Context, data: Any, path: tuple) -> str | None:
+    """For a ``pencils`` curve table, its exact parametric cubic (Cramer's rule over Q) as text,
+    "(x, y, z) = (X(t), Y(t), Z(t)) / W(t), t in [t0, t1]" (for ``raytrace info``); None for
+    any other curve table. The table has been read (and checked) already."""
+    from fractions import Fraction
+
+    if not isinstance(data, dict) or data.get("type") != "pencils":
+        return None
+    t = Table(ctx, data, path, CURVE_KEYS["pencils"])
+    pencils = parse_pencils(t, "planes", 3)
+
+    def vector(poly):  # (a, b, c, d) of a x + b y + c z + d, exactly
+        coef = {tuple(int(v) for v in m): Fraction(int(c.p), int(c.q))
+                for m, c in zip(poly.monoms(), poly.coeffs())}
+        return [coef.get(k, Fraction(0)) for k in ((1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 0))]
+
+    def mul(a, b):
+        out = [Fraction(0)] * (len(a) + len(b) - 1)
+        for i, x in enumerate(a):
+            for j, y in enumerate(b):
+                out[i + j] += x * y
+        return out
+
+    def add(a, b, sign=1):
+        n = max(len(a), len(b))
+        return [(a[i] if i < len(a) else 0) + sign * (b[i] if i < len(b) else 0)
+                for i in range(n)]
+
+    def det3(m):
+        total = [Fraction(0)]
+        for j in range(3):
+            r1 = [m[1][c] for c in range(3) if c != j]
+            r2 = [m[2][c] for c in range(3) if c != j]
+            minor = add(mul(r1[0], r2[1]), mul(r1[1], r2[0]), -1)
+            total = add(total, mul(m[0][j], minor), -1 if j == 1 else 1)
+        return total
+
+    rows = []
+    for p0, p1 in pencils:  # entries a(t) = a0 (1 - t) + a1 t as [c0, c1]
+        a0, a1 = vector(p0), vector(p1)
+        rows.append([[a0[i], a1[i] - a0[i]] for i in range(4)])
+    matrix = [r[:3] for r in rows]
+    rhs = [[-c for c in r[3]] for r in rows]
+    w = det3(matrix)
+    coords = [det3([[rhs[r] if c == i else matrix[r][c] for c in range(3)] for r in range(3)])
+              for i in range(3)]
+
+    def trim(p):
+        p = list(p)
+        while len(p) > 1 and p[-1] == 0:
+            p.pop()
+        return p
+
+    coords, w = [trim(c) for c in coords], trim(w)
+    if len(w) == 1 and w[0] != 0:  # a polynomial curve: divide through
+        coords, w = [[c / w[0] for c in p] for p in coords], [Fraction(1)]
+
+    def text(p):
+        terms = []
+        for k in range(len(p) - 1, -1, -1):
+            c = p[k]
+            if c == 0:
+                continue
+            mag = abs(c)
+            power = "" if k == 0 else ("t" if k == 1 else f"t^{k}")
+            body = str(mag) if not power else (power if mag == 1 else f"{mag} {power}")
+            terms.append(("-" if c < 0 else "+", body))
+        if not terms:
+            return "0"
+        out = ("-" if terms[0][0] == "-" else "") + terms[0][1]
+        for sign, body in terms[1:]:
+            out += f" {sign} {body}"
+        return out
+
+    lo, hi = read_range(t, "t_range", [0.0, 1.0])
+    xyz = ", ".join(text(c) for c in coords)
+    where = f"t in [{lo:g}, {hi:g}]"
+    if w == [1]:
+        return f"(x, y, z) = ({xyz}), {where}"
+    return f"(x, y, z) = ({xyz}) / ({text(w)}), {where}"

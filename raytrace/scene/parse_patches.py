@@ -29,7 +29,7 @@ from .parse_arrays import (
     read_range,
     read_weights,
 )
-from .parse_curves import curve_of, curves_of, path_of
+from .parse_curves import curve_of, curves_of, path_of, pencil_cubic_text
 from .parse_planes import parse_bundles
 from .parse_trims import read_trims
 from .reader import Context, Table, type_name
@@ -296,7 +296,11 @@ def read_tube(ctx: Context, t: Table) -> PatchPieces:
         pieces, error = sw.tube(curve, radius, sw.path_size(path) + radius)
     except sw.SweepError as exc:
         raise t.error("curve", str(exc)) from None
-    return PatchPieces(pieces, f"frame interpolated: within {error:.2g} of the true tube")
+    note = f"frame interpolated: within {error:.2g} of the true tube"
+    cubic = pencil_cubic_text(ctx, t.raw("curve"), t.path + ("curve",))
+    if cubic is not None:  # the twisted cubic where three pencils meet, exactly
+        note += f"; its curve, where the three pencils meet (Cramer's rule, exact): {cubic}"
+    return PatchPieces(pieces, note)
 
 
 def read_catmull_clark(ctx: Context, t: Table) -> PatchPieces:
