@@ -517,6 +517,9 @@ def _info_base_points(par) -> None:
     where = "S, T, U" if par.kind == "triangle" else "(s0 : s1), (t0 : t1)"
     degree = f"degree {par.degree[0]}" if par.kind == "triangle" else \
         f"degree {par.degree[0]} x {par.degree[1]}"
+    if getattr(par, "nominal", None):
+        degree += (f" (the net's degree {par.nominal[0]} x {par.nominal[1]} is elevated: its "
+                   "polynomials have this degree)")
     print(f"  rational parametrization of {degree}: {len(bp.points)} base point(s) in "
           f"homogeneous parameters {where}, complex and at infinity included")
     for point in bp.points:

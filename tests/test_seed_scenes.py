@@ -417,3 +417,35 @@ def test_info_prints_the_pencils_twisted_cubic(capsys):
     # (1 + t) x = 1, y = t x, z = 0: the rational curve (1, t, 0) / (1 + t)
     assert pencil_cubic_text(None, table, ("curve",)) == \
         "(x, y, z) = (1, t, 0) / (t + 1), t in [0, 1]"
+
+
+def test_a_degree_elevated_net_has_no_curve_of_base_points(capsys):
+    """rational_bezier_weights' "row of 3s": weights constant along v and z quadratic in v, so
+    the bicubic net's polynomials have degree 3 x 2; counted in 3 x 3 they seemed to share a
+    factor (a whole curve of base points). Counted in 3 x 2: three base points at t = infinity
+    (where the cubic weight row's z coefficient vanishes), implicit degree 12 - 3 = 9."""
+    from raytrace.algebra.implicitize import base_points
+
+    def values_at(par, point):  # |f_i| at ((S0 : S1), (T0 : T1)) over the largest coefficient
+        (s0, s1), (t0, t1) = point
+        m, n = par.degree
+        out = []
+        for f in par.polys:
+            v, size = 0j, 0.0
+            for (i, j, _), c in zip(f.monoms(), f.coeffs()):
+                c = int(c.p) / int(c.q)
+                v += c * s0 ** int(i) * s1 ** (m - int(i)) * t0 ** int(j) * t1 ** (n - int(j))
+                size = max(size, abs(c))
+            out.append(abs(v) / size / max(abs(s0), abs(s1)) ** m / max(abs(t0), abs(t1)) ** n)
+        return out
+
+    par = load_scene(os.path.join(SCENES, "rational_bezier_weights.toml")).surfaces[0] \
+        .parametrization
+    assert par.degree == (3, 2) and par.nominal == (3, 3)
+    bp = base_points(par)
+    assert (len(bp.points), bp.r, bp.implicit_degree) == (3, 3, 9)
+    for p in bp.points:
+        assert max(values_at(par, p.coords)) < 1e-9
+    out = _info("rational_bezier_weights", capsys)
+    assert "a whole curve of base points" not in out
+    assert "degree 3 x 2 (the net's degree 3 x 3 is elevated" in out

@@ -48,6 +48,9 @@ class Parametrization:
     kind: str  # "triangle" (forms in x = S, y = T, z = U) or "tensor" (polys in x = s, y = t)
     polys: tuple  # (f1, f2, f3, f4) as Polynomial
     degree: tuple  # (n,) or (m, n)
+    # a tensor patch's net degree when its polynomials have lower degree (a degree-elevated
+    # net); ``degree`` is then the polynomials' true degree, which the base points count in
+    nominal: tuple | None = None
 
     @property
     def generic_degree(self) -> int:
@@ -129,6 +132,14 @@ def from_tensor(cp: np.ndarray) -> Parametrization:
             for c in range(4):
                 if cp[i, j, c] != 0.0:
                     polys[c] += b * _q(float(cp[i, j, c]))
+    # A net that is degree-elevated in s or t (a row of weights, straight rows of points) has
+    # polynomials of lower degree than the net's: homogenized to the net's degree they would
+    # all share a power of the homogenizing variable, a fake curve of base points at infinity.
+    # Count in the polynomials' true degree (if the patch is still a surface: both >= 1).
+    true = (max(int(f.degrees()[0]) for f in polys if not f.is_zero()),
+            max(int(f.degrees()[1]) for f in polys if not f.is_zero()))
+    if true != (m, n) and min(true) >= 1:
+        return Parametrization("tensor", tuple(polys), true, nominal=(m, n))
     return Parametrization("tensor", tuple(polys), (m, n))
 
 
