@@ -449,3 +449,29 @@ def test_a_degree_elevated_net_has_no_curve_of_base_points(capsys):
     out = _info("rational_bezier_weights", capsys)
     assert "a whole curve of base points" not in out
     assert "degree 3 x 2 (the net's degree 3 x 3 is elevated" in out
+
+
+def test_pencils_with_intersecting_and_skew_axes(capsys):
+    """Seed 000: skew axes give a paraboloid, intersecting axes a cone (Figure 9: parallel, a
+    cylinder). The quadric is P0 Q1 - P1 Q0 exactly, and each pencil's axis lies on it."""
+    data = _data("pencils_axes")["surface"]
+    cone, saddle = (_surface("pencils_axes", k) for k in range(2))
+    for s, d in ((cone, data[0]), (saddle, data[1])):
+        (p0, p1), (q0, q1) = ([parse_polynomial(v) for v in pair] for pair in d["planes"])
+        assert s.polynomial * (p0 * q1 - p1 * q0).leading_coefficient() == \
+            (p0 * q1 - p1 * q0) * s.polynomial.leading_coefficient()
+    assert "intersecting axes: a cone" in cone.construction
+    assert "skew axes" in saddle.construction
+    for a, b in (t["curve"]["points"] for t in data[2:]):  # the axes lie on their quadrics
+        a, b = ([F(str(v)) for v in p] for p in (a, b))  # (the decimals written)
+        on = [all(v == 0 for v in _on_line(s.polynomial, a, b)) for s in (cone, saddle)]
+        assert on.count(True) == 1
+    # the cone: its vertex (-2, 0, 0) is a singular point (f and its gradient vanish there)
+    f = cone.polynomial
+    v = [_q(-2), _q(0), _q(0)]
+    assert f(*v) == 0 and all(f.derivative(k)(*v) == 0 for k in range(3))
+    # the paraboloid: quadratic part z (x - y) of rank 2, linear part x + y - 2 z outside its
+    # span, so no centre: a hyperbolic paraboloid, not a hyperboloid
+    x, y, z = (parse_polynomial(c) for c in "xyz")
+    g = saddle.polynomial
+    assert g == z * (x - y) + x + y - 2 * z - 2
