@@ -1,0 +1,477 @@
+"""The seed figures' scenes against the seeds' own numbers (issue 16, "Scenes to fix").
+
+Sederberg (seed 000), "Curve interpolation": a line on a cubic costs 4 conditions, two lines
+that meet 7, three coplanar lines meeting pairwise in three points 9 (Figures 5a-c), three
+parabolas meeting pairwise 18, plus one interior point (Figure 6). The scenes must give 19
+independent conditions (a null space of dimension 1: the cubic is unique), and the lines must
+lie on the computed cubic exactly (the parametrization substituted with exact rationals).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tomllib
+from fractions import Fraction as F
+
+import flint
+import pytest
+
+from conftest import SCENES
+from raytrace.algebra import parse_polynomial
+from raytrace.algebra.interpolate import curve_points, interpolate, monomial_basis
+from raytrace.scene.parse import load_scene
+from raytrace.scene.parse_curves import parse_curve
+
+
+def _data(name):
+    with open(os.path.join(SCENES, f"{name}.toml"), "rb") as f:
+        return tomllib.load(f)
+
+
+def _counts(surface):
+    m = re.search(r"interpolated: (\d+) points, (\d+) independent conditions on (\d+) "
+                  r"coefficients, null space of dimension (\d+)", surface.construction)
+    assert m, surface.construction
+    return tuple(int(v) for v in m.groups())
+
+
+def _q(v):
+    v = F(v)
+    return flint.fmpq(v.numerator, v.denominator)
+
+
+def _on_line(poly, a, b):
+    """f(a + t (b - a)) as the values at 12 rational t: a cubic in t is zero iff 4 of them are."""
+    a, b = [F(v) for v in a], [F(v) for v in b]
+    return [poly(*[_q(a[i] + t * (b[i] - a[i])) for i in range(3)])
+            for t in (F(k, 5) - F(7, 3) for k in range(12))]
+
+
+def _line_rank(lines):
+    """Independent conditions the lines alone impose on a cubic (their 4 points each, shared
+    points once, as the scene's construction samples them)."""
+    pts = []
+    for c in lines:
+        for q in curve_points(parse_curve(None, c, ("curve",)).segments[0], 4):
+            if q not in pts:
+                pts.append(q)
+    return interpolate(pts, monomial_basis(3)).conditions
+
+
+def _cross(u, v):
+    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+
+
+def _sub(u, v):
+    return [F(a) - F(b) for a, b in zip(u, v)]
+
+
+def test_figure_4_three_collinear_points_and_the_line_pierces_the_cubic():
+    data = _data("figure_4")["surface"][0]
+    s = load_scene(os.path.join(SCENES, "figure_4.toml")).surfaces[0]
+    assert _counts(s) == (19, 19, 20, 1)
+    assert s.polynomial == parse_polynomial("x^3 - 3 x y^2 - 4 z")
+    pts = [[F(v) for v in p] for p in data["points"]]
+    collinear = [(i, j, k) for i in range(19) for j in range(i + 1, 19) for k in range(j + 1, 19)
+                 if _cross(_sub(pts[j], pts[i]), _sub(pts[k], pts[i])) == [0, 0, 0]]
+    assert len(collinear) == 1  # exactly one collinear triple, as in the seed's Figure 4
+    i, j, k = collinear[0]
+    values = _on_line(s.polynomial, pts[i], pts[j])
+    assert any(v != 0 for v in values)  # the line is not on the surface: 3 points are all
+
+
+@pytest.mark.parametrize("name, lines, line_conditions, points", [
+    ("figure_5a", 1, 4, 15), ("figure_5b", 2, 7, 12), ("figure_5c", 3, 9, 10)])
+def test_figure_5_lines_cost_4_7_9_conditions_and_lie_on_the_cubic(name, lines, line_conditions,
+                                                                   points):
+    data = _data(name)["surface"][0]
+    s = load_scene(os.path.join(SCENES, f"{name}.toml")).surfaces[0]
+    assert _counts(s) == (19, 19, 20, 1)
+    assert len(data["curves"]) == lines and len(data["points"]) == points
+    assert _line_rank(data["curves"]) == line_conditions  # the seed's 4, 7 and 9
+    ends = [[[F(v) for v in p] for p in c["points"]] for c in data["curves"]]
+    for a, b in ends:
+        assert all(v == 0 for v in _on_line(s.polynomial, a, b))
+    if lines >= 2:  # the second line meets the first (at the first's end A)
+        assert ends[0][0] == ends[1][0]
+        assert _cross(_sub(ends[0][1], ends[0][0]), _sub(ends[1][1], ends[1][0])) != [0, 0, 0]
+    if lines == 3:  # a triangle: three coplanar lines meeting pairwise in three distinct points
+        a, b, c = ends[0][0], ends[0][1], ends[1][1]
+        assert ends[2] == [b, c] and len({tuple(a), tuple(b), tuple(c)}) == 3
+        n = _cross(_sub(b, a), _sub(c, a))
+        assert n != [0, 0, 0]
+        # the plane cuts the cubic in exactly the three lines: f restricted to the plane is
+        # (up to a constant) the product of the three lines' equations in plane coordinates
+        for u, v in [(F(1, 3), F(1, 5)), (F(2), F(-1, 2)), (F(-3, 7), F(5, 4))]:
+            p = [a[i] + u * (b[i] - a[i]) + v * (c[i] - a[i]) for i in range(3)]
+            product = v * u * (1 - u - v)  # the lines AB (v = 0), AC (u = 0), BC (u + v = 1)
+            p0 = [a[i] + F(1, 4) * (b[i] - a[i]) + F(1, 4) * (c[i] - a[i]) for i in range(3)]
+            ratio = s.polynomial(*[_q(x) for x in p0]) / _q(F(1, 4) * F(1, 4) * F(1, 2))
+            assert s.polynomial(*[_q(x) for x in p]) == ratio * _q(product)
+
+
+def test_figure_5a_is_figure_4_with_one_point_moved_onto_the_line():
+    four = [tuple(F(v) for v in p) for p in _data("figure_4")["surface"][0]["points"]]
+    five = _data("figure_5a")["surface"][0]
+    pts = [tuple(F(v) for v in p) for p in five["points"]]
+    line = curve_points(parse_curve(None, five["curves"][0], ("curve",)).segments[0], 4)
+    assert set(pts) <= set(four) and len(set(four) - set(pts)) == 4
+    kept_on_line = [q for q in line if q in four]
+    assert len(kept_on_line) == 3  # Figure 4's three collinear points, and one moved point
+    moved = set(four) - set(pts) - set(kept_on_line)
+    assert len(moved) == 1 and moved.pop() not in line
+
+
+def test_figure_6_parabolas_in_general_position_give_a_unique_cubic():
+    data = _data("figure_6")["surface"][0]
+    s = load_scene(os.path.join(SCENES, "figure_6.toml")).surfaces[0]
+    assert _counts(s) == (19, 19, 20, 1)
+    pts = []
+    for c in data["curves"]:
+        assert len(c["points"]) == 3  # quadratic Bezier: a parabola
+        for q in curve_points(parse_curve(None, c, ("curve",)).segments[0], 7):
+            if q not in pts:
+                pts.append(q)
+        for q in curve_points(parse_curve(None, c, ("curve",)).segments[0], 19):
+            assert s.polynomial(*[_q(v) for v in q]) == 0
+    assert len(pts) == 18 and interpolate(pts, monomial_basis(3)).conditions == 18
+
+
+def test_figure_10_draws_all_nine_planes_of_the_three_pencils():
+    """The seed: "P0, P'0 and P''0 are white; P1, P'1 and P''1 are red; and P(.5), P'(.5) and
+    P''(.5) are pink". Each drawn section must be one of the pencils' planes at its t, in its
+    colour, and all nine must be there."""
+    data = _data("figure_10")["surface"]
+    pencils = data[0]["curve"]["planes"]
+    sections = [s for s in data if s.get("type") == "section"]
+    assert len(sections) == 9
+    colour = {F(0): [0.9, 0.9, 0.9], F(1): [0.85, 0.2, 0.15], F(1, 2): [0.95, 0.6, 0.7]}
+    x, y, z = (parse_polynomial(v) for v in "xyz")
+    found = set()
+    for s in sections:
+        centre = [F(v) for v in s["center"]]
+        normal = [F(v) for v in s["normal"]]
+        plane = sum((_q(n) * g for n, g in zip(normal, (x, y, z))), parse_polynomial("0"))
+        plane = plane - _q(sum(n * c for n, c in zip(normal, centre)))
+        match = []
+        for k, (p0, p1) in enumerate(pencils):
+            for t in colour:
+                pt = parse_polynomial(p0) * _q(1 - t) + parse_polynomial(p1) * _q(t)
+                # the same plane: proportional coefficients
+                ratio = [a / b for a, b in zip(plane.coeffs(), pt.coeffs())] \
+                    if len(plane.coeffs()) == len(pt.coeffs()) else []
+                if ratio and plane.monoms() == pt.monoms() and len(set(ratio)) == 1:
+                    match.append((k, t))
+        assert len(match) == 1, s["name"]
+        k, t = match[0]
+        assert s["positive_color"] == s["negative_color"] == colour[t]
+        assert centre == [t, t * t, t ** 3]  # the curve point where the three planes of t meet
+        found.add((k, t))
+    assert len(found) == 9
+
+
+# --- seed 001's ruled-surface gallery, Figure 2.3, and seed 002's Hermite example -------------
+
+def _samples(surface, n=9):
+    """(u, v, point, derivatives) on every piece of a patch surface, interior and edges."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_derivatives
+
+    g = np.linspace(0.0, 1.0, n)
+    u, v = np.meshgrid(g, g, indexing="ij")
+    out = []
+    for p in surface.pieces:
+        u0, u1, v0, v1 = p.domain
+        d = patch_derivatives(p.cp, u, v)
+        out.append((u0 + (u1 - u0) * u, v0 + (v1 - v0) * v, d["S"], d))
+    return out
+
+
+def _surface(name, index=0):
+    return load_scene(os.path.join(SCENES, f"{name}.toml")).surfaces[index]
+
+
+def test_ruled_hyperboloid_is_doubly_ruled():
+    import numpy as np
+
+    s = _surface("ruled_hyperboloid")
+    zs = []
+    for _, _, p, _ in _samples(s):
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        assert np.abs(2 * x * x + 2 * y * y - z * z - 1).max() < 1e-12
+        zs.append(z)
+    assert np.isclose(min(z.min() for z in zs), -1) and np.isclose(max(z.max() for z in zs), 1)
+    tubes = [c["curve"]["points"] for c in _data("ruled_hyperboloid")["surface"][1:]]
+    assert len(tubes) == 24  # twelve rulings of each family
+    t = np.linspace(0, 1, 7)[:, None]
+    for a, b in tubes:
+        q = np.asarray(a) + t * (np.asarray(b) - np.asarray(a))
+        assert np.abs(2 * q[:, 0] ** 2 + 2 * q[:, 1] ** 2 - q[:, 2] ** 2 - 1).max() < 1e-12
+    turns = {round(float(np.degrees(np.arctan2(a[0] * b[1] - a[1] * b[0],
+                                               a[0] * b[0] + a[1] * b[1]))))
+             for a, b in tubes}
+    assert turns == {90, -90}  # the two families twist opposite ways
+
+
+def test_ruled_oblique_cone_and_cylinder():
+    import numpy as np
+
+    data = _data("ruled_oblique")["surface"]
+    cone, cyl = _surface("ruled_oblique", 0), _surface("ruled_oblique", 1)
+    apex = np.asarray(data[0]["apex"], dtype=float)
+    centre, radius = np.asarray(data[0]["curve"]["center"], dtype=float), data[0]["curve"]["radius"]
+    assert np.linalg.norm(np.cross(apex - centre, [0, 0, 1])) > 0.5  # oblique: apex off the axis
+    for _, _, p, _ in _samples(cone):  # the line from the apex through P meets z = 0 on the circle
+        p = p.reshape(-1, 3)
+        p = p[np.abs(p[:, 2] - apex[2]) > 1e-6]
+        q = apex + (p - apex) * (apex[2] / (apex[2] - p[:, 2]))[:, None]
+        assert np.abs(np.linalg.norm(q - centre, axis=1) - radius).max() < 1e-12
+    n = np.asarray(data[1]["vector"], dtype=float)
+    centre, radius = np.asarray(data[1]["curve"]["center"], dtype=float), data[1]["curve"]["radius"]
+    assert np.linalg.norm(np.cross(n, [0, 0, 1])) > 0.5  # oblique: rulings not normal to z = 0
+    for _, _, p, _ in _samples(cyl):  # P moved back along n to z = 0 is on the circle
+        q = p.reshape(-1, 3) - (p.reshape(-1, 3)[:, 2] / n[2])[:, None] * n
+        assert np.abs(np.linalg.norm(q - centre, axis=1) - radius).max() < 1e-12
+
+
+def test_ruled_conoid_rulings_meet_the_line_parallel_to_the_director_plane():
+    import numpy as np
+
+    s = _surface("ruled_conoid")
+    h = 1.5
+    for _, _, p, d in _samples(s):
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        assert np.abs(h * h * x * x - (h - z) ** 2 * (1 - y * y)).max() < 1e-12
+        assert np.abs(d["Sv"][..., 1]).max() < 1e-12  # rulings (v lines) keep y: parallel to y = 0
+        assert np.abs(x[:, 0] ** 2 + y[:, 0] ** 2 - 1).max() < 1e-12 and np.abs(z[:, 0]).max() == 0
+        assert np.abs(x[:, -1]).max() < 1e-15 and np.abs(z[:, -1] - h).max() < 1e-12
+
+
+def test_ruled_moebius_strip_is_the_textbook_strip_and_one_sided():
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    s = _surface("ruled_moebius")
+    w = 0.4
+    for u, v, p, _ in _samples(s):
+        a = 2 * np.arctan(2 * u - 1)  # t = tan(a / 2) runs over [-1, 1] as u over [0, 1]
+        r = (2 * v - 1) * w
+        want = np.stack([(1 + r * np.cos(a)) * np.cos(2 * a), (1 + r * np.cos(a)) * np.sin(2 * a),
+                         r * np.sin(a)], axis=-1)
+        assert np.abs(p - want).max() < 1e-12
+    first, last = s.pieces[0].cp, s.pieces[-1].cp
+    g = np.linspace(0, 1, 5)
+    # the ruling at u = 0 is the one at u = 1 reversed: the strip's two edges are one curve
+    assert np.abs(patch_point(first, 0 * g, g) - patch_point(last, 0 * g + 1, 1 - g)).max() < 1e-12
+
+
+def test_figure_2_3_cone_is_tangent_to_the_planes_along_lines():
+    import numpy as np
+
+    f = parse_polynomial("x y - (x + y - z)^2")
+    for y in range(3):  # on x = 0 the cone's equation is -(y - z)^2: a double line
+        for z in range(3):
+            assert f(_q(0), _q(y), _q(z)) == -_q((y - z) ** 2) and f(_q(y), _q(0), _q(z)) == \
+                -_q((y - z) ** 2)
+    cone, wall_x, wall_y = (_surface("g1_cone_planes", k) for k in range(3))
+    for _, _, p, d in _samples(cone):
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        assert np.abs(x * y - (x + y - z) ** 2).max() < 1e-12
+        assert x.min() >= -1e-15 and y.min() >= -1e-15 and (x + y - z).max() < 1e-12
+        n = np.cross(d["Su"], d["Sv"])
+        # along the lines x = 0, y = z and y = 0, x = z the cone's normal is the plane's: G1
+        on_x = np.abs(x) < 1e-14
+        on_y = np.abs(y) < 1e-14
+        good = np.linalg.norm(n, axis=-1) > 1e-9  # (not at the apex)
+        assert (on_x & good).sum() >= 5 and (on_y & good).sum() >= 5
+        unit = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+        assert np.abs(np.abs(unit[on_x & good][:, 0]) - 1).max() < 1e-12
+        assert np.abs(np.abs(unit[on_y & good][:, 1]) - 1).max() < 1e-12
+        assert np.abs(y[on_x] - z[on_x]).max() < 1e-12 and np.abs(x[on_y] - z[on_y]).max() < 1e-12
+    for wall, k in ((wall_x, 0), (wall_y, 1)):
+        for _, _, p, _ in _samples(wall):
+            assert np.abs(p[..., k]).max() == 0 and (p[..., 1 - k] - p[..., 2]).min() >= -1e-15
+
+
+def test_hermite_worked_example_seed_002():
+    """P(0) = (2, 20, 2), P(1) = (10, 20, 2), P'(0) = (x1, 0, 4 x1), P'(1) = (x2, 0, -2 x2),
+    P(0.5) = (6, 20, 6): the seed finds x1 = x2 = 16/3."""
+    import numpy as np
+
+    from raytrace.patches import curves
+
+    t = F(1, 2)
+    m = [[2, -2, 1, 1], [-3, 3, -2, -1], [0, 0, 1, 0], [1, 0, 0, 0]]  # the seed's matrix
+    h = [sum(F(c) * t ** (3 - k) for k, c in enumerate(col)) for col in zip(*m)]  # basis at t
+    assert h == [F(1, 2), F(1, 2), F(1, 8), F(-1, 8)]
+    # x: 6 = h0 2 + h1 10 + h2 x1 + h3 x2;  z: 6 = h0 2 + h1 2 + h2 4 x1 + h3 (-2) x2
+    a = [[h[2], h[3]], [4 * h[2], -2 * h[3]]]
+    rhs = [6 - h[0] * 2 - h[1] * 10, 6 - h[0] * 2 - h[1] * 2]
+    det = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+    x1 = (rhs[0] * a[1][1] - a[0][1] * rhs[1]) / det
+    x2 = (a[0][0] * rhs[1] - rhs[0] * a[1][0]) / det
+    assert x1 == x2 == F(16, 3)
+    t0, t1 = (x1, 0, 4 * x1), (x2, 0, -2 * x2)
+    assert t0 == (F(16, 3), 0, F(64, 3)) and t1 == (F(16, 3), 0, F(-32, 3))
+    c = curves.hermite((2, 20, 2), (10, 20, 2), [float(v) for v in t0], [float(v) for v in t1])
+    assert np.abs(c.point(0.5) - (6, 20, 6)).max() < 1e-12
+    assert np.abs(c.point(np.array([0.0, 1.0])) - [(2, 20, 2), (10, 20, 2)]).max() < 1e-15
+    # the scene draws that curve: its tube's curve table is the same Hermite cubic
+    data = _data("hermite_curve")["surface"]
+    table = data[0]["curve"]
+    assert table["type"] == "hermite" and table["points"] == [[2, 20, 2], [10, 20, 2]]
+    assert np.abs(np.asarray(table["tangents"]) - np.asarray([t0, t1], dtype=float)).max() < 1e-14
+    drawn = parse_curve(None, table, ("curve",))
+    assert np.abs(drawn.point(0.5) - (6, 20, 6)).max() < 1e-12
+    # its tangent legs are the Bezier control polygon's: P0 + P'(0)/3 and P1 - P'(1)/3
+    legs = [d["curve"]["points"] for d in data[1:3]]
+    assert np.abs(np.asarray(legs[0][1]) - drawn.segments[0][1, :3]).max() < 1e-14
+    assert np.abs(np.asarray(legs[1][1]) - drawn.segments[0][2, :3]).max() < 1e-14
+
+
+def test_bezier_c1_join_worked_example_seed_002():
+    """Q1'(1) = Q2'(0): 3 [3 - x, 4 - y, 3 - z] = 3 [2 - 3, 6 - 4, 0 - 3] gives (4, 2, 6)."""
+    import numpy as np
+
+    data = _data("bezier_c1_join")["surface"]
+    q1, q2 = (d["curve"]["points"] for d in data[:2])
+    assert q1[3] == q2[0] == [3, 4, 3] and q2[1] == [2, 6, 0]
+    v2 = [F(a) - (F(c) - F(b)) for a, b, c in zip(q1[3], q2[0], q2[1])]  # V3 - (V1* - V0*)
+    assert v2 == [4, 2, 6] and q1[2] == [4, 2, 6]
+    c1, c2 = (parse_curve(None, d["curve"], ("curve",)) for d in data[:2])
+    h = 1e-6  # the project's curves: equal end derivatives (one-sided differences)
+    d1 = (c1.point(1.0) - c1.point(1.0 - h)) / h
+    d2 = (c2.point(h) - c2.point(0.0)) / h
+    assert np.allclose(d1, 3 * np.subtract(q1[3], q1[2]), atol=1e-4)
+    assert np.allclose(d2, d1, atol=1e-4) and np.allclose(c1.point(1.0), c2.point(0.0))
+
+
+def test_closed_quadratic_bspline_is_the_notes_matrix_form():
+    import numpy as np
+
+    data = _data("bspline_closed_quadratic")["surface"][0]["curve"]
+    v = np.asarray(data["points"], dtype=float)
+    assert data["periodic"] and data["degree"] == 2 and len(v) == 6
+    c = parse_curve(None, data, ("curve",))
+    assert len(c.segments) == 6  # six control points, six segments
+    m = np.array([[1, -2, 1], [-2, 2, 0], [1, 1, 0]]) / 2  # the notes' matrix
+    t = np.linspace(0, 1, 9)
+    basis = np.stack([t * t, t, np.ones_like(t)], axis=1) @ m
+    starts = set()
+    for i in range(6):
+        seg = c.point(np.asarray(c.breaks[i]) + t * (c.breaks[i + 1] - c.breaks[i]))
+        starts.add(tuple(np.round(seg[0], 12)))
+        # each segment is the matrix form on three consecutive control points V(j-1), V(j), V(j+1)
+        assert any(np.abs(seg - basis @ np.roll(v, -j, axis=0)[:3]).max() < 1e-12
+                   for j in range(6)), i
+    mids = {tuple(np.round((v[i] + v[(i + 1) % 6]) / 2, 12)) for i in range(6)}
+    assert starts == mids  # segments start (and end) at the midpoints of the polygon's sides
+    assert np.allclose(c.point(0.0), c.point(1.0))  # closed
+
+
+def test_closed_bezier_and_moving_a_control_point():
+    import numpy as np
+
+    data = _data("bezier_closed")["surface"]
+    a, b = (d["curve"]["points"] for d in data[:2])
+    assert a[0] == a[-1] and b[0] == b[-1]  # first and last control points coincide: closed
+    moved = [i for i in range(len(a)) if a[i] != b[i]]
+    assert moved == [2]
+    ca, cb = (parse_curve(None, d["curve"], ("curve",)) for d in data[:2])
+    assert np.allclose(ca.point(0.0), ca.point(1.0))
+    t = np.linspace(0, 1, 41)
+    gap = np.linalg.norm(ca.point(t) - cb.point(t), axis=1)
+    assert gap[0] == gap[-1] == 0 and gap[1:-1].min() > 0  # no local control: all of it moves
+
+
+# --- `raytrace info` prints what the seeds' numbers are ------------------------------------------
+
+def _info(name, capsys):
+    from raytrace.cli import main
+
+    assert main(["info", os.path.join(SCENES, f"{name}.toml")]) == 0
+    return capsys.readouterr().out
+
+
+def test_info_prints_the_section_curve_and_its_factors(capsys):
+    out = _info("figure_2a", capsys)  # Sederberg's two circles: a quartic, two conics
+    assert "in the plane z = 0: the curve drawn is x^4 + 2*x^2*y^2 + y^4" in out
+    assert "factored: (x^2 + y^2 - 4) * (x^2 + y^2 - 4*x) = 0 (degree 2, degree 2)" in out
+    out = _info("section_torus", capsys)
+    assert "in the plane z = 3/20: the curve drawn is" in out
+
+
+def test_info_prints_the_interpolated_sphere_s_centre_and_radius(capsys):
+    assert "sphere: centre (1, 2, 3), radius 1" in _info("sphere_four_points", capsys)
+
+
+def test_info_prints_the_pencils_twisted_cubic(capsys):
+    out = _info("figure_10", capsys)
+    assert "three pencils meet (Cramer's rule, exact): (x, y, z) = (t, t^2, t^3)" in out
+    from raytrace.scene.parse_curves import pencil_cubic_text
+
+    table = {"type": "pencils", "planes": [["x - 1", "2 x - 1"], ["y", "y - x"], ["z", "z"]]}
+    # (1 + t) x = 1, y = t x, z = 0: the rational curve (1, t, 0) / (1 + t)
+    assert pencil_cubic_text(None, table, ("curve",)) == \
+        "(x, y, z) = (1, t, 0) / (t + 1), t in [0, 1]"
+
+
+def test_a_degree_elevated_net_has_no_curve_of_base_points(capsys):
+    """rational_bezier_weights' "row of 3s": weights constant along v and z quadratic in v, so
+    the bicubic net's polynomials have degree 3 x 2; counted in 3 x 3 they seemed to share a
+    factor (a whole curve of base points). Counted in 3 x 2: three base points at t = infinity
+    (where the cubic weight row's z coefficient vanishes), implicit degree 12 - 3 = 9."""
+    from raytrace.algebra.implicitize import base_points
+
+    def values_at(par, point):  # |f_i| at ((S0 : S1), (T0 : T1)) over the largest coefficient
+        (s0, s1), (t0, t1) = point
+        m, n = par.degree
+        out = []
+        for f in par.polys:
+            v, size = 0j, 0.0
+            for (i, j, _), c in zip(f.monoms(), f.coeffs()):
+                c = int(c.p) / int(c.q)
+                v += c * s0 ** int(i) * s1 ** (m - int(i)) * t0 ** int(j) * t1 ** (n - int(j))
+                size = max(size, abs(c))
+            out.append(abs(v) / size / max(abs(s0), abs(s1)) ** m / max(abs(t0), abs(t1)) ** n)
+        return out
+
+    par = load_scene(os.path.join(SCENES, "rational_bezier_weights.toml")).surfaces[0] \
+        .parametrization
+    assert par.degree == (3, 2) and par.nominal == (3, 3)
+    bp = base_points(par)
+    assert (len(bp.points), bp.r, bp.implicit_degree) == (3, 3, 9)
+    for p in bp.points:
+        assert max(values_at(par, p.coords)) < 1e-9
+    out = _info("rational_bezier_weights", capsys)
+    assert "a whole curve of base points" not in out
+    assert "degree 3 x 2 (the net's degree 3 x 3 is elevated" in out
+
+
+def test_pencils_with_intersecting_and_skew_axes(capsys):
+    """Seed 000: skew axes give a paraboloid, intersecting axes a cone (Figure 9: parallel, a
+    cylinder). The quadric is P0 Q1 - P1 Q0 exactly, and each pencil's axis lies on it."""
+    data = _data("pencils_axes")["surface"]
+    cone, saddle = (_surface("pencils_axes", k) for k in range(2))
+    for s, d in ((cone, data[0]), (saddle, data[1])):
+        (p0, p1), (q0, q1) = ([parse_polynomial(v) for v in pair] for pair in d["planes"])
+        assert s.polynomial * (p0 * q1 - p1 * q0).leading_coefficient() == \
+            (p0 * q1 - p1 * q0) * s.polynomial.leading_coefficient()
+    assert "intersecting axes: a cone" in cone.construction
+    assert "skew axes" in saddle.construction
+    for a, b in (t["curve"]["points"] for t in data[2:]):  # the axes lie on their quadrics
+        a, b = ([F(str(v)) for v in p] for p in (a, b))  # (the decimals written)
+        on = [all(v == 0 for v in _on_line(s.polynomial, a, b)) for s in (cone, saddle)]
+        assert on.count(True) == 1
+    # the cone: its vertex (-2, 0, 0) is a singular point (f and its gradient vanish there)
+    f = cone.polynomial
+    v = [_q(-2), _q(0), _q(0)]
+    assert f(*v) == 0 and all(f.derivative(k)(*v) == 0 for k in range(3))
+    # the paraboloid: quadratic part z (x - y) of rank 2, linear part x + y - 2 z outside its
+    # span, so no centre: a hyperbolic paraboloid, not a hyperboloid
+    x, y, z = (parse_polynomial(c) for c in "xyz")
+    g = saddle.polynomial
+    assert g == z * (x - y) + x + y - 2 * z - 2
