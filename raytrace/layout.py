@@ -25,7 +25,8 @@ CLIP_WIDTH = 6
 SHADE_PHONG, SHADE_ZEBRA, SHADE_ISOPHOTES, SHADE_GAUSSIAN, SHADE_MEAN = 0, 1, 2, 3, 4
 SHADE_SECTION = 5  # a section plane coloured by the sign of its function, zero curve drawn
 SHADING_MODES = {"phong": SHADE_PHONG, "zebra": SHADE_ZEBRA, "isophotes": SHADE_ISOPHOTES,
-                 "gaussian": SHADE_GAUSSIAN, "mean": SHADE_MEAN, "section": SHADE_SECTION}
+                 "gaussian": SHADE_GAUSSIAN, "mean": SHADE_MEAN, "section": SHADE_SECTION,
+                 "isolines": SHADE_PHONG}  # (isolines: Phong, the lines drawn over it)
 
 # surface kinds (per surface): a surface f = 0, or a solid region (a boolean tree of f < 0)
 SURF_SURFACE, SURF_REGION = 0, 1

@@ -112,6 +112,17 @@ class Section:
 
 
 @dataclass(frozen=True)
+class Isolines:
+    """Parameter lines drawn on a patch surface: u = k * u_step and v = k * v_step, each
+    ``width`` pixels wide whatever the distance (antialiased, unlit)."""
+
+    u: float = 0.1  # spacing in u
+    v: float = 0.1  # spacing in v
+    width: float = 1.5  # pixels
+    color: Vec3 = (0.05, 0.05, 0.05)
+
+
+@dataclass(frozen=True)
 class ParametricSurface:
     """A patch surface of any family, already converted to rational Bezier pieces
     (``raytrace.patches.pack.Piece``) with its trim loops in the (u, v) domain."""
@@ -130,6 +141,7 @@ class ParametricSurface:
     # (one Bezier patch, a triangle, power-basis expressions, three bundles): base points,
     # implicitization
     parametrization: object = None
+    isolines: Isolines | None = None  # the u and v lines drawn over the shading
 
 
 @dataclass(frozen=True)

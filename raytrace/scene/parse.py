@@ -150,6 +150,7 @@ def parse_scene_text(text: str, path: str = "<string>",
     top, values = bind_parameters(top, ctx.error, parameters)
     camera = _camera(ctx, top.get("camera", {}))
     image = _image(ctx, top.get("image", {}))
+    ctx.view = (camera, image)  # (overlay sizes in pixels)
     lights = tuple(_light(ctx, d, i) for i, d in enumerate(_array_of_tables(ctx, top, "light")))
     surfaces = tuple(_surface(ctx, d, i)
                      for i, d in enumerate(_array_of_tables(ctx, top, "surface")))

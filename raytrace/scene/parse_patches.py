@@ -30,11 +30,12 @@ from .parse_arrays import (
     read_weights,
 )
 from .parse_curves import curve_of, curves_of, path_of
+from .parse_overlays import read_isolines
 from .parse_planes import parse_bundles
 from .parse_trims import read_trims
 from .reader import Context, Table, type_name
 
-SHADINGS = ("phong", "zebra", "isophotes", "gaussian", "mean")
+SHADINGS = ("phong", "zebra", "isophotes", "gaussian", "mean", "isolines")
 
 
 @dataclass
@@ -421,13 +422,14 @@ def parse_patch_surface(ctx: Context, t: Table, kind: str, material,
         border = [np.array([[a[0], a[1], 1.0], [b[0], b[1], 1.0]])
                   for a, b in zip(corners, corners[1:] + corners[:1])]
         loops = [border] + loops
+    shading = "section" if kind == "section" else t.string("shading", "phong",
+                                                           choices=SHADINGS)
     return ParametricSurface(
         kind=kind, pieces=tuple(pieces), loops=tuple(loops), material=material,
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
-        shading=("section" if kind == "section" else
-                 t.string("shading", "phong", choices=SHADINGS)), note=note,
+        shading=shading, note=note,
         section=_section_data(t) if kind == "section" else None,
-        parametrization=parametrization)
+        parametrization=parametrization, isolines=read_isolines(ctx, t, shading))
 
 

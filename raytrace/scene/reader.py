@@ -52,6 +52,8 @@ class Context:
     def __init__(self, path: str, text: str) -> None:
         self.path = path
         self.lines = key_lines(text)
+        #: (Camera, ImageSettings) once the parser has read them: sizes given in pixels
+        self.view: tuple | None = None
 
     def loc(self, path: Path) -> FileLoc:
         return FileLoc(self.path, line_of(self.lines, path), field_name(path))

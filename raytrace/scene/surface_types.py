@@ -16,7 +16,8 @@ Adding a type is one entry here:
 * a patch family: ``family("name", ("own", "keys"), read_name, "doc")``, with
   ``read_name(ctx, t) -> PatchPieces`` returning the rational Bezier pieces
   (``raytrace.patches`` builds them); the keys every patch shares (:data:`PATCH_KEYS`: material,
-  ``front``, ``shading``, ``trim``) and the trims are read for it.
+  ``front``, ``shading``, ``trim``, ``overlay``, ``isolines``) and the trims, the control-net
+  overlays and the isolines are read for it (scene/parse_overlays.py).
 
 Then add a scene in scenes/ that uses it, its golden image, and a row in the README's table of
 types: ``tests/test_surface_types.py`` checks all three, and the unknown-key error, per type.
@@ -36,6 +37,7 @@ from .parse_constructions import (
     read_interpolated,
     read_pencils,
 )
+from .parse_overlays import read_overlays
 from .reader import Context, Table
 
 #: What every reader returns.
@@ -61,15 +63,17 @@ COMPUTED_KEYS = ("type", "name", "clip", "color", "back_color", "factor_colors",
                  "diffuse", "specular", "shininess", "front")
 #: The keys every patch family accepts besides its own.
 PATCH_KEYS = ("type", "name", "color", "back_color", "ambient", "diffuse", "specular",
-              "shininess", "front", "shading", "trim")
+              "shininess", "front", "shading", "trim", "overlay", "isolines")
 
 
 def family(name: str, keys: tuple[str, ...], build: Callable[[Context, Table], pp.PatchPieces],
            doc: str) -> SurfaceType:
     """A patch family's entry: its own ``keys`` and the reader ``build`` of its pieces."""
 
-    def read(ctx: Context, t: Table) -> ParametricSurface:
-        return pp.parse_patch_surface(ctx, t, name, read_material(t), build)
+    def read(ctx: Context, t: Table) -> ParametricSurface | tuple[ParametricSurface, ...]:
+        surface = pp.parse_patch_surface(ctx, t, name, read_material(t), build)
+        overlays = read_overlays(ctx, t, surface)  # (its control net: surfaces of their own)
+        return (surface,) + overlays if overlays else surface
 
     return SurfaceType(name, doc, PATCH_KEYS + keys, read, family_keys=keys, build=build)
 
