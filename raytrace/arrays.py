@@ -77,6 +77,16 @@ class SectionArrays:
 
 
 @dataclass
+class IsolineArrays:
+    """The isolines of a patch surface: u and v spacings, width in pixels, colour."""
+
+    u: float
+    v: float
+    width: float
+    color: np.ndarray
+
+
+@dataclass
 class PatchArrays:
     """All patches of a scene as flat arrays: flat sub-patches (the unit the intersector and
     the hull boxes work on), the pieces they were cut from, trim loops, and the hull mesh."""
@@ -111,6 +121,7 @@ class PatchArrays:
     surf_shading: np.ndarray  # int64 (NS,): layout.SHADE_*
     surf_index: np.ndarray  # int64 (NS,): the surface's index in the scene (id.surface)
     sections: dict = field(default_factory=dict)  # patch surface -> SectionArrays
+    isolines: dict = field(default_factory=dict)  # patch surface -> IsolineArrays
 
     @property
     def count(self) -> int:

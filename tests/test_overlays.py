@@ -146,3 +146,106 @@ def test_bad_overlay_is_one_line_naming_file_line_and_field(overlay, message):
     line = text.splitlines().index(f"overlay = {overlay}") + 1
     assert str(info.value).startswith(f"bad.toml:{line}: {message}"), str(info.value)
     assert "\n" not in str(info.value)
+
+
+# -- isolines -----------------------------------------------------------------------------------
+
+SQUARE = [[[0, 0, 0], [0, 2, 0]], [[2, 0, 0], [2, 2, 0]]]  # u along x, v along y, z = 0
+LINE = [1.0, 0.0, 0.0]
+
+
+def _square(lines: str, **camera) -> tuple:
+    """The render of the square with ``lines`` and without (the same shading), and the scene."""
+    out = []
+    for extra in (lines, ""):
+        scene = Scene.from_toml(_scene(_bezier(extra, SQUARE), **camera), "square.toml")
+        out.append(raytrace.render(scene))
+    return out[0], out[1], scene
+
+
+def _coverage(with_lines, without) -> np.ndarray:
+    """How much of each pixel the line colour covers: the pixel is (1 - c) base + c LINE."""
+    base, rgb = without.rgb, with_lines.rgb
+    line = np.asarray(LINE)
+    denom = np.sum((line - base) ** 2, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = np.sum((rgb - base) * (line - base), axis=-1) / denom
+    return np.where(with_lines["id.surface"] == 0, np.nan_to_num(c), 0.0)
+
+
+def _line_widths(cover: np.ndarray, param: np.ndarray, step: float, axis: int) -> list[float]:
+    """Width in pixels of each interior line param = k step, measured along image rows
+    (axis 1) or columns (axis 0): the sum of its coverage over the pixels nearer to it than to
+    any other line, for every row (column) the line crosses, averaged."""
+    widths = []
+    for k in range(1, round(1 / step)):
+        near = np.abs(param - k * step) < step / 2
+        sums = np.sum(np.where(near, cover, 0.0), axis=axis)
+        crossing = np.sum(near, axis=axis) > 0
+        if crossing.sum() >= 3:
+            widths.append(float(np.mean(sums[crossing][1:-1])))  # (not the ends of the line)
+    return widths
+
+
+@pytest.mark.parametrize("height", [5.0, 9.0])
+def test_isolines_are_the_requested_width_in_pixels_at_any_distance(height):
+    """Seen from straight above, u lines are image columns: across each one, the coverage of a
+    row sums to the width in pixels, near or far."""
+    lit, plain, scene = _square(f"isolines = {{ u = 0.25, v = 0.5, width = 2.5, color = {LINE} }}",
+                                position=(1.0, 1.0, height), look_at=(1.0, 1.0, 0.0),
+                                up=(0, 1, 0), fov=30.0, width=64, height=48)
+    cover = _coverage(lit, plain)
+    u, v = lit["uv.U"], lit["uv.V"]
+    rows = np.abs(v - np.round(v / 0.5) * 0.5) > 0.15  # away from the v lines 0, 0.5, 1
+    widths = _line_widths(np.where(rows, cover, 0.0), np.where(rows, u, -1.0), 0.25, 1)
+    assert len(widths) == 3, widths
+    assert all(abs(w - 2.5) <= 0.2 for w in widths), (height, widths)  # (measured: 2.5)
+
+
+def test_isolines_keep_their_width_under_foreshortening_and_colour_only_the_lines():
+    """The square seen at a slant: v lines are image rows at different depths (the v spacing
+    shrinks on screen with depth), yet each is 2 pixels wide down a column. Pixels on a line
+    (their (u, v) from the uv channels, the distance in pixels from the channels' own
+    differences) are the line's colour; pixels far from every line are the shading without
+    lines, bit for bit."""
+    lit, plain, scene = _square(f"isolines = {{ u = 0.5, v = 0.125, width = 2.0, color = {LINE} }}",
+                                position=(1.0, -1.5, 2.0), look_at=(1.0, 1.2, 0.0),
+                                up=(0, 0, 1), fov=50.0, width=64, height=64)
+    cover = _coverage(lit, plain)
+    u, v = lit["uv.U"].astype(float), lit["uv.V"].astype(float)
+    cols = np.abs(u - np.round(u / 0.5) * 0.5) > 0.15  # away from the u lines 0, 0.5, 1
+    widths = _line_widths(np.where(cols, cover, 0.0), np.where(cols, v, -1.0), 0.125, 0)
+    assert len(widths) >= 5, widths
+    assert all(abs(w - 2.0) <= 0.5 for w in widths), widths
+    # the distance to the nearest line in pixels, from the uv channels alone
+    on = lit["id.surface"] == 0
+    inner = on & np.roll(on, 1, 0) & np.roll(on, -1, 0) & np.roll(on, 1, 1) & np.roll(on, -1, 1)
+    dist = np.full(u.shape, np.inf)
+    for value, step in ((u, 0.5), (v, 0.125)):
+        gy, gx = np.gradient(value)
+        speed = np.hypot(gx, gy)
+        off = np.abs(value - np.round(value / step) * step)
+        dist = np.minimum(dist, off / np.maximum(speed, 1e-12))
+    on_line = inner & (dist < 0.3)
+    far = inner & (dist > 2.0 / 2 + 1.5)
+    assert on_line.sum() >= 40 and far.sum() >= 30, (on_line.sum(), far.sum())
+    assert np.all(cover[on_line] > 0.85), cover[on_line].min()
+    assert np.array_equal(lit.rgb[far], plain.rgb[far])
+
+
+def test_isolines_shading_and_bad_isolines():
+    text = _scene('type = "bilinear"\ncorners = [[0, 0, 0], [3, 0, 0], [0, 3, 0], [3, 3, 1]]\n'
+                  'shading = "isolines"')
+    lines = Scene.from_toml(text, "s.toml").surfaces[0].isolines
+    assert (lines.u, lines.v, lines.width) == (0.1, 0.1, 1.5)
+    assert Scene.from_toml(text.replace('shading = "isolines"', ""), "s.toml").surfaces[
+        0].isolines is None
+    for bad, message in (("{ w = 0.1 }", "surface[0].isolines.w: unknown key 'w'"),
+                         ("{ u = -0.1 }", "surface[0].isolines.u: must be > 0"),
+                         ("{ width = 0 }", "surface[0].isolines.width: must be > 0"),
+                         ('"knots"', "surface[0].isolines: must be a table")):
+        src = text.replace('shading = "isolines"', f"isolines = {bad}")
+        with pytest.raises(SceneError) as info:
+            Scene.from_toml(src, "s.toml")
+        line = src.splitlines().index(f"isolines = {bad}") + 1
+        assert str(info.value).startswith(f"s.toml:{line}: {message}"), str(info.value)

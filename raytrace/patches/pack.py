@@ -43,6 +43,7 @@ class PatchSurface:
     shading: int = 0
     index: int = 0  # the surface's index in the scene
     section: object = None  # SectionArrays of a section plane
+    isolines: object = None  # IsolineArrays of a surface with isolines drawn
 
 
 def widened(nets: list[np.ndarray],
@@ -116,5 +117,6 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         surf_shading=np.asarray([s.shading for s in surfaces], dtype=i64),
         surf_index=np.asarray([s.index for s in surfaces], dtype=i64),
         sections={i: s.section for i, s in enumerate(surfaces) if s.section is not None},
+        isolines={i: s.isolines for i, s in enumerate(surfaces) if s.isolines is not None},
     )
     return arrays

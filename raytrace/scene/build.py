@@ -15,7 +15,7 @@ import numpy as np
 from .. import config
 from ..algebra import Factorization, factor, polynomial_to_arrays
 from ..algebra.region import Leaf
-from ..arrays import SceneArrays, SectionArrays
+from ..arrays import IsolineArrays, SceneArrays, SectionArrays
 from ..errors import SceneError
 from ..geometry import bvh
 from ..layout import (
@@ -345,4 +345,11 @@ def _patch_surface(surface: ParametricSurface, index: int, front: float) -> Patc
         material=np.array([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front]),
         color=np.array(list(mat.color) + list(back)),
         shading=SHADING_MODES[surface.shading], index=index,
-        section=_section_arrays(surface.section) if surface.section is not None else None)
+        section=_section_arrays(surface.section) if surface.section is not None else None,
+        isolines=_isoline_arrays(surface.isolines))
+
+
+def _isoline_arrays(lines) -> IsolineArrays | None:
+    if lines is None:
+        return None
+    return IsolineArrays(u=lines.u, v=lines.v, width=lines.width, color=np.array(lines.color))

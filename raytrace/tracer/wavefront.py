@@ -31,6 +31,7 @@ from ..layout import (
 from . import kernels, shading
 from .channels import CHANNELS, PATCH_CHANNELS
 from .exact import resolve_batch
+from .isolines import isoline_coverage
 from .patch_walk import PatchTracer
 from .progress import progress_bar
 
@@ -56,6 +57,8 @@ class HitBatch:
         self.in_band = np.zeros(n)  # patch hits decided in the band (tracer/patch_cells.py)
         self.resolved = np.zeros(n)  # algebraic hits re-solved exactly (tracer/exact.py)
         self.psurf = np.full(n, -1, dtype=np.int64)  # index among the patch surfaces
+        self.sub = np.full(n, -1, dtype=np.int64)  # patch hits: the sub-patch, and ...
+        self.ab = np.zeros((n, 2))  # ... its parameters there (isolines' derivatives)
 
     @property
     def hit(self) -> np.ndarray:
@@ -99,6 +102,8 @@ def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, direc
         out.undecided = hits.undecided.astype(np.float64)
         out.in_band = ((hits.in_band > 0) & won).astype(np.float64)
         out.psurf[won] = ps
+        out.sub[won] = hits.sub[won]
+        out.ab[won, 0], out.ab[won, 1] = hits.a[won], hits.b[won]
     return out
 
 
@@ -162,6 +167,10 @@ def shade_hits(arrays: SceneArrays, tracer: PatchTracer | None, h: HitBatch, ori
                         h.surface[hit])
     if line is not None:  # the zero curve over the lit section, unlit and antialiased
         coverage, line_rgb = line
+        out = out * (1 - coverage[:, None]) + line_rgb * coverage[:, None]
+    if tracer is not None and arrays.patches.isolines:  # u and v lines, likewise
+        coverage, line_rgb = isoline_coverage(arrays, h.psurf[hit], h.sub[hit], h.ab[hit],
+                                              h.uv[hit], p)
         out = out * (1 - coverage[:, None]) + line_rgb * coverage[:, None]
     rgb[hit] = out
     return rgb
