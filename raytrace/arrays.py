@@ -78,12 +78,15 @@ class SectionArrays:
 
 @dataclass
 class IsolineArrays:
-    """The isolines of a patch surface: u and v spacings, width in pixels, colour."""
+    """The isolines of a patch surface: u and v spacings (or the lines' sorted u and v
+    values, for knot lines), width in pixels, colour."""
 
     u: float
     v: float
     width: float
     color: np.ndarray
+    u_values: np.ndarray | None = None  # float64 (., ): the lines u = value, instead of u
+    v_values: np.ndarray | None = None
 
 
 @dataclass

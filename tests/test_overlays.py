@@ -243,9 +243,39 @@ def test_isolines_shading_and_bad_isolines():
     for bad, message in (("{ w = 0.1 }", "surface[0].isolines.w: unknown key 'w'"),
                          ("{ u = -0.1 }", "surface[0].isolines.u: must be > 0"),
                          ("{ width = 0 }", "surface[0].isolines.width: must be > 0"),
-                         ('"knots"', "surface[0].isolines: must be a table")):
+                         ('"knot"', "surface[0].isolines: must be a table"),
+                         ("{ knots = true, v = 0.2 }",
+                          "surface[0].isolines.v: knots = true draws the knot lines")):
         src = text.replace('shading = "isolines"', f"isolines = {bad}")
         with pytest.raises(SceneError) as info:
             Scene.from_toml(src, "s.toml")
         line = src.splitlines().index(f"isolines = {bad}") + 1
         assert str(info.value).startswith(f"s.toml:{line}: {message}"), str(info.value)
+
+
+def test_isolines_at_the_knots_of_a_bspline():
+    """isolines = "knots": lines where the knots are (normalized), none between them. A flat
+    biquadratic B-spline over [0, 4] x [0, 2] with knots_u 0 0 0 1 3 4 4 4 (interior knots at
+    u = 1/4, 3/4) and uniform knots_v (one interior knot at v = 1/2), seen from above."""
+    net = [[[x, y, 0.0] for y in (0.0, 1.0, 2.0, 3.0)] for x in (0.0, 1.0, 2.0, 3.0, 4.0)]
+    text = _scene(f'type = "bspline"\ndegree = [2, 2]\ncontrol_points = {net}\n'
+                  'knots_u = [0, 0, 0, 1, 3, 4, 4, 4]\nisolines = "knots"',
+                  position=(2.0, 1.5, 9.0), look_at=(2.0, 1.5, 0.0), up=(0, 1, 0),
+                  width=64, height=48)
+    assert Scene.from_toml(text, "knots.toml").surfaces[0].isolines.knots
+    # (2.5 px wide: every pixel centre within 0.75 px of the line is fully covered)
+    text = text.replace('isolines = "knots"', "isolines = { knots = true, width = 2.5 }")
+    scene = Scene.from_toml(text, "knots.toml")
+    r = raytrace.render(scene)
+    u, v = r["uv.U"].astype(float), r["uv.V"].astype(float)
+    on = r["id.surface"] == 0
+    gu = np.hypot(*np.gradient(u))  # u per pixel, from the channel
+    gv = np.hypot(*np.gradient(v))
+    dark = np.all(r.rgb < 0.1, axis=-1)  # the default line colour (the square is lit grey)
+    for knot in (0.25, 0.75):
+        sel = on & (np.abs(u - knot) < 0.6 * gu) & (np.abs(v - 0.5) > 3 * gv)
+        assert sel.sum() >= 10 and np.all(dark[sel]), (knot, sel.sum())
+    sel = on & (np.abs(v - 0.5) < 0.6 * gv) & (np.abs(u - 0.5) > 3 * gu)
+    assert sel.sum() >= 10 and np.all(dark[sel])
+    between = on & (np.abs(u - 0.5) < 0.1) & (np.abs(v - 0.25) < 0.1)  # no knot line here
+    assert between.sum() >= 4 and not dark[between].any()

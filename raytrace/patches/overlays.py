@@ -71,6 +71,18 @@ def unique_net(points: np.ndarray, edges: np.ndarray,
     return points[first[order]], rank[e].reshape(-1, 2)
 
 
+def knot_lines(pieces: list[Piece]) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct u and v values of the pieces' borders (sorted): a B-spline's distinct
+    knots in its normalized domain, a single patch's 0 and 1."""
+    dom = np.array([p.domain for p in pieces], dtype=np.float64)
+    out = []
+    for cols in (dom[:, :2], dom[:, 2:]):
+        values = np.unique(cols)
+        keep = np.concatenate([[True], np.diff(values) > 1e-12 * max(1.0, np.ptp(values))])
+        out.append(values[keep])
+    return out[0], out[1]
+
+
 def world_per_pixel(camera, image_height: int, point) -> float:
     """World units one pixel spans at ``point``: ``2 z tan(fov / 2) / height`` for a
     perspective camera, with z the point's depth along the view direction (its distance in

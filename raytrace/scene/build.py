@@ -39,6 +39,7 @@ from ..layout import (
     SURF_REGION,
     SURF_SURFACE,
 )
+from ..patches.overlays import knot_lines
 from ..patches.pack import PatchSurface, extent, pack
 from .model import Camera, ParametricSurface, RegionSurface, Scene
 
@@ -346,10 +347,12 @@ def _patch_surface(surface: ParametricSurface, index: int, front: float) -> Patc
         color=np.array(list(mat.color) + list(back)),
         shading=SHADING_MODES[surface.shading], index=index,
         section=_section_arrays(surface.section) if surface.section is not None else None,
-        isolines=_isoline_arrays(surface.isolines))
+        isolines=_isoline_arrays(surface.isolines, surface.pieces))
 
 
-def _isoline_arrays(lines) -> IsolineArrays | None:
+def _isoline_arrays(lines, pieces) -> IsolineArrays | None:
     if lines is None:
         return None
-    return IsolineArrays(u=lines.u, v=lines.v, width=lines.width, color=np.array(lines.color))
+    u_values, v_values = knot_lines(list(pieces)) if lines.knots else (None, None)
+    return IsolineArrays(u=lines.u, v=lines.v, width=lines.width, color=np.array(lines.color),
+                         u_values=u_values, v_values=v_values)

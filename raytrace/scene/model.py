@@ -113,13 +113,15 @@ class Section:
 
 @dataclass(frozen=True)
 class Isolines:
-    """Parameter lines drawn on a patch surface: u = k * u_step and v = k * v_step, each
-    ``width`` pixels wide whatever the distance (antialiased, unlit)."""
+    """Parameter lines drawn on a patch surface: u = k * u_step and v = k * v_step (or, with
+    ``knots``, the borders of its Bezier pieces: a B-spline's knot lines), each ``width``
+    pixels wide whatever the distance (antialiased, unlit)."""
 
     u: float = 0.1  # spacing in u
     v: float = 0.1  # spacing in v
     width: float = 1.5  # pixels
     color: Vec3 = (0.05, 0.05, 0.05)
+    knots: bool = False  # the pieces' borders instead of the spacings
 
 
 @dataclass(frozen=True)

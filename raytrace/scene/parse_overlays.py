@@ -28,7 +28,7 @@ from .parse_arrays import read_array
 from .reader import Context, Table, type_name
 
 OVERLAY_KEYS = ("points", "net", "radius", "net_radius", "color", "net_color", "size_at")
-ISOLINE_KEYS = ("u", "v", "width", "color")
+ISOLINE_KEYS = ("u", "v", "knots", "width", "color")
 #: families whose user net is read from the table (the others show their pieces' nets)
 GRID_NETS = {"bezier": "control_points", "nurbs": "control_points",
              "bspline": "control_points", "catmull_rom": "points"}
@@ -112,13 +112,19 @@ def read_isolines(ctx: Context, t: Table, shading: str) -> Isolines | None:
     if not t.has("isolines"):
         return Isolines() if shading == "isolines" else None
     value = t.raw("isolines")
+    if value == "knots":
+        return Isolines(knots=True)
     if not isinstance(value, dict):
-        raise t.error("isolines", "must be a table such as { u = 0.1, v = 0.1, width = 1.5 }, "
-                                  f"not {type_name(value)}")
+        raise t.error("isolines", 'must be a table such as { u = 0.1, v = 0.1, width = 1.5 } '
+                                  f'or "knots", not {type_name(value)}')
     i = Table(ctx, value, t.path + ("isolines",), ISOLINE_KEYS)
     d = Isolines()
+    knots = i.boolean("knots", False)
+    if knots and (i.has("u") or i.has("v")):
+        raise i.error("u" if i.has("u") else "v", "knots = true draws the knot lines; leave "
+                                                  "out the spacings u and v")
     return Isolines(u=i.number("u", d.u, minimum=0, exclusive_min=True),
                     v=i.number("v", d.v, minimum=0, exclusive_min=True),
                     width=i.number("width", d.width, minimum=0, maximum=100,
                                    exclusive_min=True),
-                    color=i.color("color", list(d.color)))
+                    color=i.color("color", list(d.color)), knots=knots)

@@ -111,6 +111,16 @@ def screen_jacobian(arrays: SceneArrays, p: np.ndarray, xa: np.ndarray,
     return jac
 
 
+def _offset(value: np.ndarray, step: float, values: np.ndarray | None) -> np.ndarray:
+    """Parameter distance to the nearest line: of k * step, or of the sorted ``values``."""
+    if values is None:
+        return np.abs(value - np.round(value / step) * step)
+    k = np.clip(np.searchsorted(values, value), 1, max(values.size - 1, 1))
+    lo = values[np.minimum(k - 1, values.size - 1)]
+    hi = values[np.minimum(k, values.size - 1)]
+    return np.minimum(np.abs(value - lo), np.abs(value - hi))
+
+
 def isoline_coverage(arrays: SceneArrays, surface: np.ndarray, sub: np.ndarray,
                      ab: np.ndarray, uv: np.ndarray, p: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -133,9 +143,9 @@ def isoline_coverage(arrays: SceneArrays, surface: np.ndarray, sub: np.ndarray,
         inv[:, 0, 1], inv[:, 1, 0] = -screen[:, 0, 1] / det, -screen[:, 1, 0] / det
         grad = np.einsum("kij,kjl->kil", param, inv)  # d(u, v) / d(pixel)
         cover = np.zeros(sel.size)
-        for axis, step in ((0, lines.u), (1, lines.v)):
+        for axis, step, values in ((0, lines.u, lines.u_values), (1, lines.v, lines.v_values)):
             value = uv[sel, axis]
-            off = np.abs(value - np.round(value / step) * step)
+            off = _offset(value, step, values)
             speed = np.linalg.norm(grad[:, axis, :], axis=1)  # parameter per pixel
             with np.errstate(divide="ignore", invalid="ignore"):
                 dist = np.where(ok & (speed > 0), off / speed, np.inf)
