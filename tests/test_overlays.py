@@ -51,22 +51,27 @@ def project(scene: Scene, points) -> np.ndarray:
 
 
 def test_control_points_show_where_they_project_with_their_own_id_and_colour():
-    text = _scene(_bezier('overlay = { radius = "3px", net = false, color = [0.9, 0.1, 0.1] }'))
+    """Each control point's sphere (surface 1 + k for point k, row-major) at the pixel where the
+    camera projects the point; seen from high up, the projections are 5.5 px apart or more, so
+    no 3 px sphere hides another's centre."""
+    text = _scene(_bezier('overlay = { radius = "3px", net = false, color = [0.9, 0.1, 0.1] }'),
+                  position=(2.5, -0.5, 8.0), look_at=(1.5, 1.5, 0.5))
     scene = Scene.from_toml(text, "net.toml")
-    assert [s.name for s in scene.surfaces] == ["", "bezier control points"]
+    assert [s.name for s in scene.surfaces] == [""] + [f"bezier control point {k}"
+                                                       for k in range(16)]
     r = raytrace.render(scene)
     ids, rgb = r["id.surface"], r.rgb
-    for x, y in project(scene, np.reshape(NET, (-1, 3))):
+    for k, (x, y) in enumerate(project(scene, np.reshape(NET, (-1, 3)))):
         row, col = int(y), int(x)
-        assert ids[row, col] == 1, (x, y, ids[row - 1:row + 2, col - 1:col + 2])
+        assert ids[row, col] == 1 + k, (k, x, y, ids[row - 1:row + 2, col - 1:col + 2])
         # (lit, highlighted or in a shadow: red above equal green and blue, as the colour;
         # the patch is bluish and the background black)
         red, green, blue = rgb[row, col]
         assert red - max(green, blue) > 0.05 and abs(green - blue) < 0.01, rgb[row, col]
     # the patch is still there (id 0), and nothing else
-    assert set(np.unique(ids)) == {-1.0, 0.0, 1.0}
+    assert set(np.unique(ids)) == set(range(-1, 17))
     # a sphere of 3 px radius: about pi 3^2 pixels each (the nearer ones a little larger)
-    area = np.sum(ids == 1) / 16
+    area = np.sum(ids >= 1) / 16
     assert 0.6 * math.pi * 9 <= area <= 1.6 * math.pi * 9, area
 
 
@@ -119,17 +124,26 @@ def _run(mask: np.ndarray, at: int) -> int:
 
 def test_world_radius_and_the_net_of_pieces():
     """A radius in world units is that radius; a family without a written net (bilinear) shows
-    its pieces' nets."""
+    its pieces' nets: a sphere at each of the 4 corners, the 4 sides as tubes."""
+    from raytrace.algebra import polynomial_to_arrays
+
     text = _scene('type = "bilinear"\ncorners = [[0, 0, 0], [3, 0, 0], [0, 3, 0], [3, 3, 1]]\n'
-                  'overlay = { radius = 0.1, net = false }')
+                  'overlay = { radius = 0.1 }')
     scene = Scene.from_toml(text, "bilinear.toml")
-    spheres = scene.surfaces[1]
-    cps = np.concatenate([p.cp[..., :3] / p.cp[..., 3:] for p in spheres.pieces]).reshape(-1, 3)
-    centres = np.array([[0, 0, 0], [3, 0, 0], [0, 3, 0], [3, 3, 1]], dtype=float)
-    distance = np.min(np.linalg.norm(cps[:, None] - centres[None], axis=2), axis=1)
-    assert len(spheres.pieces) == 4 * 8 and len(scene.surfaces) == 2
-    # every control point of a sphere lies within the radius' circumscribed box of a centre
-    assert np.all(distance <= 0.1 * math.sqrt(3) + 1e-9)
+    assert len(scene.surfaces) == 1 + 1 + 4
+    assert len(scene.surfaces[1].pieces) == 4 * 4  # 4 edges, 4 quarter cylinders each
+    corners = np.array([[0, 0, 0], [3, 0, 0], [0, 3, 0], [3, 3, 1]], dtype=float)
+    for sphere in scene.surfaces[2:]:
+        exps, coefs = polynomial_to_arrays(sphere.polynomial)
+        exps = np.asarray(exps, dtype=float)
+
+        def f(p, exps=exps, coefs=coefs):
+            return float(np.sum(np.asarray(coefs, float) * np.prod(np.asarray(p) ** exps, axis=1)))
+
+        centre = corners[np.argmin(np.linalg.norm(corners - sphere.clip.lo, axis=1))]
+        assert np.allclose(sphere.clip.lo, centre)
+        for d in np.eye(3):  # zero at the radius, negative inside
+            assert abs(f(centre + 0.1 * d)) < 1e-12 and f(centre) < 0
 
 
 @pytest.mark.parametrize("overlay,message", [
@@ -279,3 +293,27 @@ def test_isolines_at_the_knots_of_a_bspline():
     assert sel.sum() >= 10 and np.all(dark[sel])
     between = on & (np.abs(u - 0.5) < 0.1) & (np.abs(v - 0.25) < 0.1)  # no knot line here
     assert between.sum() >= 4 and not dark[between].any()
+
+
+def test_convex_hull_edges_and_overlay():
+    """The hull's edges are those between facets that are not coplanar: a cube's 12 with a
+    point inside and one on a face; a flat grid's border; the 4 x 4 net's hull drawn as its
+    own surface, seen where its front bottom edge (0, 0, 0)-(3, 0, 0) projects."""
+    from raytrace.patches.overlays import hull_edges
+
+    cube = [[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]
+    pts = np.array(cube + [[0.5, 0.5, 0.5], [0.5, 0.5, 1.0]], dtype=float)
+    edges = {tuple(sorted(e)) for e in hull_edges(pts).tolist()}
+    want = {(i, j) for i in range(8) for j in range(i + 1, 8)
+            if np.sum(np.abs(pts[i] - pts[j])) == 1}
+    assert edges == want
+    grid = np.array([[x, y, 0] for x in (0, 1, 2) for y in (0, 1, 2)], dtype=float)
+    assert {tuple(sorted(e)) for e in hull_edges(grid).tolist()} == {(0, 2), (2, 8), (6, 8),
+                                                                     (0, 6)}
+    text = _scene(_bezier('overlay = { points = false, net = false, hull = true, '
+                          'hull_radius = "1.5px" }'))
+    scene = Scene.from_toml(text, "hull.toml")
+    assert [s.name for s in scene.surfaces] == ["", "bezier convex hull"]
+    r = raytrace.render(scene)
+    (x, y), = project(scene, [[1.5, 0.0, 0.0]])
+    assert r["id.surface"][int(y), int(x)] == 1

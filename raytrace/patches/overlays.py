@@ -1,14 +1,17 @@
-"""The geometry of control-structure overlays: a patch's control net as points and edges, and
-the exact rational pieces of the spheres and cylinders that draw it.
+"""The geometry of control-structure overlays: a patch's control net as points and edges, its
+convex hull's edges, sizes in pixels, and the exact surfaces that draw them.
 
-``scene/parse_overlays.py`` reads the ``overlay = {...}`` key of a patch surface and calls these;
-the spheres and cylinders are surfaces of revolution (``constructions.revolution``), so they are
-exact and traced by the patch tracer like any other patch.
+``scene/parse_overlays.py`` reads the ``overlay = {...}`` key of a patch surface and calls these.
+Edges are cylinders of revolution (``constructions.revolution``: exact rational pieces for the
+patch tracer, 4 flat sub-patches each). Points are algebraic spheres (:func:`sphere_terms`, the
+Sturm tracer), because a sphere of rational patches needs about 1,800 sub-patches at the
+refinement's flatness, and the box-overlap search of many of them took 20 s for 16 spheres.
 """
 
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
@@ -71,6 +74,86 @@ def unique_net(points: np.ndarray, edges: np.ndarray,
     return points[first[order]], rank[e].reshape(-1, 2)
 
 
+def hull_edges(points: np.ndarray) -> np.ndarray:
+    """The edges (E, 2) of the convex hull of ``points`` (indices): the edges between two
+    facets that are not coplanar (a quadrilateral face draws its 4 sides, not a diagonal). A
+    flat set gives its convex polygon, a collinear one its two extreme points."""
+    pts = np.asarray(points, dtype=np.float64)
+    size = max(float(np.ptp(pts, axis=0).max()), 1e-300)
+    eps = 1e-9 * size
+    centred = pts - pts.mean(axis=0)
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    if sv[1] <= eps:  # collinear: the extreme points along the line
+        t = centred @ vt[0]
+        return np.array([[int(np.argmin(t)), int(np.argmax(t))]], dtype=np.int64)
+    if sv[2] <= eps:  # flat: the convex polygon in the plane (monotone chain)
+        xy = centred @ vt[:2].T
+        order = sorted(range(len(xy)), key=lambda i: (xy[i, 0], xy[i, 1]))
+
+        def chain(idx: list[int]) -> list[int]:
+            out: list[int] = []
+            for i in idx:
+                while len(out) >= 2 and _cross2(xy[out[-2]], xy[out[-1]], xy[i]) <= eps * size:
+                    out.pop()
+                out.append(i)
+            return out
+
+        ring = chain(order)[:-1] + chain(order[::-1])[:-1]
+        return np.array([[a, b] for a, b in zip(ring, ring[1:] + ring[:1])], dtype=np.int64)
+    faces = _hull_faces(pts, eps)
+    normals = {}
+    for f in faces:
+        a, b, c = pts[list(f)]
+        n = np.cross(b - a, c - a)
+        normals[f] = n / np.linalg.norm(n)
+    sides: dict[tuple[int, int], list] = {}
+    for f in faces:
+        for a, b in ((f[0], f[1]), (f[1], f[2]), (f[2], f[0])):
+            sides.setdefault((min(a, b), max(a, b)), []).append(normals[f])
+    edges = [e for e, ns in sides.items() if len(ns) != 2 or float(ns[0] @ ns[1]) < 1 - 1e-9]
+    return np.array(sorted(edges), dtype=np.int64).reshape(-1, 2)
+
+
+def _cross2(o, a, b) -> float:
+    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
+
+def _hull_faces(pts: np.ndarray, eps: float) -> list[tuple[int, int, int]]:
+    """Outward-oriented triangles of the convex hull of points spanning 3-D (incremental)."""
+    n = len(pts)
+    i0 = 0
+    i1 = int(np.argmax(np.linalg.norm(pts - pts[i0], axis=1)))
+    line = pts[i1] - pts[i0]
+    i2 = int(np.argmax(np.linalg.norm(np.cross(pts - pts[i0], line), axis=1)))
+    normal = np.cross(line, pts[i2] - pts[i0])
+    i3 = int(np.argmax(np.abs((pts - pts[i0]) @ normal)))
+    inside = pts[[i0, i1, i2, i3]].mean(axis=0)
+    faces: list[tuple[int, int, int]] = []
+
+    def add(a: int, b: int, c: int) -> None:
+        nrm = np.cross(pts[b] - pts[a], pts[c] - pts[a])
+        faces.append((a, b, c) if (pts[a] - inside) @ nrm > 0 else (a, c, b))
+
+    for f in ((i0, i1, i2), (i0, i1, i3), (i0, i2, i3), (i1, i2, i3)):
+        add(*f)
+    for p in range(n):
+        if p in (i0, i1, i2, i3):
+            continue
+        visible = []
+        for f in faces:
+            a, b, c = pts[list(f)]
+            nrm = np.cross(b - a, c - a)
+            if (pts[p] - a) @ nrm > eps * np.linalg.norm(nrm):
+                visible.append(f)
+        if not visible:
+            continue
+        directed = {(f[k], f[(k + 1) % 3]) for f in visible for k in range(3)}
+        horizon = [(a, b) for a, b in directed if (b, a) not in directed]
+        faces = [f for f in faces if f not in visible]
+        faces += [(a, b, p) for a, b in horizon]
+    return faces
+
+
 def knot_lines(pieces: list[Piece]) -> tuple[np.ndarray, np.ndarray]:
     """The distinct u and v values of the pieces' borders (sorted): a B-spline's distinct
     knots in its normalized domain, a single patch's 0 and 1."""
@@ -119,12 +202,16 @@ def net_centre(points: np.ndarray) -> np.ndarray:
     return 0.5 * (points.min(axis=0) + points.max(axis=0))
 
 
-def sphere_pieces(centre, radius: float) -> list[Piece]:
-    """The sphere as 8 exact rational biquadratic pieces: a half circle from the north to the
-    south pole turned about the vertical axis (S_u x S_v points outwards)."""
-    c = np.asarray(centre, dtype=np.float64)
-    half = cv.arc(c, [1.0, 0.0, 0.0], radius, [0.0, 0.0, 1.0], 180.0)
-    return cons.revolution(half, c, [0.0, 0.0, 1.0], 360.0)
+def sphere_terms(centre, radius: float) -> dict[tuple[int, int, int], Fraction]:
+    """The exact terms of (x - a)^2 + (y - b)^2 + (z - c)^2 - r^2, an algebraic sphere for the
+    Sturm tracer: {(i, j, k): coefficient of x^i y^j z^k}. The centre is taken as the shortest
+    decimal of each float (0.8 is 4/5, as a scene's decimals are read), the radius to 9
+    significant digits."""
+    a, b, c = (Fraction(repr(float(v))) for v in centre)
+    r = Fraction(f"{float(radius):.9g}")
+    return {(2, 0, 0): Fraction(1), (0, 2, 0): Fraction(1), (0, 0, 2): Fraction(1),
+            (1, 0, 0): -2 * a, (0, 1, 0): -2 * b, (0, 0, 1): -2 * c,
+            (0, 0, 0): a * a + b * b + c * c - r * r}
 
 
 def cylinder_pieces(a, b, radius: float) -> list[Piece]:
@@ -140,27 +227,14 @@ def cylinder_pieces(a, b, radius: float) -> list[Piece]:
     return cons.revolution(cv.line(b + side, a + side), a, k, 360.0)
 
 
-def net_pieces(points: np.ndarray, edges: np.ndarray, edge_radii: np.ndarray,
-               joint_radii: np.ndarray | None) -> list[Piece]:
+def net_pieces(points: np.ndarray, edges: np.ndarray, edge_radii: np.ndarray) -> list[Piece]:
     """The cylinders of a net's edges (``edge_radii[e]`` each; edges shorter than a hundredth
-    of their radius skipped), with a sphere of ``joint_radii[i]`` at every point unless None
-    (round ends and corners when the control points are not drawn)."""
+    of their radius skipped)."""
     pieces = []
     for (i, j), r in zip(edges, edge_radii):
         if np.linalg.norm(points[j] - points[i]) > 1e-2 * r:
             pieces += cylinder_pieces(points[i], points[j], float(r))
-    if joint_radii is not None:
-        for p, r in zip(points, joint_radii):
-            pieces += sphere_pieces(p, float(r))
     return numbered(pieces)
-
-
-def point_pieces(points: np.ndarray, radii: np.ndarray) -> list[Piece]:
-    """A sphere of ``radii[i]`` at every point; id.patch numbers the spheres from 0."""
-    pieces = []
-    for k, (p, r) in enumerate(zip(points, radii)):
-        pieces += [Piece(s.cp, s.domain, s.kind, patch=k) for s in sphere_pieces(p, float(r))]
-    return pieces
 
 
 def numbered(pieces: list[Piece]) -> list[Piece]:

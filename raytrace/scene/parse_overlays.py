@@ -1,13 +1,14 @@
 """The ``overlay`` and ``isolines`` keys of a patch surface: its control structure drawn as
 surfaces of their own, and its parameter lines.
 
-``overlay = { points = true, net = true, radius = "4px", net_radius = "2px", color = [...],
-net_color = [...], size_at = "center" }`` adds, after the patch, one surface of spheres at the
-control points and one of cylinders along the edges of the control net (the geometry is
-``raytrace.patches.overlays``). The net is the one the user wrote: the ``control_points`` of
-``bezier``, ``nurbs`` and ``bspline`` (weights ignored for position), the rows of a
-``triangular`` patch, the ``points`` of ``catmull_rom``; every other family shows the control
-nets of the rational Bezier pieces it was converted to.
+``overlay = { points = true, net = true, hull = false, radius = "4px", net_radius = "2px",
+hull_radius = "1px", color = [...], net_color = [...], hull_color = [...], size_at = "center" }``
+adds, after the patch, one surface of cylinders along the edges of the control net, one of
+thinner cylinders along the edges of the net's convex hull, and an algebraic sphere at each
+control point (the geometry is ``raytrace.patches.overlays``). The net is the one the user
+wrote: the ``control_points`` of ``bezier``, ``nurbs`` and ``bspline`` (weights ignored for
+position), the rows of a ``triangular`` patch, the ``points`` of ``catmull_rom``; every other
+family shows the control nets of the rational Bezier pieces it was converted to.
 
 A size is a number (world units) or a string ``"Npx"``: N pixels of the scene's image height,
 converted with the camera as ``N * 2 z tan(fov / 2) / height`` (orthographic:
@@ -22,12 +23,22 @@ import re
 
 import numpy as np
 
+from ..algebra import from_terms
 from ..patches import overlays as ov
-from .model import Camera, ImageSettings, Isolines, Material, ParametricSurface
+from .model import (
+    AlgebraicSurface,
+    Camera,
+    Clip,
+    ImageSettings,
+    Isolines,
+    Material,
+    ParametricSurface,
+)
 from .parse_arrays import read_array
 from .reader import Context, Table, type_name
 
-OVERLAY_KEYS = ("points", "net", "radius", "net_radius", "color", "net_color", "size_at")
+OVERLAY_KEYS = ("points", "net", "hull", "radius", "net_radius", "hull_radius", "color",
+                "net_color", "hull_color", "size_at")
 ISOLINE_KEYS = ("u", "v", "knots", "width", "color")
 #: families whose user net is read from the table (the others show their pieces' nets)
 GRID_NETS = {"bezier": "control_points", "nurbs": "control_points",
@@ -72,8 +83,10 @@ def ctx_view(ctx: Context) -> tuple[Camera, ImageSettings]:
 
 
 def read_overlays(ctx: Context, t: Table, surface: ParametricSurface
-                  ) -> tuple[ParametricSurface, ...]:
-    """The overlay surfaces of ``surface`` from its ``overlay`` table (none without one)."""
+                  ) -> tuple[ParametricSurface | AlgebraicSurface, ...]:
+    """The overlay surfaces of ``surface`` from its ``overlay`` table (none without one), in
+    this order: the net's cylinders, the hull's cylinders, then one sphere per control point
+    (or, without points, one per joint of the net, in the net's colour)."""
     if not t.has("overlay"):
         return ()
     o = Table(ctx, t.raw("overlay"), t.path + ("overlay",), OVERLAY_KEYS)
@@ -85,26 +98,54 @@ def read_overlays(ctx: Context, t: Table, surface: ParametricSurface
     points, edges = user_net(t, surface.kind, surface.pieces)
     centre = None if each else ov.net_centre(points)
     label = surface.name or surface.kind
-    out = []
-    if show_points:
-        color = o.color("color", [0.85, 0.2, 0.1])
-        pieces = ov.point_pieces(points, _sizes(ctx, radius, radius_px, points, centre))
-        out.append(_surface(ctx, o, "points", pieces, color, f"{label} control points"))
+    point_color = o.color("color", [0.85, 0.2, 0.1])
+    net_color = o.color("net_color", [0.12, 0.12, 0.12])
+    out: list = []
     if show_net and len(edges):
-        color = o.color("net_color", [0.12, 0.12, 0.12])
-        mids = ov.edge_midpoints(points, edges)
-        radii = _sizes(ctx, net_radius, net_px, mids, centre)
-        joints = None if show_points else _sizes(ctx, net_radius, net_px, points, centre)
-        pieces = ov.net_pieces(points, edges, radii, joints)
-        out.append(_surface(ctx, o, "net", pieces, color, f"{label} control net"))
+        radii = _sizes(ctx, net_radius, net_px, ov.edge_midpoints(points, edges), centre)
+        out.append(_tubes(ctx, o, "net", ov.net_pieces(points, edges, radii), net_color,
+                          f"{label} control net"))
+    if o.boolean("hull", False):
+        hull_radius, hull_px = read_size(o, "hull_radius", f"{net_radius / 2}px" if net_px
+                                         else net_radius / 2)
+        hull = ov.hull_edges(points)
+        radii = _sizes(ctx, hull_radius, hull_px, ov.edge_midpoints(points, hull), centre)
+        out.append(_tubes(ctx, o, "hull", ov.net_pieces(points, hull, radii),
+                          o.color("hull_color", [0.2, 0.45, 0.85]), f"{label} convex hull"))
+    if show_points:
+        radii = _sizes(ctx, radius, radius_px, points, centre)
+        out += [_sphere(ctx, o, "points", p, r, point_color, f"{label} control point {k}")
+                for k, (p, r) in enumerate(zip(points, radii))]
+    elif show_net and len(edges):  # round joints
+        radii = _sizes(ctx, net_radius, net_px, points, centre)
+        out += [_sphere(ctx, o, "net", p, r, net_color, f"{label} control net joint {k}")
+                for k, (p, r) in enumerate(zip(points, radii))]
     return tuple(out)
 
 
-def _surface(ctx: Context, o: Table, key: str, pieces, color, name: str) -> ParametricSurface:
+def _loc(ctx: Context, o: Table, key: str):
+    return ctx.loc(o.path + ((key,) if key in o.data else ()))
+
+
+def _tubes(ctx: Context, o: Table, key: str, pieces, color, name: str) -> ParametricSurface:
     return ParametricSurface(kind="overlay", pieces=tuple(pieces), loops=(),
                              material=Material(color=color, back_color=color),
-                             loc=ctx.loc(o.path + ((key,) if key in o.data else ())),
-                             name=name, note="exact spheres and cylinders of revolution")
+                             loc=_loc(ctx, o, key), name=name,
+                             note="exact cylinders of revolution")
+
+
+def _sphere(ctx: Context, o: Table, key: str, centre, radius: float, color,
+            name: str) -> AlgebraicSurface:
+    # (clipped to a ball a little larger than the sphere: the Sturm tracer's interval is the
+    # ray's passage through that ball only)
+    poly = from_terms(ov.sphere_terms(centre, radius))
+    c = tuple(float(v) for v in centre)
+    return AlgebraicSurface(polynomial=poly, source=str(poly),
+                            clip=Clip("sphere", lo=c, radius=1.05 * radius),
+                            material=Material(color=color, back_color=color),
+                            loc=_loc(ctx, o, key), name=name,
+                            construction=f"control-net overlay: the sphere of radius "
+                                         f"{radius:.6g} about {list(c)}")
 
 
 def read_isolines(ctx: Context, t: Table, shading: str) -> Isolines | None:
