@@ -317,3 +317,27 @@ def test_convex_hull_edges_and_overlay():
     r = raytrace.render(scene)
     (x, y), = project(scene, [[1.5, 0.0, 0.0]])
     assert r["id.surface"][int(y), int(x)] == 1
+
+
+def test_sizes_in_pixels_follow_the_documented_rule():
+    """"Npx" is N * 2 z tan(fov / 2) / height world units, z the depth of the net's centre
+    (size_at = "center") or of each point ("each"); orthographic: N * camera.height / height.
+    A triangle's net is its small triangles' sides."""
+    net = [[[0, 0, 0], [0, 4, 0]], [[4, 0, 0], [4, 4, 6]]]
+    text = _scene(_bezier('overlay = { radius = "3px", net = false }', net),
+                  position=(2.0, -8.0, 2.0), look_at=(2.0, 2.0, 2.0), fov=40.0, height=48)
+    radii = [s.clip.radius / 1.05 for s in Scene.from_toml(text, "s.toml").surfaces[1:]]
+    depth = 8.0 + 2.0  # the bounding box's centre (2, 2, 3) is 10 in front of the camera
+    assert np.allclose(radii, 3 * 2 * depth * math.tan(math.radians(20.0)) / 48)
+    each = Scene.from_toml(text.replace('net = false', 'net = false, size_at = "each"'), "s.toml")
+    pts = np.reshape(net, (-1, 3))
+    want = 3 * 2 * (pts[:, 1] + 8.0) * math.tan(math.radians(20.0)) / 48
+    assert np.allclose([s.clip.radius / 1.05 for s in each.surfaces[1:]], want)
+    ortho = text.replace("fov = 40.0", 'projection = "orthographic"\nheight = 5.0')
+    radii = [s.clip.radius / 1.05 for s in Scene.from_toml(ortho, "s.toml").surfaces[1:]]
+    assert np.allclose(radii, 3 * 5.0 / 48)
+    tri = ('type = "triangular"\ndegree = 2\ncontrol_points = [[[0, 0, 0], [1, 0, 0], [2, 0, 0]],'
+           ' [[0, 1, 0], [1, 1, 1]], [[0, 2, 0]]]\noverlay = { points = false }')
+    scene = Scene.from_toml(_scene(tri), "t.toml")
+    assert len(scene.surfaces[1].pieces) == 9 * 4  # 9 sides of 4 small triangles, 4 pieces each
+    assert len(scene.surfaces) == 2 + 6  # and a joint at each of the 6 points
