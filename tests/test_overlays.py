@@ -341,3 +341,19 @@ def test_sizes_in_pixels_follow_the_documented_rule():
     scene = Scene.from_toml(_scene(tri), "t.toml")
     assert len(scene.surfaces[1].pieces) == 9 * 4  # 9 sides of 4 small triangles, 4 pieces each
     assert len(scene.surfaces) == 2 + 6  # and a joint at each of the 6 points
+
+
+def test_a_tube_shows_its_curve_s_control_polygon():
+    """A curve drawn as a tube: its overlay is the Bezier curve's control polygon (3 edges, a
+    sphere at each of the 4 points), not the sweep's pieces; the polygon's first edge shows
+    where its midpoint projects (0.44 from the curve there)."""
+    pts = [[0, 0, 0], [1, 2, 0], [2, -2, 0], [3, 0, 0]]
+    text = _scene(f'type = "tube"\ncurve = {{ type = "bezier", points = {pts} }}\n'
+                  'radius = 0.05\noverlay = { radius = "2px", net_radius = "1px" }',
+                  position=(1.5, 0.0, 8.0), look_at=(1.5, 0.0, 0.0), up=(0, 1, 0))
+    scene = Scene.from_toml(text, "tube.toml")
+    assert len(scene.surfaces) == 1 + 1 + 4 and len(scene.surfaces[1].pieces) == 3 * 4
+    assert [tuple(s.clip.lo) for s in scene.surfaces[2:]] == [tuple(map(float, p)) for p in pts]
+    r = raytrace.render(scene)
+    (x, y), = project(scene, [[0.5, 1.0, 0.0]])  # the middle of the edge (0, 0)-(1, 2)
+    assert r["id.surface"][int(y), int(x)] == 1

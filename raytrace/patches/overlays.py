@@ -30,6 +30,13 @@ def grid_net(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return points.reshape(-1, 3).astype(np.float64), np.concatenate(edges)
 
 
+def polyline_net(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A control polygon (n, 3) -> (its points, its n - 1 edges)."""
+    n = len(points)
+    return (np.asarray(points, dtype=np.float64).reshape(-1, 3),
+            np.stack([np.arange(n - 1), np.arange(1, n)], axis=1).astype(np.int64))
+
+
 def triangle_net(rows: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """A triangular net (rows of n + 1, n, ..., 1 points) -> (points, edges): each small
     triangle P(k, i) P(k, i + 1) P(k + 1, i) of the net contributes its three sides."""

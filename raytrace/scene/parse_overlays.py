@@ -8,7 +8,9 @@ thinner cylinders along the edges of the net's convex hull, and an algebraic sph
 control point (the geometry is ``raytrace.patches.overlays``). The net is the one the user
 wrote: the ``control_points`` of ``bezier``, ``nurbs`` and ``bspline`` (weights ignored for
 position), the rows of a ``triangular`` patch, the ``points`` of ``catmull_rom``; every other
-family shows the control nets of the rational Bezier pieces it was converted to.
+family shows the control nets of the rational Bezier pieces it was converted to, but ``tube``
+and ``swept`` show the control polygon of their ``curve`` or ``path`` (a line, Bezier, B-spline
+or NURBS curve table).
 
 A size is a number (world units) or a string ``"Npx"``: N pixels of the scene's image height,
 converted with the camera as ``N * 2 z tan(fov / 2) / height`` (orthographic:
@@ -43,6 +45,10 @@ ISOLINE_KEYS = ("u", "v", "knots", "width", "color")
 #: families whose user net is read from the table (the others show their pieces' nets)
 GRID_NETS = {"bezier": "control_points", "nurbs": "control_points",
              "bspline": "control_points", "catmull_rom": "points"}
+#: families drawn along a curve the user wrote: the overlay shows that curve's control polygon
+#: (for the curve types that have one), not the pieces (a tube's are interpolants of its sweep)
+CURVE_NETS = {"tube": "curve", "swept": "path"}
+POLYGON_CURVES = ("line", "bezier", "nurbs", "bspline")
 PIXELS = re.compile(r"\s*(\d+(\.\d*)?|\.\d+)\s*px\s*", re.ASCII)
 
 
@@ -63,6 +69,10 @@ def user_net(t: Table, kind: str, pieces) -> tuple[np.ndarray, np.ndarray]:
     """(points, edges) of the control net the table wrote (see the module's docstring)."""
     if kind in GRID_NETS:
         return ov.grid_net(read_array(t, GRID_NETS[kind], 2, 3))
+    curve = t.raw(CURVE_NETS[kind]) if kind in CURVE_NETS else None
+    if isinstance(curve, dict) and curve.get("type") in POLYGON_CURVES:
+        key = CURVE_NETS[kind]
+        return ov.polyline_net(read_array(t, (key, "points"), 1, 3, value=curve.get("points")))
     if kind == "triangular":
         rows = t.raw("control_points")
         return ov.triangle_net([read_array(t, ("control_points", k), 1, 3, value=row)
