@@ -15,7 +15,7 @@ import numpy as np
 from .. import config
 from ..algebra import Factorization, factor, polynomial_to_arrays
 from ..algebra.region import Leaf
-from ..arrays import SceneArrays, SectionArrays
+from ..arrays import IsolineArrays, SceneArrays, SectionArrays
 from ..errors import SceneError
 from ..geometry import bvh
 from ..layout import (
@@ -39,6 +39,7 @@ from ..layout import (
     SURF_REGION,
     SURF_SURFACE,
 )
+from ..patches.overlays import knot_lines
 from ..patches.pack import PatchSurface, extent, pack
 from .model import Camera, ParametricSurface, RegionSurface, Scene
 
@@ -345,4 +346,13 @@ def _patch_surface(surface: ParametricSurface, index: int, front: float) -> Patc
         material=np.array([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front]),
         color=np.array(list(mat.color) + list(back)),
         shading=SHADING_MODES[surface.shading], index=index,
-        section=_section_arrays(surface.section) if surface.section is not None else None)
+        section=_section_arrays(surface.section) if surface.section is not None else None,
+        isolines=_isoline_arrays(surface.isolines, surface.pieces))
+
+
+def _isoline_arrays(lines, pieces) -> IsolineArrays | None:
+    if lines is None:
+        return None
+    u_values, v_values = knot_lines(list(pieces)) if lines.knots else (None, None)
+    return IsolineArrays(u=lines.u, v=lines.v, width=lines.width, color=np.array(lines.color),
+                         u_values=u_values, v_values=v_values)
