@@ -105,14 +105,17 @@ def _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch):
 
 
 @njit(cache=True, inline='always')
-def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
+def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, shadow=False):
     """Nearest root of any surface on the ray in (tmin, tmax].
 
     Returns (t, traced polynomial index or -1, distinct real roots seen, doubt). With
     ``count_all`` every surface is searched over its whole interval (exact root counts for the
     diagnostic channel); otherwise the interval shrinks to the best hit so far. ``doubt``: some
     polynomial's search before the answer was not decidable in double precision (see
-    roots.ray_root); the caller re-solves the ray exactly.
+    roots.ray_root); the caller re-solves the ray exactly. With ``shadow`` it answers only
+    whether there is a root (shadow rays): the first found returns at once, unpolished, and
+    t < inf says so (the fused kernel traces camera and shadow rays through one inlined call
+    of this function: the second copy that any_hit inlined cost a third of its compile).
     """
     polys, surfaces = geo.polys, geo.surfaces
     poly_start, exps, coefs, surf_poly_start = polys.start, polys.exps, polys.coefs, \
@@ -138,7 +141,11 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
             continue
         if surfaces.kind[s] == SURF_REGION:
             t, p, piece, count, doubt = region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0,
-                                                          t1, geo, scratch, False)
+                                                          t1, geo, scratch, shadow)
+            if shadow:
+                if t < np.inf:
+                    return t, p, 0, False
+                continue
             nroots += count
             doubt_from = min(doubt_from, doubt)
             if t < best_t:
@@ -151,7 +158,11 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
             t, count, piece, doubt = ray_root(exps, coefs, polys.abs_coefs,
                                               polys.abs_by_degree[p], poly_start[p],
                                               poly_start[p + 1], ox, oy, oz, dx, dy, dz, a, b,
-                                              scratch, count_all, False, strict)
+                                              scratch, count_all, shadow, strict)
+            if shadow:
+                if t < np.inf:
+                    return t, p, 0, False
+                continue
             nroots += count
             if doubt and a < doubt_from:
                 doubt_from = a
@@ -159,6 +170,8 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
                 best_t = t
                 best_p = p
                 best_piece = piece
+    if shadow:
+        return np.inf, -1, 0, False
     if best_p >= 0 and polys.mult[best_p] > 0:  # full precision for the winning hit (not caps)
         best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1], ox, oy, oz,
                              dx, dy, dz, best_t, 1e-6 * best_piece, scratch.powers)
@@ -168,36 +181,8 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all):
 @njit(cache=True, inline='always')
 def any_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch):
     """Whether any surface has a root on the ray in (tmin, tmax] (shadow rays)."""
-    polys, surfaces = geo.polys, geo.surfaces
-    poly_start, exps, coefs, surf_poly_start = polys.start, polys.exps, polys.coefs, \
-        surfaces.poly_start
-    cand_s = scratch.cand_surface
-    few = geo.hierarchy.items.shape[0] <= FEW  # (see closest_hit)
-    nsurf = surf_poly_start.shape[0] - 1
-    for c in range(nsurf if few else _candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, geo,
-                                                   scratch)):
-        s = c if few else cand_s[c]
-        t0, t1 = _surface_interval(surfaces.clip_kind[s], surfaces.clip[s], ox, oy, oz, dx, dy,
-                                   dz, tmin, tmax,
-                                   scratch.o, scratch.d)
-        if not t0 < t1:
-            continue
-        if surfaces.kind[s] == SURF_REGION:
-            if region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch,
-                                 True)[0] < np.inf:
-                return True
-            continue
-        for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
-            a, b, strict = _ray_bound(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch)
-            if not a < b:
-                continue
-            t, _, _, _ = ray_root(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
-                                  poly_start[p],
-                                  poly_start[p + 1], ox, oy, oz, dx, dy, dz, a, b, scratch,
-                                  False, True, strict)
-            if t < np.inf:
-                return True
-    return False
+    return closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, False, True)[0] \
+        < np.inf
 
 
 @njit(cache=True, inline='always')
@@ -343,41 +328,124 @@ def sample_offset(i, j, k, samples):
 _UNPACKED = None
 
 
+@njit(cache=True, inline='always')
+def _next_light(li, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b, geo):
+    """Adds the shares of lights li, li + 1, ... that need no shadow ray (ambient, unshadowed,
+    or not reaching the side seen) to (r, g, b), up to the first that needs one: returns that
+    light's index (the light count when none is left), the colour so far, and the light's
+    direction, distance and n . l. The same terms, in the same order, as :func:`shade`."""
+    light_kind, light_data = geo.lights.kind, geo.lights.data
+    nl = light_kind.shape[0]
+    while li < nl:
+        ld = light_data[li]
+        kind = light_kind[li]
+        if kind == L_AMBIENT:
+            lr, lg, lb = ambient_term(m, cr, cg, cb, ld)
+        else:
+            lx, ly, lz, dist = light_vector(kind, ld, px, py, pz, far)
+            ndl = nx * lx + ny * ly + nz * lz
+            if not (dist > 0.0 and ndl > 0.0):
+                li += 1
+                continue
+            if ld[6] > 0.0:
+                return li, r, g, b, lx, ly, lz, dist, ndl
+            lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz, ndl, ld)
+        r += lr
+        g += lg
+        b += lb
+        li += 1
+    return nl, r, g, b, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
 @njit(cache=True)
 def _render_row(j, width, height, samples, cam, background, polys, surfaces, lights, regions,
                 hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
-    """Row j of :func:`render_rows`. Every ray of a pixel goes through one call site of
-    closest_hit and shade (ray -1 is the centre ray): both are inlined here (Numba IR), and
-    one call site each keeps compilation short."""
+    """Row j of :func:`render_rows`.
+
+    Every ray of a pixel - its centre ray (k = -1), its samples, and the shadow ray of each
+    light that needs one - goes through ONE call site of closest_hit, which is inlined here
+    (Numba IR): a second inlined copy (shadow rays through any_hit, inside shade) made a third
+    of this function's compile time. So the pixel is a small loop over rays: ``li < 0`` means
+    the next ray is sample k's camera ray, ``li >= 0`` the shadow ray of light li of the hit
+    being shaded (the terms and their order are :func:`shade`'s, which the exact path uses)."""
     near = cam[C_NEAR]
     far = cam[C_FAR]
     # (see tracer/borrow.py: no reference counting per call)
     geo = borrowed(Scene(polys, surfaces, lights, regions, hierarchy, scene_far))
     owner = new_trace_scratch()
     scratch = borrowed(owner)
+    material = geo.surfaces.material
+    nl = geo.lights.kind.shape[0]
     extra = samples if samples > 1 else 0  # stratified samples besides the centre ray
+    m = material[0]
     for i in range(width):
         ar = 0.0
         ag = 0.0
         ab = 0.0
         hits = 0
         doubt[j, i] = 0.0
-        for k in range(-1, extra):
-            fu, fv = (0.5, 0.5) if k < 0 else sample_offset(i, j, k, samples)
-            ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
-            t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, near, far, geo,
-                                                 scratch, k < 0)
-            if unsure:
-                doubt[j, i] = 1.0
-            cr, cg, cb = background[0], background[1], background[2]
-            nx, ny, nz = 0.0, 0.0, 0.0
+        k = -1
+        li = -1
+        ox = oy = oz = dx = dy = dz = 0.0
+        px = py = pz = nx = ny = nz = onx = ony = onz = 0.0
+        lx = ly = lz = dist = ndl = 0.0
+        cr = cg = cb = r = g = b = 0.0
+        hit_t = 0.0
+        hit_poly = -1
+        hit_count = 0
+        while k < extra:
+            if li < 0:  # sample k's camera ray
+                fu, fv = (0.5, 0.5) if k < 0 else sample_offset(i, j, k, samples)
+                ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
+                qx, qy, qz, ex, ey, ez = ox, oy, oz, dx, dy, dz
+                lo, hi, count_all, shadow = near, far, k < 0, False
+            else:  # light li's shadow ray, from just off the side the eye sees
+                qx = px + shadow_offset * nx
+                qy = py + shadow_offset * ny
+                qz = pz + shadow_offset * nz
+                ex, ey, ez = lx, ly, lz
+                lo, hi, count_all, shadow = 0.0, dist, False, True
+            t, poly, count, unsure = closest_hit(qx, qy, qz, ex, ey, ez, lo, hi, geo, scratch,
+                                                 count_all, shadow)
+            if li >= 0:
+                if not t < np.inf:  # the light reaches the point
+                    lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz,
+                                          ndl, geo.lights.data[li])
+                    r += lr
+                    g += lg
+                    b += lb
+                li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
+                    li + 1, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b,
+                    geo)
+            else:
+                if unsure:
+                    doubt[j, i] = 1.0
+                hit_t, hit_poly, hit_count = t, poly, count
+                li = nl
+                if poly >= 0:
+                    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+                    onx, ony, onz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
+                    m = material[geo.polys.surface[poly]]
+                    color = geo.polys.color[poly]
+                    facing, base = seen_side(onx, ony, onz, dx, dy, dz, m[M_FRONT])
+                    cr, cg, cb = color[base], color[base + 1], color[base + 2]
+                    nx, ny, nz = (onx, ony, onz) if facing else (-onx, -ony, -onz)
+                    li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
+                        0, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, 0.0, 0.0,
+                        0.0, geo)
+            if li < nl:
+                continue  # this sample's next ray is a shadow ray
+            # the sample is done: its colour, and the centre ray's AOVs
+            t, poly = hit_t, hit_poly
             if poly >= 0:
-                cr, cg, cb, nx, ny, nz = shade(ox, oy, oz, dx, dy, dz, t, poly, geo,
-                                               shadow_offset, far, scratch)
+                sr, sg, sb = r, g, b
+            else:
+                sr, sg, sb = background[0], background[1], background[2]
+                onx, ony, onz = 0.0, 0.0, 0.0
             if k < 0:
-                roots[j, i] = count
+                roots[j, i] = hit_count
                 zbuf[j, i] = t if poly >= 0 else np.inf
-                nbuf[0, j, i], nbuf[1, j, i], nbuf[2, j, i] = nx, ny, nz
+                nbuf[0, j, i], nbuf[1, j, i], nbuf[2, j, i] = onx, ony, onz
                 if poly >= 0:
                     pbuf[0, j, i] = ox + t * dx
                     pbuf[1, j, i] = oy + t * dy
@@ -387,10 +455,12 @@ def _render_row(j, width, height, samples, cam, background, polys, surfaces, lig
                     pbuf[0, j, i], pbuf[1, j, i], pbuf[2, j, i] = 0.0, 0.0, 0.0
                     sid[j, i] = -1
             if k >= 0 or extra == 0:
-                ar += cr
-                ag += cg
-                ab += cb
+                ar += sr
+                ag += sg
+                ab += sb
                 hits += 1 if poly >= 0 else 0
+            k += 1
+            li = -1
         n = max(extra, 1)
         rgba[0, j, i] = ar / n
         rgba[1, j, i] = ag / n
