@@ -79,7 +79,7 @@ class CompileNotice:
     def _say(self) -> None:
         self.said = True
         print("raytrace: compiling the render kernels for this machine (once per install or "
-              "upgrade: about 35 s on 2 cores; as long again for the first scene with solid "
+              "upgrade: about 45 s on 2 cores; as long again for the first scene with solid "
               f"regions, 25 s for the first with patches; cached in {cache_dir()})",
               file=sys.stderr, flush=True)
 
