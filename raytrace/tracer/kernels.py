@@ -223,23 +223,14 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
 
 
 @njit(cache=True, inline='always')
-def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
-    """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays (the terms
-    of tracer/shading.py, which the wavefront of scenes with patches shares)."""
-    poly_surface, material = geo.polys.surface, geo.surfaces.material
+def _next_light(li, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b, geo):
+    """Adds the shares of lights li, li + 1, ... that need no shadow ray (ambient, unshadowed,
+    or not reaching the side seen) to (r, g, b), up to the first that needs one: returns that
+    light's index (the light count when none is left), the colour so far, and the light's
+    direction, distance and n . l (the light loop of :func:`shade` and of the fused kernel)."""
     light_kind, light_data = geo.lights.kind, geo.lights.data
-    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-    nx, ny, nz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
-    m = material[poly_surface[poly]]
-    color = geo.polys.color[poly]
-    facing, base = seen_side(nx, ny, nz, dx, dy, dz, m[M_FRONT])
-    cr, cg, cb = color[base], color[base + 1], color[base + 2]
-    if not facing:
-        nx, ny, nz = -nx, -ny, -nz  # shade the side the eye sees
-    r = 0.0
-    gr = 0.0
-    b = 0.0
-    for li in range(light_kind.shape[0]):
+    nl = light_kind.shape[0]
+    while li < nl:
         ld = light_data[li]
         kind = light_kind[li]
         if kind == L_AMBIENT:
@@ -248,18 +239,45 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
             lx, ly, lz, dist = light_vector(kind, ld, px, py, pz, far)
             ndl = nx * lx + ny * ly + nz * lz
             if not (dist > 0.0 and ndl > 0.0):
-                continue  # no light, or it is behind the side we see
+                li += 1
+                continue
             if ld[6] > 0.0:
-                sx = px + shadow_offset * nx
-                sy = py + shadow_offset * ny
-                sz = pz + shadow_offset * nz
-                if any_hit(sx, sy, sz, lx, ly, lz, 0.0, dist, geo, scratch):
-                    continue
+                return li, r, g, b, lx, ly, lz, dist, ndl
             lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz, ndl, ld)
         r += lr
-        gr += lg
+        g += lg
         b += lb
-    return r, gr, b, nx if facing else -nx, ny if facing else -ny, nz if facing else -nz
+        li += 1
+    return nl, r, g, b, 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, inline='always')
+def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
+    """Colour of a hit: ambient + Lambert + Blinn-Phong per light, with shadow rays (the terms
+    of tracer/shading.py, which the wavefront of scenes with patches shares). The fused
+    kernel does the same through :func:`_next_light` with its shadow rays in its own loop;
+    this is the exact path's (tracer/pipeline.py: render_pixel_exactly)."""
+    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+    onx, ony, onz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
+    m = geo.surfaces.material[geo.polys.surface[poly]]
+    color = geo.polys.color[poly]
+    facing, base = seen_side(onx, ony, onz, dx, dy, dz, m[M_FRONT])
+    cr, cg, cb = color[base], color[base + 1], color[base + 2]
+    nx, ny, nz = (onx, ony, onz) if facing else (-onx, -ony, -onz)  # the side the eye sees
+    nl = geo.lights.kind.shape[0]
+    li, r, g, b, lx, ly, lz, dist, ndl = _next_light(0, m, cr, cg, cb, px, py, pz, nx, ny, nz,
+                                                     dx, dy, dz, far, 0.0, 0.0, 0.0, geo)
+    while li < nl:  # light li needs a shadow ray
+        if not any_hit(px + shadow_offset * nx, py + shadow_offset * ny,
+                       pz + shadow_offset * nz, lx, ly, lz, 0.0, dist, geo, scratch):
+            lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz, ndl,
+                                  geo.lights.data[li])
+            r += lr
+            g += lg
+            b += lb
+        li, r, g, b, lx, ly, lz, dist, ndl = _next_light(li + 1, m, cr, cg, cb, px, py, pz, nx,
+                                                         ny, nz, dx, dy, dz, far, r, g, b, geo)
+    return r, g, b, onx, ony, onz
 
 
 @njit(cache=True)
@@ -326,35 +344,6 @@ def sample_offset(i, j, k, samples):
 #: kernels pass the Scene's groups one by one and the serial per-row / per-chunk functions
 #: put the record back together.
 _UNPACKED = None
-
-
-@njit(cache=True, inline='always')
-def _next_light(li, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b, geo):
-    """Adds the shares of lights li, li + 1, ... that need no shadow ray (ambient, unshadowed,
-    or not reaching the side seen) to (r, g, b), up to the first that needs one: returns that
-    light's index (the light count when none is left), the colour so far, and the light's
-    direction, distance and n . l. The same terms, in the same order, as :func:`shade`."""
-    light_kind, light_data = geo.lights.kind, geo.lights.data
-    nl = light_kind.shape[0]
-    while li < nl:
-        ld = light_data[li]
-        kind = light_kind[li]
-        if kind == L_AMBIENT:
-            lr, lg, lb = ambient_term(m, cr, cg, cb, ld)
-        else:
-            lx, ly, lz, dist = light_vector(kind, ld, px, py, pz, far)
-            ndl = nx * lx + ny * ly + nz * lz
-            if not (dist > 0.0 and ndl > 0.0):
-                li += 1
-                continue
-            if ld[6] > 0.0:
-                return li, r, g, b, lx, ly, lz, dist, ndl
-            lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz, ndl, ld)
-        r += lr
-        g += lg
-        b += lb
-        li += 1
-    return nl, r, g, b, 0.0, 0.0, 0.0, 0.0, 0.0
 
 
 @njit(cache=True)
