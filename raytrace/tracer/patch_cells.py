@@ -44,6 +44,14 @@ _ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, rel
 
 @njit(cache=True)
 def extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if m == 3 and n == 3:
+        return _extract_cell_body(cp, start, 3, 3, a0, a1, b0, b1, cell)
+    return _extract_cell_body(cp, start, m, n, a0, a1, b0, b1, cell)
+
+
+@njit(cache=True, inline="always")
+def _extract_cell_body(cp, start, m, n, a0, a1, b0, b1, cell):
     """Control points of the sub-patch reparameterized to [a0, a1] x [b0, b1] (which may
     reach past [0, 1]: de Casteljau extrapolates), row-major like cp, in the flat view of
     cell[2] (returned); cell[0] and cell[1] are work space."""
@@ -63,6 +71,14 @@ def extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
 
 @njit(cache=True)
 def _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if count == 16:
+        return _project_body(c, 16, ray, ox, oy, oz, dx, dy, dz, proj)
+    return _project_body(c, count, ray, ox, oy, oz, dx, dy, dz, proj)
+
+
+@njit(cache=True, inline="always")
+def _project_body(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
     """proj rows 0-3 = f1, f2, t w, w of each control point; returns (rounding allowance of
     f1 and f2, spatial diameter of the net)."""
     do = dx * ox + dy * oy + dz * oz
@@ -87,6 +103,14 @@ def _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
 
 @njit(cache=True)
 def _slab_miss(proj, count, err, tmin, best):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if count == 16:
+        return _slab_miss_body(proj, 16, err, tmin, best)
+    return _slab_miss_body(proj, count, err, tmin, best)
+
+
+@njit(cache=True, inline="always")
+def _slab_miss_body(proj, count, err, tmin, best):
     """Whether the projected net lies wholly on one side of one of the two ray planes, or
     wholly before tmin or beyond best along the ray (the cheap half of points_miss)."""
     pos1 = neg1 = pos2 = neg2 = near = far = False
@@ -103,6 +127,14 @@ def _slab_miss(proj, count, err, tmin, best):
 
 @njit(cache=True)
 def _net_lengths(c, m, n):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if m == 3 and n == 3:
+        return _net_lengths_body(c, 3, 3)
+    return _net_lengths_body(c, m, n)
+
+
+@njit(cache=True, inline="always")
+def _net_lengths_body(c, m, n):
     """Longest control polygon of the net along a and along b (in space)."""
     stride = n + 1
     len_a = len_b = 0.0
@@ -132,6 +164,14 @@ def _interval_product(y, lo, hi):
 
 @njit(cache=True)
 def _projected(proj, m, n, s, r, basis):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if m == 3 and n == 3:
+        return _projected_body(proj, 3, 3, s, r, basis)
+    return _projected_body(proj, m, n, s, r, basis)
+
+
+@njit(cache=True, inline="always")
+def _projected_body(proj, m, n, s, r, basis):
     """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r); the
     ray's t there is :func:`_projected_t`."""
     _basis(m, s, 1, basis[0], basis[1], basis[2])
@@ -156,6 +196,14 @@ def _projected(proj, m, n, s, r, basis):
 
 @njit(cache=True)
 def _projected_t(proj, m, n, s, r, basis):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if m == 3 and n == 3:
+        return _projected_t_body(proj, 3, 3, s, r, basis)
+    return _projected_t_body(proj, m, n, s, r, basis)
+
+
+@njit(cache=True, inline="always")
+def _projected_t_body(proj, m, n, s, r, basis):
     """t of the point at local (s, r): sum B t w / sum B w (proj rows 2 and 3)."""
     _basis(m, s, 0, basis[0], basis[1], basis[2])
     _basis(n, r, 0, basis[3], basis[4], basis[5])
@@ -171,6 +219,14 @@ def _projected_t(proj, m, n, s, r, basis):
 
 @njit(cache=True)
 def krawczyk(proj, m, n, err, basis):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if m == 3 and n == 3:
+        return _krawczyk_body(proj, 3, 3, err, basis)
+    return _krawczyk_body(proj, m, n, err, basis)
+
+
+@njit(cache=True, inline="always")
+def _krawczyk_body(proj, m, n, err, basis):
     """The Krawczyk test of the projected net on its own (local) square [0, 1]^2.
 
     Returns (verdict, s, r, rs, rr): verdict -1 = no zero of F in the cell, 1 = exactly one;

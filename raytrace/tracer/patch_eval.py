@@ -20,7 +20,7 @@ _NUDGE = config.PATCH_POLE_NUDGE
 PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bernstein(n, t, out):
     """out[0..n] = B_i^n(t) (n >= 0); out is untouched past n."""
     out[0] = 1.0
@@ -34,7 +34,7 @@ def _bernstein(n, t, out):
         out[j] = saved
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _basis(n, t, order, b, db, ddb):
     """Bernstein values, first and (order 2) second derivatives of degree n at t."""
     for i in range(n + 1):
@@ -62,6 +62,14 @@ def evaluate(cp, start, m, n, a, b, order, basis, out):
 
     out rows: 0 H, 1 H_a, 2 H_b, and with order 2 also 3 H_aa, 4 H_ab, 5 H_bb.
     """
+    if m == 3 and n == 3:  # bicubics: the same arithmetic with constant loop bounds
+        _evaluate(cp, start, 3, 3, a, b, order, basis, out)
+    else:
+        _evaluate(cp, start, m, n, a, b, order, basis, out)
+
+
+@njit(cache=True, inline="always")
+def _evaluate(cp, start, m, n, a, b, order, basis, out):
     _basis(m, a, order, basis[0], basis[1], basis[2])
     _basis(n, b, order, basis[3], basis[4], basis[5])
     rows = 6 if order >= 2 else 3

@@ -116,7 +116,7 @@ def accept_t(pgeo, sub, a, b, t, tmin, best, scratch):
     return t
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _keep_part(line, deg, t, left, work):
     """de Casteljau at t on line[0..deg] in place, keeping the part before t (left) or after."""
     for q in range(deg + 1):
@@ -131,7 +131,7 @@ def _keep_part(line, deg, t, left, work):
             line[i, k] = work[i, k]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
     """Reparameterize one column (axis 0) or row (axis 1) of the flat net c to [t0, t1]."""
     line = tmp[0]
@@ -151,6 +151,14 @@ def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
 
 @njit(cache=True)
 def points_miss(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+    """(bicubics: the same arithmetic with constant loop bounds)"""
+    if count == 16:
+        return _points_miss_body(c, start, 16, ray, ox, oy, oz, dx, dy, dz, tmin, best)
+    return _points_miss_body(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best)
+
+
+@njit(cache=True, inline="always")
+def _points_miss_body(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
     """Whether control points c[start:start + count] prove that the ray cannot meet their
     patch (or cell) in (tmin, best).
 
