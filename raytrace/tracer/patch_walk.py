@@ -136,12 +136,16 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
         # others, and these boxes' exit faces may lie beyond the best hit
         px, py, pz = ox + lo * dx, oy + lo * dy, oz + lo * dz
         g0, g1 = cell_range(grid_keys, grid, px, py, pz)
+        last, last_exit = -1, lo  # the start box the ray leaves last, and where
         for q in range(g0, g1):
             sub = grid_boxes[q]
             if not box_holds(frames[sub], px, py, pz, offset):
                 continue
             visited[seen % _VISITED] = sub
             seen += 1
+            t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, offset)
+            if t_out > last_exit:
+                last, last_exit = sub, t_out
             t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best, tol,
                                                band, any_hit, scratch, cells, out)
             undecided[r] += und
@@ -150,7 +154,36 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
                 in_band[r] = nb
                 if any_hit:
                     break
-        while not (any_hit and sub_best >= 0):
+        if last >= 0 and not (any_hit and sub_best >= 0):
+            # the ray from its start to last_exit lies in that box (grown by the offset; it
+            # is convex), so every box it is in on the way overlaps it, is its neighbour, and
+            # is searched here; Embree then starts past last_exit, instead of being re-cast
+            # once per start box to meet their exit faces
+            for q in range(nbr_start[last], nbr_start[last + 1]):
+                sub = nbr[q]
+                t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, 0.0)
+                if not (t_in <= t_out and t_in <= last_exit + 2.0 * offset
+                        and t_out >= lo - offset):
+                    continue
+                known = False
+                for k in range(min(seen, _VISITED)):
+                    if visited[k] == sub:
+                        known = True
+                        break
+                if known:
+                    continue
+                visited[seen % _VISITED] = sub
+                seen += 1
+                t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best,
+                                                   tol, band, any_hit, scratch, cells, out)
+                undecided[r] += und
+                if t < best:
+                    best, sub_best, a_best, b_best = t, sub, a, b
+                    in_band[r] = nb
+                    if any_hit:
+                        break
+            t_cur = max(lo, last_exit + offset)
+        while not (any_hit and sub_best >= 0) and t_cur < min(best, tmax[r]):
             rh[0] = (ox + t_cur * dx - cx) / scale
             rh[1] = (oy + t_cur * dy - cy) / scale
             rh[2] = (oz + t_cur * dz - cz) / scale
