@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
@@ -16,6 +16,7 @@ from .records import new_patch_scratch
 
 _MAXD = config.PATCH_MAX_DEGREE + 1
 _NUDGE = config.PATCH_POLE_NUDGE
+_CHUNKS = 64  # interleaved chunks of hits per call (load balance between threads)
 
 PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
 
@@ -184,14 +185,24 @@ def patch_curvature(pgeo, sub, a, b, scratch, out):
     return gauss, mean
 
 
-@njit(nogil=True, cache=True)
+@njit(parallel=True, cache=True)
 def hit_details(rays, best_sub, best_a, best_b, pgeo, normal, uv, patch, curvature):
-    """Normal, (u, v), patch id and curvature of each found hit."""
+    """Normal, (u, v), patch id and curvature of each found hit (rows ``rays`` of the
+    outputs; the others are left as they are), over the threads in interleaved chunks."""
+    chunks = min(_CHUNKS, rays.shape[0])
+    for c in prange(chunks):
+        _details_chunk(c, chunks, rays, best_sub, best_a, best_b, pgeo, normal, uv, patch,
+                       curvature)
+
+
+@njit(cache=True)
+def _details_chunk(c, chunks, rays, best_sub, best_a, best_b, pgeo, normal, uv, patch,
+                   curvature):
     owner = new_patch_scratch()
     scratch = borrowed(owner)
     out = scratch.point
     pgeo = borrowed(pgeo)
-    for k in range(rays.shape[0]):
+    for k in range(c, rays.shape[0], chunks):
         r = rays[k]
         sub = best_sub[r]
         if sub < 0:

@@ -80,13 +80,16 @@ class PatchTracer:
         hits.t = np.where(hits.sub >= 0, hits.t, np.inf)
         return hits
 
-    def details(self, hits: PatchHits):
-        """(normal (n, 3), uv (n, 2), patch id (n,), curvature (n, 2)) of the hits."""
+    def details(self, hits: PatchHits, normal: np.ndarray | None = None,
+                uv: np.ndarray | None = None, patch: np.ndarray | None = None,
+                curvature: np.ndarray | None = None):
+        """(normal (n, 3), uv (n, 2), patch id (n,), curvature (n, 2)) of the hits; arrays
+        passed in receive the rows of the hits and keep their other rows."""
         n = hits.t.shape[0]
-        normal = np.zeros((n, 3))
-        uv = np.zeros((n, 2))
-        patch = np.full(n, -1, dtype=np.int64)
-        curvature = np.zeros((n, 2))
+        normal = np.zeros((n, 3)) if normal is None else normal
+        uv = np.zeros((n, 2)) if uv is None else uv
+        patch = np.full(n, -1, dtype=np.int64) if patch is None else patch
+        curvature = np.zeros((n, 2)) if curvature is None else curvature
         rays = np.flatnonzero(hits.sub >= 0).astype(np.int64)
         pe.hit_details(rays, hits.sub, hits.a, hits.b, self.pgeo, normal, uv, patch, curvature)
         return normal, uv, patch, curvature

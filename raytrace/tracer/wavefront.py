@@ -86,19 +86,16 @@ def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, direc
         out.material[hit] = arrays.surf_material[out.surface[hit]]
     if tracer is not None:
         hits = tracer.query(origins, directions, tmin, np.minimum(out.t, tmax))
-        normal, uv, patch, curvature = tracer.details(hits)
+        # the rows of the patch hits (each nearer than any algebraic hit), written in place
+        tracer.details(hits, out.normal, out.uv, out.patch, out.curvature)
         won = hits.sub >= 0
         pa = tracer.patches
         ps = pa.piece_surface[pa.sub_piece[hits.sub[won]]]
         out.t[won] = hits.t[won]
         out.surface[won] = pa.surf_index[ps]
-        out.normal[won] = normal[won]
         out.color[won] = pa.surf_color[ps]
         out.material[won] = pa.surf_material[ps]
         out.shading[won] = pa.surf_shading[ps]
-        out.uv[won] = uv[won]
-        out.patch[won] = patch[won]
-        out.curvature[won] = curvature[won]
         out.undecided = hits.undecided.astype(np.float64)
         out.in_band = ((hits.in_band > 0) & won).astype(np.float64)
         out.psurf[won] = ps
