@@ -20,6 +20,10 @@ Every cell therefore ends culled, proven empty, proven to hold one crossing, or 
 nothing is guessed. Cells are widened by 1/16 of their width on each side before the test, so
 a crossing on the border between two cells lies inside one of them (Krawczyk needs interior
 zeros). Intervals are widened by a bound on the rounding of the projected control points.
+
+The hot helpers are written once for any degree and called through a branch that passes the
+bicubic degrees as constants (``_x_body(..., 3, 3)``, inlined): the same operations in the same
+order, so the same bits, with loops the compiler unrolls (the teapot's searches ~25% faster).
 """
 
 from __future__ import annotations
@@ -44,7 +48,9 @@ _ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, rel
 
 @njit(cache=True)
 def extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
+    """Control points of the sub-patch reparameterized to [a0, a1] x [b0, b1] (which may
+    reach past [0, 1]: de Casteljau extrapolates), row-major like cp, in the flat view of
+    cell[2] (returned); cell[0] and cell[1] are work space."""
     if m == 3 and n == 3:
         return _extract_cell_body(cp, start, 3, 3, a0, a1, b0, b1, cell)
     return _extract_cell_body(cp, start, m, n, a0, a1, b0, b1, cell)
@@ -52,9 +58,7 @@ def extract_cell(cp, start, m, n, a0, a1, b0, b1, cell):
 
 @njit(cache=True, inline="always")
 def _extract_cell_body(cp, start, m, n, a0, a1, b0, b1, cell):
-    """Control points of the sub-patch reparameterized to [a0, a1] x [b0, b1] (which may
-    reach past [0, 1]: de Casteljau extrapolates), row-major like cp, in the flat view of
-    cell[2] (returned); cell[0] and cell[1] are work space."""
+    """The body of :func:`extract_cell` (inlined, so constant degrees unroll its loops)."""
     c = cell[2].reshape((_MAXD * _MAXD, 4))
     stride = n + 1
     for r in range((m + 1) * stride):
@@ -71,7 +75,8 @@ def _extract_cell_body(cp, start, m, n, a0, a1, b0, b1, cell):
 
 @njit(cache=True)
 def _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
+    """proj rows 0-3 = f1, f2, t w, w of each control point; returns (rounding allowance of
+    f1 and f2, spatial diameter of the net)."""
     if count == 16:
         return _project_body(c, 16, ray, ox, oy, oz, dx, dy, dz, proj)
     return _project_body(c, count, ray, ox, oy, oz, dx, dy, dz, proj)
@@ -79,8 +84,7 @@ def _project(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
 
 @njit(cache=True, inline="always")
 def _project_body(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
-    """proj rows 0-3 = f1, f2, t w, w of each control point; returns (rounding allowance of
-    f1 and f2, spatial diameter of the net)."""
+    """The body of :func:`_project` (inlined, so constant degrees unroll its loops)."""
     do = dx * ox + dy * oy + dz * oz
     worst = 0.0
     lo_x = lo_y = lo_z = np.inf
@@ -103,7 +107,8 @@ def _project_body(c, count, ray, ox, oy, oz, dx, dy, dz, proj):
 
 @njit(cache=True)
 def _slab_miss(proj, count, err, tmin, best):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
+    """Whether the projected net lies wholly on one side of one of the two ray planes, or
+    wholly before tmin or beyond best along the ray (the cheap half of points_miss)."""
     if count == 16:
         return _slab_miss_body(proj, 16, err, tmin, best)
     return _slab_miss_body(proj, count, err, tmin, best)
@@ -111,8 +116,7 @@ def _slab_miss(proj, count, err, tmin, best):
 
 @njit(cache=True, inline="always")
 def _slab_miss_body(proj, count, err, tmin, best):
-    """Whether the projected net lies wholly on one side of one of the two ray planes, or
-    wholly before tmin or beyond best along the ray (the cheap half of points_miss)."""
+    """The body of :func:`_slab_miss` (inlined, so constant degrees unroll its loops)."""
     pos1 = neg1 = pos2 = neg2 = near = far = False
     for row in range(count):
         f1, f2, tw, w = proj[0, row], proj[1, row], proj[2, row], proj[3, row]
@@ -127,7 +131,7 @@ def _slab_miss_body(proj, count, err, tmin, best):
 
 @njit(cache=True)
 def _net_lengths(c, m, n):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
+    """Longest control polygon of the net along a and along b (in space)."""
     if m == 3 and n == 3:
         return _net_lengths_body(c, 3, 3)
     return _net_lengths_body(c, m, n)
@@ -135,7 +139,7 @@ def _net_lengths(c, m, n):
 
 @njit(cache=True, inline="always")
 def _net_lengths_body(c, m, n):
-    """Longest control polygon of the net along a and along b (in space)."""
+    """The body of :func:`_net_lengths` (inlined, so constant degrees unroll its loops)."""
     stride = n + 1
     len_a = len_b = 0.0
     for j in range(n + 1):
@@ -164,7 +168,8 @@ def _interval_product(y, lo, hi):
 
 @njit(cache=True)
 def _projected(proj, m, n, s, r, basis):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
+    """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r); the
+    ray's t there is :func:`_projected_t`."""
     if m == 3 and n == 3:
         return _projected_body(proj, 3, 3, s, r, basis)
     return _projected_body(proj, m, n, s, r, basis)
@@ -172,8 +177,7 @@ def _projected(proj, m, n, s, r, basis):
 
 @njit(cache=True, inline="always")
 def _projected_body(proj, m, n, s, r, basis):
-    """(f1, f2, w) of the projected net and the Jacobian of (f1, f2) at local (s, r); the
-    ray's t there is :func:`_projected_t`."""
+    """The body of :func:`_interval_product` (inlined, so constant degrees unroll its loops)."""
     _basis(m, s, 1, basis[0], basis[1], basis[2])
     _basis(n, r, 1, basis[3], basis[4], basis[5])
     stride = n + 1
@@ -196,7 +200,7 @@ def _projected_body(proj, m, n, s, r, basis):
 
 @njit(cache=True)
 def _projected_t(proj, m, n, s, r, basis):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
+    """t of the point at local (s, r): sum B t w / sum B w (proj rows 2 and 3)."""
     if m == 3 and n == 3:
         return _projected_t_body(proj, 3, 3, s, r, basis)
     return _projected_t_body(proj, m, n, s, r, basis)
@@ -204,7 +208,7 @@ def _projected_t(proj, m, n, s, r, basis):
 
 @njit(cache=True, inline="always")
 def _projected_t_body(proj, m, n, s, r, basis):
-    """t of the point at local (s, r): sum B t w / sum B w (proj rows 2 and 3)."""
+    """The body of :func:`_projected_t` (inlined, so constant degrees unroll its loops)."""
     _basis(m, s, 0, basis[0], basis[1], basis[2])
     _basis(n, r, 0, basis[3], basis[4], basis[5])
     stride = n + 1
@@ -219,7 +223,11 @@ def _projected_t_body(proj, m, n, s, r, basis):
 
 @njit(cache=True)
 def krawczyk(proj, m, n, err, basis):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
+    """The Krawczyk test of the projected net on its own (local) square [0, 1]^2.
+
+    Returns (verdict, s, r, rs, rr): verdict -1 = no zero of F in the cell, 1 = exactly one;
+    0 = undecided. Every zero in the cell lies in K = [s - rs, s + rs] x [r - rr, r + rr]
+    (the mean value theorem), whatever the verdict."""
     if m == 3 and n == 3:
         return _krawczyk_body(proj, 3, 3, err, basis)
     return _krawczyk_body(proj, m, n, err, basis)
@@ -227,11 +235,7 @@ def krawczyk(proj, m, n, err, basis):
 
 @njit(cache=True, inline="always")
 def _krawczyk_body(proj, m, n, err, basis):
-    """The Krawczyk test of the projected net on its own (local) square [0, 1]^2.
-
-    Returns (verdict, s, r, rs, rr): verdict -1 = no zero of F in the cell, 1 = exactly one;
-    0 = undecided. Every zero in the cell lies in K = [s - rs, s + rs] x [r - rr, r + rr]
-    (the mean value theorem), whatever the verdict."""
+    """The body of :func:`krawczyk` (inlined, so constant degrees unroll its loops)."""
     if m < 1 or n < 1:
         return 0, 0.5, 0.5, 1.0, 1.0
     stride = n + 1

@@ -151,14 +151,6 @@ def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
 
 @njit(cache=True)
 def points_miss(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
-    """(bicubics: the same arithmetic with constant loop bounds)"""
-    if count == 16:
-        return _points_miss_body(c, start, 16, ray, ox, oy, oz, dx, dy, dz, tmin, best)
-    return _points_miss_body(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best)
-
-
-@njit(cache=True, inline="always")
-def _points_miss_body(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
     """Whether control points c[start:start + count] prove that the ray cannot meet their
     patch (or cell) in (tmin, best).
 
@@ -169,6 +161,14 @@ def _points_miss_body(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
     whose bounding box holds the origin though the sliver does not). And out if every point
     lies before tmin or beyond best along the ray.
     """
+    if count == 16:
+        return _points_miss_body(c, start, 16, ray, ox, oy, oz, dx, dy, dz, tmin, best)
+    return _points_miss_body(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best)
+
+
+@njit(cache=True, inline="always")
+def _points_miss_body(c, start, count, ray, ox, oy, oz, dx, dy, dz, tmin, best):
+    """The body of :func:`ray_planes` (inlined, so constant degrees unroll its loops)."""
     pos1 = neg1 = pos2 = neg2 = False
     near = far = False
     do = dx * ox + dy * oy + dz * oz

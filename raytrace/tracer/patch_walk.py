@@ -29,6 +29,7 @@ from .records import new_cell_scratch, new_patch_scratch, patch_record
 
 _CHUNKS = 64  # interleaved chunks of rays per query (load balance between threads)
 _VISITED = 64  # sub-patches remembered per ray (a sub-patch is never searched twice)
+_BOUNDS_PAD = 1e-3  # of the hull scale, around the boxes' bounds (float32 rounding: ~1e-7)
 
 
 @dataclass
@@ -48,7 +49,15 @@ class PatchTracer:
     def __init__(self, patches, threads: int | None = None) -> None:
         self.patches = patches
         self.pgeo = patch_record(patches)
-        self.frame = np.array([*patches.hull_centre, patches.hull_scale], dtype=np.float64)
+        # the Embree frame (centre, scale), then the hull boxes' bounds in the world, padded
+        # well past float32 rounding: a ray missing them cannot meet a box (no Embree call)
+        v = np.asarray(patches.hull_vertices, dtype=np.float64)
+        lo = (v.min(axis=0) if len(v) else np.zeros(3)) * patches.hull_scale
+        hi = (v.max(axis=0) if len(v) else np.zeros(3)) * patches.hull_scale
+        pad = _BOUNDS_PAD * patches.hull_scale
+        self.frame = np.array([*patches.hull_centre, patches.hull_scale,
+                               *(patches.hull_centre + lo - pad),
+                               *(patches.hull_centre + hi + pad)], dtype=np.float64)
         self.embree = embree.EmbreeTriangles(patches.hull_vertices, patches.hull_triangles)
         self.threads = max(1, min(threads or 2, numba.config.NUMBA_NUM_THREADS,
                                   os.cpu_count() or 1))
@@ -93,6 +102,26 @@ class PatchTracer:
         rays = np.flatnonzero(hits.sub >= 0).astype(np.int64)
         pe.hit_details(rays, hits.sub, hits.a, hits.b, self.pgeo, normal, uv, patch, curvature)
         return normal, uv, patch, curvature
+
+
+@njit(cache=True)
+def _misses_bounds(frame, ox, oy, oz, dx, dy, dz, t0, t1):
+    """Whether the ray's stretch (t0, t1) misses the axis-aligned bounds frame[4:10]."""
+    o = (ox, oy, oz)
+    d = (dx, dy, dz)
+    for k in range(3):
+        lo, hi = frame[4 + k], frame[7 + k]
+        if d[k] == 0.0:
+            if not lo <= o[k] <= hi:
+                return True
+            continue
+        a = (lo - o[k]) / d[k]
+        b = (hi - o[k]) / d[k]
+        if a > b:
+            a, b = b, a
+        t0 = max(t0, a)
+        t1 = min(t1, b)
+    return not t0 <= t1
 
 
 @njit(parallel=True, cache=True)
@@ -186,6 +215,8 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
                     if any_hit:
                         break
             t_cur = max(lo, last_exit + offset)
+        if _misses_bounds(frame, ox, oy, oz, dx, dy, dz, t_cur, min(best, tmax[r])):
+            t_cur = np.inf  # (most camera rays that miss the surfaces)
         while not (any_hit and sub_best >= 0) and t_cur < min(best, tmax[r]):
             rh[0] = (ox + t_cur * dx - cx) / scale
             rh[1] = (oy + t_cur * dy - cy) / scale
