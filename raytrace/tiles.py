@@ -22,6 +22,7 @@ from .tracer.pipeline import (
     rows_per_block,
     set_threads,
 )
+from .tracer.threads import bands, run_bands
 from .tracer.wavefront import render_wavefront
 
 
@@ -55,9 +56,8 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
     geo = kernels.scene_record(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
             *out.kernel_args())
-    block = rows_per_block(arrays)
-    for start in range(row0, rows, block):
-        kernels.render_rows(start, min(block, rows - start), *args)
+    run_bands(lambda first, count: kernels.render_rows(row0 + first, count, *args),
+              bands(nrows, rows_per_block(arrays)), used)
     for j, i in zip(*np.nonzero(out.doubt[row0:] > 0.0)):
         render_pixel_exactly(arrays, geo, int(i), int(j) + row0, out)
     return out.channels(row0)

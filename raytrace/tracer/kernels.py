@@ -8,14 +8,15 @@ the image is the same bytes whatever the thread count or block size.
 ``geo`` is the :class:`records.Scene` made by :func:`scene_record` from a SceneArrays.
 
 Speed (README, "Kernel structure"): the per-ray functions are inlined (``inline='always'``)
-into serial per-row / per-chunk functions, which the parallel loops call (never inline into
-a prange body: that compiled to wrong hits), and work on borrowed views (tracer/borrow.py).
+into the serial band kernels (render_rows, intersect_band, occluded_band), which release the
+GIL and run side by side on threads (tracer/threads.py), on borrowed views (tracer/borrow.py).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -43,6 +44,7 @@ from .records import Hierarchy, Lights, Polys, Regions, Scene, Surfaces, new_tra
 from .region import cap_normal, region_hit_if_any
 from .roots import abs_by_degree, bound_settings, bounded_interval, ray_root
 from .shading import ambient_term, light_vector, lit_term, seen_side
+from .threads import bands, run_bands
 
 
 def scene_record(a) -> Scene:
@@ -339,17 +341,18 @@ def sample_offset(i, j, k, samples):
     return (k + ju) / samples, (((k * step) % samples) + jv) / samples
 
 
-#: _UNPACKED: a parallel loop body cannot capture a nested record (Numba's gufunc wrapper
-#: unpacks one level of tuple and takes the records inside for scalars), so the parallel
-#: kernels pass the Scene's groups one by one and the serial per-row / per-chunk functions
-#: put the record back together.
-_UNPACKED = None
+@njit(cache=True, nogil=True)
+def render_rows(row0, nrows, width, height, samples, cam, background, geo, shadow_offset,
+                rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
+    """Render rows row0 .. row0 + nrows - 1 into the channel buffers: (height, width) planes,
+    and (4 | 3, height, width) for RGBA, N and P (each channel contiguous).
 
-
-@njit(cache=True)
-def _render_row(j, width, height, samples, cam, background, polys, surfaces, lights, regions,
-                hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
-    """Row j of :func:`render_rows`.
+    AOVs (Z, N, P, id, roots) come from the ray through the pixel centre; R, G, B average the
+    stratified samples (the centre ray itself when samples == 1) and A is their coverage.
+    ``doubt`` marks pixels where some ray was not decidable in double precision; the caller
+    renders those again with exact root isolation (tracer/exact.py). Without the GIL: the
+    caller runs bands of rows on several threads (tracer/threads.py, which says why not
+    ``prange``).
 
     Every ray of a pixel - its centre ray (k = -1), its samples, and the shadow ray of each
     light that needs one - goes through ONE call site of closest_hit, which is inlined here
@@ -360,158 +363,127 @@ def _render_row(j, width, height, samples, cam, background, polys, surfaces, lig
     near = cam[C_NEAR]
     far = cam[C_FAR]
     # (see tracer/borrow.py: no reference counting per call)
-    geo = borrowed(Scene(polys, surfaces, lights, regions, hierarchy, scene_far))
+    geo = borrowed(geo)
     owner = new_trace_scratch()
     scratch = borrowed(owner)
     material = geo.surfaces.material
     nl = geo.lights.kind.shape[0]
     extra = samples if samples > 1 else 0  # stratified samples besides the centre ray
     m = material[0]
-    for i in range(width):
-        ar = 0.0
-        ag = 0.0
-        ab = 0.0
-        hits = 0
-        doubt[j, i] = 0.0
-        k = -1
-        li = -1
-        ox = oy = oz = dx = dy = dz = 0.0
-        px = py = pz = nx = ny = nz = onx = ony = onz = 0.0
-        lx = ly = lz = dist = ndl = 0.0
-        cr = cg = cb = r = g = b = 0.0
-        hit_t = 0.0
-        hit_poly = -1
-        hit_count = 0
-        while k < extra:
-            if li < 0:  # sample k's camera ray
-                fu, fv = (0.5, 0.5) if k < 0 else sample_offset(i, j, k, samples)
-                ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
-                qx, qy, qz, ex, ey, ez = ox, oy, oz, dx, dy, dz
-                lo, hi, count_all, shadow = near, far, k < 0, False
-            else:  # light li's shadow ray, from just off the side the eye sees
-                qx = px + shadow_offset * nx
-                qy = py + shadow_offset * ny
-                qz = pz + shadow_offset * nz
-                ex, ey, ez = lx, ly, lz
-                lo, hi, count_all, shadow = 0.0, dist, False, True
-            t, poly, count, unsure = closest_hit(qx, qy, qz, ex, ey, ez, lo, hi, geo, scratch,
-                                                 count_all, shadow)
-            if li >= 0:
-                if not t < np.inf:  # the light reaches the point
-                    lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz,
-                                          ndl, geo.lights.data[li])
-                    r += lr
-                    g += lg
-                    b += lb
-                li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
-                    li + 1, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b,
-                    geo)
-            else:
-                if unsure:
-                    doubt[j, i] = 1.0
-                hit_t, hit_poly, hit_count = t, poly, count
-                li = nl
-                if poly >= 0:
-                    px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
-                    onx, ony, onz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
-                    m = material[geo.polys.surface[poly]]
-                    color = geo.polys.color[poly]
-                    facing, base = seen_side(onx, ony, onz, dx, dy, dz, m[M_FRONT])
-                    cr, cg, cb = color[base], color[base + 1], color[base + 2]
-                    nx, ny, nz = (onx, ony, onz) if facing else (-onx, -ony, -onz)
-                    li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
-                        0, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, 0.0, 0.0,
-                        0.0, geo)
-            if li < nl:
-                continue  # this sample's next ray is a shadow ray
-            # the sample is done: its colour, and the centre ray's AOVs
-            t, poly = hit_t, hit_poly
-            if poly >= 0:
-                sr, sg, sb = r, g, b
-            else:
-                sr, sg, sb = background[0], background[1], background[2]
-                onx, ony, onz = 0.0, 0.0, 0.0
-            if k < 0:
-                roots[j, i] = hit_count
-                zbuf[j, i] = t if poly >= 0 else np.inf
-                nbuf[0, j, i], nbuf[1, j, i], nbuf[2, j, i] = onx, ony, onz
-                if poly >= 0:
-                    pbuf[0, j, i] = ox + t * dx
-                    pbuf[1, j, i] = oy + t * dy
-                    pbuf[2, j, i] = oz + t * dz
-                    sid[j, i] = geo.polys.surface[poly]
-                else:
-                    pbuf[0, j, i], pbuf[1, j, i], pbuf[2, j, i] = 0.0, 0.0, 0.0
-                    sid[j, i] = -1
-            if k >= 0 or extra == 0:
-                ar += sr
-                ag += sg
-                ab += sb
-                hits += 1 if poly >= 0 else 0
-            k += 1
+    for j in range(row0, row0 + nrows):
+        for i in range(width):
+            ar = 0.0
+            ag = 0.0
+            ab = 0.0
+            hits = 0
+            doubt[j, i] = 0.0
+            k = -1
             li = -1
-        n = max(extra, 1)
-        rgba[0, j, i] = ar / n
-        rgba[1, j, i] = ag / n
-        rgba[2, j, i] = ab / n
-        rgba[3, j, i] = hits / n
+            ox = oy = oz = dx = dy = dz = 0.0
+            px = py = pz = nx = ny = nz = onx = ony = onz = 0.0
+            lx = ly = lz = dist = ndl = 0.0
+            cr = cg = cb = r = g = b = 0.0
+            hit_t = 0.0
+            hit_poly = -1
+            hit_count = 0
+            while k < extra:
+                if li < 0:  # sample k's camera ray
+                    fu, fv = (0.5, 0.5) if k < 0 else sample_offset(i, j, k, samples)
+                    ox, oy, oz, dx, dy, dz = camera_ray(cam, width, height, i + fu, j + fv)
+                    qx, qy, qz, ex, ey, ez = ox, oy, oz, dx, dy, dz
+                    lo, hi, count_all, shadow = near, far, k < 0, False
+                else:  # light li's shadow ray, from just off the side the eye sees
+                    qx = px + shadow_offset * nx
+                    qy = py + shadow_offset * ny
+                    qz = pz + shadow_offset * nz
+                    ex, ey, ez = lx, ly, lz
+                    lo, hi, count_all, shadow = 0.0, dist, False, True
+                t, poly, count, unsure = closest_hit(qx, qy, qz, ex, ey, ez, lo, hi, geo, scratch,
+                                                     count_all, shadow)
+                if li >= 0:
+                    if not t < np.inf:  # the light reaches the point
+                        lr, lg, lb = lit_term(m, cr, cg, cb, nx, ny, nz, dx, dy, dz, lx, ly, lz,
+                                              ndl, geo.lights.data[li])
+                        r += lr
+                        g += lg
+                        b += lb
+                    li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
+                        li + 1, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b,
+                        geo)
+                else:
+                    if unsure:
+                        doubt[j, i] = 1.0
+                    hit_t, hit_poly, hit_count = t, poly, count
+                    li = nl
+                    if poly >= 0:
+                        px, py, pz = ox + t * dx, oy + t * dy, oz + t * dz
+                        onx, ony, onz = oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch)
+                        m = material[geo.polys.surface[poly]]
+                        color = geo.polys.color[poly]
+                        facing, base = seen_side(onx, ony, onz, dx, dy, dz, m[M_FRONT])
+                        cr, cg, cb = color[base], color[base + 1], color[base + 2]
+                        nx, ny, nz = (onx, ony, onz) if facing else (-onx, -ony, -onz)
+                        li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
+                            0, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, 0.0, 0.0,
+                            0.0, geo)
+                if li < nl:
+                    continue  # this sample's next ray is a shadow ray
+                # the sample is done: its colour, and the centre ray's AOVs
+                t, poly = hit_t, hit_poly
+                if poly >= 0:
+                    sr, sg, sb = r, g, b
+                else:
+                    sr, sg, sb = background[0], background[1], background[2]
+                    onx, ony, onz = 0.0, 0.0, 0.0
+                if k < 0:
+                    roots[j, i] = hit_count
+                    zbuf[j, i] = t if poly >= 0 else np.inf
+                    nbuf[0, j, i], nbuf[1, j, i], nbuf[2, j, i] = onx, ony, onz
+                    if poly >= 0:
+                        pbuf[0, j, i] = ox + t * dx
+                        pbuf[1, j, i] = oy + t * dy
+                        pbuf[2, j, i] = oz + t * dz
+                        sid[j, i] = geo.polys.surface[poly]
+                    else:
+                        pbuf[0, j, i], pbuf[1, j, i], pbuf[2, j, i] = 0.0, 0.0, 0.0
+                        sid[j, i] = -1
+                if k >= 0 or extra == 0:
+                    ar += sr
+                    ag += sg
+                    ab += sb
+                    hits += 1 if poly >= 0 else 0
+                k += 1
+                li = -1
+            n = max(extra, 1)
+            rgba[0, j, i] = ar / n
+            rgba[1, j, i] = ag / n
+            rgba[2, j, i] = ab / n
+            rgba[3, j, i] = hits / n
     keep_alive(owner)
 
 
-@njit(cache=True)
-def render_rows(row0, nrows, width, height, samples, cam, background, geo, shadow_offset,
-                rgba, zbuf, nbuf, pbuf, sid, roots, doubt):
-    """Render rows row0 .. row0 + nrows - 1 into the channel buffers: (height, width) planes,
-    and (4 | 3, height, width) for RGBA, N and P (each channel contiguous).
-
-    AOVs (Z, N, P, id, roots) come from the ray through the pixel centre; R, G, B average the
-    stratified samples (the centre ray itself when samples == 1) and A is their coverage.
-    ``doubt`` marks pixels where some ray was not decidable in double precision; the caller
-    renders those again with exact root isolation (tracer/exact.py).
-
-    The parallel loop only calls a serial function per row: Numba's IR inlining of the hit
-    search inside a parallel loop body produced wrong hits (measured: roots at negative t in
-    intersect_rays); inside a serial function it is sound and tested.
-    """
-    polys, surfaces, lights, regions, hierarchy, scene_far = geo
-    _render_rows(row0, nrows, width, height, samples, cam, background, polys, surfaces,
-                 lights, regions, hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf,
-                 sid, roots, doubt)
+#: rays per band of the batch kernels: one scratch allocation serves them all (a scratch per
+#: ray made the 300k-ray batch slower than the whole fused render), and a band is short
+#: enough for Ctrl-C (tracer/threads.py)
+_BAND = 4096
 
 
-@njit(parallel=True, cache=True)
-def _render_rows(row0, nrows, width, height, samples, cam, background, polys, surfaces,
-                 lights, regions, hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf,
-                 sid, roots, doubt):
-    """:func:`render_rows` with the scene record's groups passed one by one (_UNPACKED)."""
-    for r in prange(nrows):
-        _render_row(row0 + r, width, height, samples, cam, background, polys, surfaces, lights,
-                    regions, hierarchy, scene_far, shadow_offset, rgba, zbuf, nbuf, pbuf, sid,
-                    roots, doubt)
-
-
-#: rays per parallel task in the batch kernels: one scratch allocation serves them all (a
-#: scratch per ray made the 300k-ray batch slower than the whole fused render)
-_CHUNK = 256
-
-
-@njit(cache=True)
-def _intersect_chunk(first, last, origins, directions, tmin, tmax, polys, surfaces, lights,
-                     regions, hierarchy, scene_far, count_all, t_out, poly_out, normal_out,
-                     roots_out, doubt_out):
-    """Rays first .. last - 1 of :func:`intersect_rays`."""
-    geo = borrowed(Scene(polys, surfaces, lights, regions, hierarchy, scene_far))
+@njit(cache=True, nogil=True)
+def intersect_band(first, count, origins, directions, tmin, tmax, geo, count_all, t_out,
+                   poly_out, normal_out, roots_out, doubt_out):
+    """Rays first .. first + count - 1 of :func:`intersect_rays`, without the GIL."""
+    geo = borrowed(geo)
     owner = new_trace_scratch()
     scratch = borrowed(owner)
-    for r in range(first, last):
+    for r in range(first, first + count):
         ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
         dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
-        t, poly, count, unsure = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo,
+        t, poly, roots, unsure = closest_hit(ox, oy, oz, dx, dy, dz, tmin[r], tmax[r], geo,
                                              scratch, count_all)
         doubt_out[r] = unsure
         t_out[r] = t
         poly_out[r] = poly
-        roots_out[r] = count
+        roots_out[r] = roots
         if poly >= 0:
             nx, ny, nz = oriented_normal(ox + t * dx, oy + t * dy, oz + t * dz, dx, dy, dz,
                                          poly, geo, scratch)
@@ -521,61 +493,45 @@ def _intersect_chunk(first, last, origins, directions, tmin, tmax, polys, surfac
     keep_alive(owner)
 
 
-@njit(cache=True)
 def intersect_rays(origins, directions, tmin, tmax, geo, count_all, t_out, poly_out, normal_out,
-                   roots_out, doubt_out):
+                   roots_out, doubt_out, threads: int | None = None) -> None:
     """Closest hits of arbitrary rays (the ``raytrace.intersect`` API, wavefront renders).
 
     With ``count_all`` every surface's roots are counted over its whole interval (the
     diagnostic); otherwise the search stops at the nearest hit. ``doubt_out`` marks rays to
-    re-solve exactly (see closest_hit).
+    re-solve exactly (see closest_hit). Bands of rays run on ``threads`` threads (None:
+    Numba's thread count).
     """
-    polys, surfaces, lights, regions, hierarchy, scene_far = geo
-    _intersect_rays(origins, directions, tmin, tmax, polys, surfaces, lights, regions, hierarchy,
-                    scene_far, count_all, t_out, poly_out, normal_out, roots_out, doubt_out)
+    def band(first, count):
+        intersect_band(first, count, origins, directions, tmin, tmax, geo, count_all, t_out,
+                       poly_out, normal_out, roots_out, doubt_out)
+    _run(band, origins.shape[0], threads)
 
 
-@njit(parallel=True, cache=True)
-def _intersect_rays(origins, directions, tmin, tmax, polys, surfaces, lights, regions,
-                    hierarchy, scene_far, count_all, t_out, poly_out, normal_out, roots_out,
-                    doubt_out):
-    """:func:`intersect_rays` with the scene record's groups passed one by one (_UNPACKED)."""
-    nrays = origins.shape[0]
-    for chunk in prange((nrays + _CHUNK - 1) // _CHUNK):
-        _intersect_chunk(chunk * _CHUNK, min(nrays, (chunk + 1) * _CHUNK), origins, directions,
-                         tmin, tmax, polys, surfaces, lights, regions, hierarchy, scene_far,
-                         count_all, t_out, poly_out, normal_out, roots_out, doubt_out)
-
-
-@njit(cache=True)
-def _occluded_chunk(first, last, origins, directions, tmax, polys, surfaces, lights, regions,
-                    hierarchy, scene_far, out):
-    """Rays first .. last - 1 of :func:`occluded_rays`."""
-    geo = borrowed(Scene(polys, surfaces, lights, regions, hierarchy, scene_far))
+@njit(cache=True, nogil=True)
+def occluded_band(first, count, origins, directions, tmax, geo, out):
+    """Rays first .. first + count - 1 of :func:`occluded_rays`, without the GIL."""
+    geo = borrowed(geo)
     owner = new_trace_scratch()
     scratch = borrowed(owner)
-    for r in range(first, last):
+    for r in range(first, first + count):
         out[r] = any_hit(origins[r, 0], origins[r, 1], origins[r, 2], directions[r, 0],
                          directions[r, 1], directions[r, 2], 0.0, tmax[r], geo, scratch)
     keep_alive(owner)
 
 
-@njit(cache=True)
-def occluded_rays(origins, directions, tmax, geo, out):
+def occluded_rays(origins, directions, tmax, geo, out, threads: int | None = None) -> None:
     """Whether each ray meets an algebraic surface in (0, tmax] (shadow rays, wavefront)."""
-    polys, surfaces, lights, regions, hierarchy, scene_far = geo
-    _occluded_rays(origins, directions, tmax, polys, surfaces, lights, regions, hierarchy,
-                   scene_far, out)
+    def band(first, count):
+        occluded_band(first, count, origins, directions, tmax, geo, out)
+    _run(band, origins.shape[0], threads)
 
 
-@njit(parallel=True, cache=True)
-def _occluded_rays(origins, directions, tmax, polys, surfaces, lights, regions, hierarchy,
-                   scene_far, out):
-    """:func:`occluded_rays` with the scene record's groups passed one by one (_UNPACKED)."""
-    nrays = origins.shape[0]
-    for chunk in prange((nrays + _CHUNK - 1) // _CHUNK):
-        _occluded_chunk(chunk * _CHUNK, min(nrays, (chunk + 1) * _CHUNK), origins, directions,
-                        tmax, polys, surfaces, lights, regions, hierarchy, scene_far, out)
+def _run(band, rays: int, threads: int | None) -> None:
+    """Bands of at most _BAND rays, about eight per thread (load balance), on the threads."""
+    threads = numba.get_num_threads() if threads is None else threads
+    size = min(_BAND, max(256, -(-rays // (8 * threads))))
+    run_bands(band, bands(rays, size), threads)
 
 
 @njit(parallel=True, cache=True)

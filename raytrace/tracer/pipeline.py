@@ -17,6 +17,7 @@ from . import kernels
 from .channels import CHANNELS
 from .progress import progress_bar
 from .records import new_trace_scratch
+from .threads import bands, run_bands
 
 
 class RenderResult(dict):
@@ -82,8 +83,8 @@ class FusedBuffers:
 
 
 def rows_per_block(arrays: SceneArrays) -> int:
-    """Rows per call of the fused kernel: Ctrl-C and the progress bar are seen between
-    calls, so fewer rows when each has very many rays."""
+    """Rows per call (band) of the fused kernel: a band cannot be interrupted, so fewer rows
+    when each has very many rays."""
     rays = arrays.width * arrays.samples
     return max(1, min(config.ROWS_PER_BLOCK, _MAX_RAYS_PER_BLOCK // rays))
 
@@ -106,11 +107,8 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
         warm = time.perf_counter() - start
         compiled_in_warm = watch.seconds
         with progress_bar(h, progress) as advance:
-            block = rows_per_block(arrays)
-            for row0 in range(0, h, block):
-                nrows = min(block, h - row0)
-                kernels.render_rows(row0, nrows, *args)
-                advance(nrows)
+            run_bands(lambda row0, nrows: kernels.render_rows(row0, nrows, *args),
+                      bands(h, rows_per_block(arrays)), used, advance)
         exact_load = 0.0
         doubtful = np.nonzero(out.doubt > 0.0)  # (a bool mask: 5x faster than on floats)
         if doubtful[0].size:
