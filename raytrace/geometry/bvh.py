@@ -107,7 +107,7 @@ def candidates(ox, oy, oz, dx, dy, dz, tmin, tmax, node_lo, node_hi, child, star
     iz = 1.0 / dz if dz != 0.0 else math.inf
     first = m
     top = 0
-    if _box_entry(node_lo, node_hi, 0, ox, oy, oz, ix, iy, iz, tmin, tmax) < np.inf:
+    if _box_entry(node_lo, node_hi, np.int64(0), ox, oy, oz, ix, iy, iz, tmin, tmax) < np.inf:
         stack[0] = 0
         top = 1
     while top > 0:

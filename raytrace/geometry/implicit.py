@@ -142,7 +142,7 @@ def value_and_gradient(exps, coefs, start, end, x, y, z, powers):
     return f, gx, gy, gz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def polish_root(exps, coefs, start, end, ox, oy, oz, dx, dy, dz, t, max_step, powers):
     """Newton on F(t) = f(o + t d) with f evaluated directly at the point.
 

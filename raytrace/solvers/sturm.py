@@ -247,7 +247,7 @@ def sign_changes(seq, degs, m, s):
     """
     last_deg = degs[m - 1]
     if last_deg > 0 and _horner(seq[m - 1], last_deg, s) == 0.0:
-        k = 1
+        k = np.int64(1)  # (not a literal: Numba would compile _taylor once more for it)
         while k < last_deg and _taylor(seq[m - 1], last_deg, s, k) == 0.0:
             k += 1
         count = 0
@@ -438,7 +438,7 @@ def first_root(g, n, seq, degs):
     v1 = sign_changes(seq, degs, m, 1.0)
     if v0 - v1 <= 0:
         return -1.0, 0, simple
-    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1)[0], v0 - v1, simple
+    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1, np.bool_(True))[0], v0 - v1, simple
 
 
 @njit(cache=True)
@@ -462,7 +462,7 @@ def has_root(g, n, seq, degs):
     v1 = sign_changes(seq, degs, m, 1.0)
     if v0 - v1 <= 0:
         return False
-    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1, False)[0] >= 0.0
+    return _next_root(g, n, seq, degs, m, 0.0, v0, 1.0, v1, np.bool_(False))[0] >= 0.0
 
 
 @njit(cache=True)
@@ -483,7 +483,7 @@ def all_roots(g, n, seq, degs, out):
     lo, vlo = 0.0, v0
     count = 0
     while count < out.shape[0] and vlo - v1 > 0:
-        r, lo, vlo = _next_root(g, n, seq, degs, m, lo, vlo, 1.0, v1)
+        r, lo, vlo = _next_root(g, n, seq, degs, m, lo, vlo, 1.0, v1, np.bool_(True))
         if r < 0.0:
             break
         out[count] = r

@@ -194,25 +194,33 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     The gradient of the factor that was hit (never of the product, which vanishes on a
     factor of multiplicity > 1), times the sign of the other factors there. On a region (a
     solid) the normal points out of the solid: towards the ray's origin, where it came from;
-    on a region's cap it is the clip volume's normal.
+    on a region's cap it is the clip volume's normal. (A call, not inlined, with only the
+    arrays it reads: it runs once per hit, and its inlined copy was compile time.)
     """
     polys, surfaces = geo.polys, geo.surfaces
-    poly_start, exps, coefs, poly_mult, poly_surface = polys.start, polys.exps, polys.coefs, \
-        polys.mult, polys.surface
-    surf_poly_start, surf_sign = surfaces.poly_start, surfaces.sign
+    return _oriented_normal(px, py, pz, dx, dy, dz, poly, polys.start, polys.exps, polys.coefs,
+                            polys.mult, polys.surface, surfaces.poly_start, surfaces.sign,
+                            surfaces.clip_kind, surfaces.clip, surfaces.kind, scratch.powers,
+                            scratch.point)
+
+
+@njit(cache=True)
+def _oriented_normal(px, py, pz, dx, dy, dz, poly, poly_start, exps, coefs, poly_mult,
+                     poly_surface, surf_poly_start, surf_sign, clip_kind, clip, surf_kind,
+                     powers, p):
+    """:func:`oriented_normal` on the arrays it reads."""
     s = poly_surface[poly]
-    p = scratch.point
     p[0], p[1], p[2] = px, py, pz
     if poly_mult[poly] == 0:
-        gx, gy, gz = cap_normal(surfaces.clip_kind[s], surfaces.clip[s], px, py, pz)
+        gx, gy, gz = cap_normal(clip_kind[s], clip[s], px, py, pz)
     else:
         _, gx, gy, gz = value_and_gradient(exps, coefs, poly_start[poly], poly_start[poly + 1],
-                                           px, py, pz, scratch.powers)
+                                           px, py, pz, powers)
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)
     if not (norm > 0.0 and norm < np.inf):  # the gradient vanishes only at a singular point
         gx, gy, gz = -dx, -dy, -dz
         norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if surfaces.kind[s] == SURF_REGION:
+    if surf_kind[s] == SURF_REGION:
         k = (-1.0 if gx * dx + gy * dy + gz * dz > 0.0 else 1.0) / norm
         return gx * k, gy * k, gz * k
     sign = surf_sign[s]
@@ -225,12 +233,12 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
 
 
 @njit(cache=True, inline='always')
-def _next_light(li, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b, geo):
+def _next_light(li, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b,
+                light_kind, light_data):
     """Adds the shares of lights li, li + 1, ... that need no shadow ray (ambient, unshadowed,
     or not reaching the side seen) to (r, g, b), up to the first that needs one: returns that
     light's index (the light count when none is left), the colour so far, and the light's
     direction, distance and n . l (the light loop of :func:`shade` and of the fused kernel)."""
-    light_kind, light_data = geo.lights.kind, geo.lights.data
     nl = light_kind.shape[0]
     while li < nl:
         ld = light_data[li]
@@ -268,7 +276,8 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
     nx, ny, nz = (onx, ony, onz) if facing else (-onx, -ony, -onz)  # the side the eye sees
     nl = geo.lights.kind.shape[0]
     li, r, g, b, lx, ly, lz, dist, ndl = _next_light(0, m, cr, cg, cb, px, py, pz, nx, ny, nz,
-                                                     dx, dy, dz, far, 0.0, 0.0, 0.0, geo)
+                                                     dx, dy, dz, far, 0.0, 0.0, 0.0,
+                                                     geo.lights.kind, geo.lights.data)
     while li < nl:  # light li needs a shadow ray
         if not any_hit(px + shadow_offset * nx, py + shadow_offset * ny,
                        pz + shadow_offset * nz, lx, ly, lz, 0.0, dist, geo, scratch):
@@ -278,7 +287,8 @@ def shade(ox, oy, oz, dx, dy, dz, t, poly, geo, shadow_offset, far, scratch):
             g += lg
             b += lb
         li, r, g, b, lx, ly, lz, dist, ndl = _next_light(li + 1, m, cr, cg, cb, px, py, pz, nx,
-                                                         ny, nz, dx, dy, dz, far, r, g, b, geo)
+                                                         ny, nz, dx, dy, dz, far, r, g, b,
+                                                         geo.lights.kind, geo.lights.data)
     return r, g, b, onx, ony, onz
 
 
@@ -327,8 +337,8 @@ def sample_offset(i, j, k, samples):
     if samples == 1:
         return 0.5, 0.5
     pixel = j * 65536 + i
-    ju = _hash01(pixel, k, 1)
-    jv = _hash01(pixel, k, 2)
+    ju = _hash01(pixel, k, np.int64(1))  # (np.int64: one compiled _hash01, not one per
+    jv = _hash01(pixel, k, np.int64(2))  # literal argument)
     m = int(math.sqrt(samples) + 0.5)
     if m * m == samples:
         return ((k % m) + ju) / m, ((k // m) + jv) / m
@@ -377,7 +387,7 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
             ab = 0.0
             hits = 0
             doubt[j, i] = 0.0
-            k = -1
+            k = np.int64(-1)  # (not a literal: see _hash01)
             li = -1
             ox = oy = oz = dx = dy = dz = 0.0
             px = py = pz = nx = ny = nz = onx = ony = onz = 0.0
@@ -407,9 +417,7 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
                         r += lr
                         g += lg
                         b += lb
-                    li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
-                        li + 1, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b,
-                        geo)
+                    li += 1  # the lights after li
                 else:
                     if unsure:
                         doubt[j, i] = 1.0
@@ -423,9 +431,11 @@ def render_rows(row0, nrows, width, height, samples, cam, background, geo, shado
                         facing, base = seen_side(onx, ony, onz, dx, dy, dz, m[M_FRONT])
                         cr, cg, cb = color[base], color[base + 1], color[base + 2]
                         nx, ny, nz = (onx, ony, onz) if facing else (-onx, -ony, -onz)
-                        li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
-                            0, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, 0.0, 0.0,
-                            0.0, geo)
+                        li, r, g, b = 0, 0.0, 0.0, 0.0  # every light
+                if li < nl:  # (one call site: its inlined copy is compile time)
+                    li, r, g, b, lx, ly, lz, dist, ndl = _next_light(
+                        li, m, cr, cg, cb, px, py, pz, nx, ny, nz, dx, dy, dz, far, r, g, b,
+                        geo.lights.kind, geo.lights.data)
                 if li < nl:
                     continue  # this sample's next ray is a shadow ray
                 # the sample is done: its colour, and the centre ray's AOVs
