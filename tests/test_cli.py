@@ -283,7 +283,7 @@ def test_exception_in_a_tile_leaves_previous_file(tmp_path, monkeypatch, scene, 
     with pytest.raises(TileFailure):
         cli.main(["render", os.path.join(SCENES, f"{scene}.toml"), "-o", str(out),
                   "--preview", str(preview), "--width", "64", "--height", "48", "--quiet"])
-    assert len(calls) == 3
+    assert len(calls) >= 3  # (bands already running on other threads finish)
     assert out.read_bytes() == b"previous render"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr"]
 
