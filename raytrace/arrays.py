@@ -36,7 +36,8 @@ class SceneArrays:
     poly_color: np.ndarray  # front and back colour of each traced factor
     light_kind: np.ndarray
     light_data: np.ndarray  # vec (3), rgb * intensity (3), shadows (1)
-    # solid regions (layout.SURF_REGION): boolean tree per surface in postfix, and its leaves
+    # solid regions (layout.SURF_REGION) and condition clips (SURF_CUTOUT): boolean tree per
+    # surface in postfix, and its leaves
     surf_kind: np.ndarray  # int64 (NS,)
     region_prog_start: np.ndarray  # int64 (NS + 1,)
     region_prog: np.ndarray  # int64 (N, 2): opcode (layout.R_*), leaf index
@@ -56,6 +57,8 @@ class SceneArrays:
     scale: float
     shadow_offset: float
     factorizations: list = field(default_factory=list)  # algebra.Factorization per surface
+    # per surface: the traced factors of a clip's condition (layout.SURF_CUTOUT), or None
+    conditions: list = field(default_factory=list)
     patches: PatchArrays | None = None  # the scene's parametric surfaces, if any
 
     @property

@@ -378,17 +378,60 @@ def _cmd_info(args: argparse.Namespace) -> int:
         factors = ", ".join(f"degree {f.total_degree()}" + (f" (multiplicity {m})" if m > 1
                                                             else "") for f, m in fz.factors)
         print(f"  traced factors: {factors}")
-        _info_clip(surface.clip)
+        _info_clip(surface.clip, poly)
     return EXIT_OK
 
 
-def _info_clip(clip) -> None:
+def _info_clip(clip, surface_poly=None) -> None:
     if clip.kind == "box":
         print(f"  clip: box {list(clip.lo)} to {list(clip.hi)}")
     elif clip.kind == "sphere":
         print(f"  clip: sphere centre {list(clip.lo)} radius {clip.radius:g}")
-    else:
+    elif clip.condition is None:
         print("  clip: none (traced to the camera's far distance)")
+    if clip.condition is not None:
+        _info_condition(clip.condition, surface_poly)
+
+
+def _info_condition(condition, surface_poly) -> None:
+    """What a condition clip keeps: the tree, each inequality factored, and where a factor is
+    a plane, the curve in which that plane meets the surface (the cut's edge lies on it)."""
+    from .algebra import factor
+    from .algebra.region import format_condition, leaves
+
+    print(f"  kept where: {format_condition(condition)} (the rest of the surface is cut away)")
+    planes = []
+    for n, leaf in enumerate(leaves(condition)):
+        fz = factor(leaf.polynomial)
+        print(f"  condition {n}: {fz.format()} {'<' if leaf.sign < 0 else '>'} 0")
+        planes += [f for f, m in fz.factors if f.total_degree() == 1 and m % 2 == 1
+                   and f not in planes]
+    for plane in planes if surface_poly is not None else []:
+        print(f"  edge on the plane {plane} = 0: {_curve_on_plane(surface_poly, plane)}")
+
+
+def _curve_on_plane(f, plane) -> str:
+    """f restricted to the plane (one coordinate solved for), factored exactly: e.g. a conic
+    and a line where a plane meets a cubic."""
+    from .algebra import factor
+    from .algebra.poly import gens
+
+    x, y, z = gens()
+    args = [x, y, z]
+    coeffs = {tuple(int(v) for v in m): c for m, c in zip(plane.monoms(), plane.coeffs())}
+    k = max(a for a in range(3) if coeffs.get(tuple(int(b == a) for b in range(3)), 0) != 0)
+    unit = tuple(int(b == k) for b in range(3))
+    args[k] = args[k] - plane * (1 / coeffs[unit])  # the plane's point above (x, y, z)
+    g = f.compose(*args)
+    name = "xyz"[k]
+    if g.is_zero():
+        return "the surface contains the whole plane"
+    if g.is_constant():
+        return "the plane does not meet the surface"
+    fz = factor(g)
+    return (f"{name} solved, the curve {fz.format()} = 0 (" + ", ".join(
+        f"degree {h.total_degree()}" + (f" (multiplicity {m})" if m > 1 else "")
+        for h, m in fz.factors) + ")")
 
 
 def _info_region(index: int, surface, traced) -> None:

@@ -28,8 +28,9 @@ SHADING_MODES = {"phong": SHADE_PHONG, "zebra": SHADE_ZEBRA, "isophotes": SHADE_
                  "gaussian": SHADE_GAUSSIAN, "mean": SHADE_MEAN, "section": SHADE_SECTION,
                  "isolines": SHADE_PHONG}  # (isolines: Phong, the lines drawn over it)
 
-# surface kinds (per surface): a surface f = 0, or a solid region (a boolean tree of f < 0)
-SURF_SURFACE, SURF_REGION = 0, 1
+# surface kinds (per surface): a surface f = 0, a solid region (a boolean tree of f < 0), or a
+# surface f = 0 cut out by a boolean tree (clip = { condition }: the part where the tree holds)
+SURF_SURFACE, SURF_REGION, SURF_CUTOUT = 0, 1, 2
 # a region's boolean tree in postfix: (opcode, leaf index or 0) rows
 R_LEAF, R_NOT, R_AND, R_OR, R_XOR = 0, 1, 2, 3, 4
 

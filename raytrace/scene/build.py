@@ -36,6 +36,7 @@ from ..layout import (
     R_OR,
     R_XOR,
     SHADING_MODES,
+    SURF_CUTOUT,
     SURF_REGION,
     SURF_SURFACE,
 )
@@ -128,6 +129,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
     degree, mult, poly_surface = [], [], []
     surf_poly_start = [0]
     clip_kind, clip_params, sign, materials, factorizations = [], [], [], [], []
+    conditions: list = []  # per surface: a condition clip's traced factors, or None
     patch_surfaces = []
     surf_kind, region_prog_start, region_prog = [], [0], []
     leaf_start, leaf_factor, leaf_want = [0], [], []
@@ -138,6 +140,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
             # no traced factors; its row keeps surface indices the same in both tracers
             patch_surfaces.append(_patch_surface(surface, index, front))
             factorizations.append(None)
+            conditions.append(None)
             surf_kind.append(SURF_SURFACE)
             region_prog_start.append(len(region_prog))
             surf_poly_start.append(len(degree))
@@ -146,16 +149,27 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
             sign.append(1.0)
             materials.append([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front])
             continue
+        cut: tuple = ()  # a condition clip's traced factors (after the surface's own)
         if isinstance(surface, RegionSurface):
-            fz, program = _region_program(surface, len(leaf_want), leaf_start, leaf_factor,
-                                          leaf_want)
+            fz, program = _region_program(surface.condition, surface.loc, len(leaf_want),
+                                          leaf_start, leaf_factor, leaf_want)
             region_prog.extend(program)
+            kind = SURF_REGION
         else:
             fz = factor(surface.polynomial)
+            kind = SURF_SURFACE
+            if surface.clip.condition is not None:
+                cut, program = _cutout_program(surface, fz, len(leaf_want), leaf_start,
+                                               leaf_factor, leaf_want)
+                region_prog.extend(program)
+                kind = SURF_CUTOUT
         region_prog_start.append(len(region_prog))
-        surf_kind.append(SURF_REGION if isinstance(surface, RegionSurface) else SURF_SURFACE)
+        surf_kind.append(kind)
         factorizations.append(fz)
-        for f, m in fz.factors:
+        conditions.append(cut or None)
+        # traced polys: the factors (multiplicity >= 1), then a condition clip's factors
+        # (multiplicity 0: they bound the surface, they are not drawn)
+        for f, m in list(fz.factors) + [(g, 0) for g in cut]:
             exps, coefs = _factor_arrays(f, surface)
             exps_parts.append(exps)
             coef_parts.append(coefs)
@@ -169,7 +183,8 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
             mult.append(0)
             poly_surface.append(index)
         surf_poly_start.append(len(degree))
-        poly_color.extend(_factor_color_rows(surface, fz))
+        rows = _factor_color_rows(surface, fz)
+        poly_color.extend(rows + [rows[0]] * len(cut))
         if isinstance(surface, RegionSurface):
             poly_color.append(list(surface.cap_color) + list(surface.cap_color))
         c = surface.clip
@@ -232,6 +247,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         scale=scale,
         shadow_offset=config.SHADOW_OFFSET_RELATIVE * scale,
         factorizations=factorizations,
+        conditions=conditions,
         patches=pack(patch_surfaces, scale) if patch_surfaces else None,
     )
 
@@ -275,10 +291,11 @@ def _factor_arrays(f, surface) -> tuple[np.ndarray, np.ndarray]:
 _OPCODES = {"not": R_NOT, "and": R_AND, "or": R_OR, "xor": R_XOR}
 
 
-def _region_program(surface: RegionSurface, first_leaf: int, leaf_start: list,
+def _region_program(condition, loc, first_leaf: int, leaf_start: list,
                     leaf_factor: list, leaf_want: list) -> tuple[Factorization, list]:
-    """The region's distinct odd-multiplicity factors (as a Factorization listing them) and
-    its boolean tree in postfix; appends its leaves to the leaf tables.
+    """A boolean tree's distinct odd-multiplicity factors (as a Factorization listing them)
+    and the tree in postfix; appends its leaves to the leaf tables (a region's, or a
+    condition clip's: ``loc`` is where the condition was written).
 
     A leaf ``c * prod f_i^m_i < 0`` holds where the product of the signs of its factors of odd
     multiplicity equals -sign(c) (> 0: +sign(c)); factors of even multiplicity change no sign
@@ -306,8 +323,7 @@ def _region_program(surface: RegionSurface, first_leaf: int, leaf_start: list,
             emit(child)
         program.append([_OPCODES[node.op], 0])
 
-    emit(surface.condition)
-    loc = surface.loc
+    emit(condition)
     if not traced:
         raise SceneError("no inequality here changes sign anywhere (every factor has even "
                          "multiplicity), so the region is empty or everything", loc.path,
@@ -321,6 +337,31 @@ def _region_program(surface: RegionSurface, first_leaf: int, leaf_start: list,
         raise SceneError(f"the factors' degrees add up to {total}; a region may have at most "
                          f"{config.MAX_REGION_ROOTS}", loc.path, loc.line, loc.field)
     return Factorization(content=Fraction(1), factors=tuple((f, 1) for f in traced)), program
+
+
+def _cutout_program(surface, fz: Factorization, first_leaf: int, leaf_start: list,
+                    leaf_factor: list, leaf_want: list) -> tuple[tuple, list]:
+    """A condition clip's traced factors and its tree in postfix (see _region_program).
+
+    A factor the surface shares is zero all over that part of the surface: its sign there
+    decides nothing, so it is refused. Every root of the condition's factors and of one
+    surface factor must fit the kernel's root table."""
+    loc = surface.clip.condition_loc
+    cond, program = _region_program(surface.clip.condition, loc, first_leaf, leaf_start,
+                                    leaf_factor, leaf_want)
+    cut = tuple(g for g, _ in cond.factors)
+    own = [f for f, _ in fz.factors]
+    for g in cut:
+        if g in own:
+            raise SceneError(f"the condition's factor ({g}) is a factor of the surface itself: "
+                             "it is zero all over that part of the surface, so it cannot cut "
+                             "it", loc.path, loc.line, loc.field)
+    total = sum(g.total_degree() for g in cut) + max(f.total_degree() for f in own)
+    if total > config.MAX_REGION_ROOTS:
+        raise SceneError(f"the condition's factors and the surface's have degrees adding up to "
+                         f"{total}; at most {config.MAX_REGION_ROOTS}", loc.path, loc.line,
+                         loc.field)
+    return cut, program
 
 
 def _section_arrays(section) -> SectionArrays:

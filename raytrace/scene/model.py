@@ -67,10 +67,16 @@ class Material:
 
 @dataclass(frozen=True)
 class Clip:
+    """A clip volume (box or sphere), and/or a condition: the surface shows only inside the
+    volume and where the boolean tree of inequalities holds (its roots are cut out)."""
+
     kind: str  # "none", "box" or "sphere"
     lo: Vec3 = (0.0, 0.0, 0.0)  # box corner / sphere centre
     hi: Vec3 = (0.0, 0.0, 0.0)  # box corner
     radius: float = 0.0
+    condition: object = None  # algebra.region.Leaf | Node, or None
+    condition_source: str = ""  # its text
+    condition_loc: FileLoc | None = None  # where it was written (build-time errors)
 
 
 @dataclass(frozen=True)

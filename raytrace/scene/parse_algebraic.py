@@ -16,13 +16,29 @@ from .reader import Context, Table, check_number, check_vec3, type_name
 from .toml_lines import Path
 
 
-def read_clip(ctx: Context, t: Table) -> Clip:
+def read_clip(ctx: Context, t: Table, condition: bool = True) -> Clip:
+    """The clip table: a box or a sphere, and (on surfaces, ``condition``) a boolean
+    condition keeping only the part of the surface where it holds."""
     if not t.has("clip"):
         return Clip("none")
-    c = Table(ctx, t.raw("clip"), t.path + ("clip",), ("box", "sphere"))
-    if len(c.data) != 1:
-        raise c.error((), "give exactly one of box = [[x0, y0, z0], [x1, y1, z1]] or "
-                          "sphere = { center = [x, y, z], radius = r }")
+    keys = ("box", "sphere", "condition") if condition else ("box", "sphere")
+    c = Table(ctx, t.raw("clip"), t.path + ("clip",), keys)
+    volumes = [k for k in ("box", "sphere") if c.has(k)]
+    if len(volumes) > 1 or not c.data:
+        raise c.error((), "give one of box = [[x0, y0, z0], [x1, y1, z1]] or sphere = "
+                          "{ center = [x, y, z], radius = r }"
+                          + (', and/or condition = "..."' if condition else ""))
+    cut = {}
+    if c.has("condition"):
+        from ..algebra.region import parse_condition
+
+        text = c.string("condition")
+        try:
+            tree = parse_condition(text)
+        except ExpressionError as exc:
+            raise c.error("condition", str(exc)) from None
+        cut = dict(condition=tree, condition_source=text,
+                   condition_loc=ctx.loc(c.path + ("condition",)))
     if c.has("box"):
         box = c.raw("box")
         if not isinstance(box, list) or len(box) != 2:
@@ -32,10 +48,12 @@ def read_clip(ctx: Context, t: Table) -> Clip:
         if any(a >= b for a, b in zip(lo, hi)):
             raise c.error("box", f"is empty: the first corner {list(lo)} must be below the "
                                  f"second {list(hi)} in x, y and z")
-        return Clip("box", lo=lo, hi=hi)
-    s = Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
-    return Clip("sphere", lo=s.vec3("center"),
-                radius=s.number("radius", minimum=0, exclusive_min=True))
+        return Clip("box", lo=lo, hi=hi, **cut)
+    if c.has("sphere"):
+        s = Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
+        return Clip("sphere", lo=s.vec3("center"),
+                    radius=s.number("radius", minimum=0, exclusive_min=True), **cut)
+    return Clip("none", **cut)
 
 
 # ASCII digits only (\d alone matches any script's digits)
@@ -169,7 +187,7 @@ def read_region(ctx: Context, t: Table) -> RegionSurface:
                               "{ sphere = { center = [x, y, z], radius = r } }")
     material = read_material(t)
     return RegionSurface(
-        condition=tree, source=text, clip=read_clip(ctx, t), material=material,
+        condition=tree, source=text, clip=read_clip(ctx, t, condition=False), material=material,
         cap_color=t.color("cap_color", [min(1.0, 0.5 + 0.5 * c) for c in material.color]),
         loc=ctx.loc(path + ("condition",)), name=t.string("name", ""))
 

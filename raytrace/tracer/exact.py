@@ -13,7 +13,10 @@ is what exact arithmetic says about the rounded ray; the count of such rays is t
 
 Solid regions are re-solved the same way: every real root of every factor on the clip
 interval, each factor's sign between its own roots evaluated exactly at a rational point, and
-the events swept in order as the kernel does (tracer/region.py).
+the events swept in order as the kernel does (tracer/region.py). A surface cut by a
+condition keeps its first root where the condition holds, each condition factor's sign at
+that root decided exactly (:func:`signs_at_root`: Arb balls refined until the sign is certain,
+and a factor sharing the root with the surface counted as positive).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import numpy as np
 
 from ..arrays import SceneArrays
 from ..geometry.clip import clip_interval
-from ..layout import R_AND, R_LEAF, R_NOT, R_OR, R_XOR, SURF_REGION
+from ..layout import R_AND, R_LEAF, R_NOT, R_OR, R_XOR, SURF_CUTOUT, SURF_REGION
 
 
 def _q(x: float) -> flint.fmpq:
@@ -231,10 +234,88 @@ def region_hit_exact(arrays: SceneArrays, s: int, fz, origin, direction, tmin: f
     return np.inf, -1
 
 
+#: Arb working precisions tried in turn (bits) before a sign is declared undecidable (a common
+#: root is found exactly by a gcd first, so this is only reached by roots 2^-4096 apart)
+_PRECISIONS = (64, 128, 256, 512, 1024, 4096)
+
+
+def _arb_poly(F: flint.fmpq_poly) -> flint.arb_poly:
+    return flint.arb_poly([flint.arb(c) for c in F.coeffs()])
+
+
+def signs_at_root(F: flint.fmpq_poly, lo: float, hi: float,
+                  conditions: list) -> list[tuple[float, list[float]]]:
+    """Each distinct real root of F in (lo, hi], ascending (nearest doubles), with the sign
+    of every polynomial of ``conditions`` at that root, decided exactly: where a condition
+    shares the root (their gcd vanishes there) its sign is 0, reported as +1 (the kernel's
+    convention for a value of exactly 0); otherwise Arb's balls are refined until the value's
+    ball excludes 0."""
+    if F.degree() < 1:
+        return []
+    sq = F / F.gcd(F.derivative())
+    if sq.degree() < 1 or not real_roots(sq, lo, hi):
+        return []
+    common = [sq.gcd(G) for G in conditions]
+    saved = flint.ctx.prec
+    try:
+        for prec in _PRECISIONS:
+            flint.ctx.prec = prec
+            roots = [r.real for r, _ in sq.complex_roots() if r.imag == 0]
+            out, decided = [], True
+            for r in roots:
+                t = float(r.mid())
+                if not lo < t <= hi:
+                    continue
+                signs = []
+                for G, H in zip(conditions, common):
+                    if H.degree() >= 1 and any(h.overlaps(r) for h in
+                                               (x.real for x, _ in H.complex_roots()
+                                                if x.imag == 0)):
+                        # a root of the gcd in r's ball: the same root if no other root of sq
+                        # is near (sq's balls are disjoint), else refine
+                        if sum(1 for q in roots if q.overlaps(r)) == 1:
+                            signs.append(1.0)
+                            continue
+                        decided = False
+                        break
+                    v = _arb_poly(G)(r)
+                    if v > 0:
+                        signs.append(1.0)
+                    elif v < 0:
+                        signs.append(-1.0)
+                    else:
+                        decided = False
+                        break
+                if not decided:
+                    break
+                out.append((t, signs))
+            if decided:
+                return sorted(out, key=lambda e: e[0])
+    finally:
+        flint.ctx.prec = saved
+    raise ArithmeticError("a condition's sign at a root could not be decided at 4096 bits")
+
+
+def cutout_hit_exact(arrays: SceneArrays, s: int, fz, origin, direction, t0: float,
+                     t1: float) -> tuple[float, int]:
+    """(t, traced poly or -1): the first root of surface s's factors in (t0, t1] where its
+    condition clip holds, every sign exactly."""
+    p0 = int(arrays.surf_poly_start[s])
+    conds = [ray_polynomial(g, origin, direction) for g in arrays.conditions[s]]
+    best_t, best_p = np.inf, -1
+    for k, (factor, _) in enumerate(fz.factors):
+        for t, signs in signs_at_root(ray_polynomial(factor, origin, direction), t0,
+                                      min(t1, best_t), conds):
+            if t < best_t and _tree_value(arrays, s, signs):
+                best_t, best_p = t, p0 + k
+                break
+    return best_t, best_p
+
+
 def closest_hit_exact(arrays: SceneArrays, origin, direction, tmin: float,
                       tmax: float) -> tuple[float, int]:
-    """(t, traced poly or -1): the nearest hit over the algebraic surfaces and solid
-    regions, exactly."""
+    """(t, traced poly or -1): the nearest hit over the algebraic surfaces, solid regions and
+    surfaces cut by conditions, exactly."""
     best_t, best_p = np.inf, -1
     o = np.ascontiguousarray(origin, dtype=np.float64)
     d = np.ascontiguousarray(direction, dtype=np.float64)
@@ -245,8 +326,10 @@ def closest_hit_exact(arrays: SceneArrays, origin, direction, tmin: float,
                                min(tmax, best_t))
         if not t0 < t1:
             continue
-        if arrays.surf_kind[s] == SURF_REGION:
-            t, p = region_hit_exact(arrays, s, fz, o, d, tmin, t0, t1)
+        if arrays.surf_kind[s] in (SURF_REGION, SURF_CUTOUT):
+            t, p = (region_hit_exact(arrays, s, fz, o, d, tmin, t0, t1)
+                    if arrays.surf_kind[s] == SURF_REGION else
+                    cutout_hit_exact(arrays, s, fz, o, d, t0, t1))
             if t < best_t:
                 best_t, best_p = t, p
             continue

@@ -37,6 +37,7 @@ from ..layout import (
     L_AMBIENT,
     M_FRONT,
     SURF_REGION,
+    SURF_SURFACE,
 )
 from .borrow import borrowed, keep_alive
 from .records import Hierarchy, Lights, Polys, Regions, Scene, Surfaces, new_trace_scratch
@@ -48,11 +49,11 @@ from .shading import ambient_term, light_vector, lit_term, seen_side
 def scene_record(a) -> Scene:
     """The :class:`records.Scene` the kernels read, from a SceneArrays.
 
-    Without solid regions ``regions`` is None: the kernels then compile without the region
-    code (tracer/region.py: region_hit_if_any). The root-bound settings come from
+    Without solid regions or condition clips ``regions`` is None: the kernels then compile
+    without the region code (tracer/region.py: region_hit_if_any). The root-bound settings come from
     tracer/roots.py (bound_settings)."""
     regions = None
-    if np.any(a.surf_kind == SURF_REGION):
+    if np.any(a.surf_kind != SURF_SURFACE):  # solid regions or condition clips
         regions = Regions(a.region_prog_start, a.region_prog, a.leaf_start, a.leaf_factor,
                           a.leaf_want)
     abs_table = abs_by_degree(a)
@@ -139,7 +140,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
                                    scratch.o, scratch.d)
         if not t0 < t1:
             continue
-        if surfaces.kind[s] == SURF_REGION:
+        if surfaces.kind[s] != SURF_SURFACE:  # a region, or a surface cut by a condition
             t, p, piece, count, doubt = region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0,
                                                           t1, geo, scratch, shadow)
             if shadow:

@@ -14,6 +14,10 @@ their trees (tracer/records.py: Regions). A region surface's traced
 polys are its factors followed by one term-less "cap" poly (multiplicity 0). A scene without
 regions has None in ``geo.regions``; :func:`region_hit_if_any` then compiles to nothing (the region
 code is a quarter of the kernels' compile time).
+
+Condition clips (``clip = { condition }``, layout.SURF_CUTOUT) go through the same code: the
+surface's roots are the hits, and each is kept where the tree holds, the tree read with each
+condition factor at its sign between its own roots (:func:`cutout_hit`).
 """
 
 from __future__ import annotations
@@ -26,8 +30,13 @@ from numba.extending import overload
 
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.implicit import evaluate
-from ..layout import CLIP_BOX, CLIP_SPHERE, R_AND, R_LEAF, R_NOT, R_OR, R_XOR
-from .roots import ray_roots
+from ..layout import CLIP_BOX, CLIP_SPHERE, R_AND, R_LEAF, R_NOT, R_OR, R_XOR, SURF_CUTOUT
+from .roots import bounded_interval, ray_roots
+
+#: a surface root closer than this (times the traced stretch) to a root of a condition's
+#: factor is too close for double precision to say on which side of it the root lies: the
+#: ray goes to the exact path (tracer/exact.py), which decides the sign exactly
+COINCIDENT = 1e-9
 
 
 @njit(cache=True)
@@ -124,6 +133,114 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
         inside = now
 
 
+@njit(cache=True, inline='always')
+def _root_stretch(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch):
+    """Where polynomial p can have roots in (t0, t1]: its root bound, as kernels._ray_bound
+    cuts it (a condition clip needs no box or sphere, so the stretch may be unbounded)."""
+    rb = geo.polys.bound_when[p]
+    dn = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if rb == 0.0 or (rb > 0.0 and (t1 - t0) * dn > rb):
+        polys = geo.polys
+        t0, t1 = bounded_interval(polys.exps, polys.coefs, polys.abs_by_degree[p],
+                                  polys.start[p], polys.start[p + 1], ox, oy, oz, dx, dy, dz,
+                                  polys.bound_centre[p], t0, t1, scratch)
+    if t1 == np.inf:
+        t1 = max(t0, 0.0) + geo.far[0] / dn
+    return t0, t1
+
+
+@njit(cache=True)
+def _condition_holds(s, t, nc, tol, geo, events, fsign, fstart, fcur, stack):
+    """(the condition tree at the surface root t, whether some condition factor has a root
+    within tol of t: then double precision cannot say on which side t lies)."""
+    close = False
+    for k in range(nc):
+        c = fstart[k]
+        while c < fstart[k + 1] and events[c] < t:
+            c += 1
+        if (c < fstart[k + 1] and events[c] - t <= tol) or (c > fstart[k]
+                                                             and t - events[c - 1] <= tol):
+            close = True
+        fcur[k] = c - fstart[k]
+    return _tree_value(s, geo, fsign, fstart, fcur, stack), close
+
+
+@njit(cache=True)
+def cutout_hit(s, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch, shadow):
+    """The first root in (t0, t1] of surface s's own factors where its condition holds.
+
+    The surface's traced polys are its factors (multiplicity >= 1) then the condition's
+    (multiplicity 0). Every root of every condition factor is found on the stretch where the
+    surface can have roots, and each factor's sign read once per gap between its own roots
+    (as :func:`region_hit` does); a surface root takes each factor's sign from the gap it lies
+    in. A surface root within COINCIDENT of a condition root is doubted (the caller re-solves
+    the ray exactly). Returns what :func:`region_hit` does; the root count is the surface's.
+    """
+    polys = geo.polys
+    poly_start, exps, coefs, mult = polys.start, polys.exps, polys.coefs, polys.mult
+    events, fsign, fstart = scratch.region_events, scratch.factor_signs, scratch.factor_start
+    fcur, stack, point = scratch.factor_cursor, scratch.tree_stack, scratch.point
+    p0, p1 = geo.surfaces.poly_start[s], geo.surfaces.poly_start[s + 1]
+    nsf = 0
+    while p0 + nsf < p1 and mult[p0 + nsf] > 0:
+        nsf += 1
+    nc = p1 - p0 - nsf
+    lo, hi = np.inf, -np.inf
+    for j in range(nsf):
+        a, b = _root_stretch(p0 + j, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch)
+        if a < b:
+            lo, hi = min(lo, a), max(hi, b)
+    if not lo < hi:
+        return np.inf, -1, 0.0, 0, np.inf
+    pos = 0
+    doubt_from = np.inf
+    for k in range(nc):
+        fstart[k] = pos
+        p = p0 + nsf + k
+        stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
+                                  poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy, dz, lo,
+                                  hi, scratch, events[pos:])
+        pos += stored
+        doubt_from = min(doubt_from, doubt)
+    fstart[nc] = pos
+    for k in range(nc):
+        p = p0 + nsf + k
+        m = fstart[k + 1] - fstart[k]
+        for j in range(m + 1):
+            a = lo if j == 0 else events[fstart[k] + j - 1]
+            b = hi if j == m else events[fstart[k] + j]
+            mid = 0.5 * (a + b)
+            point[0], point[1], point[2] = ox + mid * dx, oy + mid * dy, oz + mid * dz
+            v = evaluate(exps, coefs, poly_start[p], poly_start[p + 1], point)
+            fsign[fstart[k] + k + j] = 1.0 if v >= 0.0 else -1.0
+    tol = COINCIDENT * (hi - lo)
+    best_t, best_p, count = np.inf, -1, 0
+    for j in range(nsf):
+        p = p0 + j
+        a, b = _root_stretch(p, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch)
+        if not a < b:
+            continue
+        stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
+                                  poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy, dz, a,
+                                  b, scratch, events[pos:])
+        count += stored
+        doubt_from = min(doubt_from, doubt)
+        for r in range(pos, pos + stored):
+            t = events[r]
+            if t >= best_t:
+                break
+            holds, close = _condition_holds(s, t, nc, tol, geo, events, fsign, fstart, fcur,
+                                            stack)
+            if close:
+                doubt_from = min(doubt_from, lo)
+            if holds:
+                if shadow:
+                    return t, p, hi - lo, count, doubt_from
+                best_t, best_p = t, p
+                break
+    return best_t, best_p, hi - lo, count, doubt_from
+
+
 @njit(cache=True)
 def cap_normal(kind, params, px, py, pz):
     """Outward unit normal of the clip volume's boundary at a point on it."""
@@ -148,8 +265,9 @@ def cap_normal(kind, params, px, py, pz):
 
 
 def region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
-    """:func:`region_hit` in kernels; chosen at compile time from the type of ``geo.regions``:
-    a scene without regions (None there) compiles a stub that never hits."""
+    """:func:`region_hit` (or, on a surface cut by a condition, :func:`cutout_hit`) in
+    kernels; chosen at compile time from the type of ``geo.regions``: a scene without regions
+    or condition clips (None there) compiles a stub that never hits."""
     raise NotImplementedError("only callable from Numba code")
 
 
@@ -161,5 +279,7 @@ def _region_hit_if_any(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, sh
         return no_regions
 
     def with_regions(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
+        if geo.surfaces.kind[s] == SURF_CUTOUT:
+            return cutout_hit(s, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch, shadow)
         return region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow)
     return with_regions
