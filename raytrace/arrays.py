@@ -60,6 +60,8 @@ class SceneArrays:
     # per surface: the traced factors of a clip's condition (layout.SURF_CUTOUT), or None
     conditions: list = field(default_factory=list)
     patches: PatchArrays | None = None  # the scene's parametric surfaces, if any
+    # surface index -> the intersection curves drawn on it (tracer/intersections.py)
+    curves: dict = field(default_factory=dict)
 
     @property
     def max_degree(self) -> int:
@@ -77,6 +79,16 @@ class SectionArrays:
     negative: np.ndarray
     line: np.ndarray
     width: float  # pixels
+
+
+@dataclass
+class CurveArrays:
+    """An intersection curve drawn on a surface: the other surface's distinct factors as term
+    tables (the distance to the nearest one's zero set is measured), width in pixels, colour."""
+
+    factors: list  # [(exps int64 (T, 3), coefs float64 (T,))], normalized
+    width: float
+    color: np.ndarray
 
 
 @dataclass

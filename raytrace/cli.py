@@ -379,7 +379,33 @@ def _cmd_info(args: argparse.Namespace) -> int:
                                                             else "") for f, m in fz.factors)
         print(f"  traced factors: {factors}")
         _info_clip(surface.clip, poly)
+        _info_intersections(surface, scene.surfaces)
     return EXIT_OK
+
+
+def _info_intersections(surface, surfaces) -> None:
+    """Each intersection curve drawn on the surface: its two equations, and where the other
+    surface is a plane, the curve in it, factored exactly."""
+    from .algebra import factor
+
+    for curve in surface.intersections:
+        g = curve.polynomial
+        if g is None:
+            g = next(s.polynomial for s in surfaces if getattr(s, "name", "") == curve.surface
+                     and getattr(s, "polynomial", None) is not None)
+            print(f"  intersection with surface {curve.surface!r} (drawn on both, "
+                  f"{curve.width:g} px):")
+        else:
+            print(f"  intersection with {curve.source} = 0 ({curve.width:g} px):")
+        print(f"    the curve f = g = 0 with f = {surface.polynomial}, g = {factor(g).format()}; "
+              f"degree at most {surface.polynomial.total_degree() * g.total_degree()} (Bezout)")
+        if g.total_degree() == 1:
+            print(f"    in the plane: {_curve_on_plane(surface.polynomial, g)}")
+    for index, other in enumerate(surfaces):
+        for curve in getattr(other, "intersections", ()):
+            if surface.name and curve.surface == surface.name and other is not surface:
+                print(f"  intersection with surface[{index}] {other.name!r} (its curve, "
+                      f"drawn here too)")
 
 
 def _info_clip(clip, surface_poly=None) -> None:

@@ -47,7 +47,7 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
         return {name: np.ascontiguousarray(plane[row0:row0 + nrows])
                 for name, plane in whole.items()}
     used = set_threads(threads)
-    if arrays.patches is not None:  # the wavefront, on these rows only
+    if arrays.patches is not None or arrays.curves:  # the wavefront, on these rows only
         planes = render_wavefront(arrays, threads=used, rows=(row0, nrows))[0]
         return {name: np.ascontiguousarray(plane) for name, plane in planes.items()}
     rows = row0 + nrows

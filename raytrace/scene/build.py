@@ -15,7 +15,7 @@ import numpy as np
 from .. import config
 from ..algebra import Factorization, factor, polynomial_to_arrays
 from ..algebra.region import Leaf
-from ..arrays import IsolineArrays, SceneArrays, SectionArrays
+from ..arrays import CurveArrays, IsolineArrays, SceneArrays, SectionArrays
 from ..errors import SceneError
 from ..geometry import bvh
 from ..layout import (
@@ -248,6 +248,7 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         shadow_offset=config.SHADOW_OFFSET_RELATIVE * scale,
         factorizations=factorizations,
         conditions=conditions,
+        curves=_intersection_curves(scene),
         patches=pack(patch_surfaces, scale) if patch_surfaces else None,
     )
 
@@ -362,6 +363,40 @@ def _cutout_program(surface, fz: Factorization, first_leaf: int, leaf_start: lis
                          f"{total}; at most {config.MAX_REGION_ROOTS}", loc.path, loc.line,
                          loc.field)
     return cut, program
+
+
+def _curve_arrays(g, curve, surface) -> CurveArrays:
+    factors = []
+    for h, _ in factor(g).factors:
+        exps, coefs = _factor_arrays(h, surface)
+        factors.append((exps.astype(np.int64), coefs))
+    return CurveArrays(factors=factors, width=curve.width, color=np.array(curve.color))
+
+
+def _intersection_curves(scene: Scene) -> dict:
+    """Surface index -> the intersection curves drawn on it: with = "g" on its own surface,
+    surface = "name" on both (each with the other's polynomial)."""
+    named = {s.name: i for i, s in enumerate(scene.surfaces)
+             if getattr(s, "polynomial", None) is not None and s.name}
+    curves: dict = {}
+    for index, surface in enumerate(scene.surfaces):
+        for curve in getattr(surface, "intersections", ()):
+            if curve.polynomial is not None:
+                curves.setdefault(index, []).append(_curve_arrays(curve.polynomial, curve,
+                                                                  surface))
+                continue
+            other = named.get(curve.surface)
+            loc = curve.loc
+            if other is None or other == index:
+                known = ", ".join(repr(n) for n in named) or "none"
+                raise SceneError(f"no other algebraic surface is named {curve.surface!r} "
+                                 f"(named algebraic surfaces: {known})", loc.path, loc.line,
+                                 loc.field)
+            g = scene.surfaces[other].polynomial
+            curves.setdefault(index, []).append(_curve_arrays(g, curve, surface))
+            curves.setdefault(other, []).append(_curve_arrays(surface.polynomial, curve,
+                                                              scene.surfaces[other]))
+    return curves
 
 
 def _section_arrays(section) -> SectionArrays:

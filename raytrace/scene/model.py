@@ -80,6 +80,20 @@ class Clip:
 
 
 @dataclass(frozen=True)
+class Intersection:
+    """The curve where the surface meets another surface g = 0 (``with``: its equation, or
+    ``surface``: the name of an algebraic surface of the scene, the curve then drawn on both),
+    drawn on the surface as a line ``width`` pixels wide (antialiased, unlit)."""
+
+    polynomial: Polynomial | None  # g, or None for a named surface
+    surface: str  # the other surface's name ("" with an equation)
+    source: str  # the equation text or the name, for info
+    width: float  # pixels
+    color: Vec3
+    loc: FileLoc
+
+
+@dataclass(frozen=True)
 class AlgebraicSurface:
     polynomial: Polynomial
     source: str  # the equation text, or "coefficients"
@@ -89,6 +103,7 @@ class AlgebraicSurface:
     name: str = ""
     front: str = "positive"  # which side of f = 0 is the front: "positive" (f > 0) or "negative"
     construction: str = ""  # how the equation was computed (interpolated surfaces)
+    intersections: tuple[Intersection, ...] = ()  # curves drawn where other surfaces meet it
 
 
 @dataclass(frozen=True)

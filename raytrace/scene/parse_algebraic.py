@@ -11,7 +11,7 @@ from fractions import Fraction
 from .. import config
 from ..algebra import ExpressionError, from_terms, parse_polynomial
 from ..algebra.expr import parse_number
-from .model import AlgebraicSurface, Clip, Material, RegionSurface
+from .model import AlgebraicSurface, Clip, Intersection, Material, RegionSurface
 from .reader import Context, Table, check_number, check_vec3, type_name
 from .toml_lines import Path
 
@@ -54,6 +54,42 @@ def read_clip(ctx: Context, t: Table, condition: bool = True) -> Clip:
         return Clip("sphere", lo=s.vec3("center"),
                     radius=s.number("radius", minimum=0, exclusive_min=True), **cut)
     return Clip("none", **cut)
+
+
+def read_intersections(ctx: Context, t: Table) -> tuple[Intersection, ...]:
+    """``intersections = [{ with = "g", width = 2, color = [...] }, { surface = "name" }]``:
+    the curves where other surfaces meet this one, drawn on it."""
+    if not t.has("intersections"):
+        return ()
+    items = t.raw("intersections")
+    if not isinstance(items, list) or not items:
+        raise t.error("intersections", 'must be a list of tables such as { with = "z - 0.5" } '
+                                       'or { surface = "name" }')
+    out = []
+    for i, item in enumerate(items):
+        c = Table(ctx, item, t.path + ("intersections", i), ("with", "surface", "width", "color"))
+        if c.has("with") == c.has("surface"):
+            raise c.error((), 'give one of with = "equation" (the other surface g = 0) or '
+                              'surface = "name" (another surface of the scene)')
+        poly, name = None, ""
+        if c.has("with"):
+            source = c.string("with")
+            try:
+                poly = parse_polynomial(source)
+            except ExpressionError as exc:
+                raise c.error("with", str(exc)) from None
+            if poly.is_constant():
+                raise c.error("with", "is a constant: it defines no surface to meet")
+            field = "with"
+        else:
+            name = source = c.string("surface")
+            field = "surface"
+        out.append(Intersection(poly, name, source,
+                                c.number("width", 2.0, minimum=0, exclusive_min=True,
+                                         maximum=1000),
+                                c.color("color", [0.05, 0.05, 0.05]),
+                                ctx.loc(c.path + (field,))))
+    return tuple(out)
 
 
 # ASCII digits only (\d alone matches any script's digits)
@@ -134,7 +170,8 @@ def read_algebraic(ctx: Context, t: Table) -> AlgebraicSurface:
     return AlgebraicSurface(
         polynomial=poly, source=source, clip=read_clip(ctx, t), material=read_material(t),
         loc=ctx.loc(path + (field,)), name=t.string("name", ""),
-        front=t.string("front", "positive", choices=("positive", "negative")))
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        intersections=read_intersections(ctx, t))
 
 
 def read_factor_colors(t: Table):
@@ -200,4 +237,4 @@ def computed_surface(ctx: Context, t: Table, path: Path, poly,
         polynomial=poly, source=str(poly), clip=read_clip(ctx, t), material=read_material(t),
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
-        construction=construction)
+        construction=construction, intersections=read_intersections(ctx, t))

@@ -62,7 +62,7 @@ class SurfaceType:
 
 #: The keys of every algebraic surface whose equation is computed (all but the equation).
 COMPUTED_KEYS = ("type", "name", "clip", "color", "back_color", "factor_colors", "ambient",
-                 "diffuse", "specular", "shininess", "front")
+                 "diffuse", "specular", "shininess", "front", "intersections")
 #: The keys every patch family accepts besides its own.
 PATCH_KEYS = ("type", "name", "color", "back_color", "ambient", "diffuse", "specular",
               "shininess", "front", "shading", "trim", "overlay", "isolines")
@@ -93,8 +93,8 @@ def _implicitized(ctx: Context, t: Table) -> AlgebraicSurface:
 SURFACE_TYPES: dict[str, SurfaceType] = {s.name: s for s in (
     SurfaceType("algebraic", "the surface f(x, y, z) = 0 of an equation or coefficient rows",
                 ("type", "name", "equation", "coefficients", "clip", "color", "back_color",
-                 "factor_colors", "ambient", "diffuse", "specular", "shininess", "front"),
-                read_algebraic),
+                 "factor_colors", "ambient", "diffuse", "specular", "shininess", "front",
+                 "intersections"), read_algebraic),
     SurfaceType("region", "a solid: where a boolean tree of inequalities holds, clipped",
                 ("type", "name", "condition", "clip", "color", "factor_colors", "cap_color",
                  "ambient", "diffuse", "specular", "shininess"), read_region),

@@ -92,7 +92,7 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
                   progress: bool = False) -> RenderResult:
     """Render every pixel of ``arrays``; the result does not depend on ``threads``."""
     used = set_threads(threads)
-    if arrays.patches is not None:
+    if arrays.patches is not None or arrays.curves:  # (curves: drawn by the wavefront)
         return _render_with_patches(arrays, used, progress)
     w, h, samples = arrays.width, arrays.height, arrays.samples
     out = FusedBuffers.zeros(h, w)

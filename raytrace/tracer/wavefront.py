@@ -1,7 +1,8 @@
 """The render loop for scenes with patches: rays in batches through both tracers.
 
 Embree cannot be called from inside a Numba kernel, so scenes with parametric surfaces are
-rendered as a wavefront, one block of rows at a time: camera rays (Numba) -> closest algebraic
+rendered as a wavefront, one block of rows at a time (and so are scenes with intersection
+curves, drawn over the shading here): camera rays (Numba) -> closest algebraic
 hit (Numba, Sturm) -> closest patch hit nearer than it (Embree + Newton) -> shadow rays through
 both tracers -> shading (tracer/shading.py, the terms ``kernels.shade`` inlines). Scenes with
 algebraic surfaces only keep the fused per-pixel kernel (``pipeline.render_rows``).
@@ -31,6 +32,7 @@ from ..layout import (
 from . import kernels, shading
 from .channels import CHANNELS, PATCH_CHANNELS
 from .exact import resolve_batch
+from .intersections import curve_coverage, poly_value_grad
 from .isolines import isoline_coverage
 from .patch_walk import PatchTracer
 from .progress import progress_bar
@@ -172,21 +174,11 @@ def shade_hits(arrays: SceneArrays, tracer: PatchTracer | None, h: HitBatch, ori
         coverage, line_rgb = isoline_coverage(arrays, h.psurf[hit], h.sub[hit], h.ab[hit],
                                               h.uv[hit], p)
         out = out * (1 - coverage[:, None]) + line_rgb * coverage[:, None]
+    if arrays.curves:  # intersection curves on algebraic surfaces, likewise
+        coverage, line_rgb = curve_coverage(arrays, h.surface[hit], p, h.normal[hit])
+        out = out * (1 - coverage[:, None]) + line_rgb * coverage[:, None]
     rgb[hit] = out
     return rgb
-
-
-def _poly_value_grad(exps: np.ndarray, coefs: np.ndarray, p: np.ndarray):
-    """Value and gradient of sum c x^i y^j z^k at points p (n, 3)."""
-    powers = p[:, None, :] ** exps[None, :, :]  # (n, T, 3)
-    value = np.prod(powers, axis=2) @ coefs
-    grad = np.empty_like(p)
-    for k in range(3):
-        e = exps.copy()
-        e[:, k] = np.maximum(e[:, k] - 1, 0)
-        pk = p[:, None, :] ** e[None, :, :]
-        grad[:, k] = np.prod(pk, axis=2) @ (coefs * exps[:, k])
-    return value, grad
 
 
 def _section_colors(arrays: SceneArrays, h: HitBatch, hit: np.ndarray, p: np.ndarray,
@@ -210,11 +202,11 @@ def _section_colors(arrays: SceneArrays, h: HitBatch, hit: np.ndarray, p: np.nda
         if not sel.size:
             continue
         q = p[sel]
-        value, _ = _poly_value_grad(sec.sign_exps, sec.sign_coefs, q)
+        value, _ = poly_value_grad(sec.sign_exps, sec.sign_coefs, q)
         color[sel] = np.where((value > 0)[:, None], sec.positive, sec.negative)
         dist = np.full(sel.size, np.inf)
         for exps, coefs in sec.factors:
-            g, grad = _poly_value_grad(exps, coefs, q)
+            g, grad = poly_value_grad(exps, coefs, q)
             norm = np.linalg.norm(grad, axis=1)
             with np.errstate(divide="ignore", invalid="ignore"):
                 dist = np.minimum(dist, np.where(norm > 0, np.abs(g) / norm, np.inf))
