@@ -36,7 +36,7 @@ class Polys(NamedTuple):
     abs_coefs: np.ndarray  # float64 (T,): |coefs| (error bounds of the composition)
     abs_by_degree: np.ndarray  # float64 (NP, D + 1): sum |c| by total degree (roots.py)
     degree: np.ndarray  # int64 (NP,)
-    mult: np.ndarray  # int64 (NP,): multiplicity in its surface (0: a region's cap)
+    mult: np.ndarray  # int64 (NP,): multiplicity in its surface (0: a cap, a condition factor)
     surface: np.ndarray  # int64 (NP,)
     color: np.ndarray  # float64 (NP, COLOR_WIDTH): front and back colour
     bound_when: np.ndarray  # float64 (NP,): when to cut a ray to its root bound (roots.py)
@@ -51,7 +51,7 @@ class Surfaces(NamedTuple):
     clip: np.ndarray  # float64 (NS, CLIP_WIDTH)
     sign: np.ndarray  # float64 (NS,): which side is the front
     material: np.ndarray  # float64 (NS, MATERIAL_WIDTH)
-    kind: np.ndarray  # int64 (NS,): layout.SURF_SURFACE or SURF_REGION
+    kind: np.ndarray  # int64 (NS,): layout.SURF_SURFACE, SURF_REGION or SURF_CUTOUT
 
 
 class Lights(NamedTuple):
