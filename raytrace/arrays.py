@@ -36,7 +36,8 @@ class SceneArrays:
     poly_color: np.ndarray  # front and back colour of each traced factor
     light_kind: np.ndarray
     light_data: np.ndarray  # vec (3), rgb * intensity (3), shadows (1)
-    # solid regions (layout.SURF_REGION): boolean tree per surface in postfix, and its leaves
+    # solid regions (layout.SURF_REGION) and condition clips (SURF_CUTOUT): boolean tree per
+    # surface in postfix, and its leaves
     surf_kind: np.ndarray  # int64 (NS,)
     region_prog_start: np.ndarray  # int64 (NS + 1,)
     region_prog: np.ndarray  # int64 (N, 2): opcode (layout.R_*), leaf index
@@ -56,7 +57,11 @@ class SceneArrays:
     scale: float
     shadow_offset: float
     factorizations: list = field(default_factory=list)  # algebra.Factorization per surface
+    # per surface: the traced factors of a clip's condition (layout.SURF_CUTOUT), or None
+    conditions: list = field(default_factory=list)
     patches: PatchArrays | None = None  # the scene's parametric surfaces, if any
+    # surface index -> the intersection curves drawn on it (tracer/intersections.py)
+    curves: dict = field(default_factory=dict)
 
     @property
     def max_degree(self) -> int:
@@ -74,6 +79,16 @@ class SectionArrays:
     negative: np.ndarray
     line: np.ndarray
     width: float  # pixels
+
+
+@dataclass
+class CurveArrays:
+    """An intersection curve drawn on a surface: the other surface's distinct factors as term
+    tables (the distance to the nearest one's zero set is measured), width in pixels, colour."""
+
+    factors: list  # [(exps int64 (T, 3), coefs float64 (T,))], normalized
+    width: float
+    color: np.ndarray
 
 
 @dataclass

@@ -67,10 +67,30 @@ class Material:
 
 @dataclass(frozen=True)
 class Clip:
+    """A clip volume (box or sphere), and/or a condition: the surface shows only inside the
+    volume and where the boolean tree of inequalities holds (its roots are cut out)."""
+
     kind: str  # "none", "box" or "sphere"
     lo: Vec3 = (0.0, 0.0, 0.0)  # box corner / sphere centre
     hi: Vec3 = (0.0, 0.0, 0.0)  # box corner
     radius: float = 0.0
+    condition: object = None  # algebra.region.Leaf | Node, or None
+    condition_source: str = ""  # its text
+    condition_loc: FileLoc | None = None  # where it was written (build-time errors)
+
+
+@dataclass(frozen=True)
+class Intersection:
+    """The curve where the surface meets another surface g = 0 (``with``: its equation, or
+    ``surface``: the name of an algebraic surface of the scene, the curve then drawn on both),
+    drawn on the surface as a line ``width`` pixels wide (antialiased, unlit)."""
+
+    polynomial: Polynomial | None  # g, or None for a named surface
+    surface: str  # the other surface's name ("" with an equation)
+    source: str  # the equation text or the name, for info
+    width: float  # pixels
+    color: Vec3
+    loc: FileLoc
 
 
 @dataclass(frozen=True)
@@ -83,6 +103,7 @@ class AlgebraicSurface:
     name: str = ""
     front: str = "positive"  # which side of f = 0 is the front: "positive" (f > 0) or "negative"
     construction: str = ""  # how the equation was computed (interpolated surfaces)
+    intersections: tuple[Intersection, ...] = ()  # curves drawn where other surfaces meet it
 
 
 @dataclass(frozen=True)

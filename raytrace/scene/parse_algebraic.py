@@ -11,18 +11,34 @@ from fractions import Fraction
 from .. import config
 from ..algebra import ExpressionError, from_terms, parse_polynomial
 from ..algebra.expr import parse_number
-from .model import AlgebraicSurface, Clip, Material, RegionSurface
+from .model import AlgebraicSurface, Clip, Intersection, Material, RegionSurface
 from .reader import Context, Table, check_number, check_vec3, type_name
 from .toml_lines import Path
 
 
-def read_clip(ctx: Context, t: Table) -> Clip:
+def read_clip(ctx: Context, t: Table, condition: bool = True) -> Clip:
+    """The clip table: a box or a sphere, and (on surfaces, ``condition``) a boolean
+    condition keeping only the part of the surface where it holds."""
     if not t.has("clip"):
         return Clip("none")
-    c = Table(ctx, t.raw("clip"), t.path + ("clip",), ("box", "sphere"))
-    if len(c.data) != 1:
-        raise c.error((), "give exactly one of box = [[x0, y0, z0], [x1, y1, z1]] or "
-                          "sphere = { center = [x, y, z], radius = r }")
+    keys = ("box", "sphere", "condition") if condition else ("box", "sphere")
+    c = Table(ctx, t.raw("clip"), t.path + ("clip",), keys)
+    volumes = [k for k in ("box", "sphere") if c.has(k)]
+    if len(volumes) > 1 or not c.data:
+        raise c.error((), "give one of box = [[x0, y0, z0], [x1, y1, z1]] or sphere = "
+                          "{ center = [x, y, z], radius = r }"
+                          + (', and/or condition = "..."' if condition else ""))
+    cut = {}
+    if c.has("condition"):
+        from ..algebra.region import parse_condition
+
+        text = c.string("condition")
+        try:
+            tree = parse_condition(text)
+        except ExpressionError as exc:
+            raise c.error("condition", str(exc)) from None
+        cut = dict(condition=tree, condition_source=text,
+                   condition_loc=ctx.loc(c.path + ("condition",)))
     if c.has("box"):
         box = c.raw("box")
         if not isinstance(box, list) or len(box) != 2:
@@ -32,10 +48,48 @@ def read_clip(ctx: Context, t: Table) -> Clip:
         if any(a >= b for a, b in zip(lo, hi)):
             raise c.error("box", f"is empty: the first corner {list(lo)} must be below the "
                                  f"second {list(hi)} in x, y and z")
-        return Clip("box", lo=lo, hi=hi)
-    s = Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
-    return Clip("sphere", lo=s.vec3("center"),
-                radius=s.number("radius", minimum=0, exclusive_min=True))
+        return Clip("box", lo=lo, hi=hi, **cut)
+    if c.has("sphere"):
+        s = Table(ctx, c.raw("sphere"), c.path + ("sphere",), ("center", "radius"))
+        return Clip("sphere", lo=s.vec3("center"),
+                    radius=s.number("radius", minimum=0, exclusive_min=True), **cut)
+    return Clip("none", **cut)
+
+
+def read_intersections(ctx: Context, t: Table) -> tuple[Intersection, ...]:
+    """``intersections = [{ with = "g", width = 2, color = [...] }, { surface = "name" }]``:
+    the curves where other surfaces meet this one, drawn on it."""
+    if not t.has("intersections"):
+        return ()
+    items = t.raw("intersections")
+    if not isinstance(items, list) or not items:
+        raise t.error("intersections", 'must be a list of tables such as { with = "z - 0.5" } '
+                                       'or { surface = "name" }')
+    out = []
+    for i, item in enumerate(items):
+        c = Table(ctx, item, t.path + ("intersections", i), ("with", "surface", "width", "color"))
+        if c.has("with") == c.has("surface"):
+            raise c.error((), 'give one of with = "equation" (the other surface g = 0) or '
+                              'surface = "name" (another surface of the scene)')
+        poly, name = None, ""
+        if c.has("with"):
+            source = c.string("with")
+            try:
+                poly = parse_polynomial(source)
+            except ExpressionError as exc:
+                raise c.error("with", str(exc)) from None
+            if poly.is_constant():
+                raise c.error("with", "is a constant: it defines no surface to meet")
+            field = "with"
+        else:
+            name = source = c.string("surface")
+            field = "surface"
+        out.append(Intersection(poly, name, source,
+                                c.number("width", 2.0, minimum=0, exclusive_min=True,
+                                         maximum=1000),
+                                c.color("color", [0.05, 0.05, 0.05]),
+                                ctx.loc(c.path + (field,))))
+    return tuple(out)
 
 
 # ASCII digits only (\d alone matches any script's digits)
@@ -116,7 +170,8 @@ def read_algebraic(ctx: Context, t: Table) -> AlgebraicSurface:
     return AlgebraicSurface(
         polynomial=poly, source=source, clip=read_clip(ctx, t), material=read_material(t),
         loc=ctx.loc(path + (field,)), name=t.string("name", ""),
-        front=t.string("front", "positive", choices=("positive", "negative")))
+        front=t.string("front", "positive", choices=("positive", "negative")),
+        intersections=read_intersections(ctx, t))
 
 
 def read_factor_colors(t: Table):
@@ -169,7 +224,7 @@ def read_region(ctx: Context, t: Table) -> RegionSurface:
                               "{ sphere = { center = [x, y, z], radius = r } }")
     material = read_material(t)
     return RegionSurface(
-        condition=tree, source=text, clip=read_clip(ctx, t), material=material,
+        condition=tree, source=text, clip=read_clip(ctx, t, condition=False), material=material,
         cap_color=t.color("cap_color", [min(1.0, 0.5 + 0.5 * c) for c in material.color]),
         loc=ctx.loc(path + ("condition",)), name=t.string("name", ""))
 
@@ -182,4 +237,4 @@ def computed_surface(ctx: Context, t: Table, path: Path, poly,
         polynomial=poly, source=str(poly), clip=read_clip(ctx, t), material=read_material(t),
         loc=ctx.loc(path + ("type",)), name=t.string("name", ""),
         front=t.string("front", "positive", choices=("positive", "negative")),
-        construction=construction)
+        construction=construction, intersections=read_intersections(ctx, t))
