@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import config
 from ..layout import TRIANGLES_PER_BOX
-from .bezier import project, split
+from .bezier import project
 
 #: Unit-cube corners and the 12 outward triangles of a box over them.
 _CORNERS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], dtype=float)
@@ -26,77 +26,61 @@ _BOX_TRIANGLES = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4]
 assert len(_BOX_TRIANGLES) == TRIANGLES_PER_BOX
 
 
-def refine_all(cps: list[np.ndarray]) -> list[tuple[int, tuple, np.ndarray]]:
-    """Flat sub-patches of every piece: [(piece index, (s0, s1, t0, t1) in the piece's
-    [0, 1]^2, control points)], in piece order and, within a piece, depth-first.
+@dataclass
+class SubPatches:
+    """The flat sub-patches of all pieces, grouped by net shape (the compiled loops want one
+    shape per array). Sub-patch g of the scene (pieces in order, each depth-first) is
+    ``nets[k][i]`` where ``position[k][i] == g``."""
+
+    nets: list[np.ndarray]  # per shape: (S_k, m + 1, n + 1, 4) homogeneous control points
+    domains: list[np.ndarray]  # per shape: (S_k, 4) (s0, s1, t0, t1) in the piece's [0, 1]^2
+    owners: list[np.ndarray]  # per shape: (S_k,) the piece's index
+    positions: list[np.ndarray]  # per shape: (S_k,) the sub-patch's index in scene order
+    count: int = 0
+
+    def in_order(self, per_group: list[np.ndarray]) -> np.ndarray:
+        """Rows given per group (like ``domains``) gathered into scene order."""
+        if not per_group:
+            return np.zeros((0,))
+        out = np.empty((self.count,) + per_group[0].shape[1:], dtype=per_group[0].dtype)
+        for rows, pos in zip(per_group, self.positions):
+            out[pos] = rows
+        return out
+
+
+def refine_all(cps: list[np.ndarray]) -> SubPatches:
+    """Flat sub-patches of every piece (in piece order and, within a piece, depth-first).
 
     A sub-patch is split at the middle until its :func:`flatness` is at most
     ``PATCH_FLATNESS`` (or ``PATCH_MAX_REFINE`` levels), across the direction in which its net
-    bends more (both when they are within a factor 2). Vectorized over pieces of one degree."""
+    bends more (both when they are within a factor 2): compiled, net by net
+    (patches/refine_kernels.py), one call per net shape."""
+    from .refine_kernels import refine_stack  # (compiled: not loaded with the parser)
+
     by_shape: dict[tuple, list[int]] = {}
     for i, cp in enumerate(cps):
         by_shape.setdefault(cp.shape, []).append(i)
-    results: dict[int, list] = {i: [] for i in range(len(cps))}
+    nets, domains, owners = [], [], []
     for shape, idx in by_shape.items():
         m, n = shape[0] - 1, shape[1] - 1
-        arr = np.stack([np.asarray(cps[i], dtype=np.float64) for i in idx])
-        dom = np.tile([0.0, 1.0, 0.0, 1.0], (len(idx), 1))
-        owner = np.asarray(idx)
-        # a key per sub-patch (the split choices, 0 = lower half) that sorts like refine's
-        # depth-first order: leaves are never prefixes of each other
-        key: list[tuple] = [()] * len(idx)
-        for depth in range(config.PATCH_MAX_REFINE + 1):
-            p = project(arr)
-            flat = flatness(p, m, n)
-            done = flat <= config.PATCH_FLATNESS
-            if depth == config.PATCH_MAX_REFINE:
-                done[:] = True
-            for k in np.flatnonzero(done):
-                results[int(owner[k])].append((key[k], tuple(dom[k]), arr[k]))
-            keep = ~done
-            if not keep.any():
-                break
-            arr, dom, owner, p = arr[keep], dom[keep], owner[keep], p[keep]
-            key = [key[k] for k in np.flatnonzero(keep)]
-            bend_u = (np.max(np.linalg.norm(p[:, 2:] - 2 * p[:, 1:-1] + p[:, :-2], axis=-1),
-                             axis=(1, 2)) if m > 1 else np.zeros(len(arr)))
-            bend_v = (np.max(np.linalg.norm(p[:, :, 2:] - 2 * p[:, :, 1:-1] + p[:, :, :-2],
-                                            axis=-1), axis=(1, 2)) if n > 1 else
-                      np.zeros(len(arr)))
-            su = (bend_u >= 0.5 * bend_v) | (n == 1)
-            sv = (bend_v >= 0.5 * bend_u) | (m == 1)
-            new_arr, new_dom, new_owner, new_key = [], [], [], []
-            for mask_u, mask_v in ((True, True), (True, False), (False, True)):
-                sel = np.flatnonzero((su == mask_u) & (sv == mask_v))
-                if not sel.size:
-                    continue
-                pieces = [(arr[sel], dom[sel].copy(), [key[k] for k in sel])]
-                for axis, go in ((1, mask_u), (2, mask_v)):
-                    if not go:
-                        continue
-                    nxt = []
-                    lo_col, hi_col = (0, 1) if axis == 1 else (2, 3)
-                    for a, d, kk in pieces:
-                        lo, hi = split(a, 0.5, axis)
-                        mid = 0.5 * (d[:, lo_col] + d[:, hi_col])
-                        dl, dh = d.copy(), d.copy()
-                        dl[:, hi_col], dh[:, lo_col] = mid, mid
-                        nxt += [(lo, dl, [x + (0,) for x in kk]), (hi, dh, [x + (1,) for x in kk])]
-                    pieces = nxt
-                for a, d, kk in pieces:
-                    new_arr.append(a)
-                    new_dom.append(d)
-                    new_owner.append(owner[sel])
-                    new_key += kk
-            arr = np.concatenate(new_arr)
-            dom = np.concatenate(new_dom)
-            owner = np.concatenate(new_owner)
-            key = new_key
-    out = []
-    for i in range(len(cps)):
-        for _, d, c in sorted(results[i], key=lambda r: r[0]):
-            out.append((i, d, c))
-    return out
+        arr = np.empty((len(idx),) + shape)
+        for k, i in enumerate(idx):
+            arr[k] = cps[i]
+        sub, dom, own = refine_stack(arr, np.linspace(0, 1, m + 1), np.linspace(0, 1, n + 1),
+                                     config.PATCH_FLATNESS, config.PATCH_MAX_REFINE)
+        nets.append(sub)
+        domains.append(dom)
+        owners.append(np.asarray(idx, dtype=np.int64)[own])
+    # scene order: by piece, and within a piece (one shape) in the order refined
+    order = np.argsort(np.concatenate(owners) if owners else np.zeros(0, np.int64),
+                       kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    positions, first = [], 0
+    for own in owners:
+        positions.append(rank[first:first + len(own)])
+        first += len(own)
+    return SubPatches(nets, domains, owners, positions, len(order))
 
 
 def flatness(p: np.ndarray, m: int, n: int) -> np.ndarray:
@@ -130,22 +114,22 @@ class HullMesh:
     grid_boxes: np.ndarray  # int64 (G,): ... the box (which boxes hold a ray's start point)
 
 
-def hull_mesh(sub_cps: list[np.ndarray]) -> HullMesh:
+def hull_mesh(subs: SubPatches) -> HullMesh:
     """Boxes for the sub-patches, translated and scaled to [-1, 1]^3 before the float32 cast,
     and for each box the boxes that overlap it (the walk checks those at each hull hit: two
     overlapping boxes can have faces within the re-cast offset of each other, e.g. the flat
     bottom of the teapot, and Embree reports only one of two coincident faces)."""
-    pts = np.concatenate([project(c).reshape(-1, 3) for c in sub_cps])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    projected = [project(c).reshape(len(c), -1, 3) for c in subs.nets]
+    lo = np.min([p.min(axis=(0, 1)) for p in projected if len(p)], axis=0)
+    hi = np.max([p.max(axis=(0, 1)) for p in projected if len(p)], axis=0)
     centre = 0.5 * (lo + hi)
     scale = max(float(np.max(hi - lo)) / 2, 1e-300)
     pad = config.PATCH_HULL_PAD * scale
-    frames = np.empty((len(sub_cps), 15))
-    by_shape: dict[tuple, list[int]] = {}
-    for i, c in enumerate(sub_cps):
-        by_shape.setdefault(c.shape, []).append(i)
-    for idx in by_shape.values():  # batched: one SVD call per degree
-        p = project(np.stack([sub_cps[i] for i in idx])).reshape(len(idx), -1, 3)
+    count = subs.count
+    frames = np.empty((count, 15))
+    for p, pos in zip(projected, subs.positions):  # batched: one SVD call per degree
+        if not len(p):
+            continue
         mean = p.mean(axis=1, keepdims=True)
         centred = p - mean
         _, _, axes = np.linalg.svd(centred, full_matrices=True)  # (K, 3, 3) rows = axes
@@ -153,14 +137,14 @@ def hull_mesh(sub_cps: list[np.ndarray]) -> HullMesh:
         lo = local.min(axis=1) - pad
         hi = local.max(axis=1) + pad
         mid = 0.5 * (lo + hi)
-        frames[idx, 0:3] = mean[:, 0] + np.einsum("ka,kaj->kj", mid, axes)
-        frames[idx, 3:12] = axes.reshape(len(idx), 9)
-        frames[idx, 12:15] = 0.5 * (hi - lo)
+        frames[pos, 0:3] = mean[:, 0] + np.einsum("ka,kaj->kj", mid, axes)
+        frames[pos, 3:12] = axes.reshape(len(pos), 9)
+        frames[pos, 12:15] = 0.5 * (hi - lo)
     corners = (frames[:, None, 0:3] + np.einsum(
         "cka,kaj->kcj", (2 * _CORNERS - 1)[:, None, :] * frames[None, :, 12:15],
         frames[:, 3:12].reshape(-1, 3, 3)))
     verts = corners.reshape(-1, 3)
-    tris = (_BOX_TRIANGLES[None, :, :] + 8 * np.arange(len(sub_cps))[:, None, None])
+    tris = (_BOX_TRIANGLES[None, :, :] + 8 * np.arange(count)[:, None, None])
     start, nbrs = _overlaps(corners, 2 * config.PATCH_RECAST_OFFSET * scale)
     grid, keys, boxes = _point_grid(corners, pad)
     return HullMesh(((verts - centre) / scale).astype(np.float32),
@@ -195,8 +179,9 @@ def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]
     extent = float(np.max(hi.max(axis=0) - lo.min(axis=0)))
     cell = max(2.0 * size, extent / 2.0 ** 20, 1e-300)  # keys stay within 21 bits per axis
     a, b = overlap_pairs(lo, hi, cell)
-    pairs = np.unique(np.stack([a, b], axis=1), axis=0) if len(a) else np.zeros((0, 2), int)
-    a, b = pairs[:, 0], pairs[:, 1]
+    n = max(len(corners), 1)
+    pairs = np.unique(a * n + b)  # (a, b) sorted and distinct, as one key (a, b < n)
+    a, b = pairs // n, pairs % n
     first = np.concatenate([a, b])
     second = np.concatenate([b, a])
     sort = np.lexsort((second, first))

@@ -9,8 +9,7 @@ import numpy as np
 
 from .. import config
 from ..arrays import PatchArrays
-from .bezier import split
-from .hull import hull_mesh, refine_all
+from .hull import SubPatches, hull_mesh, refine_all
 
 AFFINE, TRIANGLE = 0, 1
 
@@ -46,31 +45,33 @@ class PatchSurface:
     isolines: object = None  # IsolineArrays of a surface with isolines drawn
 
 
-def widened(nets: list[np.ndarray],
-            margin: float = config.PATCH_CELL_WIDEN) -> list[np.ndarray]:
-    """Each net reparameterized to [-margin, 1 + margin]^2 (de Casteljau extrapolates): the
-    widened root cell of the certified cell search (tracer/patch_cells.py), once per scene."""
-    out: list[np.ndarray] = [None] * len(nets)
-    by_shape: dict[tuple, list[int]] = {}
-    for i, c in enumerate(nets):
-        by_shape.setdefault(c.shape, []).append(i)
-    lo, hi = -margin, 1.0 + margin
-    for idx in by_shape.values():
-        c = np.stack([nets[i] for i in idx])
-        for axis in (1, 2):
-            c = split(split(c, hi, axis)[0], lo / hi, axis)[1]
-        for k, i in enumerate(idx):
-            out[i] = c[k]
+def widened(nets: np.ndarray, margin: float = config.PATCH_CELL_WIDEN) -> np.ndarray:
+    """Each net of a stack (K, m + 1, n + 1, 4) reparameterized to [-margin, 1 + margin]^2
+    (de Casteljau extrapolates): the widened root cell of the certified cell search
+    (tracer/patch_cells.py), once per scene."""
+    from .refine_kernels import widen_stack  # (compiled: not loaded with the parser)
+
+    return widen_stack(np.ascontiguousarray(nets, dtype=np.float64), margin)
+
+
+def _flat_rows(subs: SubPatches, start: np.ndarray, per_group: list[np.ndarray]) -> np.ndarray:
+    """Nets given per shape group, as the (K, 4) rows of sub_cp (row-major per sub-patch, in
+    scene order, sub-patch g at rows start[g]:start[g + 1])."""
+    out = np.empty((int(start[-1]), 4))
+    for nets, pos in zip(per_group, subs.positions):
+        if len(pos):
+            size = nets.shape[1] * nets.shape[2]
+            rows = start[pos][:, None] + np.arange(size)[None, :]
+            out[rows.ravel()] = nets.reshape(-1, 4)
     return out
 
 
 def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
     """Refine every piece, box the sub-patches and flatten everything into arrays."""
-    sub_cp, sub_start, sub_deg, sub_piece, sub_dom, subs = [], [0], [], [], [], []
     piece_kind, piece_domain, piece_surface, piece_patch = [], [], [], []
     surf_loop_start, loop_seg_start, seg_cp_start, seg_cp = [0], [0], [0], []
     all_pieces = [piece for surface in surfaces for piece in surface.pieces]
-    refined = refine_all([piece.cp for piece in all_pieces])
+    subs = refine_all([piece.cp for piece in all_pieces])
     for si, surface in enumerate(surfaces):
         for piece in surface.pieces:
             piece_kind.append(piece.kind)
@@ -83,21 +84,18 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
                 seg_cp_start.append(seg_cp_start[-1] + seg.shape[0])
             loop_seg_start.append(len(seg_cp_start) - 1)
         surf_loop_start.append(len(loop_seg_start) - 1)
-    for p, dom, cp in refined:
-        sub_cp.append(cp.reshape(-1, 4))
-        sub_start.append(sub_start[-1] + cp.shape[0] * cp.shape[1])
-        sub_deg.append((cp.shape[0] - 1, cp.shape[1] - 1))
-        sub_piece.append(p)
-        sub_dom.append(dom)
-        subs.append(cp)
-    mesh = hull_mesh(subs)
     i64 = np.int64
+    sub_deg = subs.in_order([np.tile(np.asarray(n.shape[1:3], dtype=i64) - 1, (len(n), 1))
+                             for n in subs.nets]).reshape(-1, 2)
+    sub_start = np.zeros(subs.count + 1, dtype=i64)
+    np.cumsum((sub_deg[:, 0] + 1) * (sub_deg[:, 1] + 1), out=sub_start[1:])
+    mesh = hull_mesh(subs)
     arrays = PatchArrays(
-        sub_cp=np.ascontiguousarray(np.concatenate(sub_cp)),
-        sub_start=np.asarray(sub_start, dtype=i64),
-        sub_deg=np.asarray(sub_deg, dtype=i64).reshape(-1, 2),
-        sub_piece=np.asarray(sub_piece, dtype=i64),
-        sub_dom=np.asarray(sub_dom, dtype=np.float64).reshape(-1, 4),
+        sub_cp=_flat_rows(subs, sub_start, subs.nets),
+        sub_start=sub_start,
+        sub_deg=sub_deg,
+        sub_piece=subs.in_order(subs.owners).astype(i64),
+        sub_dom=subs.in_order(subs.domains).astype(np.float64).reshape(-1, 4),
         piece_kind=np.asarray(piece_kind, dtype=i64),
         piece_domain=np.asarray(piece_domain, dtype=np.float64).reshape(-1, 4),
         piece_surface=np.asarray(piece_surface, dtype=i64),
@@ -110,8 +108,7 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         hull_centre=mesh.centre, hull_scale=mesh.scale, scene_scale=float(scene_scale),
         box_frame=mesh.frames, box_nbr_start=mesh.neighbour_start, box_nbr=mesh.neighbours,
         grid=mesh.grid, grid_keys=mesh.grid_keys, grid_boxes=mesh.grid_boxes,
-        sub_wide=np.ascontiguousarray(np.concatenate(
-            [c.reshape(-1, 4) for c in widened(subs)]) if subs else np.zeros((0, 4))),
+        sub_wide=_flat_rows(subs, sub_start, [widened(n) for n in subs.nets]),
         surf_material=np.asarray([s.material for s in surfaces], dtype=np.float64),
         surf_color=np.asarray([s.color for s in surfaces], dtype=np.float64),
         surf_shading=np.asarray([s.shading for s in surfaces], dtype=i64),
