@@ -87,6 +87,82 @@ patches = [{ptext}]
 """
 
 
+def _frame(cam, look, width: int, height: int, fov: float = 36.0) -> str:
+    return f"""
+[camera]
+position = [{cam[0]!r}, {cam[1]!r}, {cam[2]!r}]
+look_at = [{look[0]!r}, {look[1]!r}, {look[2]!r}]
+up = [0.0, 0.0, 1.0]
+fov = {fov}
+[image]
+width = {width}
+height = {height}
+samples = 1
+background = [0.05, 0.05, 0.08]
+[[light]]
+type = "point"
+position = [5.0, -8.0, 9.0]
+[[light]]
+type = "point"
+position = [-6.0, -2.0, 3.0]
+intensity = 0.4
+"""
+
+
+def torus_mesh_scene(n: int, m: int, width: int, height: int) -> str:
+    """A Catmull-Clark torus: a closed n x m quad mesh (every vertex of valence 4, so its two
+    subdivision steps give 16 n m bicubic patches), radii 2 and 0.7."""
+    verts = []
+    for i in range(n):
+        a = 2 * np.pi * i / n
+        for j in range(m):
+            b = 2 * np.pi * j / m
+            r = 2.0 + 0.7 * np.cos(b)
+            verts.append((float(r * np.cos(a)), float(r * np.sin(a)), float(0.7 * np.sin(b))))
+    faces = [[i * m + j, (i + 1) % n * m + j, (i + 1) % n * m + (j + 1) % m, i * m + (j + 1) % m]
+             for i in range(n) for j in range(m)]
+    vtext = ", ".join(f"[{x!r}, {y!r}, {z!r}]" for x, y, z in verts)
+    ftext = ", ".join("[" + ", ".join(map(str, f)) + "]" for f in faces)
+    return (_frame((3.5, -6.5, 4.5), (0.0, 0.0, 0.0), width, height, 40.0)
+            + f'[[surface]]\ntype = "catmull_clark"\ncolor = [0.8, 0.45, 0.3]\n'
+              f"vertices = [{vtext}]\nfaces = [{ftext}]\n")
+
+
+def sheet_scene(tiles: int, pieces: int, width: int, height: int) -> str:
+    """A wavy sheet z = 0.3 sin(3x) cos(3y) over [-2, 2]^2 as tiles x tiles bicubic B-spline
+    surfaces of pieces x pieces Bezier pieces each (one net of pieces + 3 points a side per
+    tile; neighbouring tiles share their border rows of control points, so the clamped
+    surfaces meet exactly)."""
+    k = pieces + 3
+    out = [_frame((2.2, -5.0, 3.8), (0.0, 0.0, -0.2), width, height, 40.0)]
+    step = 4.0 / tiles
+    for a in range(tiles):
+        for b in range(tiles):
+            rows = []
+            for i in range(k):
+                x = -2.0 + step * (a + i / (k - 1))
+                row = []
+                for j in range(k):
+                    y = -2.0 + step * (b + j / (k - 1))
+                    row.append(f"[{x!r}, {y!r}, {float(0.3 * np.sin(3 * x) * np.cos(3 * y))!r}]")
+                rows.append("[" + ", ".join(row) + "]")
+            out.append('[[surface]]\ntype = "bspline"\ncolor = [0.35, 0.6, 0.8]\n'
+                       f"control_points = [{', '.join(rows)}]\n")
+    return "\n".join(out)
+
+
+#: (family, label of the size, scene text maker) of the scaling table, smallest first.
+SCALING = (
+    [("teapot grid", f"{c} x 32", lambda w, h, c=c: grid_scene(c, w, h)) for c in (1, 16, 256)]
+    + [("Catmull-Clark torus", f"{n} x {m} quads", lambda w, h, n=n, m=m:
+        torus_mesh_scene(n, m, w, h)) for n, m in ((4, 3), (8, 4), (16, 8), (32, 16), (64, 32),
+                                                   (112, 56))]
+    + [("B-spline sheet", f"{t} x {t} tiles of {p} x {p}", lambda w, h, t=t, p=p:
+        sheet_scene(t, p, w, h)) for t, p in ((1, 6), (2, 8), (4, 10), (8, 10), (8, 20),
+                                                 (16, 20))]
+)
+
+
 def embree_alone(scene, width, height, repeat):
     """Seconds for embreex to trace the camera rays against a 64 x 64 tessellation."""
     from embreex import mesh_construction, rtcore_scene
@@ -132,6 +208,10 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-povray", action="store_true")
     parser.add_argument("--no-scaling", action="store_true")
+    parser.add_argument("--scaling-only", action="store_true",
+                        help="only the table of time against the number of patches")
+    parser.add_argument("--max-patches", type=int, default=110_000,
+                        help="skip scaling scenes with more patches than this")
     args = parser.parse_args()
     os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="raytrace-bench-"))
 
@@ -139,8 +219,10 @@ def main() -> None:
     from povray import scene_to_pov
 
     import raytrace
-    from raytrace.scene.parse import parse_scene_text
 
+    if args.scaling_only:
+        scaling(args.width, args.height, args.repeat, args.max_patches)
+        return
     print(f"{datetime.date.today()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cores, Python {platform.python_version()}, raytrace "
           f"{raytrace.__version__}; 1 sample per pixel, medians of {args.repeat} renders, "
@@ -169,19 +251,39 @@ def main() -> None:
                   f"{emb:.3f} | {first.compile_seconds + first.render_seconds:.1f} |")
     if args.no_scaling:
         return
+    scaling(w, h, args.repeat, args.max_patches)
+
+
+def scaling(w: int, h: int, repeat: int, max_patches: int) -> None:
+    """Parse, build and render time against the number of patches (Markdown table)."""
+    import raytrace
+    from raytrace.scene.parse import parse_scene_text
+    from raytrace.tracer.pipeline import render_arrays
+
     print()
-    print("| patches | sub-patches (hull boxes) | build s | render s | camera Mrays/s |")
-    print("| --- | --- | --- | --- | --- |")
-    for copies, patches in ((1, 1), (1, None), (16, None), (256, None)):
-        sc = parse_scene_text(grid_scene(copies, w, h, patches), "grid.toml")
+    print(f"{w}x{h}, 1 sample per pixel; build = scene -> kernel arrays (refinement, hull "
+          f"boxes, Embree's triangles); render = median of {repeat}, Embree's BVH build "
+          "included")
+    print()
+    print("| surface | size | patches | sub-patches (hull boxes) | parse s | build s | "
+          "render s | camera Mrays/s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for family, label, make in SCALING:
+        text = make(w, h)
         start = time.perf_counter()
+        sc = parse_scene_text(text, "scaling.toml")
+        parsed = time.perf_counter()
+        count = sum(len(s.pieces) for s in sc.surfaces)
+        if count > max_patches:
+            continue
         arr = raytrace.prepare(sc, w, h, 1)
-        build = time.perf_counter() - start
-        r = statistics.median(raytrace.tracer.pipeline.render_arrays(arr).render_seconds
-                              for _ in range(max(1, args.repeat - 1)))
-        count = len(sc.surfaces[0].pieces)
-        print(f"| {count} | {arr.patches.count:,} | {build:.2f} | {r:.3f} | "
-              f"{w * h / r / 1e6:.2f} |")
+        built = time.perf_counter()
+        render_arrays(arr)  # (compiles or loads the kernels once)
+        r = statistics.median(render_arrays(arr).render_seconds for _ in range(repeat))
+        print(f"| {family} | {label} | {count:,} | {arr.patches.count:,} | "
+              f"{parsed - start:.2f} | {built - parsed:.2f} | {r:.3f} | "
+              f"{w * h / r / 1e6:.2f} |", flush=True)
+        del arr, sc
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The patch build (patches/hull.py, refine_kernels.py, pack.py): the flat sub-patches of each
+"""The patch build (patches/hull.py, build_kernels.py, pack.py): the flat sub-patches of each
 piece tile its [0, 1]^2, each sub-patch's net is the piece over its domain, and every point of
 the surface lies inside the hull box of the sub-patch that covers it (what makes the tracer
 exact: a box that misses part of its surface is a hole).
@@ -71,12 +71,12 @@ def test_sub_patches_tile_each_piece(built):
 def test_each_sub_net_is_its_piece_over_its_domain(built):
     pieces, arr = built
     rng = np.random.default_rng(3)
-    for g in range(0, arr.count, 7):
+    for g in range(arr.count):
         m, n = arr.sub_deg[g]
         net = arr.sub_cp[arr.sub_start[g]:arr.sub_start[g + 1]].reshape(m + 1, n + 1, 4)
         s0, s1, t0, t1 = arr.sub_dom[g]
         piece = pieces[arr.sub_piece[g]].cp
-        for a, b in rng.uniform(0, 1, (5, 2)):
+        for a, b in rng.uniform(0, 1, (2, 2)):
             got = bernstein_point(net, a, b)
             want = bernstein_point(piece, s0 + a * (s1 - s0), t0 + b * (t1 - t0))
             assert np.max(np.abs(got - want)) < 1e-12

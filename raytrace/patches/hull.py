@@ -54,8 +54,8 @@ def refine_all(cps: list[np.ndarray]) -> SubPatches:
     A sub-patch is split at the middle until its :func:`flatness` is at most
     ``PATCH_FLATNESS`` (or ``PATCH_MAX_REFINE`` levels), across the direction in which its net
     bends more (both when they are within a factor 2): compiled, net by net
-    (patches/refine_kernels.py), one call per net shape."""
-    from .refine_kernels import refine_stack  # (compiled: not loaded with the parser)
+    (patches/build_kernels.py), one call per net shape."""
+    from .build_kernels import refine_stack  # (compiled: not loaded with the parser)
 
     by_shape: dict[tuple, list[int]] = {}
     for i, cp in enumerate(cps):
@@ -172,6 +172,7 @@ def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]
     """Pairs of boxes whose axis-aligned bounds (grown by ``grow``) overlap, as CSR lists
     (a uniform grid of twice the median box size, in Numba)."""
     from ..geometry.box_grid import overlap_pairs  # (compiled: not loaded with the parser)
+    from .build_kernels import neighbour_lists
 
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
@@ -179,13 +180,4 @@ def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]
     extent = float(np.max(hi.max(axis=0) - lo.min(axis=0)))
     cell = max(2.0 * size, extent / 2.0 ** 20, 1e-300)  # keys stay within 21 bits per axis
     a, b = overlap_pairs(lo, hi, cell)
-    n = max(len(corners), 1)
-    pairs = np.unique(a * n + b)  # (a, b) sorted and distinct, as one key (a, b < n)
-    a, b = pairs // n, pairs % n
-    first = np.concatenate([a, b])
-    second = np.concatenate([b, a])
-    sort = np.lexsort((second, first))
-    first, second = first[sort], second[sort]
-    start = np.zeros(len(corners) + 1, dtype=np.int64)
-    np.add.at(start, first + 1, 1)
-    return np.cumsum(start), second.astype(np.int64)
+    return neighbour_lists(a, b, len(corners))

@@ -49,7 +49,7 @@ def widened(nets: np.ndarray, margin: float = config.PATCH_CELL_WIDEN) -> np.nda
     """Each net of a stack (K, m + 1, n + 1, 4) reparameterized to [-margin, 1 + margin]^2
     (de Casteljau extrapolates): the widened root cell of the certified cell search
     (tracer/patch_cells.py), once per scene."""
-    from .refine_kernels import widen_stack  # (compiled: not loaded with the parser)
+    from .build_kernels import widen_stack  # (compiled: not loaded with the parser)
 
     return widen_stack(np.ascontiguousarray(nets, dtype=np.float64), margin)
 
@@ -57,12 +57,11 @@ def widened(nets: np.ndarray, margin: float = config.PATCH_CELL_WIDEN) -> np.nda
 def _flat_rows(subs: SubPatches, start: np.ndarray, per_group: list[np.ndarray]) -> np.ndarray:
     """Nets given per shape group, as the (K, 4) rows of sub_cp (row-major per sub-patch, in
     scene order, sub-patch g at rows start[g]:start[g + 1])."""
+    from .build_kernels import scatter_rows  # (compiled: not loaded with the parser)
+
     out = np.empty((int(start[-1]), 4))
     for nets, pos in zip(per_group, subs.positions):
-        if len(pos):
-            size = nets.shape[1] * nets.shape[2]
-            rows = start[pos][:, None] + np.arange(size)[None, :]
-            out[rows.ravel()] = nets.reshape(-1, 4)
+        scatter_rows(out, start, pos, nets)
     return out
 
 

@@ -221,3 +221,47 @@ def widen_stack(nets, margin):
         _split(b, hi, 1, a, junk)
         _split(a, lo / hi, 1, junk, out[q])
     return out
+
+
+@njit(cache=True)
+def neighbour_lists(a, b, count):
+    """CSR lists of the distinct partners of each of ``count`` boxes, from pairs (a[i], b[i])
+    that may repeat (a box pair found in several grid cells): (start (count + 1,), partners),
+    each box's partners in increasing order."""
+    degree = np.zeros(count + 1, dtype=np.int64)
+    for i in range(a.shape[0]):
+        degree[a[i] + 1] += 1
+        degree[b[i] + 1] += 1
+    start = np.cumsum(degree)
+    fill = start[:-1].copy()
+    raw = np.empty(start[-1], dtype=np.int64)
+    for i in range(a.shape[0]):
+        raw[fill[a[i]]] = b[i]
+        fill[a[i]] += 1
+        raw[fill[b[i]]] = a[i]
+        fill[b[i]] += 1
+    out_start = np.zeros(count + 1, dtype=np.int64)
+    out = np.empty(start[-1], dtype=np.int64)
+    q = 0
+    for box in range(count):
+        part = np.sort(raw[start[box]:start[box + 1]])
+        for k in range(part.shape[0]):
+            if k == 0 or part[k] != part[k - 1]:
+                out[q] = part[k]
+                q += 1
+        out_start[box + 1] = q
+    return out_start, out[:q]
+
+
+@njit(cache=True)
+def scatter_rows(out, start, positions, nets):
+    """Write each net of ``nets`` (S, M, N, 4), row-major, to rows start[g]:start[g + 1] of
+    ``out`` for g = positions[i] (sub_cp's layout)."""
+    m1, n1 = nets.shape[1], nets.shape[2]
+    for i in range(nets.shape[0]):
+        r = start[positions[i]]
+        for u in range(m1):
+            for v in range(n1):
+                for k in range(4):
+                    out[r, k] = nets[i, u, v, k]
+                r += 1
