@@ -112,3 +112,24 @@ def test_hull_triangles_are_the_boxes(built):
         assert np.allclose(np.abs(local), frame[12:15], rtol=0, atol=1e-6 * arr.hull_scale)
     assert arr.hull_triangles.shape == (12 * arr.count, 3)
     assert np.all(arr.hull_triangles // 8 == np.repeat(np.arange(arr.count), 12)[:, None])
+
+
+def test_neighbours_are_the_overlapping_boxes(built):
+    """box_nbr lists, for each box, exactly the other boxes whose axis-aligned bounds (grown by
+    the re-cast offset) overlap it: here by brute force over all pairs."""
+    from raytrace import config
+
+    _, arr = built
+    v = arr.hull_vertices.astype(np.float64).reshape(-1, 8, 3)
+    frame = arr.box_frame
+    axes = frame[:, 3:12].reshape(-1, 3, 3)
+    signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+    corners = frame[:, None, :3] + np.einsum("ca,ka,kaj->kcj", signs, frame[:, 12:15], axes)
+    grow = 2 * config.PATCH_RECAST_OFFSET * arr.hull_scale
+    lo, hi = corners.min(axis=1) - grow, corners.max(axis=1) + grow
+    overlap = np.all((lo[:, None] <= hi[None, :]) & (hi[:, None] >= lo[None, :]), axis=-1)
+    np.fill_diagonal(overlap, False)
+    assert len(v) == arr.count
+    for g in range(arr.count):
+        got = arr.box_nbr[arr.box_nbr_start[g]:arr.box_nbr_start[g + 1]]
+        assert np.array_equal(got, np.flatnonzero(overlap[g])), g

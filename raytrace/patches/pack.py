@@ -27,7 +27,11 @@ class Piece:
 def extent(pieces: list[Piece]) -> float:
     """Largest extent of the pieces' control points, or their distance from the origin (for
     the scene's scale)."""
-    pts = np.concatenate([(p.cp[..., :3] / p.cp[..., 3:]).reshape(-1, 3) for p in pieces])
+    by_shape: dict[tuple, list[np.ndarray]] = {}
+    for p in pieces:
+        by_shape.setdefault(p.cp.shape, []).append(p.cp)
+    pts = np.concatenate([(c[..., :3] / c[..., 3:]).reshape(-1, 3)
+                          for c in (np.stack(nets) for nets in by_shape.values())])
     return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), math.ulp(1.0)))
 
 

@@ -373,8 +373,11 @@ def _check_magnitude(t: Table, pieces) -> None:
     lose every digit past ~1e9 x the patch's detail; 1e308 overflows into NaN), before any
     numerical work on them (an SVD of 1e308 entries never returns)."""
     limit = config.PATCH_MAX_COORDINATE
-    for p in pieces:
-        cp = p.cp
+    by_shape: dict[tuple, list] = {}
+    for p in pieces:  # one check per net shape: a mesh has 100,000 pieces of one shape
+        by_shape.setdefault(p.cp.shape, []).append(p.cp)
+    for nets in by_shape.values():
+        cp = np.stack(nets)
         w = cp[..., 3]
         with np.errstate(all="ignore"):
             ok = np.all(np.isfinite(cp)) and np.all(w > 0) and \
@@ -405,12 +408,9 @@ def parse_patch_surface(ctx: Context, t: Table, kind: str, material,
     if parametrization is None and len(pieces) == 1 and pieces[0].kind != TRIANGLE and \
             tuple(pieces[0].domain) == (0.0, 1.0, 0.0, 1.0):
         parametrization = implicit.from_tensor(pieces[0].cp)  # one Bezier patch
-    for p in pieces:
-        if not np.all(np.isfinite(p.cp)):
-            raise t.error((), "the surface's control points overflow double precision; "
-                              "rescale it")
-        if max(p.cp.shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
-            raise t.error((), f"a piece of degree {p.cp.shape[0] - 1} x {p.cp.shape[1] - 1} "
+    for shape in {p.cp.shape for p in pieces}:  # (_check_magnitude refused non-finite ones)
+        if max(shape[:2]) - 1 > config.PATCH_MAX_DEGREE:
+            raise t.error((), f"a piece of degree {shape[0] - 1} x {shape[1] - 1} "
                               f"is above the supported {config.PATCH_MAX_DEGREE}")
     loops = read_trims(ctx, t)
     if loops and kind == "triangular":
