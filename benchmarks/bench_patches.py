@@ -258,16 +258,21 @@ def scaling(w: int, h: int, repeat: int, max_patches: int) -> None:
     """Parse, build and render time against the number of patches (Markdown table)."""
     import raytrace
     from raytrace.scene.parse import parse_scene_text
+    from raytrace.tracer.embree import EmbreeTriangles
     from raytrace.tracer.pipeline import render_arrays
 
+    render_arrays(raytrace.prepare(parse_scene_text(SCALING[0][2](w, h)), w, h, 1))  # (loads
+    # the compiled build and render kernels, so that no row pays for it)
     print()
-    print(f"{w}x{h}, 1 sample per pixel; build = scene -> kernel arrays (refinement, hull "
-          f"boxes, Embree's triangles); render = median of {repeat}, Embree's BVH build "
-          "included")
+    print(f"{w}x{h}, 1 sample per pixel, 2 threads. parse = scene text -> pieces (for the "
+          "mesh: two Catmull-Clark steps and the B-spline patches; for the sheet: Boehm knot "
+          "insertion); build = pieces -> kernel arrays (refinement, hull boxes, neighbours, "
+          f"widened nets); render = median of {repeat} renders, which includes Embree's BVH "
+          "of the boxes' triangles, built per render (its time alone in the next column)")
     print()
     print("| surface | size | patches | sub-patches (hull boxes) | parse s | build s | "
-          "render s | camera Mrays/s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+          "render s | of which Embree BVH s | camera Mrays/s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for family, label, make in SCALING:
         text = make(w, h)
         start = time.perf_counter()
@@ -278,11 +283,16 @@ def scaling(w: int, h: int, repeat: int, max_patches: int) -> None:
             continue
         arr = raytrace.prepare(sc, w, h, 1)
         built = time.perf_counter()
-        render_arrays(arr)  # (compiles or loads the kernels once)
+        render_arrays(arr)  # (one untimed render)
         r = statistics.median(render_arrays(arr).render_seconds for _ in range(repeat))
+        bvh = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            EmbreeTriangles(arr.patches.hull_vertices, arr.patches.hull_triangles)
+            bvh.append(time.perf_counter() - t0)
         print(f"| {family} | {label} | {count:,} | {arr.patches.count:,} | "
               f"{parsed - start:.2f} | {built - parsed:.2f} | {r:.3f} | "
-              f"{w * h / r / 1e6:.2f} |", flush=True)
+              f"{statistics.median(bvh):.3f} | {w * h / r / 1e6:.2f} |", flush=True)
         del arr, sc
 
 

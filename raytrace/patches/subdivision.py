@@ -263,10 +263,15 @@ def _bezier_from_grids(points: np.ndarray) -> np.ndarray:
     """:func:`_bezier_from_grid` of a stack (F, 4, 4, 3) of grids: the same sum, term by term
     in the order einsum takes them ((m_ai m_bj) p_ij, i then j), so bit-identical to it."""
     m = _BSPLINE_TO_BEZIER
-    out = np.zeros((len(points), 4, 4, 3))
-    for i in range(4):
-        for j in range(4):
-            out += (m[:, i, None] * m[None, :, j])[None, :, :, None] * points[:, None, None, i, j]
+    grid = [[np.ascontiguousarray(points[:, i, j]) for j in range(4)] for i in range(4)]
+    out = np.empty((len(points), 4, 4, 3))
+    for a in range(4):
+        for b in range(4):
+            acc = np.zeros((len(points), 3))
+            for i in range(4):
+                for j in range(4):
+                    acc += (m[a, i] * m[b, j]) * grid[i][j]
+            out[:, a, b] = acc
     return out
 
 
