@@ -152,6 +152,26 @@ def hull_mesh(subs: SubPatches) -> HullMesh:
                     grid, keys, boxes)
 
 
+def _cell_size(lo: np.ndarray, hi: np.ndarray) -> float:
+    """Cell size of a uniform grid of boxes [lo, hi]: twice the median box size, doubled
+    while the boxes would make more than 16 grid entries each on average (a few faces much
+    larger than the median, as on CAD parts, otherwise touch millions of cells). The pairs and
+    point lookups found through the grid do not depend on it, only their cost does."""
+    if not len(lo):
+        return 1.0
+    size = float(np.median(np.max(hi - lo, axis=1)))
+    extent = float(np.max(hi.max(axis=0) - lo.min(axis=0)))
+    cell = max(2.0 * size, extent / 2.0 ** 20, 1e-300)  # keys stay within 21 bits per axis
+    base = lo.min(axis=0)
+    while cell < extent:
+        # the cells each box touches, counted as box_cells counts them
+        per_axis = ((hi - base) / cell).astype(np.int64) - ((lo - base) / cell).astype(np.int64)
+        if np.prod(per_axis + 1.0, axis=1).sum() <= 16.0 * len(lo):
+            break
+        cell *= 2.0
+    return cell
+
+
 def _point_grid(corners: np.ndarray, grow: float):
     """A uniform grid of the boxes' bounds, cells twice the median box size: a ray that
     starts inside a box never meets that box's entry face, so the walk looks its start point
@@ -160,9 +180,7 @@ def _point_grid(corners: np.ndarray, grow: float):
 
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
-    size = float(np.median(np.max(hi - lo, axis=1))) if len(lo) else 1.0
-    extent = float(np.max(hi.max(axis=0) - lo.min(axis=0))) if len(lo) else 1.0
-    cell = max(2.0 * size, extent / 2.0 ** 20, 1e-300)
+    cell = _cell_size(lo, hi)
     grid = np.array([*(lo.min(axis=0) if len(lo) else np.zeros(3)), cell])
     keys, boxes = box_cells(lo, hi, grid)
     return grid, keys, boxes
@@ -176,8 +194,5 @@ def _overlaps(corners: np.ndarray, grow: float) -> tuple[np.ndarray, np.ndarray]
 
     lo = corners.min(axis=1) - grow
     hi = corners.max(axis=1) + grow
-    size = np.median(np.max(hi - lo, axis=1))
-    extent = float(np.max(hi.max(axis=0) - lo.min(axis=0)))
-    cell = max(2.0 * size, extent / 2.0 ** 20, 1e-300)  # keys stay within 21 bits per axis
-    a, b = overlap_pairs(lo, hi, cell)
+    a, b = overlap_pairs(lo, hi, _cell_size(lo, hi))
     return neighbour_lists(a, b, len(corners))

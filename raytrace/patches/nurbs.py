@@ -94,17 +94,53 @@ def insert_knot(cp: np.ndarray, knots: np.ndarray, degree: int, u: float,
     k = int(np.searchsorted(knots, u, side="right")) - 1
     k = min(max(k, degree), count - 1 + (0 if u < knots[count] else 0))
     out = np.empty((count + 1,) + c.shape[1:])
-    for i in range(count + 1):
-        if i <= k - degree:
-            out[i] = c[i]
-        elif i > k:
-            out[i] = c[i - 1]
-        else:
-            den = knots[i + degree] - knots[i]
-            a = 0.0 if den == 0 else (u - knots[i]) / den
-            out[i] = (1 - a) * c[i - 1] + a * c[i]
+    first = max(k - degree + 1, 0)  # rows before first and after k are copies (slices)
+    out[:first] = c[:first]
+    out[k + 1:] = c[k:]
+    for i in range(first, k + 1):
+        den = knots[i + degree] - knots[i]
+        a = 0.0 if den == 0 else (u - knots[i]) / den
+        out[i] = (1 - a) * c[i - 1] + a * c[i]
     new_knots = np.insert(knots, k + 1, u)
     return np.moveaxis(out, 0, axis), new_knots
+
+
+def _insert_front(c: np.ndarray, knots: np.ndarray, degree: int, u: float):
+    """:func:`insert_knot` along axis 0 (no axis moves: the loop of knot insertions below)."""
+    count = c.shape[0]
+    k = int(np.searchsorted(knots, u, side="right")) - 1
+    k = min(max(k, degree), count - 1)
+    out = np.empty((count + 1,) + c.shape[1:])
+    first = k - degree + 1
+    out[:first] = c[:first]
+    out[k + 1:] = c[k:]
+    for i in range(first, k + 1):
+        den = knots[i + degree] - knots[i]
+        a = 0.0 if den == 0 else (u - knots[i]) / den
+        out[i] = (1 - a) * c[i - 1] + a * c[i]
+    return out, np.concatenate([knots[:k + 1], [u], knots[k + 1:]])
+
+
+def _bezier_net(cp: np.ndarray, knots: np.ndarray, degree: int,
+                axis: int) -> tuple[list[float], np.ndarray]:
+    """(piece edges, the control points of all Bezier pieces along ``axis``: piece i is
+    points i * degree ... i * degree + degree, consecutive pieces sharing one)."""
+    c = np.moveaxis(np.asarray(cp, dtype=np.float64), axis, 0)
+    k = np.asarray(knots, dtype=np.float64)
+    count = c.shape[0]
+    lo, hi = k[degree], k[count]
+    # clamp the ends: the domain ends need multiplicity degree + 1
+    for end in (lo, hi):
+        while np.count_nonzero(k == end) < degree + 1:
+            c, k = _insert_front(c, k, degree, end)
+    breaks = [b for b in np.unique(k) if lo < b < hi]
+    for b in breaks:
+        while np.count_nonzero(k == b) < degree:
+            c, k = _insert_front(c, k, degree, b)
+    # drop the control points outside [lo, hi] left by clamping
+    first = int(np.searchsorted(k, lo, side="left"))
+    c = c[first:first + degree * (len(breaks) + 1) + 1]
+    return [float(e) for e in (lo, *breaks, hi)], np.moveaxis(c, 0, axis)
 
 
 def bezier_pieces(cp: np.ndarray, knots: np.ndarray, degree: int,
@@ -115,35 +151,24 @@ def bezier_pieces(cp: np.ndarray, knots: np.ndarray, degree: int,
     ``degree + 1``), after which consecutive groups of degree + 1 control points are the
     Bezier pieces of the same curve (exact up to rounding).
     """
-    c = np.asarray(cp, dtype=np.float64)
-    k = np.asarray(knots, dtype=np.float64)
-    count = c.shape[axis]
-    lo, hi = k[degree], k[count]
-    # clamp the ends: the domain ends need multiplicity degree + 1
-    for end in (lo, hi):
-        while np.count_nonzero(k == end) < degree + 1:
-            c, k = insert_knot(c, k, degree, end, axis)
-    breaks = [b for b in np.unique(k) if lo < b < hi]
-    for b in breaks:
-        while np.count_nonzero(k == b) < degree:
-            c, k = insert_knot(c, k, degree, b, axis)
-    # drop the control points outside [lo, hi] left by clamping
-    first = int(np.searchsorted(k, lo, side="left"))
-    c = np.moveaxis(c, axis, 0)
-    c = c[first:first + degree * (len(breaks) + 1) + 1]
-    c = np.moveaxis(c, 0, axis)
-    edges = [lo, *breaks, hi]
+    edges, c = _bezier_net(cp, knots, degree, axis)
     pieces = []
     for i in range(len(edges) - 1):
         piece = np.take(c, range(i * degree, i * degree + degree + 1), axis=axis)
-        pieces.append((float(edges[i]), float(edges[i + 1]), piece))
+        pieces.append((edges[i], edges[i + 1], piece))
     return pieces
 
 
 def surface_pieces(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int):
-    """A NURBS surface -> [((u0, u1, v0, v1), (p + 1, q + 1, 4) Bezier control points)]."""
+    """A NURBS surface -> [((u0, u1, v0, v1), (p + 1, q + 1, 4) Bezier control points)].
+
+    Knots are inserted along u, then along v on the whole net at once (each row of the net
+    gets the same insertions it would get strip by strip: the same numbers)."""
+    eu, c = _bezier_net(cp, ku, p, 0)
+    ev, c = _bezier_net(c, kv, q, 1)
     out = []
-    for u0, u1, strip in bezier_pieces(cp, ku, p, axis=0):
-        for v0, v1, piece in bezier_pieces(strip, kv, q, axis=1):
-            out.append(((u0, u1, v0, v1), piece))
+    for i in range(len(eu) - 1):
+        for j in range(len(ev) - 1):
+            piece = np.ascontiguousarray(c[i * p:i * p + p + 1, j * q:j * q + q + 1])
+            out.append(((eu[i], eu[i + 1], ev[j], ev[j + 1]), piece))
     return out
