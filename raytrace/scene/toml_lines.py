@@ -19,6 +19,11 @@ def _bare_key_end(text: str, i: int) -> int:
     return i
 
 
+_SPACE = re.compile(r"[ \t\r]*")
+_SPACE_LINES = re.compile(r"[ \t\r\n]*")
+_SCALAR = re.compile(r"[^,\]}\n#]*")
+
+
 class _Scanner:
     def __init__(self, text: str) -> None:
         self.text = text
@@ -40,13 +45,14 @@ class _Scanner:
                 self.i += 1
 
     def skip_space(self, newlines: bool) -> None:
+        run = _SPACE_LINES if newlines else _SPACE
         while self.i < len(self.text):
-            ch = self.text[self.i]
-            if ch == "#":
+            end = run.match(self.text, self.i).end()  # (a run at once: numbers arrays are long)
+            self.line += self.text.count("\n", self.i, end)
+            self.i = end
+            if self.i < len(self.text) and self.text[self.i] == "#":
                 while self.i < len(self.text) and self.text[self.i] != "\n":
                     self.i += 1
-            elif ch in " \t\r" or (newlines and ch == "\n"):
-                self.advance()
             else:
                 return
 
@@ -125,9 +131,8 @@ class _Scanner:
                 if self.peek() == "=":
                     self.advance()
                 self.value(path + key)
-        else:  # number, bool, date: up to a delimiter
-            while self.peek() not in ("", ",", "]", "}", "\n", "#"):
-                self.advance()
+        else:  # number, bool, date: up to a delimiter (never a newline)
+            self.i = _SCALAR.match(self.text, self.i).end()
 
     # -- statements ------------------------------------------------------------------------
     def run(self) -> dict[Path, int]:
