@@ -10,8 +10,10 @@
     (64 x 64 quads per patch, 262,144 triangles), closest hit only: the hardware's reference;
 (c) POV-Ray 3.7 ``bicubic_patch`` (type 1, u_steps = v_steps = 4: 512 flat triangles per
     patch), +WT2, no antialiasing, when ``povray`` is installed.
-Then how raytrace's time grows with the number of patches: 1 patch, the teapot (32), and grids
-of 16 and 256 teapots (512 and 8192 patches) framed by the same camera. Prints Markdown.
+Then (or alone, with --scaling-only) how parse, build and render time grow with the number of
+patches, 32 to 102,400: grids of 1, 16 and 256 teapots, a Catmull-Clark torus of n x m quads
+(16 n m bicubic patches) and a wavy sheet of tiled bicubic B-spline surfaces, each framed
+whole by its camera; --max-patches skips the larger scenes. Prints Markdown.
 """
 
 from __future__ import annotations
@@ -151,13 +153,15 @@ def sheet_scene(tiles: int, pieces: int, width: int, height: int) -> str:
     return "\n".join(out)
 
 
-#: (family, label of the size, scene text maker) of the scaling table, smallest first.
+#: (family, label of the size, patch count, scene text maker) of the scaling table, smallest
+#: first.
 SCALING = (
-    [("teapot grid", f"{c} x 32", lambda w, h, c=c: grid_scene(c, w, h)) for c in (1, 16, 256)]
-    + [("Catmull-Clark torus", f"{n} x {m} quads", lambda w, h, n=n, m=m:
+    [("teapot grid", f"{c} x 32", 32 * c, lambda w, h, c=c: grid_scene(c, w, h))
+     for c in (1, 16, 256)]
+    + [("Catmull-Clark torus", f"{n} x {m} quads", 16 * n * m, lambda w, h, n=n, m=m:
         torus_mesh_scene(n, m, w, h)) for n, m in ((4, 3), (8, 4), (16, 8), (32, 16), (64, 32),
                                                    (112, 56))]
-    + [("B-spline sheet", f"{t} x {t} tiles of {p} x {p}", lambda w, h, t=t, p=p:
+    + [("B-spline sheet", f"{t} x {t} tiles of {p} x {p}", (t * p) ** 2, lambda w, h, t=t, p=p:
         sheet_scene(t, p, w, h)) for t, p in ((1, 6), (2, 8), (4, 10), (8, 10), (8, 20),
                                                  (16, 20))]
 )
@@ -261,7 +265,7 @@ def scaling(w: int, h: int, repeat: int, max_patches: int) -> None:
     from raytrace.tracer.embree import EmbreeTriangles
     from raytrace.tracer.pipeline import render_arrays
 
-    render_arrays(raytrace.prepare(parse_scene_text(SCALING[0][2](w, h)), w, h, 1))  # (loads
+    render_arrays(raytrace.prepare(parse_scene_text(SCALING[0][3](w, h)), w, h, 1))  # (loads
     # the compiled build and render kernels, so that no row pays for it)
     print()
     print(f"{w}x{h}, 1 sample per pixel, 2 threads. parse = scene text -> pieces (for the "
@@ -273,14 +277,14 @@ def scaling(w: int, h: int, repeat: int, max_patches: int) -> None:
     print("| surface | size | patches | sub-patches (hull boxes) | parse s | build s | "
           "render s | of which Embree BVH s | camera Mrays/s |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for family, label, make in SCALING:
+    for family, label, patches, make in SCALING:
+        if patches > max_patches:
+            continue
         text = make(w, h)
         start = time.perf_counter()
         sc = parse_scene_text(text, "scaling.toml")
         parsed = time.perf_counter()
         count = sum(len(s.pieces) for s in sc.surfaces)
-        if count > max_patches:
-            continue
         arr = raytrace.prepare(sc, w, h, 1)
         built = time.perf_counter()
         render_arrays(arr)  # (one untimed render)
