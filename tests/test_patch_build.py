@@ -28,16 +28,17 @@ def bernstein_point(cp: np.ndarray, u: float, v: float) -> np.ndarray:
     return acc[:3] / acc[3]
 
 
-def random_pieces(rng, count: int) -> list[Piece]:
+def random_pieces(rng, count: int, wave: float = 0.6, noise: float = 0.05,
+                  weights: tuple[float, float] = (0.3, 3.0)) -> list[Piece]:
     """Wavy rational pieces of several degrees (shapes mixed, so several shape groups)."""
     out = []
     for k in range(count):
         m, n = [(3, 3), (2, 3), (1, 4), (3, 3), (5, 2)][k % 5]
         s = np.linspace(0, 1, m + 1)[:, None]
         t = np.linspace(0, 1, n + 1)[None, :]
-        pts = np.stack([s + 0 * t, t + 0 * s, 0.6 * np.sin(6 * s + k) * np.cos(5 * t)], -1)
-        pts += 0.05 * rng.standard_normal(pts.shape)
-        w = rng.uniform(0.3, 3.0, (m + 1, n + 1))
+        pts = np.stack([s + 0 * t, t + 0 * s, wave * np.sin(6 * s + k) * np.cos(5 * t)], -1)
+        pts += noise * rng.standard_normal(pts.shape)
+        w = rng.uniform(*weights, (m + 1, n + 1))
         cp = np.concatenate([pts * w[..., None], w[..., None]], axis=-1)
         out.append(Piece(cp, patch=k))
     return out
@@ -133,3 +134,33 @@ def test_neighbours_are_the_overlapping_boxes(built):
     for g in range(arr.count):
         got = arr.box_nbr[arr.box_nbr_start[g]:arr.box_nbr_start[g + 1]]
         assert np.array_equal(got, np.flatnonzero(overlap[g])), g
+
+
+def test_sub_patches_are_flat_or_at_the_depth_limit():
+    """Each sub-patch's projected net lies within PATCH_FLATNESS of its diagonal from the
+    bilinear patch of its corners (measured here, point by point), unless it was split
+    PATCH_MAX_REFINE times (a level halves u, v or both, so a sub-patch of widths 2^-a and
+    2^-b was split at most a + b times)."""
+    from raytrace import config
+
+    pieces = random_pieces(np.random.default_rng(7), 10, wave=0.3, noise=0.02,
+                           weights=(0.8, 1.25))
+    arr = pack([PatchSurface(pieces=pieces, material=np.zeros(5), color=np.zeros(6))], 4.0)
+    limited = 0
+    for g in range(arr.count):
+        m, n = arr.sub_deg[g]
+        net = arr.sub_cp[arr.sub_start[g]:arr.sub_start[g + 1]].reshape(m + 1, n + 1, 4)
+        p = net[..., :3] / net[..., 3:]
+        diag = np.linalg.norm(p.reshape(-1, 3).max(axis=0) - p.reshape(-1, 3).min(axis=0))
+        worst = 0.0
+        for i in range(m + 1):
+            for j in range(n + 1):
+                s, t = i / m, j / n
+                bil = ((1 - s) * (1 - t) * p[0, 0] + s * (1 - t) * p[m, 0]
+                       + (1 - s) * t * p[0, n] + s * t * p[m, n])
+                worst = max(worst, float(np.linalg.norm(p[i, j] - bil)))
+        s0, s1, t0, t1 = arr.sub_dom[g]
+        at_limit = -np.log2(s1 - s0) - np.log2(t1 - t0) >= config.PATCH_MAX_REFINE
+        assert at_limit or worst <= config.PATCH_FLATNESS * diag * (1 + 1e-12), g
+        limited += at_limit
+    assert arr.count - limited >= 100  # (enough sub-patches are checked: 149 here)

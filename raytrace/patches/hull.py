@@ -51,9 +51,10 @@ class SubPatches:
 def refine_all(cps: list[np.ndarray]) -> SubPatches:
     """Flat sub-patches of every piece (in piece order and, within a piece, depth-first).
 
-    A sub-patch is split at the middle until its :func:`flatness` is at most
-    ``PATCH_FLATNESS`` (or ``PATCH_MAX_REFINE`` levels), across the direction in which its net
-    bends more (both when they are within a factor 2): compiled, net by net
+    A sub-patch is split at the middle until its flatness (the largest distance of a
+    projected control point from the bilinear patch of its corners, over the net's diagonal)
+    is at most ``PATCH_FLATNESS`` (or ``PATCH_MAX_REFINE`` levels), across the direction in
+    which its net bends more (both when they are within a factor 2): compiled, net by net
     (patches/build_kernels.py), one call per net shape."""
     from .build_kernels import refine_stack  # (compiled: not loaded with the parser)
 
@@ -81,21 +82,6 @@ def refine_all(cps: list[np.ndarray]) -> SubPatches:
         positions.append(rank[first:first + len(own)])
         first += len(own)
     return SubPatches(nets, domains, owners, positions, len(order))
-
-
-def flatness(p: np.ndarray, m: int, n: int) -> np.ndarray:
-    """For a stack of projected nets (K, m + 1, n + 1, 3): the largest distance of a control
-    point from the bilinear patch of the corners, relative to the net's diagonal (0 for a
-    bilinear patch)."""
-    s = np.linspace(0, 1, m + 1)[None, :, None, None]
-    t = np.linspace(0, 1, n + 1)[None, None, :, None]
-    c00, c10 = p[:, None, None, 0, 0], p[:, None, None, m, 0]
-    c01, c11 = p[:, None, None, 0, n], p[:, None, None, m, n]
-    bil = (1 - s) * (1 - t) * c00 + s * (1 - t) * c10 + (1 - s) * t * c01 + s * t * c11
-    flatp = p.reshape(len(p), -1, 3)
-    diag = np.linalg.norm(flatp.max(axis=1) - flatp.min(axis=1), axis=-1)
-    dev = np.max(np.linalg.norm(p - bil, axis=-1), axis=(1, 2))
-    return np.where(diag > 0, dev / np.where(diag > 0, diag, 1.0), 0.0)
 
 
 @dataclass
