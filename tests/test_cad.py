@@ -273,9 +273,44 @@ def test_rays_at_shared_edges_hit_one_face(name, parts, loaded):
     stopped = np.abs(hits.t - 0.01) <= tol
     right = np.array([s in own for s, own in zip(hits.surface, owners)])
     through = int(np.sum(~stopped | ~right))
+    undecided = int(np.sum(hits.undecided))
     print(f"\n{name}: {len(o)} rays at {sum(len(f) == 2 for _, f in groups)} shared edges: "
-          f"{through} pass through or hit another face")
+          f"{through} pass through or hit another face; {undecided} cells undecided")
     assert through == 0, np.argwhere(~stopped | ~right)[:10].ravel()
+    assert undecided == 0  # (the neck's rays lie in the top plane: issue 19's slow rays)
+
+
+def test_rays_lying_in_a_plane_face(loaded):
+    """Rays lying exactly in the bottle's top plane (z = 1.4; the plane face has the neck's
+    hole): from the axis out across the hole to the inner neck wall (radius 0.15 - 0.012), and
+    from outside along the plane to where it meets the top fillets (the plane's border, the
+    profile offset by the fillet radius 0.05). Closed-form distances; every cell decided.
+    Before the trim cull (tracer/patch_cells.py) each took a second and gave up."""
+    _, arrays, _ = loaded["bottle"]
+    o, d, t_ref = [], [], []
+    for z in (1.4, 1.45):  # (1.45: inside the neck, off the plane)
+        for a in np.linspace(0.0, 2 * np.pi, 7)[:-1] + 0.1:
+            o.append((0.0, 0.0, z))
+            d.append((math.cos(a), math.sin(a), 0.0))
+            t_ref.append(0.15 - 0.6 / 50)
+    # the arc of the profile: the circle through (+-0.5, -0.15) and (0, -0.3), centre (0, c)
+    c = 0.1825 / 0.3
+    r = 0.3 + c - 0.05  # offset inwards by the fillet
+    for y in (0.0, 0.1):  # the flat side x = 0.5, offset to x = 0.45
+        o += [(1.0, y, 1.4), (-1.0, -y, 1.4)]
+        d += [(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)]
+        t_ref += [0.55, 0.55]
+    o.append((1.0, -0.2, 1.4))
+    d.append((-1.0, 0.0, 0.0))
+    t_ref.append(1.0 - math.sqrt(r * r - (-0.2 - c) ** 2))
+    for x in (0.0, 0.1):
+        o.append((x, 1.0, 1.4))
+        d.append((0.0, -1.0, 0.0))
+        t_ref.append(1.0 - (math.sqrt(r * r - x * x) - c))
+    hits = raytrace.intersect(arrays, np.array(o), np.array(d))
+    assert np.all(hits.undecided == 0), hits.undecided
+    # (1e-6: the trims follow OpenCASCADE's pcurves to its edge tolerance 1e-7)
+    assert np.max(np.abs(hits.t - t_ref)) < 1e-6, hits.t - t_ref
 
 
 # -- the conversion itself, against OCC's 3-D edges --------------------------------------------

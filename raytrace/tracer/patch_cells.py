@@ -31,12 +31,14 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from .patch_eval import _MAXD, _basis, evaluate
+from .patch_eval import _MAXD, _basis, evaluate, piece_params
 from .patch_hit import _accept, _hit_t, _segment_line, accept_t, newton, points_miss, ray_planes
+from .patch_trims import box_trimmed_away
 
 _WIDEN = config.PATCH_CELL_WIDEN  # each side, in cell widths
 _DEPTH = config.PATCH_CELL_DEPTH
 _CELLS = config.PATCH_CELL_LIMIT
+_TRIM_DEPTH = 4  # cells this deep that Krawczyk leaves undecided are tried against the trims
 _ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, relative (as
 # points_miss: the dot products and about 24 de Casteljau steps of extraction, each within
 # 2 ulp of the magnitudes involved)
@@ -299,6 +301,23 @@ def _solve_unique(proj, m, n, s, r, tol, basis):
 
 
 @njit(cache=True)
+def _cell_trimmed_away(pgeo, sub, surface, a0, a1, b0, b1, scratch, cells):
+    """Whether the trims keep no point of the cell [a0, a1] x [b0, b1] of sub-patch ``sub``:
+    its (u, v) image (bilinear in the corners for every piece kind, so inside the corners'
+    box) meets no trim segment and its centre is trimmed away. Without this, a ray lying in
+    the surface (a plane face seen exactly edge-on, a cylinder along a ruling) is split into
+    cells along all of its trimmed-away stretch down to the band, and never finishes."""
+    lo_u = lo_v = np.inf
+    hi_u = hi_v = -np.inf
+    for k in range(4):
+        u, v = piece_params(pgeo, sub, a0 if k % 2 == 0 else a1, b0 if k < 2 else b1)
+        lo_u, hi_u = min(lo_u, u), max(hi_u, u)
+        lo_v, hi_v = min(lo_v, v), max(hi_v, v)
+    return box_trimmed_away(pgeo, surface, lo_u, hi_u, lo_v, hi_v, scratch.trim,
+                            cells.trim_pieces)
+
+
+@njit(cache=True)
 def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_hit,
                  scratch, cells, out):
     """Nearest crossing of the ray with sub-patch ``sub`` in (tmin, best), by the certified
@@ -318,6 +337,8 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
     ray[4], ray[5], ray[6], ray[7] = bx, by, bz, bx * ox + by * oy + bz * oz
     best_t, best_a, best_b = best, -1.0, -1.0
     in_band = 0
+    surface = pgeo.piece_surface[pgeo.sub_piece[sub]]
+    trimmed = pgeo.surf_loop_start[surface] != pgeo.surf_loop_start[surface + 1]
     stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, 1.0, 0.0, 1.0
     stack[0, 4], stack[0, 5] = 0.0, -np.inf
     top = 1
@@ -354,6 +375,9 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
         verdict, s, r, rs, rr = krawczyk(proj, m, n, err, basis)
         if verdict < 0:
             continue
+        if verdict == 0 and depth >= _TRIM_DEPTH and trimmed and \
+                _cell_trimmed_away(pgeo, sub, surface, lo_a, hi_a, lo_b, hi_b, scratch, cells):
+            continue  # no point of the (widened) cell is kept by the trims: nothing to find
         if verdict == 0 and depth < _DEPTH and top < stack.shape[0]:
             # interval Newton: every zero of the cell lies in K, so where K cuts the cell
             # down to less than half, K's part of it is searched instead (no zero is lost)

@@ -103,3 +103,63 @@ def trimmed_away(pgeo, surface, u, v, work):
             count += _crossings(seg_cp, c0, deg, u, v, work)
     return count % 2 == 0
 
+
+
+@njit(cache=True)
+def _segment_meets_box(seg_cp, c0, deg, u0, u1, v0, v1, stack):
+    """Whether the trim segment (homogeneous (wu, wv, w) Bezier) may pass through the box
+    [u0, u1] x [v0, v1]: False only when every piece of it, halved by de Casteljau, has a
+    control hull (positive weights: the rational curve lies in it) outside the box. Pieces
+    are halved until they are a quarter of the box's size, then counted as meeting it."""
+    size = 0.25 * min(u1 - u0, v1 - v0)
+    for i in range(deg + 1):
+        for k in range(3):
+            stack[0, i, k] = seg_cp[c0 + i, k]
+    top = 1
+    while top > 0:
+        top -= 1
+        lo_u = lo_v = np.inf
+        hi_u = hi_v = -np.inf
+        for i in range(deg + 1):
+            w = stack[top, i, 2]
+            if not w > 0.0:
+                return True  # (no hull to reason with)
+            pu, pv = stack[top, i, 0] / w, stack[top, i, 1] / w
+            lo_u, hi_u = min(lo_u, pu), max(hi_u, pu)
+            lo_v, hi_v = min(lo_v, pv), max(hi_v, pv)
+        if hi_u < u0 or lo_u > u1 or hi_v < v0 or lo_v > v1:
+            continue
+        if (hi_u - lo_u <= size and hi_v - lo_v <= size) or top + 2 > stack.shape[0]:
+            return True
+        # halve by de Casteljau at 1/2: the left half into stack[top + 1], the right in place
+        for i in range(deg + 1):
+            for k in range(3):
+                stack[top + 1, i, k] = stack[top, i, k]
+        for r in range(1, deg + 1):
+            for i in range(deg, r - 1, -1):
+                for k in range(3):
+                    stack[top + 1, i, k] = 0.5 * (stack[top + 1, i - 1, k] + stack[top + 1, i, k])
+            for i in range(deg - r + 1):
+                for k in range(3):
+                    stack[top, i, k] = 0.5 * (stack[top, i, k] + stack[top, i + 1, k])
+        top += 2
+    return False
+
+
+@njit(cache=True)
+def box_trimmed_away(pgeo, surface, u0, u1, v0, v1, work, stack):
+    """Whether every (u, v) of the box [u0, u1] x [v0, v1] is outside the surface's trim
+    region: no trim segment passes through it (_segment_meets_box) and its centre is trimmed
+    away. False whenever that is not proved (and for untrimmed surfaces)."""
+    surf_loop_start, loop_seg_start = pgeo.surf_loop_start, pgeo.loop_seg_start
+    seg_cp_start, seg_cp = pgeo.seg_cp_start, pgeo.seg_cp
+    l0, l1 = surf_loop_start[surface], surf_loop_start[surface + 1]
+    if l0 == l1 or not (u0 < u1 and v0 < v1):
+        return False
+    for loop in range(l0, l1):
+        for seg in range(loop_seg_start[loop], loop_seg_start[loop + 1]):
+            c0 = seg_cp_start[seg]
+            deg = seg_cp_start[seg + 1] - c0 - 1
+            if _segment_meets_box(seg_cp, c0, deg, u0, u1, v0, v1, stack):
+                return False
+    return trimmed_away(pgeo, surface, 0.5 * (u0 + u1), 0.5 * (v0 + v1), work)

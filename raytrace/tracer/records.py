@@ -195,6 +195,7 @@ class CellScratch(NamedTuple):
     stack: np.ndarray  # cells: (a0, a1, b0, b1, depth, t estimate that orders the search)
     nets: np.ndarray  # three nets: two work, one result
     proj: np.ndarray  # the projected net (f1, f2, t w, w)
+    trim_pieces: np.ndarray  # halved trim segments, (wu, wv, w) rows (patch_trims.py)
 
 
 @njit(cache=True)
@@ -202,4 +203,4 @@ def new_cell_scratch():
     """A fresh :class:`CellScratch`."""
     depth = config.PATCH_CELL_DEPTH
     return CellScratch(np.zeros((4 * depth + 8, 6)), np.zeros((3, _MAXD, _MAXD, 4)),
-                       np.zeros((4, _MAXD * _MAXD)))
+                       np.zeros((4, _MAXD * _MAXD)), np.zeros((48, _MAXD, 3)))
