@@ -107,6 +107,13 @@ class PatchArrays:
     loop_seg_start: np.ndarray  # int64 (L + 1,)
     seg_cp_start: np.ndarray  # int64 (G + 1,)
     seg_cp: np.ndarray  # float64 (., 3): homogeneous (w u, w v, w) trim curve control points
+    seg_edge: np.ndarray  # int64 (G,): the shared 3-D edge of each trim segment, or -1
+    seg_sense: np.ndarray  # float64 (G,): +1 / -1 face left / right of the edge; 0 a seam
+    edge_seg_start: np.ndarray  # int64 (NE + 1,): Bezier segments of each shared edge
+    edge_cp_start: np.ndarray  # int64 (ES + 1,)
+    edge_cp: np.ndarray  # float64 (., 4): homogeneous 3-D edge control points
+    edge_box: np.ndarray  # float64 (ES, 6): each edge segment's control points' box
+    edge_band: np.ndarray  # float64 (NE,): hits this near an edge are decided by it
     hull_vertices: np.ndarray  # float32 (8 S, 3), normalized frame
     hull_triangles: np.ndarray  # int32 (12 S, 3)
     hull_centre: np.ndarray  # float64 (3,)

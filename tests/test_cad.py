@@ -349,8 +349,8 @@ def test_trim_loops_lie_on_the_edges(parts):
                                                for w in wires))
                         count += 1
     print(f"\n{count} trim-loop points: largest distance from the face's edges {worst:.2g}")
-    # (the loops are pushed out by 3 x the edge tolerance 1e-7, faces/SEAM_TOLERANCES)
-    assert worst < 5e-7
+    # (the edge tolerance 1e-7: the loops are no longer pushed out, the shared edges decide)
+    assert worst < 2e-7
 
 
 # -- info, errors ------------------------------------------------------------------------------

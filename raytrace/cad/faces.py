@@ -16,20 +16,24 @@ import numpy as np
 
 from ..patches import nurbs as nb
 from ..patches.bezier import patch_derivatives, split
-from ..patches.pack import Piece
+from ..patches.pack import EdgeRef, Piece, SharedEdge
 from . import CadError
 
 #: End gaps between consecutive pcurves of a wire up to this (in units of the face's parameter
 #: span) are closed by moving both ends to their midpoint; larger ones are an open loop.
 LOOP_GAP = 1e-6
-#: Trim loops are pushed outwards by SEAM_TOLERANCES x the face's edge tolerance in space (at
-#: least SEAM_RELATIVE x the face's size), so that two faces sharing an edge overlap by that
-#: much instead of leaving a crack: their pcurves agree with the edge only to its tolerance, and
-#: even exact ones leave rounding gaps where a ray aimed at the edge misses both trims.
+#: Hits this many edge tolerances (at least SEAM_RELATIVE x the part's size) from a shared
+#: edge are decided by the 3-D edge, not by the faces' pcurves, which agree with it only to its
+#: tolerance (tracer/patch_trims.py: edge_keeps).
+EDGE_BAND_TOLERANCES = 16.0
+#: Faces without shared edges (3dm files: rhino.py) have their trim loops pushed outwards by
+#: SEAM_TOLERANCES x the face's edge tolerance in space (at least SEAM_RELATIVE x the face's
+#: size), so that neighbours overlap by that much instead of leaving a crack.
 SEAM_TOLERANCES = 3.0
 SEAM_RELATIVE = 1e-10
 #: The largest push in the unit (u, v) domain (near a pole the surface's speed vanishes), and
-#: how far the border pieces are extended past the domain to carry it.
+#: how far the border pieces are extended past the domain to carry it (and the surface past
+#: its edges, so that a face's hit exists wherever its edge keeps it).
 SEAM_MAX_UV = 1e-5
 
 
@@ -44,6 +48,7 @@ class FaceRecord:
     tolerance: float  # the largest OpenCASCADE edge tolerance of the face (3-D units)
     domain: tuple[float, float, float, float] = (0.0, 1.0, 0.0, 1.0)  # OCC (u, v) of [0, 1]^2
     edges: list = field(default_factory=list)  # the face's oriented edges (TopoDS_Edge)
+    edge_refs: list = field(default_factory=list)  # per loop, per segment an EdgeRef or None
 
 
 def _array1(arr) -> np.ndarray:
@@ -161,42 +166,52 @@ def _wires(face) -> list:
     return wires
 
 
-def convert_face(face, converted) -> FaceRecord:
+def convert_face(face, converted, shared: SharedEdges | None = None) -> FaceRecord:
     """``face`` (for its type) and ``converted`` (its BRepBuilderAPI_NurbsConvert image) ->
-    a :class:`FaceRecord`. Raises CadError for a face that cannot be represented."""
+    a :class:`FaceRecord`, its trims tied to the ``shared`` edges of the converted shape (if
+    given; else its loops are pushed out). Raises CadError for a face that cannot be
+    represented."""
     from OCP.BRep import BRep_Tool
     from OCP.BRepTools import BRepTools_WireExplorer
     from OCP.TopAbs import TopAbs_REVERSED
 
     s, periods = _bspline_surface(converted)
     cp, ku, kv, p, q = _net(s)
-    raw_loops, edges, tol = [], [], 0.0
+    raw_loops, edges, tol, refs = [], [], 0.0, []
     for wire in _wires(converted):
-        loop = []
+        loop, loop_refs = [], []
         we = BRepTools_WireExplorer(wire, converted)
         while we.More():
             edge = we.Current()
             edges.append(edge)
             tol = max(tol, BRep_Tool.Tolerance_s(edge))
             loop.append(_pcurve_segments(edge, converted))
+            shared_edge = None if shared is None else shared.get(edge, converted)
+            loop_refs.append(None if shared_edge is None else
+                             (shared_edge, -1.0 if edge.Orientation() == TopAbs_REVERSED
+                              else 1.0))
             we.Next()
         if not loop:
             raise CadError(f"wire {len(raw_loops)} of the face has no edges")
         raw_loops.append(loop)
+        refs.append(loop_refs)
     if not raw_loops:
         raise CadError("the face has no boundary wire")
     return build_record(cp, ku, kv, p, q, periods, raw_loops, tol,
                         reversed=face.Orientation() == TopAbs_REVERSED,
-                        surface_type=surface_type(face), edges=edges)
+                        surface_type=surface_type(face), edges=edges,
+                        edge_refs=refs if shared is not None else None)
 
 
 def build_record(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int,
                  periods, raw_loops: list, tol: float, reversed: bool, surface_type: str,
-                 edges: list | None = None) -> FaceRecord:
+                 edges: list | None = None, edge_refs: list | None = None) -> FaceRecord:
     """A face from its B-spline net (homogeneous ``cp``, full knot vectors ``ku``, ``kv``,
     degrees ``p``, ``q``; ``periods`` per direction, 0 if not periodic) and its trim loops
     ``raw_loops`` (per loop, per edge in order, homogeneous (w u, w v, w) Bezier segments in
-    the net's parameters): pieces and loops in the unit domain, loops closed and pushed out.
+    the net's parameters): pieces and loops in the unit domain, loops closed. With
+    ``edge_refs`` (per loop, per edge: (SharedEdge, +1 if the loop runs along the edge's curve
+    else -1) or None) each segment gets its EdgeRef; without them the loops are pushed out.
     The segment arrays of ``raw_loops`` are reused (changed in place)."""
     lo = np.array([ku[p], kv[q]])
     hi = np.array([ku[cp.shape[0]], kv[cp.shape[1]]])
@@ -236,20 +251,99 @@ def build_record(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int,
                 a0, b0 = (np.array([u0, v0]) + off - full_lo) / size
                 a1, b1 = (np.array([u1, v1]) + off - full_lo) / size
                 pieces.append(Piece(net, (a0, a1, b0, b1), patch=len(pieces)))
-    loops = []
+    loops, seg_refs = [], []
     for k, loop in enumerate(raw_loops):
         for segs in loop:
             for s_ in segs:
                 s_[:, :2] = (s_[:, :2] - full_lo * s_[:, 2:]) / size
+        counts = [len(segs) for segs in loop]
         loops.append(_close(loop, 1.0, k))
-    pts3 = np.concatenate([(p_.cp[..., :3] / p_.cp[..., 3:]).reshape(-1, 3) for p_ in pieces])
-    reach = SEAM_TOLERANCES * tol + SEAM_RELATIVE * float(np.ptp(pts3, axis=0).max())
-    _dilate(loops, pieces, reach)
+        if edge_refs is not None:
+            left = _left_of_loop(loops[-1], k)
+            seg_refs.append([None if ref is None else EdgeRef(ref[0], ref[1] * left)
+                             for ref, n in zip(edge_refs[k], counts) for _ in range(n)])
+    if edge_refs is None:
+        pts3 = np.concatenate([(p_.cp[..., :3] / p_.cp[..., 3:]).reshape(-1, 3)
+                               for p_ in pieces])
+        reach = SEAM_TOLERANCES * tol + SEAM_RELATIVE * float(np.ptp(pts3, axis=0).max())
+        _dilate(loops, pieces, reach)
     pieces = [_extend(p_, 2 * SEAM_MAX_UV) for p_ in pieces]
     return FaceRecord(pieces=pieces, loops=loops, reversed=reversed,
                       surface_type=surface_type, tolerance=tol,
                       domain=(full_lo[0], full_hi[0], full_lo[1], full_hi[1]),
-                      edges=edges or [])
+                      edges=edges or [], edge_refs=seg_refs)
+
+
+def _left_of_loop(loop: list[np.ndarray], index: int) -> float:
+    """+1 if the face lies to the left of the loop's direction in (u, v), else -1: an outer
+    loop (index 0) running counter-clockwise, or a hole clockwise."""
+    poly = np.concatenate([seg[:-1, :2] / seg[:-1, 2:] for seg in loop])
+    area = float(np.sum(poly[:, 0] * np.roll(poly[:, 1], -1)
+                        - np.roll(poly[:, 0], -1) * poly[:, 1]))
+    return 1.0 if (area > 0) == (index == 0) else -1.0
+
+
+class SharedEdges:
+    """The edges of a (converted) shape that two faces share, each as one SharedEdge (its
+    3-D curve as rational Bezier segments) made on first use; seams are marked as such."""
+
+    def __init__(self, shape, size: float) -> None:
+        from OCP.collections import (
+            IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher as EdgeFaces,
+        )
+        from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
+        from OCP.TopExp import TopExp
+
+        self.ancestors = EdgeFaces()
+        TopExp.MapShapesAndAncestors_s(shape, TopAbs_EDGE, TopAbs_FACE, self.ancestors)
+        self.size = size
+        self.made: dict[int, SharedEdge | None] = {}
+
+    def get(self, edge, face) -> SharedEdge | None:
+        """The SharedEdge of ``edge`` (of ``face``), or None where no other face meets it."""
+        from OCP.BRep import BRep_Tool
+
+        index = self.ancestors.FindIndex(edge)
+        if index == 0 or BRep_Tool.Degenerated_s(edge):
+            return None
+        seam = BRep_Tool.IsClosed_s(edge, face)
+        key = (index, seam)
+        if key not in self.made:
+            faces = self.ancestors.FindFromIndex(index)
+            distinct = []
+            for f in faces:
+                if not any(f.IsSame(g) for g in distinct):
+                    distinct.append(f)
+            self.made[key] = self._make(edge, seam) if seam or len(distinct) == 2 else None
+        return self.made[key]
+
+    def _make(self, edge, seam: bool) -> SharedEdge | None:
+        from OCP.BRep import BRep_Tool
+        from OCP.Geom import Geom_TrimmedCurve
+        from OCP.GeomConvert import GeomConvert
+
+        from ..config import PATCH_MAX_DEGREE
+
+        curve = BRep_Tool.Curve_s(edge, 0.0, 0.0)  # (the edge's location applied)
+        if curve is None:
+            return None
+        a, b = BRep_Tool.Range_s(edge)
+        bs = GeomConvert.CurveToBSplineCurve_s(Geom_TrimmedCurve(curve, a, b))
+        if bs.IsPeriodic():
+            bs.SetNotPeriodic()
+        if bs.Degree() > PATCH_MAX_DEGREE:
+            return None
+        n = bs.NbPoles()
+        cp = np.zeros((n, 4))
+        for i in range(n):
+            pt, w = bs.Pole(i + 1), bs.Weight(i + 1)
+            cp[i] = (w * pt.X(), w * pt.Y(), w * pt.Z(), w)
+        if not np.all(cp[:, 3] > 0):
+            return None
+        segments = tuple(c for _, _, c in nb.bezier_pieces(cp, _array1(bs.KnotSequence()),
+                                                            bs.Degree()))
+        band = EDGE_BAND_TOLERANCES * BRep_Tool.Tolerance_s(edge) + SEAM_RELATIVE * self.size
+        return SharedEdge(segments=segments, band=band, seam=seam)
 
 
 def _speeds(pieces: list[Piece], uv: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -380,13 +474,25 @@ def convert_shape(shape, progress=None, faces: list | None = None) -> list[FaceR
 
     faces = shape_faces(shape) if faces is None else faces
     conv = BRepBuilderAPI_NurbsConvert(shape, True)
+    shared = SharedEdges(conv.Shape(), _size(shape))
     out = []
     for i, face in enumerate(faces):
         try:
             image = TopoDS.Face(conv.ModifiedShape(face))
-            out.append(convert_face(face, image))
+            out.append(convert_face(face, image, shared))
         except CadError as exc:
             raise CadError(f"face {i} ({surface_type(face)}): {exc}") from None
         if progress is not None:
             progress(i + 1, len(faces))
     return out
+
+
+def _size(shape) -> float:
+    """The largest side of the shape's bounding box."""
+    from OCP.Bnd import Bnd_Box
+    from OCP.BRepBndLib import BRepBndLib
+
+    box = Bnd_Box()
+    BRepBndLib.Add_s(shape, box)
+    lo, hi = box.CornerMin(), box.CornerMax()
+    return max(hi.X() - lo.X(), hi.Y() - lo.Y(), hi.Z() - lo.Z())

@@ -41,6 +41,34 @@ def moved(pieces: list[Piece], m: np.ndarray) -> tuple:
     return tuple(dataclasses.replace(p, cp=p.cp @ m.T) for p in pieces)
 
 
+def moved_edges(refs: list, m: np.ndarray, done: dict) -> tuple:
+    """A face's edge references (per loop, per segment: patches.pack.EdgeRef or None) with
+    their 3-D curves under ``m``; ``done`` maps each edge already moved (by id) to its image,
+    so the two faces of an edge keep sharing one. (No sense changes: the face's side of an
+    edge is N x E', which a mirror maps as it maps everything.)"""
+    if np.array_equal(m, np.eye(4)):
+        return tuple(tuple(loop) for loop in refs)
+    out = []
+    for loop in refs:
+        row = []
+        for ref in loop:
+            if ref is not None:
+                edge = done.get(id(ref.edge))
+                if edge is None:
+                    edge = done[id(ref.edge)] = dataclasses.replace(
+                        ref.edge, segments=tuple(seg @ m.T for seg in ref.edge.segments),
+                        band=ref.edge.band * scale_of(m))
+                ref = dataclasses.replace(ref, edge=edge)
+            row.append(ref)
+        out.append(tuple(row))
+    return tuple(out)
+
+
+def scale_of(m: np.ndarray) -> float:
+    """The largest stretch of the affine map's linear part."""
+    return float(np.linalg.norm(m[:3, :3], 2))
+
+
 def largest_coordinate(pieces) -> float:
     """The largest |coordinate| of the pieces' projected control points (inf on overflow)."""
     with np.errstate(all="ignore"):

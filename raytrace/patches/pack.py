@@ -32,12 +32,32 @@ def extent(pieces: list[Piece]) -> float:
     return float(max(np.ptp(pts, axis=0).max(), np.abs(pts).max(), math.ulp(1.0)))
 
 
+@dataclass(frozen=True, eq=False)
+class SharedEdge:
+    """A 3-D edge two faces share (a CAD B-rep's), which decides hits near it instead of the
+    faces' own trims (tracer/patch_trims.py: edge_keeps). One object for both faces."""
+
+    segments: tuple  # homogeneous (x w, y w, z w, w) rational Bezier segments, (deg + 1, 4)
+    band: float  # hits this close to the curve are decided by it (16 x its tolerance)
+    seam: bool = False  # a face's seam: the face lies on both sides, hits near it are kept
+
+
+@dataclass(frozen=True)
+class EdgeRef:
+    """A trim segment's shared edge: the edge, and +1 or -1 where the face lies to the left
+    of the curve's direction (in space, seen from S_u x S_v) or to its right."""
+
+    edge: SharedEdge
+    sense: float
+
+
 @dataclass
 class PatchSurface:
     """Everything the packer needs about one patch surface of the scene."""
 
     pieces: list[Piece]
     loops: list[list[np.ndarray]] = field(default_factory=list)  # trim loops: (deg+1, 3) segs
+    edges: list = field(default_factory=list)  # per loop, per segment an EdgeRef or None
     material: np.ndarray = None
     color: np.ndarray = None
     shading: int = 0
@@ -69,6 +89,7 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
     sub_cp, sub_start, sub_deg, sub_piece, sub_dom, subs = [], [0], [], [], [], []
     piece_kind, piece_domain, piece_surface, piece_patch = [], [], [], []
     surf_loop_start, loop_seg_start, seg_cp_start, seg_cp = [0], [0], [0], []
+    edges = _EdgeTable()
     all_pieces = [piece for surface in surfaces for piece in surface.pieces]
     refined = refine_all([piece.cp for piece in all_pieces])
     for si, surface in enumerate(surfaces):
@@ -77,10 +98,12 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
             piece_domain.append(piece.domain)
             piece_surface.append(si)
             piece_patch.append(piece.patch)
-        for loop in surface.loops:
-            for seg in loop:
+        for k, loop in enumerate(surface.loops):
+            refs = surface.edges[k] if surface.edges else [None] * len(loop)
+            for seg, ref in zip(loop, refs):
                 seg_cp.append(np.asarray(seg, dtype=np.float64))
                 seg_cp_start.append(seg_cp_start[-1] + seg.shape[0])
+                edges.add(ref)
             loop_seg_start.append(len(seg_cp_start) - 1)
         surf_loop_start.append(len(loop_seg_start) - 1)
     for p, dom, cp in refined:
@@ -106,6 +129,7 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         loop_seg_start=np.asarray(loop_seg_start, dtype=i64),
         seg_cp_start=np.asarray(seg_cp_start, dtype=i64),
         seg_cp=np.concatenate(seg_cp) if seg_cp else np.zeros((0, 3)),
+        **edges.arrays(),
         hull_vertices=mesh.vertices, hull_triangles=mesh.triangles,
         hull_centre=mesh.centre, hull_scale=mesh.scale, scene_scale=float(scene_scale),
         box_frame=mesh.frames, box_nbr_start=mesh.neighbour_start, box_nbr=mesh.neighbours,
@@ -120,3 +144,44 @@ def pack(surfaces: list[PatchSurface], scene_scale: float) -> PatchArrays:
         isolines={i: s.isolines for i, s in enumerate(surfaces) if s.isolines is not None},
     )
     return arrays
+
+
+class _EdgeTable:
+    """The shared edges of the trim segments, each listed once (by identity), as arrays."""
+
+    def __init__(self) -> None:
+        self.index: dict[int, int] = {}
+        self.edges: list[SharedEdge] = []
+        self.seg_edge: list[int] = []
+        self.seg_sense: list[float] = []
+
+    def add(self, ref: EdgeRef | None) -> None:
+        if ref is None:
+            self.seg_edge.append(-1)
+            self.seg_sense.append(0.0)
+            return
+        k = self.index.get(id(ref.edge))
+        if k is None:
+            k = self.index[id(ref.edge)] = len(self.edges)
+            self.edges.append(ref.edge)
+        self.seg_edge.append(k)
+        self.seg_sense.append(0.0 if ref.edge.seam else float(ref.sense))
+
+    def arrays(self) -> dict:
+        seg_start, cp_start, cps, boxes = [0], [0], [], []
+        for e in self.edges:
+            for seg in e.segments:
+                seg = np.asarray(seg, dtype=np.float64)
+                cps.append(seg)
+                cp_start.append(cp_start[-1] + len(seg))
+                pts = seg[:, :3] / seg[:, 3:]
+                boxes.append(np.concatenate([pts.min(axis=0), pts.max(axis=0)]))
+            seg_start.append(len(cp_start) - 1)
+        i64 = np.int64
+        return dict(seg_edge=np.asarray(self.seg_edge, dtype=i64),
+                    seg_sense=np.asarray(self.seg_sense, dtype=np.float64),
+                    edge_seg_start=np.asarray(seg_start, dtype=i64),
+                    edge_cp_start=np.asarray(cp_start, dtype=i64),
+                    edge_cp=np.concatenate(cps) if cps else np.zeros((0, 4)),
+                    edge_box=np.asarray(boxes, dtype=np.float64).reshape(-1, 6),
+                    edge_band=np.asarray([e.band for e in self.edges], dtype=np.float64))

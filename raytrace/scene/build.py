@@ -343,6 +343,7 @@ def _patch_surface(surface: ParametricSurface, index: int, front: float) -> Patc
     back = mat.back_color if mat.back_color is not None else tuple(0.55 * v for v in mat.color)
     return PatchSurface(
         pieces=list(surface.pieces), loops=[list(loop) for loop in surface.loops],
+        edges=[list(refs) for refs in surface.edges],
         material=np.array([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front]),
         color=np.array(list(mat.color) + list(back)),
         shading=SHADING_MODES[surface.shading], index=index,

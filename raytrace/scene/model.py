@@ -138,6 +138,7 @@ class ParametricSurface:
     front: str = "positive"  # "positive": the side S_u x S_v points to is the front
     shading: str = "phong"  # or "zebra", "isophotes", "gaussian", "mean"
     note: str = "exact"  # how the Bezier pieces represent the surface (sweeps: to what error)
+    edges: tuple = ()  # per loop, per segment its patches.pack.EdgeRef or None (CAD faces)
     section: Section | None = None  # for type = "section": what colours the plane
     # the exact rational map (algebra.implicitize.Parametrization) where the family has one
     # (one Bezier patch, a triangle, power-basis expressions, three bundles): base points,

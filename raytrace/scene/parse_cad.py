@@ -91,12 +91,14 @@ def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: s
     """One ParametricSurface per face of ``part`` (moved by the 4 x 4 ``matrix``)."""
     m = placement.affine() if matrix is None else matrix
     flip = placement.mirrors(m)  # a mirror turns S_u x S_v inside out
+    moved_edges: dict = {}  # (each shared edge moved once, for both of its faces)
     out = []
     for i, (rec, color) in enumerate(zip(part.records, part.colors)):
         mat = material if own_color or color is None else dataclasses.replace(
             material, color=tuple(color))
         out.append(ParametricSurface(
             kind="cad face", pieces=placement.moved(rec.pieces, m), loops=tuple(rec.loops),
+            edges=placement.moved_edges(rec.edge_refs, m, moved_edges),
             material=mat, loc=loc, name=f"{name} face {i} ({rec.surface_type})",
             front="negative" if rec.reversed != flip else "positive", shading=shading,
             note=f"exact: OpenCASCADE's NURBS conversion of a {rec.surface_type}, edge "

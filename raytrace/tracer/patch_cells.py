@@ -33,7 +33,7 @@ from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from .patch_eval import _MAXD, _basis, evaluate, piece_params
 from .patch_hit import _accept, _hit_t, _segment_line, accept_t, newton, points_miss, ray_planes
-from .patch_trims import box_trimmed_away
+from .patch_trims import box_trimmed_away, edge_may_keep, edge_near_box
 
 _WIDEN = config.PATCH_CELL_WIDEN  # each side, in cell widths
 _DEPTH = config.PATCH_CELL_DEPTH
@@ -301,12 +301,41 @@ def _solve_unique(proj, m, n, s, r, tol, basis):
 
 
 @njit(cache=True)
-def _cell_trimmed_away(pgeo, sub, surface, a0, a1, b0, b1, scratch, cells):
-    """Whether the trims keep no point of the cell [a0, a1] x [b0, b1] of sub-patch ``sub``:
-    its (u, v) image (bilinear in the corners for every piece kind, so inside the corners'
-    box) meets no trim segment and its centre is trimmed away. Without this, a ray lying in
-    the surface (a plane face seen exactly edge-on, a cylinder along a ruling) is split into
-    cells along all of its trimmed-away stretch down to the band, and never finishes."""
+def _cell_trimmed_away(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, cells):
+    """Whether the trims keep no point of the cell [a0, a1] x [b0, b1] of sub-patch ``sub``
+    (control net c[:count]): its (u, v) image (bilinear in the corners for every piece kind,
+    so inside the corners' box) meets no trim segment and its centre is trimmed away, and it
+    comes nowhere near a shared edge that may keep what the loops reject there
+    (patch_trims.edge_keeps, edge_may_keep).
+    Without this, a ray lying in the surface (a plane face seen exactly edge-on, a cylinder
+    along a ruling) is split into cells along all of its trimmed-away stretch down to the
+    band, and never finishes."""
+    if pgeo.edge_band.shape[0] > 0:
+        lo_x = lo_y = lo_z = np.inf
+        hi_x = hi_y = hi_z = -np.inf
+        for row in range(count):
+            w = c[row, 3]
+            if not w > 0.0:
+                return False
+            x, y, z = c[row, 0] / w, c[row, 1] / w, c[row, 2] / w
+            lo_x, hi_x = min(lo_x, x), max(hi_x, x)
+            lo_y, hi_y = min(lo_y, y), max(hi_y, y)
+            lo_z, hi_z = min(lo_z, z), max(hi_z, z)
+        diameter = math.sqrt((hi_x - lo_x) ** 2 + (hi_y - lo_y) ** 2 + (hi_z - lo_z) ** 2)
+        l0, l1 = pgeo.surf_loop_start[surface], pgeo.surf_loop_start[surface + 1]
+        for seg in range(pgeo.loop_seg_start[l0], pgeo.loop_seg_start[l1]):
+            e = pgeo.seg_edge[seg]
+            if e < 0:
+                continue
+            if not edge_near_box(pgeo, e, lo_x, hi_x, lo_y, hi_y, lo_z, hi_z,
+                                 cells.trim_pieces):
+                continue
+            # near the edge: culled only if it is small (so that the view of the edge is the
+            # same all over it, to far less than its limit) and the edge decides nothing there
+            if diameter > 2.0 * pgeo.edge_band[e] or edge_may_keep(
+                    pgeo, surface, sub, 0.5 * (a0 + a1), 0.5 * (b0 + b1), e, scratch.ray,
+                    scratch):
+                return False
     lo_u = lo_v = np.inf
     hi_u = hi_v = -np.inf
     for k in range(4):
@@ -376,7 +405,8 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
         if verdict < 0:
             continue
         if verdict == 0 and depth >= _TRIM_DEPTH and trimmed and \
-                _cell_trimmed_away(pgeo, sub, surface, lo_a, hi_a, lo_b, hi_b, scratch, cells):
+                _cell_trimmed_away(pgeo, sub, surface, lo_a, hi_a, lo_b, hi_b, c, count,
+                                   scratch, cells):
             continue  # no point of the (widened) cell is kept by the trims: nothing to find
         if verdict == 0 and depth < _DEPTH and top < stack.shape[0]:
             # interval Newton: every zero of the cell lies in K, so where K cuts the cell
@@ -410,7 +440,8 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
                 else:
                     t = _projected_t(proj, m, n, s, r, basis)
                 # the cell's only crossing: a hit if in range, in the piece and not trimmed
-                t = accept_t(pgeo, sub, a, b, t, tmin, best_t, scratch)
+                t = accept_t(pgeo, sub, a, b, t, tmin, best_t, scratch, ox, oy, oz, dx, dy,
+                             dz)
                 if t < best_t:
                     best_t, best_a, best_b = t, a, b
                     if any_hit:

@@ -19,7 +19,7 @@ from numba import njit
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from .patch_eval import _in_piece, evaluate, piece_params
-from .patch_trims import trimmed_away
+from .patch_trims import edge_keeps, trimmed_away
 
 _ITER = config.PATCH_NEWTON_ITERATIONS
 _MARGIN = config.PATCH_NEWTON_MARGIN
@@ -97,22 +97,32 @@ def _hit_t(out, ox, oy, oz, dx, dy, dz):
 @njit(cache=True)
 def _accept(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, tmin, best, scratch, out):
     """t of a converged Newton point if it is a valid hit nearer than ``best``, else inf."""
-    return accept_t(pgeo, sub, a, b, _hit_t(out, ox, oy, oz, dx, dy, dz), tmin, best, scratch)
+    return accept_t(pgeo, sub, a, b, _hit_t(out, ox, oy, oz, dx, dy, dz), tmin, best, scratch,
+                    ox, oy, oz, dx, dy, dz)
 
 
 @njit(cache=True)
-def accept_t(pgeo, sub, a, b, t, tmin, best, scratch):
+def accept_t(pgeo, sub, a, b, t, tmin, best, scratch, ox, oy, oz, dx, dy, dz):
     """t if the crossing at sub-patch parameters (a, b) and ray parameter t is a valid hit
-    nearer than ``best`` (in range, inside its piece, not trimmed away), else inf."""
+    nearer than ``best`` (in range, inside its piece, not trimmed away), else inf. Near a
+    shared edge the edge decides (patch_trims.edge_keeps; scratch.ray holds the ray's
+    planes), elsewhere the trim loops."""
     if not _in_piece(pgeo, sub, a, b):
         return np.inf
     if not (tmin < t < best):
         return np.inf
     surface = pgeo.piece_surface[pgeo.sub_piece[sub]]
     if pgeo.surf_loop_start[surface] != pgeo.surf_loop_start[surface + 1]:
-        u, v = piece_params(pgeo, sub, a, b)
-        if trimmed_away(pgeo, surface, u, v, scratch.trim):
+        keep = -1
+        if pgeo.edge_band.shape[0] > 0:
+            keep = edge_keeps(pgeo, surface, sub, a, b, ox + t * dx, oy + t * dy, oz + t * dz,
+                              scratch.ray, scratch)
+        if keep == 0:
             return np.inf
+        if keep < 0:
+            u, v = piece_params(pgeo, sub, a, b)
+            if trimmed_away(pgeo, surface, u, v, scratch.trim):
+                return np.inf
     return t
 
 

@@ -109,6 +109,13 @@ class Patches(NamedTuple):
     loop_seg_start: np.ndarray
     seg_cp_start: np.ndarray
     seg_cp: np.ndarray
+    seg_edge: np.ndarray
+    seg_sense: np.ndarray
+    edge_seg_start: np.ndarray
+    edge_cp_start: np.ndarray
+    edge_cp: np.ndarray
+    edge_box: np.ndarray
+    edge_band: np.ndarray
     piece_patch: np.ndarray
     box_frame: np.ndarray
     box_nbr_start: np.ndarray
@@ -195,7 +202,7 @@ class CellScratch(NamedTuple):
     stack: np.ndarray  # cells: (a0, a1, b0, b1, depth, t estimate that orders the search)
     nets: np.ndarray  # three nets: two work, one result
     proj: np.ndarray  # the projected net (f1, f2, t w, w)
-    trim_pieces: np.ndarray  # halved trim segments, (wu, wv, w) rows (patch_trims.py)
+    trim_pieces: np.ndarray  # halved trim or edge segments (patch_trims.py)
 
 
 @njit(cache=True)
@@ -203,4 +210,4 @@ def new_cell_scratch():
     """A fresh :class:`CellScratch`."""
     depth = config.PATCH_CELL_DEPTH
     return CellScratch(np.zeros((4 * depth + 8, 6)), np.zeros((3, _MAXD, _MAXD, 4)),
-                       np.zeros((4, _MAXD * _MAXD)), np.zeros((48, _MAXD, 3)))
+                       np.zeros((4, _MAXD * _MAXD)), np.zeros((48, _MAXD, 4)))
