@@ -638,3 +638,30 @@ def test_open_trim_loop_is_refused():
     with pytest.raises(CadError, match=r"trim loop 0 does not close: edge 2 ends at \[0\.0, "
                                        r"1\.0\] but edge 0 starts at \[0\.0, 0\.0\]"):
         build_record(cp, knots, knots, 1, 1, (0.0, 0.0), [square()[:3]], 1e-7, False, "plane")
+
+
+def test_open_shell_and_open_loop_on_the_command_line(tmp_path, parts):
+    """A STEP solid whose CLOSED_SHELL misses a face (OpenCASCADE reads it as a bare shell)
+    and a face whose EDGE_LOOP misses an edge: each one line naming the file and a face,
+    exit 2, nothing written."""
+    import re
+    text = parts["filleted_box"].read_text()
+    shell = re.search(r"CLOSED_SHELL\s*\(\s*'[^']*'\s*,\s*\(\s*#\d+\s*,", text)
+    loop = re.search(r"(EDGE_LOOP\s*\(\s*'[^']*'\s*,\s*\(#\d+,#\d+,#\d+),#\d+\)", text)
+    assert shell and loop
+    cut_shell = text[:shell.start()] + re.sub(r"\(\s*#\d+\s*,", "(", shell.group(0), count=1) \
+        + text[shell.end():]
+    cut_loop = text[:loop.start()] + loop.group(1) + ")" + text[loop.end():]
+    (tmp_path / "open_shell.step").write_text(cut_shell)
+    (tmp_path / "open_loop.step").write_text(cut_loop)
+    for file, needle in (("open_shell.step", r"solid\(s\) the file declares \(MANIFOLD_SOLID"
+                                             r"_BREP\) is not closed: \d+ edge\(s\) bound only "
+                                             r"one face \(the first at face \d+\)"),
+                         ("open_loop.step", r"face \d+ \(plane\): trim loop 0 does not close")):
+        out = tmp_path / "out.exr"
+        proc = run_cli("render", str(tmp_path / file), "-o", str(out))
+        assert proc.returncode == 2, (file, proc.returncode, proc.stderr)
+        lines = [x for x in proc.stderr.splitlines() if x.strip()]
+        assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+        assert file in lines[0] and re.search(needle, lines[0]), lines[0]
+        assert not out.exists()

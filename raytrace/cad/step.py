@@ -276,3 +276,45 @@ def write_step_colors(shape, path: str, color, face_colors: dict | None = None) 
     writer.Transfer(doc, STEPControl_AsIs)
     if writer.Write(path) != IFSelect_ReturnStatus.IFSelect_RetDone:
         raise CadError(f"OpenCASCADE could not write {path}")
+
+
+def check_declared_solids(path: str, shape, faces: list) -> None:
+    """Refuse a STEP file that declares more solids (MANIFOLD_SOLID_BREP entities, counted in
+    its text) than OpenCASCADE made of it: the reader turns a solid whose CLOSED_SHELL is open
+    into a bare shell, which would render with its inside showing. Names a face at the hole."""
+    import re
+
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    with open(path, "rb") as handle:
+        text = handle.read().decode("latin-1")
+    declared = len(re.findall(r"=\s*MANIFOLD_SOLID_BREP\s*\(", text, flags=re.IGNORECASE))
+    made, ex = 0, TopExp_Explorer(shape, TopAbs_SOLID)
+    while ex.More():
+        made += 1
+        ex.Next()
+    if declared <= made:
+        return
+    from OCP.BRep import BRep_Tool
+    from OCP.collections import (
+        IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher as EdgeFaces,
+    )
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+
+    edge_faces = EdgeFaces()
+    TopExp.MapShapesAndAncestors_s(shape, TopAbs_EDGE, TopAbs_FACE, edge_faces)
+    free = []
+    for i in range(1, edge_faces.Size() + 1):
+        owners = edge_faces.FindFromIndex(i)
+        edge = TopoDS.Edge(edge_faces.FindKey(i))
+        if owners.Size() == 1 and not BRep_Tool.Degenerated_s(edge) and \
+                not BRep_Tool.IsClosed_s(edge, TopoDS.Face(owners.First())):
+            free.append(TopoDS.Face(owners.First()))
+    where = ""
+    if free:
+        index = next((k for k, f in enumerate(faces) if f.IsSame(free[0])), "?")
+        where = f": {len(free)} edge(s) bound only one face (the first at face {index})"
+    raise CadError(f"{declared - made} of the {declared} solid(s) the file declares "
+                   f"(MANIFOLD_SOLID_BREP) is not closed{where}; its inside would show")

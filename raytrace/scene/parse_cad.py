@@ -64,6 +64,8 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
     shape, face_list, colors = step.read_shape_colors(path, kind)
     step.check_solids_closed(shape, face_list)
     records = faces.convert_shape(shape, report, face_list)
+    if kind == "step":  # (after the faces: an open trim loop is the more precise message)
+        step.check_declared_solids(path, shape, face_list)
     return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape)
 
 
