@@ -665,3 +665,66 @@ def test_open_shell_and_open_loop_on_the_command_line(tmp_path, parts):
         assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
         assert file in lines[0] and re.search(needle, lines[0]), lines[0]
         assert not out.exists()
+
+
+def _tube_hits(o, d):
+    """First crossing of each ray with the capped thick tube of samples.RHINO_TUBE (both
+    walls, either way through, and the two annular caps), by the textbook formulas."""
+    from raytrace.cad.samples import RHINO_TUBE
+    outer, inner, height = RHINO_TUBE
+    best = np.full(len(o), np.inf)
+    with np.errstate(all="ignore"):
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1]
+        for radius in (outer, inner):
+            disc = b * b - a * (o[:, 0] ** 2 + o[:, 1] ** 2 - radius ** 2)
+            for sign in (-1.0, 1.0):
+                t = (-b + sign * np.sqrt(disc)) / a
+                z = o[:, 2] + t * d[:, 2]
+                ok = (disc >= 0) & (t > 0) & (z >= 0) & (z <= height)
+                best = np.where(ok & (t < best), t, best)
+        for zc in (0.0, height):
+            t = (zc - o[:, 2]) / d[:, 2]
+            rho = np.hypot(o[:, 0] + t * d[:, 0], o[:, 1] + t * d[:, 1])
+            ok = (t > 0) & (rho >= inner) & (rho <= outer)
+            best = np.where(ok & (t < best), t, best)
+    return best
+
+
+def test_rhino_3dm_caps_with_holes(tmp_path):
+    """A .3dm tube written with rhino3dm (caps: planes with an outer loop and a hole) traced
+    per pixel against the closed form: the same coverage and depth to 1e-9 outside a band of
+    1e-6 around silhouettes, rims and the hole's edges (in-band count printed)."""
+    from raytrace.cad import samples
+    path = tmp_path / "tube.3dm"
+    samples.write_rhino_tube(str(path))
+    scene = raytrace.load_scene(path)
+    assert len(scene.surfaces) == 4
+    arrays = raytrace.prepare(scene, WIDTH, HEIGHT, 1)
+    o, d = camera_rays(scene.camera, WIDTH, HEIGHT)
+    hits = raytrace.intersect(arrays, o, d)
+    t_ref = _tube_hits(o, d)
+    e1 = np.cross(d, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(d, e1)
+    band = np.zeros(len(d), dtype=bool)
+    for a in np.arange(8) * np.pi / 4:
+        t_off = _tube_hits(o + 1e-6 * (np.cos(a) * e1 + np.sin(a) * e2), d)
+        with np.errstate(invalid="ignore"):
+            band |= np.isinf(t_off) != np.isinf(t_ref)
+            band |= np.abs(t_off - t_ref) > 1e-4
+    covered = np.isfinite(t_ref)
+    wrong = int(np.sum(((hits.surface >= 0) != covered) & ~band))
+    both = covered & (hits.surface >= 0) & ~band
+    depth = np.abs(hits.t[both] - t_ref[both])
+    with np.errstate(invalid="ignore"):
+        p = o + t_ref[:, None] * d
+    rho = np.hypot(p[:, 0], p[:, 1])
+    on_cap = covered & ((np.abs(p[:, 2]) < 1e-9) | (np.abs(p[:, 2] - 0.8) < 1e-9))
+    in_hole = covered & ~on_cap & (np.abs(rho - 0.5) < 1e-9)  # seen through a cap's hole
+    print(f"\ntube.3dm: {int(band.sum())} of {len(d)} rays in the band; outside it {wrong} "
+          f"disagree on coverage, largest depth difference {depth.max():.2g}; "
+          f"{int(on_cap.sum())} rays on the caps, {int(in_hole.sum())} through the hole")
+    assert wrong == 0 and depth.max() < 1e-9
+    assert on_cap.sum() > 50 and in_hole.sum() > 10  # (the view shows caps and the hole)
+    assert np.all(hits.undecided == 0)

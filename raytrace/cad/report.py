@@ -109,8 +109,10 @@ def describe(part, shape=None) -> list[str]:
             f"{m} x {n} ({c})" for (m, n), c in sorted(degrees.items())),
         f"  reversed faces (front on the -(S_u x S_v) side): "
         f"{sum(r.reversed for r in records)}",
-        f"  largest edge tolerance {max(r.tolerance for r in records):.2g}; trims pushed out "
-        f"by 3 x it, so neighbours overlap instead of cracking"]
+        f"  largest edge tolerance {max(r.tolerance for r in records):.2g}; "
+        + (f"{shared_edges(records)} shared edges decide hits near them (within 16 x it)"
+           if any(r.edge_refs for r in records) else
+           "trims pushed out by 3 x it, so neighbours overlap instead of cracking")]
     if part.bounds is not None:
         lo, hi = part.bounds
         lines.append(f"  bounds {[round(v, 6) for v in lo]} to {[round(v, 6) for v in hi]}")
@@ -119,3 +121,9 @@ def describe(part, shape=None) -> list[str]:
         lines.append(f"  shared edges: {sum(cont.values())}, continuity across them: " +
                      ", ".join(f"{k} {cont[k]}" for k in ("G0", "G1", "G2")))
     return lines
+
+
+def shared_edges(records) -> int:
+    """How many distinct shared 3-D edges (seams included) the faces' trims refer to."""
+    return len({id(ref.edge) for r in records for loop in r.edge_refs for ref in loop
+                if ref is not None})

@@ -205,3 +205,29 @@ def write_rhino_primitives(path: str) -> None:
         model.Objects.AddBrep(brep, attrs)
     if not model.Write(path, 7):
         raise OSError(f"rhino3dm could not write {path}")
+
+
+#: The tube of :func:`write_rhino_tube`: axis z, outer and inner radius, z from 0 to height.
+RHINO_TUBE = (1.0, 0.5, 0.8)
+
+
+def write_rhino_tube(path: str) -> None:
+    """A .3dm file (rhino3dm) of a capped thick tube: an extrusion of a circle with a smaller
+    one as inner profile, so both caps are planes trimmed by an outer loop and a hole."""
+    import rhino3dm as r
+
+    outer_r, inner_r, height = RHINO_TUBE
+    ext = r.Extrusion.Create(r.Circle(r.Point3d(0, 0, 0), outer_r).ToNurbsCurve(), height,
+                             True)
+    # the inner profile is given in the profile plane's own coordinates: the axis (the world
+    # origin) there is (-O.X, -O.Y) along the plane's axes
+    plane = ext.GetProfilePlane(0)
+    o, x, y = plane.Origin, plane.XAxis, plane.YAxis
+    centre = r.Point3d(-(o.X * x.X + o.Y * x.Y + o.Z * x.Z), -(o.X * y.X + o.Y * y.Y + o.Z * y.Z),
+                       0.0)
+    if not ext.AddInnerProfile(r.Circle(centre, inner_r).ToNurbsCurve()):
+        raise OSError("rhino3dm refused the tube's inner profile")
+    model = r.File3dm()
+    model.Objects.AddBrep(ext.ToBrep(False))
+    if not model.Write(path, 7):
+        raise OSError(f"rhino3dm could not write {path}")
