@@ -349,8 +349,9 @@ def test_trim_loops_lie_on_the_edges(parts):
                                                for w in wires))
                         count += 1
     print(f"\n{count} trim-loop points: largest distance from the face's edges {worst:.2g}")
-    # (the edge tolerance 1e-7: the loops are no longer pushed out, the shared edges decide)
-    assert worst < 2e-7
+    # (the loops are pushed out by 3 x the edge tolerance 1e-7, faces/SEAM_TOLERANCES: it
+    # serves only where no shared edge decides, near vertices)
+    assert worst < 5e-7
 
 
 # -- info, errors ------------------------------------------------------------------------------
@@ -728,3 +729,63 @@ def test_rhino_3dm_caps_with_holes(tmp_path):
     assert wrong == 0 and depth.max() < 1e-9
     assert on_cap.sum() > 50 and in_hole.sum() > 10  # (the view shows caps and the hole)
     assert np.all(hits.undecided == 0)
+
+
+@pytest.mark.parametrize("name", ("filleted_box", "bottle"))
+def test_rays_beside_shared_edges_hit_the_face_on_their_side(name, parts, loaded):
+    """Rays aimed 5e-8 to one side of a shared edge (half the edge tolerance: where the two
+    faces' pcurves cannot tell) hit the face on that side, at the aimed point: the faces
+    decide against the one 3-D edge. (With only the 3 x tolerance push-out, about half of them
+    hit the other face's overlap, on the bottle 7e-8 off in t.) The side is OpenCASCADE's:
+    its face classifier on a step into the face from the edge's pcurve."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
+    from OCP.BRepClass import BRepClass_FaceClassifier
+    from OCP.gp import gp_Pnt2d
+    from OCP.TopAbs import TopAbs_IN
+    _, arrays, _ = loaded[name]
+    faces = _faces(_read_step(parts[name]))
+    groups = []
+    for k, face in enumerate(faces):
+        for e in _edges(face):
+            if not BRep_Tool.Degenerated_s(e):
+                group = next((g for g in groups if g[0].IsSame(e)), None)
+                if group is None:
+                    groups.append([e, [(k, face)]])
+                else:
+                    group[1].append((k, face))
+    eps, origins, dirs, want = 5e-8, [], [], []
+    for edge, owners in groups:
+        if len(owners) != 2 or owners[0][0] == owners[1][0]:
+            continue  # (seams)
+        curve = BRepAdaptor_Curve(edge)
+        a, b = curve.FirstParameter(), curve.LastParameter()
+        for t in a + (b - a) * (np.arange(3) + 0.5) / 3:
+            normals = [_outward_normals(f, edge, [t])[0] for _, f in owners]
+            if any(n is None for n in normals) or np.linalg.norm(sum(normals)) < 1e-6:
+                continue
+            mean = sum(normals) / np.linalg.norm(sum(normals))
+            p = curve.Value(t)
+            p = np.array([p.X(), p.Y(), p.Z()])
+            for (k, f), n in zip(owners, normals):
+                pcurve, surface = BRepAdaptor_Curve2d(edge, f), BRepAdaptor_Surface(f)
+                uv, tangent = pcurve.Value(t), pcurve.DN(t, 1)
+                across = np.array([-tangent.Y(), tangent.X()]) / math.hypot(tangent.X(),
+                                                                            tangent.Y())
+                for sign in (1.0, -1.0):
+                    q = gp_Pnt2d(uv.X() + sign * 1e-3 * across[0],
+                                 uv.Y() + sign * 1e-3 * across[1])
+                    if BRepClass_FaceClassifier(f, q, 1e-9).State() == TopAbs_IN:
+                        inside = surface.Value(q.X(), q.Y())
+                        step = np.array([inside.X(), inside.Y(), inside.Z()]) - p
+                        step -= (step @ n) * n
+                        origins.append(p + eps * step / np.linalg.norm(step) + 0.01 * mean)
+                        dirs.append(-mean)
+                        want.append(k)
+                        break
+    hits = raytrace.intersect(arrays, np.array(origins), np.array(dirs))
+    wrong = int(np.sum(hits.surface != np.array(want)))
+    print(f"\n{name}: {len(want)} rays 5e-8 beside shared edges: {wrong} hit the other face; "
+          f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(want) > 200 and wrong == 0
+    assert np.max(np.abs(hits.t - 0.01)) < 1e-11

@@ -26,9 +26,10 @@ LOOP_GAP = 1e-6
 #: edge are decided by the 3-D edge, not by the faces' pcurves, which agree with it only to its
 #: tolerance (tracer/patch_trims.py: edge_keeps).
 EDGE_BAND_TOLERANCES = 16.0
-#: Faces without shared edges (3dm files: rhino.py) have their trim loops pushed outwards by
-#: SEAM_TOLERANCES x the face's edge tolerance in space (at least SEAM_RELATIVE x the face's
-#: size), so that neighbours overlap by that much instead of leaving a crack.
+#: Trim loops are pushed outwards by SEAM_TOLERANCES x the face's edge tolerance in space (at
+#: least SEAM_RELATIVE x the face's size), so that neighbours overlap by that much instead of
+#: leaving a crack where no shared edge decides: near vertices, and without shared edges (3dm
+#: files, rhino.py). Less than the edges' band, so it changes nothing where an edge decides.
 SEAM_TOLERANCES = 3.0
 SEAM_RELATIVE = 1e-10
 #: The largest push in the unit (u, v) domain (near a pole the surface's speed vanishes), and
@@ -169,8 +170,7 @@ def _wires(face) -> list:
 def convert_face(face, converted, shared: SharedEdges | None = None) -> FaceRecord:
     """``face`` (for its type) and ``converted`` (its BRepBuilderAPI_NurbsConvert image) ->
     a :class:`FaceRecord`, its trims tied to the ``shared`` edges of the converted shape (if
-    given; else its loops are pushed out). Raises CadError for a face that cannot be
-    represented."""
+    given). Raises CadError for a face that cannot be represented."""
     from OCP.BRep import BRep_Tool
     from OCP.BRepTools import BRepTools_WireExplorer
     from OCP.TopAbs import TopAbs_REVERSED
@@ -211,7 +211,7 @@ def build_record(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int,
     ``raw_loops`` (per loop, per edge in order, homogeneous (w u, w v, w) Bezier segments in
     the net's parameters): pieces and loops in the unit domain, loops closed. With
     ``edge_refs`` (per loop, per edge: (SharedEdge, +1 if the loop runs along the edge's curve
-    else -1) or None) each segment gets its EdgeRef; without them the loops are pushed out.
+    else -1) or None) each segment gets its EdgeRef. The loops are pushed out either way.
     The segment arrays of ``raw_loops`` are reused (changed in place)."""
     lo = np.array([ku[p], kv[q]])
     hi = np.array([ku[cp.shape[0]], kv[cp.shape[1]]])
@@ -262,11 +262,12 @@ def build_record(cp: np.ndarray, ku: np.ndarray, kv: np.ndarray, p: int, q: int,
             left = _left_of_loop(loops[-1], k)
             seg_refs.append([None if ref is None else EdgeRef(ref[0], ref[1] * left)
                              for ref, n in zip(edge_refs[k], counts) for _ in range(n)])
-    if edge_refs is None:
-        pts3 = np.concatenate([(p_.cp[..., :3] / p_.cp[..., 3:]).reshape(-1, 3)
-                               for p_ in pieces])
-        reach = SEAM_TOLERANCES * tol + SEAM_RELATIVE * float(np.ptp(pts3, axis=0).max())
-        _dilate(loops, pieces, reach)
+    # the push-out still serves where no edge decides: near vertices (two edges within the
+    # band), faces seen edge-on, edges along the ray, and faces without shared edges (3dm);
+    # it is smaller than the band, so elsewhere near an edge the edge alone decides
+    pts3 = np.concatenate([(p_.cp[..., :3] / p_.cp[..., 3:]).reshape(-1, 3) for p_ in pieces])
+    reach = SEAM_TOLERANCES * tol + SEAM_RELATIVE * float(np.ptp(pts3, axis=0).max())
+    _dilate(loops, pieces, reach)
     pieces = [_extend(p_, 2 * SEAM_MAX_UV) for p_ in pieces]
     return FaceRecord(pieces=pieces, loops=loops, reversed=reversed,
                       surface_type=surface_type, tolerance=tol,

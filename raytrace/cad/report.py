@@ -110,7 +110,8 @@ def describe(part, shape=None) -> list[str]:
         f"  reversed faces (front on the -(S_u x S_v) side): "
         f"{sum(r.reversed for r in records)}",
         f"  largest edge tolerance {max(r.tolerance for r in records):.2g}; "
-        + (f"{shared_edges(records)} shared edges decide hits near them (within 16 x it)"
+        + (f"{shared_edges(records)} shared edges decide hits near them (within 16 x it; "
+           "near vertices the trims, pushed out by 3 x it)"
            if any(r.edge_refs for r in records) else
            "trims pushed out by 3 x it, so neighbours overlap instead of cracking")]
     if part.bounds is not None:
