@@ -273,9 +273,44 @@ def test_rays_at_shared_edges_hit_one_face(name, parts, loaded):
     stopped = np.abs(hits.t - 0.01) <= tol
     right = np.array([s in own for s, own in zip(hits.surface, owners)])
     through = int(np.sum(~stopped | ~right))
+    undecided = int(np.sum(hits.undecided))
     print(f"\n{name}: {len(o)} rays at {sum(len(f) == 2 for _, f in groups)} shared edges: "
-          f"{through} pass through or hit another face")
+          f"{through} pass through or hit another face; {undecided} cells undecided")
     assert through == 0, np.argwhere(~stopped | ~right)[:10].ravel()
+    assert undecided == 0  # (the neck's rays lie in the top plane: issue 19's slow rays)
+
+
+def test_rays_lying_in_a_plane_face(loaded):
+    """Rays lying exactly in the bottle's top plane (z = 1.4; the plane face has the neck's
+    hole): from the axis out across the hole to the inner neck wall (radius 0.15 - 0.012), and
+    from outside along the plane to where it meets the top fillets (the plane's border, the
+    profile offset by the fillet radius 0.05). Closed-form distances; every cell decided.
+    Before the trim cull (tracer/patch_cells.py) each took a second and gave up."""
+    _, arrays, _ = loaded["bottle"]
+    o, d, t_ref = [], [], []
+    for z in (1.4, 1.45):  # (1.45: inside the neck, off the plane)
+        for a in np.linspace(0.0, 2 * np.pi, 7)[:-1] + 0.1:
+            o.append((0.0, 0.0, z))
+            d.append((math.cos(a), math.sin(a), 0.0))
+            t_ref.append(0.15 - 0.6 / 50)
+    # the arc of the profile: the circle through (+-0.5, -0.15) and (0, -0.3), centre (0, c)
+    c = 0.1825 / 0.3
+    r = 0.3 + c - 0.05  # offset inwards by the fillet
+    for y in (0.0, 0.1):  # the flat side x = 0.5, offset to x = 0.45
+        o += [(1.0, y, 1.4), (-1.0, -y, 1.4)]
+        d += [(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)]
+        t_ref += [0.55, 0.55]
+    o.append((1.0, -0.2, 1.4))
+    d.append((-1.0, 0.0, 0.0))
+    t_ref.append(1.0 - math.sqrt(r * r - (-0.2 - c) ** 2))
+    for x in (0.0, 0.1):
+        o.append((x, 1.0, 1.4))
+        d.append((0.0, -1.0, 0.0))
+        t_ref.append(1.0 - (math.sqrt(r * r - x * x) - c))
+    hits = raytrace.intersect(arrays, np.array(o), np.array(d))
+    assert np.all(hits.undecided == 0), hits.undecided
+    # (1e-6: the trims follow OpenCASCADE's pcurves to its edge tolerance 1e-7)
+    assert np.max(np.abs(hits.t - t_ref)) < 1e-6, hits.t - t_ref
 
 
 # -- the conversion itself, against OCC's 3-D edges --------------------------------------------
@@ -314,7 +349,8 @@ def test_trim_loops_lie_on_the_edges(parts):
                                                for w in wires))
                         count += 1
     print(f"\n{count} trim-loop points: largest distance from the face's edges {worst:.2g}")
-    # (the loops are pushed out by 3 x the edge tolerance 1e-7, faces/SEAM_TOLERANCES)
+    # (the loops are pushed out by 3 x the edge tolerance 1e-7, faces/SEAM_TOLERANCES: it
+    # serves only where no shared edge decides, near vertices)
     assert worst < 5e-7
 
 
@@ -603,3 +639,153 @@ def test_open_trim_loop_is_refused():
     with pytest.raises(CadError, match=r"trim loop 0 does not close: edge 2 ends at \[0\.0, "
                                        r"1\.0\] but edge 0 starts at \[0\.0, 0\.0\]"):
         build_record(cp, knots, knots, 1, 1, (0.0, 0.0), [square()[:3]], 1e-7, False, "plane")
+
+
+def test_open_shell_and_open_loop_on_the_command_line(tmp_path, parts):
+    """A STEP solid whose CLOSED_SHELL misses a face (OpenCASCADE reads it as a bare shell)
+    and a face whose EDGE_LOOP misses an edge: each one line naming the file and a face,
+    exit 2, nothing written."""
+    import re
+    text = parts["filleted_box"].read_text()
+    shell = re.search(r"CLOSED_SHELL\s*\(\s*'[^']*'\s*,\s*\(\s*#\d+\s*,", text)
+    loop = re.search(r"(EDGE_LOOP\s*\(\s*'[^']*'\s*,\s*\(#\d+,#\d+,#\d+),#\d+\)", text)
+    assert shell and loop
+    cut_shell = text[:shell.start()] + re.sub(r"\(\s*#\d+\s*,", "(", shell.group(0), count=1) \
+        + text[shell.end():]
+    cut_loop = text[:loop.start()] + loop.group(1) + ")" + text[loop.end():]
+    (tmp_path / "open_shell.step").write_text(cut_shell)
+    (tmp_path / "open_loop.step").write_text(cut_loop)
+    for file, needle in (("open_shell.step", r"solid\(s\) the file declares \(MANIFOLD_SOLID"
+                                             r"_BREP\) is not closed: \d+ edge\(s\) bound only "
+                                             r"one face \(the first at face \d+\)"),
+                         ("open_loop.step", r"face \d+ \(plane\): trim loop 0 does not close")):
+        out = tmp_path / "out.exr"
+        proc = run_cli("render", str(tmp_path / file), "-o", str(out))
+        assert proc.returncode == 2, (file, proc.returncode, proc.stderr)
+        lines = [x for x in proc.stderr.splitlines() if x.strip()]
+        assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+        assert file in lines[0] and re.search(needle, lines[0]), lines[0]
+        assert not out.exists()
+
+
+def _tube_hits(o, d):
+    """First crossing of each ray with the capped thick tube of samples.RHINO_TUBE (both
+    walls, either way through, and the two annular caps), by the textbook formulas."""
+    from raytrace.cad.samples import RHINO_TUBE
+    outer, inner, height = RHINO_TUBE
+    best = np.full(len(o), np.inf)
+    with np.errstate(all="ignore"):
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1]
+        for radius in (outer, inner):
+            disc = b * b - a * (o[:, 0] ** 2 + o[:, 1] ** 2 - radius ** 2)
+            for sign in (-1.0, 1.0):
+                t = (-b + sign * np.sqrt(disc)) / a
+                z = o[:, 2] + t * d[:, 2]
+                ok = (disc >= 0) & (t > 0) & (z >= 0) & (z <= height)
+                best = np.where(ok & (t < best), t, best)
+        for zc in (0.0, height):
+            t = (zc - o[:, 2]) / d[:, 2]
+            rho = np.hypot(o[:, 0] + t * d[:, 0], o[:, 1] + t * d[:, 1])
+            ok = (t > 0) & (rho >= inner) & (rho <= outer)
+            best = np.where(ok & (t < best), t, best)
+    return best
+
+
+def test_rhino_3dm_caps_with_holes(tmp_path):
+    """A .3dm tube written with rhino3dm (caps: planes with an outer loop and a hole) traced
+    per pixel against the closed form: the same coverage and depth to 1e-9 outside a band of
+    1e-6 around silhouettes, rims and the hole's edges (in-band count printed)."""
+    from raytrace.cad import samples
+    path = tmp_path / "tube.3dm"
+    samples.write_rhino_tube(str(path))
+    scene = raytrace.load_scene(path)
+    assert len(scene.surfaces) == 4
+    arrays = raytrace.prepare(scene, WIDTH, HEIGHT, 1)
+    o, d = camera_rays(scene.camera, WIDTH, HEIGHT)
+    hits = raytrace.intersect(arrays, o, d)
+    t_ref = _tube_hits(o, d)
+    e1 = np.cross(d, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(d, e1)
+    band = np.zeros(len(d), dtype=bool)
+    for a in np.arange(8) * np.pi / 4:
+        t_off = _tube_hits(o + 1e-6 * (np.cos(a) * e1 + np.sin(a) * e2), d)
+        with np.errstate(invalid="ignore"):
+            band |= np.isinf(t_off) != np.isinf(t_ref)
+            band |= np.abs(t_off - t_ref) > 1e-4
+    covered = np.isfinite(t_ref)
+    wrong = int(np.sum(((hits.surface >= 0) != covered) & ~band))
+    both = covered & (hits.surface >= 0) & ~band
+    depth = np.abs(hits.t[both] - t_ref[both])
+    with np.errstate(invalid="ignore"):
+        p = o + t_ref[:, None] * d
+    rho = np.hypot(p[:, 0], p[:, 1])
+    on_cap = covered & ((np.abs(p[:, 2]) < 1e-9) | (np.abs(p[:, 2] - 0.8) < 1e-9))
+    in_hole = covered & ~on_cap & (np.abs(rho - 0.5) < 1e-9)  # seen through a cap's hole
+    print(f"\ntube.3dm: {int(band.sum())} of {len(d)} rays in the band; outside it {wrong} "
+          f"disagree on coverage, largest depth difference {depth.max():.2g}; "
+          f"{int(on_cap.sum())} rays on the caps, {int(in_hole.sum())} through the hole")
+    assert wrong == 0 and depth.max() < 1e-9
+    assert on_cap.sum() > 50 and in_hole.sum() > 10  # (the view shows caps and the hole)
+    assert np.all(hits.undecided == 0)
+
+
+@pytest.mark.parametrize("name", ("filleted_box", "bottle"))
+def test_rays_beside_shared_edges_hit_the_face_on_their_side(name, parts, loaded):
+    """Rays aimed 5e-8 to one side of a shared edge (half the edge tolerance: where the two
+    faces' pcurves cannot tell) hit the face on that side, at the aimed point: the faces
+    decide against the one 3-D edge. (With only the 3 x tolerance push-out, about half of them
+    hit the other face's overlap, on the bottle 7e-8 off in t.) The side is OpenCASCADE's:
+    its face classifier on a step into the face from the edge's pcurve."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
+    from OCP.BRepClass import BRepClass_FaceClassifier
+    from OCP.gp import gp_Pnt2d
+    from OCP.TopAbs import TopAbs_IN
+    _, arrays, _ = loaded[name]
+    faces = _faces(_read_step(parts[name]))
+    groups = []
+    for k, face in enumerate(faces):
+        for e in _edges(face):
+            if not BRep_Tool.Degenerated_s(e):
+                group = next((g for g in groups if g[0].IsSame(e)), None)
+                if group is None:
+                    groups.append([e, [(k, face)]])
+                else:
+                    group[1].append((k, face))
+    eps, origins, dirs, want = 5e-8, [], [], []
+    for edge, owners in groups:
+        if len(owners) != 2 or owners[0][0] == owners[1][0]:
+            continue  # (seams)
+        curve = BRepAdaptor_Curve(edge)
+        a, b = curve.FirstParameter(), curve.LastParameter()
+        for t in a + (b - a) * (np.arange(3) + 0.5) / 3:
+            normals = [_outward_normals(f, edge, [t])[0] for _, f in owners]
+            if any(n is None for n in normals) or np.linalg.norm(sum(normals)) < 1e-6:
+                continue
+            mean = sum(normals) / np.linalg.norm(sum(normals))
+            p = curve.Value(t)
+            p = np.array([p.X(), p.Y(), p.Z()])
+            for (k, f), n in zip(owners, normals):
+                pcurve, surface = BRepAdaptor_Curve2d(edge, f), BRepAdaptor_Surface(f)
+                uv, tangent = pcurve.Value(t), pcurve.DN(t, 1)
+                across = np.array([-tangent.Y(), tangent.X()]) / math.hypot(tangent.X(),
+                                                                            tangent.Y())
+                for sign in (1.0, -1.0):
+                    q = gp_Pnt2d(uv.X() + sign * 1e-3 * across[0],
+                                 uv.Y() + sign * 1e-3 * across[1])
+                    if BRepClass_FaceClassifier(f, q, 1e-9).State() == TopAbs_IN:
+                        inside = surface.Value(q.X(), q.Y())
+                        step = np.array([inside.X(), inside.Y(), inside.Z()]) - p
+                        step -= (step @ n) * n
+                        origins.append(p + eps * step / np.linalg.norm(step) + 0.01 * mean)
+                        dirs.append(-mean)
+                        want.append(k)
+                        break
+    hits = raytrace.intersect(arrays, np.array(origins), np.array(dirs))
+    wrong = int(np.sum(hits.surface != np.array(want)))
+    print(f"\n{name}: {len(want)} rays 5e-8 beside shared edges: {wrong} hit the other face; "
+          f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(want) > 200 and wrong == 0
+    assert np.max(np.abs(hits.t - 0.01)) < 1e-11

@@ -64,6 +64,8 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
     shape, face_list, colors = step.read_shape_colors(path, kind)
     step.check_solids_closed(shape, face_list)
     records = faces.convert_shape(shape, report, face_list)
+    if kind == "step":  # (after the faces: an open trim loop is the more precise message)
+        step.check_declared_solids(path, shape, face_list)
     return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape)
 
 
@@ -91,12 +93,14 @@ def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: s
     """One ParametricSurface per face of ``part`` (moved by the 4 x 4 ``matrix``)."""
     m = placement.affine() if matrix is None else matrix
     flip = placement.mirrors(m)  # a mirror turns S_u x S_v inside out
+    moved_edges: dict = {}  # (each shared edge moved once, for both of its faces)
     out = []
     for i, (rec, color) in enumerate(zip(part.records, part.colors)):
         mat = material if own_color or color is None else dataclasses.replace(
             material, color=tuple(color))
         out.append(ParametricSurface(
             kind="cad face", pieces=placement.moved(rec.pieces, m), loops=tuple(rec.loops),
+            edges=placement.moved_edges(rec.edge_refs, m, moved_edges),
             material=mat, loc=loc, name=f"{name} face {i} ({rec.surface_type})",
             front="negative" if rec.reversed != flip else "positive", shading=shading,
             note=f"exact: OpenCASCADE's NURBS conversion of a {rec.surface_type}, edge "
