@@ -475,3 +475,86 @@ def test_pencils_with_intersecting_and_skew_axes(capsys):
     x, y, z = (parse_polynomial(c) for c in "xyz")
     g = saddle.polynomial
     assert g == z * (x - y) + x + y - 2 * z - 2
+
+
+# -- seed 002: blending functions plotted by the renderer (basis_plot) -------------------------
+
+def _cox_de_boor(knots, i, k, t):
+    """N_i,k(t) in exact fractions, straight from the recursion (0/0 = 0), t inside a span."""
+    if k == 1:
+        return F(1) if knots[i] <= t < knots[i + 1] else F(0)
+    out = F(0)
+    if knots[i + k - 1] != knots[i]:
+        out += (t - knots[i]) / (knots[i + k - 1] - knots[i]) * _cox_de_boor(knots, i, k - 1, t)
+    if knots[i + k] != knots[i + 1]:
+        out += (knots[i + k] - t) / (knots[i + k] - knots[i + 1]) * \
+            _cox_de_boor(knots, i + 1, k - 1, t)
+    return out
+
+
+def _plots(name):
+    return [s for s in _data(name)["surface"] if s.get("type") == "basis_plot"]
+
+
+@pytest.mark.parametrize("name", ["basis_uniform", "basis_nonuniform", "basis_bernstein"])
+def test_basis_plot_graphs_are_the_cox_de_boor_functions_in_exact_fractions(name):
+    """Every point of every plotted graph lies on its function, computed by the recursion in
+    exact fractions at that point's own t; each graph covers its whole support."""
+    import numpy as np
+
+    from raytrace.patches import basis as bs
+
+    for plot in _plots(name):
+        if plot.get("basis") == "bernstein":
+            n = plot["degree"]
+            knots, order = [F(0)] * (n + 1) + [F(1)] * (n + 1), n + 1  # Bernstein = clamped
+        else:
+            knots, order = [F(repr(float(v))) for v in plot["knots"]], plot["order"]
+        t0, t1 = float(knots[0]), float(knots[-1])
+        frame = bs.PlotFrame(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
+                             t1 - t0, 1.0, (t0, t1))
+        graphs = bs.bernstein_graphs(plot["degree"], frame) if plot.get("basis") == \
+            "bernstein" else bs.bspline_graphs(np.array(plot["knots"], dtype=float), order, frame)
+        assert len(graphs) == len(knots) - order
+        for i, curves in enumerate(graphs):
+            xs = []
+            for c in curves:
+                pts = c.point(np.linspace(0.0, 1.0, 61))
+                assert np.all(np.abs(pts[:, 2]) == 0)
+                for x, y in pts[:, :2]:
+                    t = F(float(x)) + F(t0)
+                    if t >= knots[-1]:  # (the recursion's last span is half-open)
+                        t = knots[-1] - F(1, 10**12)
+                    assert abs(y - float(_cox_de_boor(knots, i, order, t))) < 1e-11, \
+                        (name, i, float(t), y)
+                xs.append((pts[0, 0] + t0, pts[-1, 0] + t0))
+            spans = [(float(a), float(b)) for a, b in zip(knots[i:i + order],
+                                                        knots[i + 1:i + order + 1]) if b > a]
+            assert min(a for a, _ in xs) == pytest.approx(spans[0][0], abs=1e-12)
+            assert max(b for _, b in xs) == pytest.approx(spans[-1][1], abs=1e-12)
+            for a, b in spans:  # every span of the support is drawn
+                assert any(lo <= (a + b) / 2 <= hi for lo, hi in xs)
+
+
+def test_uniform_cubic_blending_functions_are_the_seed_s_four_polynomials():
+    """Seed 002, slide 41: on a span of uniform knots the four cubic functions are t^3/6,
+    (-3t^3 + 3t^2 + 3t + 1)/6, (3t^3 - 6t^2 + 4)/6, (1 - t)^3/6 (t local); the plot's pieces on
+    [3, 4] of the uniform knots 0..7 are exactly these, and so is the exact recursion."""
+    import numpy as np
+
+    from raytrace.patches import basis as bs
+
+    plot = _plots("basis_uniform")[0]
+    knots = plot["knots"]
+    assert knots == list(range(8)) and plot["order"] == 4
+    seed = {3: [0, 0, 0, F(1, 6)], 2: [F(1, 6), F(1, 2), F(1, 2), F(-1, 2)],
+            1: [F(4, 6), 0, -1, F(1, 2)], 0: [F(1, 6), F(-1, 2), F(1, 2), F(-1, 6)]}
+    for i, coef in seed.items():  # power coefficients in t = x - 3
+        pieces = {lo: c for lo, hi, c in bs.bspline_span_polys(np.array(knots, float), 4, i)}
+        assert np.abs(pieces[3.0] - np.array([float(c) for c in coef])).max() < 1e-15, i
+        for j in range(1, 8):
+            t = F(j, 8)
+            value = sum(c * t ** p for p, c in enumerate(coef))
+            assert _cox_de_boor([F(v) for v in knots], i, 4, 3 + t) == value
+    t = F(3, 10)  # they sum to 1 (the seed's normalizing property)
+    assert sum(_cox_de_boor([F(v) for v in knots], i, 4, 3 + t) for i in range(4)) == 1

@@ -111,6 +111,14 @@ def power_to_bernstein(coefs: np.ndarray) -> np.ndarray:
     return out
 
 
+def interpolate_bernstein(values: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """Bernstein coefficients (degree len(nodes) - 1 on [0, 1], axis 0) of the polynomial
+    taking ``values`` at ``nodes`` (values: (len(nodes), ...))."""
+    vander = np.vander(nodes, len(nodes), increasing=True)
+    power = np.linalg.solve(vander, values.reshape(len(nodes), -1))
+    return power_to_bernstein(power).reshape((len(nodes),) + values.shape[1:])
+
+
 def product_bernstein(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Bernstein coefficients of the product of two scalar polynomials in Bernstein form."""
     m, n = a.shape[0] - 1, b.shape[0] - 1

@@ -7,20 +7,42 @@ tests compare each conversion with the family's textbook formula, written indepe
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import nurbs as nurbs_mod
-from .bezier import curve_point, homogeneous, power_to_bernstein, segment
+from .bezier import (
+    bernstein,
+    curve_point,
+    homogeneous,
+    interpolate_bernstein,
+    power_to_bernstein,
+    segment,
+)
+
+FIT_TOLERANCE = 1e-9  # an expression curve's polynomial pieces: within this x its size
+_FIT_DEGREE = 7
+_FIT_MAX_SPANS = 256
+
+
+class CurveError(ValueError):
+    """A curve that cannot be built (an expression that is not finite, a fit that fails)."""
 
 
 @dataclass
 class Curve:
-    """Rational Bezier segments (each (degree + 1, 4)) over [breaks[i], breaks[i + 1]]."""
+    """Rational Bezier segments (each (degree + 1, 4)) over [breaks[i], breaks[i + 1]].
+
+    An expression curve (a helix, sin) is not rational: its segments are a polynomial fit,
+    ``exact`` is the curve itself (s in [0, 1] -> (n, 3) points; sweeps and tubes follow it)
+    and ``note`` says how close the fit is (for `raytrace info`)."""
 
     segments: list[np.ndarray]
     breaks: np.ndarray
+    exact: Callable[[np.ndarray], np.ndarray] | None = None
+    note: str | None = None
 
     def point(self, t) -> np.ndarray:
         """Points at parameters t in [0, 1] -> (..., 3)."""
@@ -84,6 +106,41 @@ def nurbs(points, degree: int, knots=None, weights=None, periodic: bool = False)
     lo, hi = pieces[0][0], pieces[-1][1]
     breaks = np.array([(p[0] - lo) / (hi - lo) for p in pieces] + [1.0])
     return Curve([p[2] for p in pieces], breaks)
+
+
+def expression(path: Callable[[np.ndarray], np.ndarray]) -> Curve:
+    """A curve given by a function s in [0, 1] -> points (n, 3) (parsed expressions): fitted by
+    degree-7 polynomials at Chebyshev points on as many equal spans as it takes for every
+    check point (28 a span) to be within FIT_TOLERANCE of the curve's size, so that ruled,
+    tabulated, conical and revolved surfaces have exact Bezier pieces of that fit; ``exact``
+    keeps the function for sweeps."""
+    cheb = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_FIT_DEGREE + 1) + 0.5) / (_FIT_DEGREE + 1))
+    check = (np.arange(4 * _FIT_DEGREE) + 0.5) / (4 * _FIT_DEGREE)
+    probe = path(np.linspace(0.0, 1.0, 257))
+    if not np.all(np.isfinite(probe)):
+        raise CurveError("the curve is not finite everywhere on s in [0, 1]")
+    size = float(max(np.ptp(probe, axis=0).max(), np.abs(probe).max(), 1e-300))
+    spans = 1
+    basis = bernstein(_FIT_DEGREE, check)
+    while True:
+        edges = np.linspace(0.0, 1.0, spans + 1)
+        segs, err = [], 0.0
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            fit = interpolate_bernstein(path(lo + (hi - lo) * cheb), cheb)
+            values = path(lo + (hi - lo) * check)
+            if not np.all(np.isfinite(values)):
+                raise CurveError("the curve is not finite everywhere on s in [0, 1]")
+            err = max(err, float(np.abs(basis @ fit - values).max()))
+            segs.append(homogeneous(fit))
+        if err <= FIT_TOLERANCE * size:
+            break
+        if spans >= _FIT_MAX_SPANS:
+            raise CurveError(f"no polynomial fit within {FIT_TOLERANCE:g} of its size on "
+                             f"{spans} spans (is the curve smooth on [0, 1]?)")
+        spans *= 2
+    return Curve(segs, edges, exact=path,
+                 note=f"expression curve fitted by {spans} polynomial span(s) of degree "
+                      f"{_FIT_DEGREE}, within {err:.2g} of it")
 
 
 def hermite(p0, p1, t0, t1) -> Curve:

@@ -20,7 +20,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .bezier import bernstein, power_to_bernstein
+from .bezier import bernstein
+from .bezier import interpolate_bernstein as _span_fit
 from .curves import Curve, arc
 from .pack import Piece
 
@@ -59,13 +60,32 @@ def _start_frame(t0: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * kx + (1 - c) * kx @ kx
 
 
-def rmf(path: PathFn, s: np.ndarray, steps: int = 4096) -> np.ndarray:
-    """Rotation-minimizing frames (n, 3, 3) at sorted parameters s (columns: r, t x r, t)."""
+def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
+        start: np.ndarray | None = None, normal: np.ndarray | None = None) -> np.ndarray:
+    """Rotation-minimizing frames (n, 3, 3) at sorted parameters s (columns: r, t x r, t),
+    started from the smallest rotation taking z to the first tangent or, given ``start``,
+    from that vector made normal to it (to carry a frame on from the previous segment).
+
+    A path in a plane of unit ``normal`` has them in closed form: r = a n + b (t x n) with a,
+    b constant (no torsion, so the frame turns with the tangent in the plane)."""
+    if normal is not None:
+        t = _tangents(path, np.asarray(s, dtype=np.float64))
+        t0 = _tangents(path, np.array([0.0]))[0]
+        r0 = _start_frame(t0)[:, 0] if start is None else start - (start @ t0) * t0
+        r0 = r0 / np.linalg.norm(r0)
+        a, b = float(r0 @ normal), float(r0 @ np.cross(t0, normal))
+        rr = a * normal[None, :] + b * np.cross(t, normal[None, :])
+        rr /= np.linalg.norm(rr, axis=1, keepdims=True)
+        return np.stack([rr, np.cross(t, rr), t], axis=2)
     grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, steps + 1), s]))
     x = path(grid)
     t = _tangents(path, grid)
     r = np.empty((len(grid), 3))
     r[0] = _start_frame(t[0])[:, 0]
+    if start is not None:
+        r0 = start - (start @ t[0]) * t[0]
+        if np.linalg.norm(r0) > 1e-9 * np.linalg.norm(start):
+            r[0] = r0 / np.linalg.norm(r0)
     for i in range(len(grid) - 1):  # double reflection
         v1 = x[i + 1] - x[i]
         c1 = v1 @ v1
@@ -84,15 +104,14 @@ def rmf(path: PathFn, s: np.ndarray, steps: int = 4096) -> np.ndarray:
     return np.stack([rr, np.cross(tt, rr), tt], axis=2)
 
 
-def _span_fit(values: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """Bernstein coefficients (degree len(nodes) - 1 on [0, 1]) interpolating values at nodes."""
-    vander = np.vander(nodes, len(nodes), increasing=True)
-    power = np.linalg.solve(vander, values.reshape(len(nodes), -1))
-    return power_to_bernstein(power).reshape((len(nodes),) + values.shape[1:])
-
-
-def sweep(profile: Curve, path: PathFn, size: float) -> tuple[list[Piece], float]:
-    """Pieces of the swept surface and the largest deviation from the true sweep found."""
+def sweep(profile: Curve, path: PathFn, size: float,
+          scale: Callable[[np.ndarray], np.ndarray] | None = None,
+          start: np.ndarray | None = None,
+          normal: np.ndarray | None = None) -> tuple[list[Piece], float]:
+    """Pieces of the swept surface and the largest deviation from the true sweep found. With
+    ``scale`` (s -> (n,) factors), the profile is also scaled by scale(s) at the path point
+    C(s) (a tube whose radius is a number of pixels at each point's own depth); ``start``:
+    the frame's first axis at s = 0, ``normal``: the plane of a planar path (see :func:`rmf`)."""
     cheb = 0.5 - 0.5 * np.cos(np.pi * (np.arange(_DEGREE + 1) + 0.5) / (_DEGREE + 1))
     check = (np.arange(4 * _DEGREE) + 0.5) / (4 * _DEGREE)
     spans = 1
@@ -103,7 +122,9 @@ def sweep(profile: Curve, path: PathFn, size: float) -> tuple[list[Piece], float
         both = np.concatenate([nodes, probes])
         order = np.argsort(both)
         frames = np.empty((len(both), 3, 3))
-        frames[order] = rmf(path, both[order])
+        frames[order] = rmf(path, both[order], start=start, normal=normal)
+        if scale is not None:
+            frames *= scale(both)[:, None, None]
         points = path(both)
         fn, fp = frames[:len(nodes)], frames[len(nodes):]
         pn, pp = points[:len(nodes)], points[len(nodes):]
@@ -154,10 +175,12 @@ def curve_path(curve: Curve) -> PathFn:
     return lambda s: curve.point(np.clip(s, 0.0, 1.0))
 
 
-def tube(curve: Curve, radius: float, size: float) -> tuple[list[Piece], float]:
-    """The tube of the given radius around a curve: a circle swept along it."""
+def tube(curve: Curve, radius: float, size: float,
+         scale: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[list[Piece], float]:
+    """The tube of the given radius around a curve: a circle swept along it (along its exact
+    path when it has one, an expression curve's), its radius times scale(s) if given."""
     circle = arc([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], radius, [1.0, 0.0, 0.0], 360.0)
-    return sweep(circle, curve_path(curve), size)
+    return sweep(circle, curve.exact or curve_path(curve), size, scale)
 
 
 def expression_path(fx: Callable, fy: Callable, fz: Callable) -> PathFn:

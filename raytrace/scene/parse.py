@@ -149,6 +149,8 @@ def parse_scene_text(text: str, path: str = "<string>",
     image = _image(ctx, top.get("image", {}))
     ctx.view = (camera, image)  # (overlay sizes in pixels)
     lights = tuple(_light(ctx, d, i) for i, d in enumerate(_array_of_tables(ctx, top, "light")))
+    ambient = [lt for lt in lights if lt.kind == "ambient"] or [Light("ambient", intensity=0.1)]
+    ctx.ambient = tuple(sum(lt.intensity * lt.color[c] for lt in ambient) for c in range(3))
     surfaces = tuple(_surface(ctx, d, i)
                      for i, d in enumerate(_array_of_tables(ctx, top, "surface")))
     # (a CAD file's entry reads one surface per face)

@@ -1,7 +1,9 @@
 """Curve tables -> exact rational Bezier segments (``raytrace.patches.curves``): lines, Bezier,
 NURBS and B-spline, Hermite, Lagrange, arcs and the cubic where three pencils of planes meet, in
-space or (for trims) in the (u, v) domain; and the paths a sweep follows. Every error names
-file, line and field."""
+space or (for trims) in the (u, v) domain; expression curves (x, y, z functions of s, fitted by
+polynomials for the constructions, followed exactly by sweeps and tubes); and the paths a sweep
+follows. This one reader serves every surface that takes a curve. Every error names file, line
+and field."""
 
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ CURVE_KEYS = {
     "lagrange": ("type", "points", "params"),
     "arc": ("type", "center", "normal", "radius", "start", "angle"),
     "pencils": ("type", "planes", "t_range"),
+    "expression": ("type", "x", "y", "z", "s_range"),
 }
 
 
@@ -40,6 +43,14 @@ def parse_curve(ctx: Context, data: Any, path: tuple, dim: int = 3) -> cv.Curve:
     kind_t = Table(ctx, {"type": data.get("type", "")}, path, ("type",))
     kind = kind_t.string("type", choices=tuple(CURVE_KEYS))
     t = Table(ctx, data, path, CURVE_KEYS[kind])
+    if kind == "expression":
+        if dim != 3:
+            raise t.error("type", "expression curves live in space; use a polygon or a "
+                                  "spline curve in the (u, v) domain")
+        try:
+            return cv.expression(_expression_fn(t))
+        except cv.CurveError as exc:
+            raise t.error("x", str(exc)) from None
     if kind == "pencils":
         if dim != 3:
             raise t.error("type", "pencil curves live in space, not in the (u, v) domain")
@@ -125,21 +136,37 @@ def curves_of(ctx: Context, t: Table, key: str, count: int | None = None) -> lis
     return [parse_curve(ctx, c, t.path + (key, i)) for i, c in enumerate(value)]
 
 
+def _expression_fn(t: Table) -> sw.PathFn:
+    """The function s in [0, 1] -> (n, 3) of an expression curve's table: x, y, z (default
+    "0") in s, the functions of the safe numeric parser, s running over ``s_range``."""
+    fns = []
+    for axis in "xyz":
+        text = t.string(axis, "0")
+        try:
+            fns.append(parse_function(text, "s"))
+        except ExpressionError as exc:
+            raise t.error(axis, str(exc)) from None
+    lo, hi = read_range(t, "s_range", [0.0, 1.0])
+    path = sw.expression_path(*fns)
+    if (lo, hi) == (0.0, 1.0):
+        return path
+    return lambda s: path(lo + (hi - lo) * np.asarray(s, dtype=np.float64))
+
+
 def path_of(ctx: Context, t: Table, key: str) -> sw.PathFn:
-    """A path: a curve table, or { type = "expression", x = "...", y = "...", z = "..." } in s
-    over [0, 1] (functions of the safe numeric parser)."""
+    """A path: a curve table, or { type = "expression", x = "...", y = "...", z = "...",
+    s_range = [0, 1] } in s (functions of the safe numeric parser), followed exactly."""
     data = t.raw(key)
     if isinstance(data, dict) and data.get("type") == "expression":
-        pt = Table(ctx, data, t.path + (key,), ("type", "x", "y", "z"))
-        fns = []
-        for axis in "xyz":
-            text = pt.string(axis, "0")
-            try:
-                fns.append(parse_function(text, "s"))
-            except ExpressionError as exc:
-                raise pt.error(axis, str(exc)) from None
-        return sw.expression_path(*fns)
+        return _expression_fn(Table(ctx, data, t.path + (key,), CURVE_KEYS["expression"]))
     return sw.curve_path(parse_curve(ctx, data, t.path + (key,)))
+
+
+def fit_notes(*curves: cv.Curve) -> str:
+    """The representation note of a surface built from these curves: "exact", or how close
+    the polynomial fits of its expression curves are."""
+    notes = [c.note for c in curves if c.note]
+    return "; ".join(notes) if notes else "exact"
 
 
 def pencil_cubic_text(ctx: Context, data: Any, path: tuple) -> str | None:

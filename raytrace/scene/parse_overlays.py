@@ -47,7 +47,7 @@ GRID_NETS = {"bezier": "control_points", "nurbs": "control_points",
              "bspline": "control_points", "catmull_rom": "points"}
 #: families drawn along a curve the user wrote: the overlay shows that curve's control polygon
 #: (for the curve types that have one), not the pieces (a tube's are interpolants of its sweep)
-CURVE_NETS = {"tube": "curve", "swept": "path"}
+CURVE_NETS = {"tube": "curve", "swept": "path", "curve": "curve"}
 POLYGON_CURVES = ("line", "bezier", "nurbs", "bspline")
 PIXELS = re.compile(r"\s*(\d+(\.\d*)?|\.\d+)\s*px\s*", re.ASCII)
 

@@ -29,7 +29,7 @@ from .parse_arrays import (
     read_range,
     read_weights,
 )
-from .parse_curves import curve_of, curves_of, path_of, pencil_cubic_text
+from .parse_curves import curve_of, curves_of, fit_notes, path_of, pencil_cubic_text
 from .parse_overlays import read_isolines
 from .parse_planes import parse_bundles
 from .parse_trims import read_trims
@@ -195,24 +195,27 @@ def read_bilinear(ctx: Context, t: Table) -> PatchPieces:
 
 
 def read_ruled(ctx: Context, t: Table) -> PatchPieces:
-    return PatchPieces(cons.ruled(*curves_of(ctx, t, "curves", 2)))
+    curves = curves_of(ctx, t, "curves", 2)
+    return PatchPieces(cons.ruled(*curves), fit_notes(*curves))
 
 
 def read_tabulated(ctx: Context, t: Table) -> PatchPieces:
-    return PatchPieces(cons.tabulated(curve_of(ctx, t, "curve"),
-                                      t.vec3("vector", nonzero=True)))
+    curve = curve_of(ctx, t, "curve")
+    return PatchPieces(cons.tabulated(curve, t.vec3("vector", nonzero=True)), fit_notes(curve))
 
 
 def read_cone(ctx: Context, t: Table) -> PatchPieces:
-    return PatchPieces(cons.ruled(curve_of(ctx, t, "curve"), cv.point_curve(t.vec3("apex"))))
+    curve = curve_of(ctx, t, "curve")
+    return PatchPieces(cons.ruled(curve, cv.point_curve(t.vec3("apex"))), fit_notes(curve))
 
 
 def read_revolution(ctx: Context, t: Table) -> PatchPieces:
-    pieces = cons.revolution(curve_of(ctx, t, "profile"), t.vec3("axis_point", [0, 0, 0]),
+    profile = curve_of(ctx, t, "profile")
+    pieces = cons.revolution(profile, t.vec3("axis_point", [0, 0, 0]),
                              t.vec3("axis", [0.0, 0.0, 1.0], nonzero=True),
                              t.number("angle", 360.0, minimum=0, maximum=360,
                                       exclusive_min=True))
-    return PatchPieces(pieces)
+    return PatchPieces(pieces, fit_notes(profile))
 
 
 def read_coons(ctx: Context, t: Table) -> PatchPieces:
@@ -292,7 +295,7 @@ def read_swept(ctx: Context, t: Table) -> PatchPieces:
 def read_tube(ctx: Context, t: Table) -> PatchPieces:
     curve = curve_of(ctx, t, "curve")
     radius = t.number("radius", minimum=0, exclusive_min=True)
-    path = sw.curve_path(curve)
+    path = curve.exact or sw.curve_path(curve)
     try:
         pieces, error = sw.tube(curve, radius, sw.path_size(path) + radius)
     except sw.SweepError as exc:

@@ -54,6 +54,8 @@ class Context:
         self.lines = key_lines(text)
         #: (Camera, ImageSettings) once the parser has read them: sizes given in pixels
         self.view: tuple | None = None
+        #: the ambient light's (r, g, b) once the lights are read: curves drawn flat
+        self.ambient: tuple[float, float, float] = (0.1, 0.1, 0.1)
 
     def loc(self, path: Path) -> FileLoc:
         return FileLoc(self.path, line_of(self.lines, path), field_name(path))

@@ -38,6 +38,7 @@ from .parse_constructions import (
     read_interpolated,
     read_pencils,
 )
+from .parse_lines import BASIS_KEYS, CURVE_KEYS, read_basis_plot, read_curve
 from .parse_overlays import read_overlays
 from .reader import Context, Table
 
@@ -138,6 +139,10 @@ SURFACE_TYPES: dict[str, SurfaceType] = {s.name: s for s in (
            "a patch given by polynomial expressions in s and t"),
     family("swept", ("profile", "path"), pp.read_swept, "a profile carried along a path"),
     family("tube", ("curve", "radius"), pp.read_tube, "a circle swept along a curve"),
+    SurfaceType("curve", "any curve table drawn as a line of constant width, shaded flat",
+                CURVE_KEYS, read_curve),
+    SurfaceType("basis_plot", "the graphs of Bernstein or B-spline basis functions, as lines",
+                BASIS_KEYS, read_basis_plot),
     family("catmull_clark", ("vertices", "faces", "index_base", "levels"),
            pp.read_catmull_clark, "the Catmull-Clark limit surface of a closed mesh"),
     family("section", ("equation", "center", "normal", "up", "size", "positive_color",
