@@ -181,7 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Print the scene's camera, image and, for each algebraic "
                                    "surface, its degree, number of terms, expanded and factored "
                                    "equation and clip volume; for each patch surface its Bezier "
-                                   "pieces and the continuity (G0, G1, G2) where they join.")
+                                   "pieces and the continuity (G0, G1, G2, G3) where they join, "
+                                   "within it and with the other patch surfaces.")
     i.add_argument("scene", help="TOML scene file")
     i.add_argument("-v", "--verbose", action="store_true",
                    help="list every pair of adjacent patches with its gap, normal angle and "
@@ -379,7 +380,33 @@ def _cmd_info(args: argparse.Namespace) -> int:
                                                             else "") for f, m in fz.factors)
         print(f"  traced factors: {factors}")
         _info_clip(surface.clip)
+    _info_between(scene)
     return EXIT_OK
+
+
+def _info_between(scene) -> None:
+    """The boundaries that different patch surfaces share, each classified G0..G3 with its
+    measured jumps (patches.continuity.between); nothing when no two surfaces meet."""
+    from .patches import continuity
+    from .patches.pack import extent
+
+    index = [k for k, s in enumerate(scene.surfaces) if hasattr(s, "pieces") and
+             s.kind not in ("curve", "overlay")]  # (drawn lines and nets join nothing)
+    if len(index) < 2:
+        return
+    pieces = [list(scene.surfaces[k].pieces) for k in index]
+    size = max(extent(p) for p in pieces)
+    found = continuity.between(pieces, size)
+    if not found:
+        return
+    counts: dict[str, int] = {}
+    for _, _, jt in found:
+        counts[jt.order] = counts.get(jt.order, 0) + 1
+    print("continuity between surfaces: " + ", ".join(f"{n} {k}" for k, n in
+                                                        sorted(counts.items())))
+    for a, b, jt in found:
+        print(f"  surface[{index[a]}] piece {jt.a} {jt.edge_a} ~ surface[{index[b]}] piece "
+              f"{jt.b} {jt.edge_b}: {continuity.describe(jt)}")
 
 
 def _info_clip(clip) -> None:

@@ -101,7 +101,12 @@ def test_continuity_classes():
     net = np.concatenate([base, rng.uniform(-0.3, 0.3, (4, 4, 1))], -1)
     lo, hi = bezier.split(net, 0.5, 0)  # one patch cut in two: C-infinity across the cut
     (jt,) = continuity.joints(_two(lo, hi), 1.0)
-    assert jt.order == "G2"
+    assert jt.order == "G3" and jt.g3_jump < 1e-9
+    # G2 but not G3: the third row moved, the first three kept (C2 at equal spacing)
+    third = hi.copy()
+    third[3, :, 2] += 0.2
+    (jt,) = continuity.joints(_two(lo, third), 1.0)
+    assert jt.order == "G2" and jt.g3_jump > 0.01, jt
     # G1 but not G2: the second patch continues the tangent but bends differently
     crease = hi.copy()
     crease[1] = 2 * hi[0] - lo[2]  # keeps the cross tangent: collinear with lo's last row

@@ -558,3 +558,56 @@ def test_uniform_cubic_blending_functions_are_the_seed_s_four_polynomials():
             assert _cox_de_boor([F(v) for v in knots], i, 4, 3 + t) == value
     t = F(3, 10)  # they sum to 1 (the seed's normalizing property)
     assert sum(_cox_de_boor([F(v) for v in knots], i, 4, 3 + t) for i in range(4)) == 1
+
+
+# -- seed 001: continuity G0..G3 between separate surfaces (g_joins) ---------------------------
+
+def test_g_joins_classified_g0_to_g3_between_surfaces_with_the_closed_form_jumps(capsys):
+    """The four joins of g_joins, each between two separate surfaces, are G0, G1, G2 and G3 in
+    `raytrace info`; the crease angle, the relative curvature jump and the section's curvature
+    and its derivative at the middle of each join are the profiles' closed forms."""
+    import math
+
+    import numpy as np
+
+    from raytrace.patches import continuity
+
+    out = _info("g_joins", capsys)
+    between = out[out.index("continuity between surfaces"):]
+    orders = re.findall(r"surface\[(\d)\] piece 0 u=1 ~ surface\[(\d)\] piece 0 u=0: (G\d)",
+                        between)
+    assert orders == [("0", "1", "G0"), ("2", "3", "G1"), ("4", "5", "G2"), ("6", "7", "G3")]
+    mesh = out[out.index("the four joins, mean curvature"):out.index("continuity between")]
+    assert "continuity: 1 G0, 1 G1, 1 G2, 1 G3" in mesh
+
+    scene = load_scene(os.path.join(SCENES, "g_joins.toml"))
+    found = {(a, b): jt for a, b, jt in continuity.between(
+        [list(s.pieces) for s in scene.surfaces[:8]], 10.0)}
+    v = np.linspace(0.0, 1.0, continuity.SAMPLES)
+    dq = 0.6 * (1.2 * v - 0.6)  # d/dy of 0.3 (y - 0.6)^2 along the join
+    # G0: normals (0, -q', 1) and (-0.4 (1 + v/2), -q', 1)
+    s = 0.4 * (1 + v / 2)
+    cos = (1 + dq ** 2) / np.sqrt(1 + dq ** 2) / np.sqrt(s ** 2 + 1 + dq ** 2)
+    assert found[(0, 1)].angle_degrees == pytest.approx(math.degrees(np.arccos(cos).max()),
+                                                        abs=1e-6)
+    # G1: normal curvatures across (direction x; z_x = 0 on the join): f''(0)(1 + v/2) over
+    # sqrt(1 + q'^2), +0.6 and -0.6: the relative jump is 2
+    assert found[(2, 3)].curvature_jump == pytest.approx(2.0, abs=1e-9)
+    # at the middle (v = 1/2, q' = 0) the section is vertical: k = z_xx, dk/ds = -z_xxx in the
+    # frame of the left patch (its inward direction is -x)
+    profiles = {(0, 1): (0.6, 1.2, None, None), (2, 3): (0.6, 1.2, -0.6, None),
+                (4, 5): (0.6, 1.2, 0.6, -2.4), (6, 7): (0.6, 1.2, 0.6, 1.2)}
+    mid = np.array([0.5])
+    for (a, b), (k_a, dk_a, k_b, dk_b) in profiles.items():
+        jt = found[(a, b)]
+        pa, pb = scene.surfaces[a].pieces[0].cp, scene.surfaces[b].pieces[0].cp
+        frame = continuity.section_frame(pa, jt.edge_a, mid)
+        ka, ha = continuity.section_curvatures(pa, jt.edge_a, mid, frame)
+        assert ka[0] == pytest.approx(1.25 * k_a, abs=1e-12)
+        assert ha[0] == pytest.approx(-1.25 * dk_a, abs=1e-12)
+        if k_b is not None:
+            kb, hb = continuity.section_curvatures(pb, jt.edge_b, mid, frame)
+            assert kb[0] == pytest.approx(1.25 * k_b, abs=1e-12)
+            if dk_b is not None:
+                assert hb[0] == pytest.approx(-1.25 * dk_b, abs=1e-12)
+    assert found[(6, 7)].g3_jump < 1e-9 < 0.5 < found[(4, 5)].g3_jump

@@ -1,26 +1,38 @@
-"""Geometric continuity between adjacent patches (seed 001, "continuity"): G0, G1 or G2.
+"""Geometric continuity between adjacent patches (seed 001, "continuity"): G0, G1, G2 or G3.
 
 Two pieces of a surface are adjacent when one of the four boundary edges of each coincides
 (as point sets, in either direction, to 1e-9 of the surface's size). Along the shared edge,
 sampled at 33 points: G0 gap = largest distance between the two sides; G1 angle = largest
 angle between their normals (orientation ignored: a flipped parameterization is still G1);
 G2 jump = largest difference of the normal curvature in the direction across the edge,
-relative to the largest curvature seen there. Poles (edges collapsed to a point) are skipped:
-they join no neighbour.
+relative to the largest curvature seen there; G3 jump = largest difference of the derivative
+of that curvature along the normal section across the edge (the curve cut by the plane of the
+normal and the cross direction, in arc length), relative to the largest seen (or 1 / size^2).
+Both sides are measured in one frame (the first piece's edge tangent e, normal n and inward
+cross direction c): the section is h(y) = (S - p) . n over the curve where (S - p) . e = 0 and
+(S - p) . c = y, whose parameters w(y) follow from the implicit function theorem with the
+patch's exact derivatives up to third order (homogeneous derivative nets, Leibniz's rule), so
+the second and third derivatives of h (the curvature and its derivative) are exact to rounding,
+not finite differences. Poles (edges collapsed to a point) are skipped: they join no neighbour.
+
+:func:`between` does the same for the pieces of different surfaces of a scene (the boundaries
+two separate [[surface]] tables share), which `raytrace info` prints.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from math import comb, perm
 
 import numpy as np
 
-from .bezier import curvatures, patch_derivatives, patch_point
+from .bezier import curvatures, patch_derivatives, patch_homogeneous, patch_point
 
 SAMPLES = 33
 G0_TOLERANCE = 1e-9  # relative to the surface's size
 G1_TOLERANCE_DEGREES = 1e-4
 G2_TOLERANCE = 1e-4  # relative curvature jump
+G3_TOLERANCE = 1e-4  # relative jump of the curvature's derivative
 
 # the four edges of the unit square: (u(t), v(t)) and the inward direction
 _EDGES = {
@@ -49,9 +61,12 @@ class Joint:
             return "G0"
         if self.curvature_jump > G2_TOLERANCE:
             return "G1"
-        return "G2"
+        if self.g3_jump > G3_TOLERANCE:
+            return "G2"
+        return "G3"
 
     size_tol: float = 0.0
+    g3_jump: float = 0.0  # relative jump of dk/ds across the edge (measured where G2 holds)
 
 
 def _edge_points(cp, name, t):
@@ -91,6 +106,102 @@ def _normal_curvature_across(cp, name, t):
     return n, kappa
 
 
+def _derivatives(cp, u, v, order: int = 3) -> dict[tuple[int, int], np.ndarray]:
+    """Derivatives d^(i+j) S / du^i dv^j, i + j <= order, of the rational patch at (u, v):
+    the homogeneous derivative nets, then Leibniz's rule on P = W S solved for S's."""
+    m, n = cp.shape[0] - 1, cp.shape[1] - 1
+    h = {}
+    for i in range(order + 1):
+        for j in range(order + 1 - i):
+            if i > m or j > n:
+                h[(i, j)] = np.zeros(np.shape(u) + (4,))
+                continue
+            net = np.diff(cp, n=i, axis=0) if i else cp
+            net = np.diff(net, n=j, axis=1) if j else net
+            h[(i, j)] = perm(m, i) * perm(n, j) * patch_homogeneous(net, u, v)
+    s: dict[tuple[int, int], np.ndarray] = {}
+    w0 = h[(0, 0)][..., 3:4]
+    for total in range(order + 1):
+        for i in range(total + 1):
+            j = total - i
+            acc = h[(i, j)][..., :3].copy()
+            for k in range(i + 1):
+                for q in range(j + 1):
+                    if (k, q) != (0, 0):
+                        acc -= comb(i, k) * comb(j, q) * h[(k, q)][..., 3:4] * s[(i - k, j - q)]
+            s[(i, j)] = acc / w0
+    return s
+
+
+def _section_derivatives(cp, u, v, e, c, n):
+    """The second and third derivatives at y = 0 of the normal section h(y) = (S - p) . n,
+    p = S(u, v), along the curve w(y) of the patch where (S - p) . e = 0 and (S - p) . c = y
+    (see the module's docstring); e, c, n: (k, 3) unit vectors, one per point."""
+    d = _derivatives(cp, u, v)
+
+    def dot(a, b):
+        return np.sum(a * b, axis=-1)
+
+    su, sv = d[(1, 0)], d[(0, 1)]
+    j11, j12, j21, j22 = dot(su, e), dot(sv, e), dot(su, c), dot(sv, c)
+    det = j11 * j22 - j12 * j21
+
+    def solve(r1, r2):  # J w = (r1, r2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return (j22 * r1 - j12 * r2) / det, (j11 * r2 - j21 * r1) / det
+
+    def b2(a, b):  # the second-derivative form on parameter directions a, b
+        return (d[(2, 0)] * (a[0] * b[0])[:, None]
+                + d[(1, 1)] * (a[0] * b[1] + a[1] * b[0])[:, None]
+                + d[(0, 2)] * (a[1] * b[1])[:, None])
+
+    def b3(a):
+        return (d[(3, 0)] * (a[0] ** 3)[:, None] + 3 * d[(2, 1)] * (a[0] ** 2 * a[1])[:, None]
+                + 3 * d[(1, 2)] * (a[0] * a[1] ** 2)[:, None] + d[(0, 3)] * (a[1] ** 3)[:, None])
+
+    w1 = solve(np.zeros_like(det), np.ones_like(det))
+    q2 = b2(w1, w1)
+    w2 = solve(-dot(q2, e), -dot(q2, c))
+    s2 = q2 + su * w2[0][:, None] + sv * w2[1][:, None]
+    q3 = b3(w1) + 3 * b2(w1, w2)
+    w3 = solve(-dot(q3, e), -dot(q3, c))
+    s3 = q3 + su * w3[0][:, None] + sv * w3[1][:, None]
+    return dot(s2, n), dot(s3, n)
+
+
+def section_frame(cp, name: str, t):
+    """(e, c, n) at the points t of a piece's edge: the unit edge tangent, the unit cross
+    direction into the piece (in the tangent plane) and the unit normal."""
+    uv, (du, dv) = _EDGES[name]
+    u, v = uv(t)
+    d = patch_derivatives(cp, u, v)
+    n = np.cross(d["Su"], d["Sv"])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    e = d["Sv"] if name.startswith("u") else d["Su"]
+    e = e / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-300)
+    c = np.cross(n, e)
+    inward = du * d["Su"] + dv * d["Sv"]
+    c *= np.where(np.sum(c * inward, axis=1) < 0, -1.0, 1.0)[:, None]
+    return e, c, n
+
+
+def section_curvatures(cp, name: str, t, frame) -> tuple[np.ndarray, np.ndarray]:
+    """(k, dk/ds) of the normal sections across a piece's edge at points t, in ``frame`` (from
+    :func:`section_frame`; signs follow its n and c)."""
+    uv, _ = _EDGES[name]
+    u, v = uv(t)
+    return _section_derivatives(cp, u, v, *frame)
+
+
+def _g3_jump(cp_a, name_a, cp_b, name_b, t, tj, size: float) -> float:
+    """The relative jump of the normal section's dk/ds across the shared edge."""
+    frame = section_frame(cp_a, name_a, t)
+    _, ha = section_curvatures(cp_a, name_a, t, frame)
+    _, hb = section_curvatures(cp_b, name_b, tj, frame)
+    scale = max(float(np.nanmax(np.maximum(np.abs(ha), np.abs(hb)))), 1.0 / size ** 2)
+    return float(np.nanmax(np.abs(ha - hb)) / scale)
+
+
 def _candidate_pairs(midpoints: list, reach: float) -> list[tuple[int, int]]:
     """Index pairs (x < y, sorted) of edges whose midpoints lie within ``reach`` of each
     other, through a hash grid of cells 2 x reach wide (each midpoint meets the 27 cells
@@ -115,8 +226,9 @@ def _candidate_pairs(midpoints: list, reach: float) -> list[tuple[int, int]]:
     return sorted(pairs)
 
 
-def joints(pieces, size: float) -> list[Joint]:
-    """Every pair of pieces sharing an edge, with its continuity measures."""
+def joints(pieces, size: float, keep=None) -> list[Joint]:
+    """Every pair of pieces sharing an edge, with its continuity measures (only the pairs
+    (i, j) with keep(i, j), if given)."""
     t = np.linspace(0.0, 1.0, SAMPLES)
     tol = G0_TOLERANCE * max(size, 1e-300)
     edges = []
@@ -130,7 +242,7 @@ def joints(pieces, size: float) -> list[Joint]:
     for x, y in _candidate_pairs([pts[SAMPLES // 2] for _, _, pts in edges], 1e3 * tol):
         i, ni, pi = edges[x]
         j, nj, pj = edges[y]
-        if i == j:
+        if i == j or (keep is not None and not keep(i, j)):
             continue
         flip = None
         if np.max(np.linalg.norm(pi - pj, axis=1)) <= 1e3 * tol:
@@ -150,9 +262,37 @@ def joints(pieces, size: float) -> list[Joint]:
         same = np.sign(np.sum(na * nb, axis=1))
         jump = np.abs(ka - same * kb)
         scale = np.maximum(np.maximum(np.abs(ka), np.abs(kb)).max(), 1.0 / size)
-        out.append(Joint(i, j, ni, nj, gap, angle, float(np.nanmax(jump) / scale),
-                         size_tol=tol))
+        jt = Joint(i, j, ni, nj, gap, angle, float(np.nanmax(jump) / scale), size_tol=tol)
+        if jt.order == "G3":  # (G2 holds: is the curvature's derivative continuous too?)
+            jt.g3_jump = _g3_jump(pieces[i].cp, ni, pieces[j].cp, nj, t, tj, size)
+        out.append(jt)
     return out
+
+
+def between(surfaces: list[list], size: float) -> list[tuple[int, int, Joint]]:
+    """The joints between pieces of different surfaces (each a list of pieces): (index of a's
+    surface, index of b's, the joint with a and b numbered within their own surfaces)."""
+    flat, owner, local = [], [], []
+    for k, pieces in enumerate(surfaces):
+        for i, p in enumerate(pieces):
+            flat.append(p)
+            owner.append(k)
+            local.append(i)
+    out = []
+    for jt in joints(flat, size, lambda x, y: owner[x] != owner[y]):
+        sa, sb = owner[jt.a], owner[jt.b]
+        jt.a, jt.b = local[jt.a], local[jt.b]
+        out.append((sa, sb, jt))
+    return out
+
+
+def describe(jt: Joint) -> str:
+    """A joint's class and measures, as `raytrace info` prints them."""
+    text = (f"{jt.order} (gap {jt.gap:.1e}, angle {jt.angle_degrees:.3g} deg, curvature jump "
+            f"{jt.curvature_jump:.2g}")
+    if jt.order in ("G2", "G3"):
+        text += f", dk/ds jump {jt.g3_jump:.2g}"
+    return text + ")"
 
 
 def report(pieces, size: float) -> list[str]:
@@ -161,8 +301,6 @@ def report(pieces, size: float) -> list[str]:
     counts: dict[str, int] = {}
     for jt in joints(pieces, size):
         counts[jt.order] = counts.get(jt.order, 0) + 1
-        lines.append(f"    piece {jt.a} {jt.edge_a} ~ piece {jt.b} {jt.edge_b}: {jt.order} "
-                     f"(gap {jt.gap:.1e}, angle {jt.angle_degrees:.3g} deg, curvature jump "
-                     f"{jt.curvature_jump:.2g})")
+        lines.append(f"    piece {jt.a} {jt.edge_a} ~ piece {jt.b} {jt.edge_b}: {describe(jt)}")
     summary = ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) or "no shared edges"
     return [f"  continuity: {summary}"] + lines

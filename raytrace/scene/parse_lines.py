@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..patches import basis as bs
+from ..patches import curves as cv
 from ..patches import lines as ln
 from ..patches import overlays as ov
 from ..patches.pack import Piece
