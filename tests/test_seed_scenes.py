@@ -611,3 +611,151 @@ def test_g_joins_classified_g0_to_g3_between_surfaces_with_the_closed_form_jumps
             if dk_b is not None:
                 assert hb[0] == pytest.approx(-1.25 * dk_b, abs=1e-12)
     assert found[(6, 7)].g3_jump < 1e-9 < 0.5 < found[(4, 5)].g3_jump
+
+
+# -- seed 002: nonperiodic B-splines of several degrees, local control, repeated points --------
+
+def _open_knots(degree, count):
+    """The nonperiodic (clamped) uniform knot vector in exact fractions, on [0, 1]."""
+    spans = count - degree
+    return [F(0)] * degree + [F(j, spans) for j in range(spans + 1)] + [F(1)] * degree
+
+
+def _bspline_exact(points, degree, t):
+    knots = _open_knots(degree, len(points))
+    if t == 1:
+        return [F(v) for v in points[-1]]
+    ns = [_cox_de_boor(knots, i, degree + 1, t) for i in range(len(points))]
+    assert sum(ns) == 1
+    return [sum(n * F(repr(float(p[c]))) for n, p in zip(ns, points)) for c in range(3)]
+
+
+def test_nonperiodic_bsplines_of_several_degrees_local_control_and_a_triple_point():
+    import numpy as np
+
+    surfaces = {s["name"]: s["curve"] for s in _data("bspline_degrees")["surface"]}
+    ts = [F(j, 16) for j in range(17)]
+    for name, data in surfaces.items():
+        c = parse_curve(None, data, ("curve",))
+        got = c.point(np.array([float(t) for t in ts]))
+        want = np.array([[float(v) for v in _bspline_exact(data["points"], data["degree"], t)]
+                         for t in ts])
+        assert np.abs(got - want).max() < 1e-12, name
+        # nonperiodic: the curve starts at the first control point and ends at the last
+        assert np.allclose(got[0], data["points"][0], atol=1e-15)
+        assert np.allclose(got[-1], data["points"][-1], atol=1e-15)
+    assert {surfaces[f"degree {d}"]["degree"] for d in (1, 2, 3, 5)} == {1, 2, 3, 5}
+    # local control: moving V3 changes the cubic only where N_3,4 is not zero, (t_3, t_7)
+    a, b = surfaces["local control: V3 as given"], surfaces["local control: V3 moved"]
+    moved = [i for i, (p, q) in enumerate(zip(a["points"], b["points"])) if p != q]
+    assert moved == [3]
+    knots = _open_knots(3, 7)
+    ca, cb = parse_curve(None, a, ("curve",)), parse_curve(None, b, ("curve",))
+    t = np.linspace(0.0, 1.0, 401)
+    diff = np.abs(ca.point(t) - cb.point(t)).max(axis=1)
+    inside = (t > float(knots[3])) & (t < float(knots[7]))
+    assert diff[~inside].max() < 1e-15 and diff[inside].min() > 0
+    # a triple control point: at the knot t_6 only N_3, N_4, N_5 are non-zero, so the cubic
+    # passes through the point
+    triple = surfaces["V3 three times"]
+    pts = triple["points"]
+    assert pts[3] == pts[4] == pts[5] != pts[2] and pts[6] != pts[5]
+    knots = _open_knots(3, len(pts))
+    at = knots[6]
+    ns = [_cox_de_boor(knots, i, 4, at) for i in range(len(pts))]
+    assert [i for i, n in enumerate(ns) if n] == [3, 4, 5]
+    c = parse_curve(None, triple, ("curve",))
+    assert np.abs(c.point(float(at)) - np.array(pts[3])).max() < 1e-14
+    once = parse_curve(None, surfaces["V3 once"], ("curve",))
+    gap = np.linalg.norm(once.point(np.linspace(0, 1, 2001)) - np.array(pts[3]), axis=1).min()
+    assert gap > 0.1  # once, the curve does not reach it
+
+
+# -- seed 002: twist and tangent vectors of bicubic Hermite patches (hermite_twist) ------------
+
+def test_hermite_twist_and_tangent_variations_are_the_seed_s_matrix_form():
+    """Each patch of hermite_twist is P(s, t) = [s^3 s^2 s 1] M_H [G]_H M_H^T [t^3 t^2 t 1]^T
+    (the seed's form; its second row of M_H reads "-3 3 -2 1", garbled: the standard Hermite
+    matrix has -1 there), in exact fractions; and twists w move the middle by
+    w s(1 - s) t(1 - t), tilted s-tangents k by k s(1 - s), against the untwisted patch."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    mh = [[2, -2, 1, 1], [-3, 3, -2, -1], [0, 0, 1, 0], [1, 0, 0, 0]]
+    scene = load_scene(os.path.join(SCENES, "hermite_twist.toml"))
+    tables = {s["name"]: s for s in _data("hermite_twist")["surface"]}
+
+    def exact(tab, s, t):
+        p, ps, pt, pst = (tab[k] for k in ("points", "du", "dv", "twist"))
+        g = [[p[0][0], p[0][1], pt[0][0], pt[0][1]], [p[1][0], p[1][1], pt[1][0], pt[1][1]],
+             [ps[0][0], ps[0][1], pst[0][0], pst[0][1]], [ps[1][0], ps[1][1], pst[1][0],
+                                                         pst[1][1]]]
+        sv, tv = [s ** 3, s ** 2, s, 1], [t ** 3, t ** 2, t, 1]
+        a = [sum(sv[r] * mh[r][c] for r in range(4)) for c in range(4)]  # [s] M_H
+        b = [sum(mh[c][r] * tv[c] for c in range(4)) for r in range(4)]  # M_H^T [t]^T
+        return [sum(a[i] * F(g[i][j][k]) * b[j] for i in range(4) for j in range(4))
+                for k in range(3)]
+
+    grid = [F(j, 6) for j in range(7)]
+    for surface in scene.surfaces:
+        tab = tables[surface.name]
+        (piece,) = surface.pieces
+        for s in grid:
+            for t in grid:
+                want = np.array([float(v) for v in exact(tab, s, t)])
+                got = patch_point(piece.cp, float(s), float(t))
+                assert np.abs(got - want).max() < 1e-13, (surface.name, s, t)
+        # against the same patch without twists and with level s-tangents
+        plain = dict(tab, twist=[[[0, 0, 0]] * 2] * 2, du=[[[2, 0, 0]] * 2] * 2)
+        s, t = F(1, 3), F(1, 4)
+        moved = [a - b for a, b in zip(exact(tab, s, t), exact(plain, s, t))]
+        w, k = tab["twist"][0][0][2], tab["du"][0][0][2]
+        assert moved == [0, 0, w * s * (1 - s) * t * (1 - t) + k * s * (1 - s)], surface.name
+    assert sorted(tables) == sorted(["twist -8", "twist 0", "twist 8", "tangent z -2",
+                                     "tangent z 0", "tangent z 2"])
+
+
+# -- seed 001: the Coons example n = 11, m = 9 ---------------------------------------------------
+
+def _bezier_exact(points, t):
+    """A Bezier curve's point at t by de Casteljau in exact fractions."""
+    pts = [[F(repr(float(c))) for c in p] for p in points]
+    while len(pts) > 1:
+        pts = [[(1 - t) * a + t * b for a, b in zip(p, q)] for p, q in zip(pts, pts[1:])]
+    return pts[0]
+
+
+def test_coons_n11_m9_is_the_seed_s_linear_coons_form_of_degree_11_by_9():
+    """The patch is the seed's matrix form Q(u, v) = [(1-u) u 1] [[-P00, -P01, P(0, v)],
+    [-P10, -P11, P(1, v)], [P(u, 0), P(u, 1), 0]] [(1-v) v 1]^T, in exact fractions, and takes
+    the boundary curves (degrees 11 along u, 9 along v) as its edges."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    data = _data("coons_n11_m9")["surface"][0]
+    assert len(data["u0"]["points"]) == 12 and len(data["v0"]["points"]) == 10
+    (piece,) = _surface("coons_n11_m9").pieces
+    assert piece.cp.shape[:2] == (12, 10)
+    corner = {(i, j): _bezier_exact(data[f"v{i}"]["points"], F(j)) for i in (0, 1)
+              for j in (0, 1)}
+    for (i, j), p in corner.items():  # the corners meet
+        assert p == _bezier_exact(data[f"u{j}"]["points"], F(i))
+    grid = [F(k, 8) for k in range(9)]
+    for u in grid:
+        for v in grid:
+            left = [1 - u, u, 1]
+            right = [1 - v, v, 1]
+            m = [[[-c for c in corner[(0, 0)]], [-c for c in corner[(0, 1)]],
+                  _bezier_exact(data["v0"]["points"], v)],
+                 [[-c for c in corner[(1, 0)]], [-c for c in corner[(1, 1)]],
+                  _bezier_exact(data["v1"]["points"], v)],
+                 [_bezier_exact(data["u0"]["points"], u), _bezier_exact(data["u1"]["points"],
+                                                                         u), [0, 0, 0]]]
+            want = [sum(left[a] * m[a][b][k] * right[b] for a in range(3) for b in range(3))
+                    for k in range(3)]
+            got = patch_point(piece.cp, float(u), float(v))
+            assert np.abs(got - np.array([float(c) for c in want])).max() < 1e-12, (u, v)
+            if v == 0:
+                assert np.abs(got - np.array([float(c) for c in m[2][0]])).max() < 1e-13
