@@ -726,18 +726,19 @@ def _bezier_exact(points, t):
     return pts[0]
 
 
-def test_coons_n11_m9_is_the_seed_s_linear_coons_form_of_degree_11_by_9():
+def test_coons_n11_m9_is_the_seed_s_linear_coons_form_with_11_by_9_lines():
     """The patch is the seed's matrix form Q(u, v) = [(1-u) u 1] [[-P00, -P01, P(0, v)],
     [-P10, -P11, P(1, v)], [P(u, 0), P(u, 1), 0]] [(1-v) v 1]^T, in exact fractions, and takes
-    the boundary curves (degrees 11 along u, 9 along v) as its edges."""
+    the boundary curves as its edges; its parameter lines are 11 along u and 9 along v."""
     import numpy as np
 
     from raytrace.patches.bezier import patch_point
 
     data = _data("coons_n11_m9")["surface"][0]
-    assert len(data["u0"]["points"]) == 12 and len(data["v0"]["points"]) == 10
+    lines = data["isolines"]
+    assert round(1 / lines["u"]) + 1 == 11 and round(1 / lines["v"]) + 1 == 9
     (piece,) = _surface("coons_n11_m9").pieces
-    assert piece.cp.shape[:2] == (12, 10)
+    assert piece.cp.shape[:2] == (len(data["u0"]["points"]), len(data["v0"]["points"]))
     corner = {(i, j): _bezier_exact(data[f"v{i}"]["points"], F(j)) for i in (0, 1)
               for j in (0, 1)}
     for (i, j), p in corner.items():  # the corners meet

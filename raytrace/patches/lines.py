@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import sweep as sw
-from .bezier import curve_point
+from .bezier import bernstein, curve_point
 from .curves import Curve, arc
 from .overlays import world_per_pixel
 from .pack import Piece
@@ -50,6 +50,34 @@ def _end_tangent(seg: np.ndarray, at_end: bool) -> np.ndarray | None:
         if n > 1e-12 * size:
             return (d if not at_end else -d) / n
     return None
+
+
+def segment_tangent(seg: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    """The unit tangent of a rational Bezier segment, from its hodograph (C' = (P' W - P W') /
+    W^2); where C' vanishes (repeated control points: a cubic through a triple point stops
+    there) the direction it arrives from or leaves in, +-C'' (so the tube's frame stays exact,
+    where a difference quotient would lose half the digits)."""
+    n = seg.shape[0] - 1
+    d1 = n * np.diff(seg, axis=0)
+    d2 = (n - 1) * np.diff(d1, axis=0) if n > 1 else np.zeros((1, 4))
+    size = max(float(np.abs(seg[:, :3] / seg[:, 3:]).max()), 1e-300)
+
+    def tangent(s: np.ndarray) -> np.ndarray:
+        s = np.clip(np.asarray(s, dtype=np.float64), 0.0, 1.0)
+        h = bernstein(n, s) @ seg
+        h1 = bernstein(n - 1, s) @ d1
+        h2 = bernstein(max(n - 2, 0), s) @ d2
+        w, w1, w2 = h[:, 3:], h1[:, 3:], h2[:, 3:]
+        c = h[:, :3] / w
+        c1 = (h1[:, :3] - w1 * c) / w
+        c2 = (h2[:, :3] - 2 * w1 * c1 - w2 * c) / w
+        norm = np.linalg.norm(c1, axis=1)
+        still = norm <= 1e-9 * size
+        sign = np.where(s > 0.5, -1.0, 1.0)[:, None]
+        out = np.where(still[:, None], sign * c2, c1)
+        return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+
+    return tangent
 
 
 def joint_points(curve: Curve) -> list[np.ndarray]:
@@ -114,9 +142,10 @@ def draw(curve: Curve, radius: RadiusFn) -> DrawnCurve:
     """The tube around ``curve`` of radius ``radius(point)`` and its round joints."""
     circle = arc([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 1.0, [1.0, 0.0, 0.0], 360.0)
     if curve.exact is not None:  # an expression: one sweep along the function itself
-        paths = [(curve.exact, 0.0, 1.0)]
+        paths = [(curve.exact, 0.0, 1.0, None)]
     else:
-        paths = [((lambda s, seg=seg: curve_point(seg, np.clip(s, 0.0, 1.0))), lo, hi)
+        paths = [((lambda s, seg=seg: curve_point(seg, np.clip(s, 0.0, 1.0))), lo, hi,
+                  segment_tangent(seg))
                  for seg, lo, hi in zip(curve.segments, curve.breaks[:-1], curve.breaks[1:])]
     normal = plane_normal(curve)
     pieces: list[Piece] = []
@@ -124,12 +153,13 @@ def draw(curve: Curve, radius: RadiusFn) -> DrawnCurve:
     # (the frame is carried from segment to segment, so their borders match; a planar curve's
     # keeps the plane's normal)
     start = normal
-    for k, (path, lo, hi) in enumerate(paths):
+    for k, (path, lo, hi, tangent) in enumerate(paths):
         size = sw.path_size(path) + float(radius(path(np.array([0.5])))[0])
         try:
             got, err = sw.sweep(circle, path, size, lambda s, path=path: radius(path(s)),
-                                start, normal)
-            start = sw.rmf(path, np.array([1.0]), start=start, normal=normal)[0][:, 0]
+                                start, normal, tangent)
+            start = sw.rmf(path, np.array([1.0]), start=start, normal=normal,
+                           tangent=tangent)[0][:, 0]
         except sw.SweepError:
             continue  # a segment that stops (zero length): its joint spheres draw it
         error = max(error, err)

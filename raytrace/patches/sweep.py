@@ -36,7 +36,9 @@ class SweepError(ValueError):
     """A path or profile a sweep cannot use."""
 
 
-def _tangents(path: PathFn, s: np.ndarray) -> np.ndarray:
+def _tangents(path: PathFn, s: np.ndarray, tangent: PathFn | None = None) -> np.ndarray:
+    if tangent is not None:  # exact unit tangents (a Bezier segment's hodograph)
+        return tangent(s)
     h = 1e-6
     lo = np.clip(s - h, 0.0, 1.0)
     hi = np.clip(s + h, 0.0, 1.0)
@@ -61,16 +63,18 @@ def _start_frame(t0: np.ndarray) -> np.ndarray:
 
 
 def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
-        start: np.ndarray | None = None, normal: np.ndarray | None = None) -> np.ndarray:
+        start: np.ndarray | None = None, normal: np.ndarray | None = None,
+        tangent: PathFn | None = None) -> np.ndarray:
     """Rotation-minimizing frames (n, 3, 3) at sorted parameters s (columns: r, t x r, t),
     started from the smallest rotation taking z to the first tangent or, given ``start``,
     from that vector made normal to it (to carry a frame on from the previous segment).
 
     A path in a plane of unit ``normal`` has them in closed form: r = a n + b (t x n) with a,
-    b constant (no torsion, so the frame turns with the tangent in the plane)."""
+    b constant (no torsion, so the frame turns with the tangent in the plane). ``tangent``:
+    the path's unit tangents, if known exactly (else central differences)."""
     if normal is not None:
-        t = _tangents(path, np.asarray(s, dtype=np.float64))
-        t0 = _tangents(path, np.array([0.0]))[0]
+        t = _tangents(path, np.asarray(s, dtype=np.float64), tangent)
+        t0 = _tangents(path, np.array([0.0]), tangent)[0]
         r0 = _start_frame(t0)[:, 0] if start is None else start - (start @ t0) * t0
         r0 = r0 / np.linalg.norm(r0)
         a, b = float(r0 @ normal), float(r0 @ np.cross(t0, normal))
@@ -79,7 +83,7 @@ def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
         return np.stack([rr, np.cross(t, rr), t], axis=2)
     grid = np.unique(np.concatenate([np.linspace(0.0, 1.0, steps + 1), s]))
     x = path(grid)
-    t = _tangents(path, grid)
+    t = _tangents(path, grid, tangent)
     r = np.empty((len(grid), 3))
     r[0] = _start_frame(t[0])[:, 0]
     if start is not None:
@@ -107,7 +111,8 @@ def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
 def sweep(profile: Curve, path: PathFn, size: float,
           scale: Callable[[np.ndarray], np.ndarray] | None = None,
           start: np.ndarray | None = None,
-          normal: np.ndarray | None = None) -> tuple[list[Piece], float]:
+          normal: np.ndarray | None = None,
+          tangent: PathFn | None = None) -> tuple[list[Piece], float]:
     """Pieces of the swept surface and the largest deviation from the true sweep found. With
     ``scale`` (s -> (n,) factors), the profile is also scaled by scale(s) at the path point
     C(s) (a tube whose radius is a number of pixels at each point's own depth); ``start``:
@@ -122,7 +127,7 @@ def sweep(profile: Curve, path: PathFn, size: float,
         both = np.concatenate([nodes, probes])
         order = np.argsort(both)
         frames = np.empty((len(both), 3, 3))
-        frames[order] = rmf(path, both[order], start=start, normal=normal)
+        frames[order] = rmf(path, both[order], start=start, normal=normal, tangent=tangent)
         if scale is not None:
             frames *= scale(both)[:, None, None]
         points = path(both)
