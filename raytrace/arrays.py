@@ -36,7 +36,8 @@ class SceneArrays:
     poly_color: np.ndarray  # front and back colour of each traced factor
     light_kind: np.ndarray
     light_data: np.ndarray  # vec (3), rgb * intensity (3), shadows (1)
-    # solid regions (layout.SURF_REGION): boolean tree per surface in postfix, and its leaves
+    # solid regions (layout.SURF_REGION) and condition clips (SURF_CUTOUT): boolean tree per
+    # surface in postfix, and its leaves
     surf_kind: np.ndarray  # int64 (NS,)
     region_prog_start: np.ndarray  # int64 (NS + 1,)
     region_prog: np.ndarray  # int64 (N, 2): opcode (layout.R_*), leaf index
@@ -56,7 +57,11 @@ class SceneArrays:
     scale: float
     shadow_offset: float
     factorizations: list = field(default_factory=list)  # algebra.Factorization per surface
+    # per surface: the traced factors of a clip's condition (layout.SURF_CUTOUT), or None
+    conditions: list = field(default_factory=list)
     patches: PatchArrays | None = None  # the scene's parametric surfaces, if any
+    # surface index -> the intersection curves drawn on it (tracer/intersections.py)
+    curves: dict = field(default_factory=dict)
 
     @property
     def max_degree(self) -> int:
@@ -74,6 +79,16 @@ class SectionArrays:
     negative: np.ndarray
     line: np.ndarray
     width: float  # pixels
+
+
+@dataclass
+class CurveArrays:
+    """An intersection curve drawn on a surface: the other surface's distinct factors as term
+    tables (the distance to the nearest one's zero set is measured), width in pixels, colour."""
+
+    factors: list  # [(exps int64 (T, 3), coefs float64 (T,))], normalized
+    width: float
+    color: np.ndarray
 
 
 @dataclass
@@ -107,6 +122,13 @@ class PatchArrays:
     loop_seg_start: np.ndarray  # int64 (L + 1,)
     seg_cp_start: np.ndarray  # int64 (G + 1,)
     seg_cp: np.ndarray  # float64 (., 3): homogeneous (w u, w v, w) trim curve control points
+    seg_edge: np.ndarray  # int64 (G,): the shared 3-D edge of each trim segment, or -1
+    seg_sense: np.ndarray  # float64 (G,): +1 / -1 face left / right of the edge; 0 a seam
+    edge_seg_start: np.ndarray  # int64 (NE + 1,): Bezier segments of each shared edge
+    edge_cp_start: np.ndarray  # int64 (ES + 1,)
+    edge_cp: np.ndarray  # float64 (., 4): homogeneous 3-D edge control points
+    edge_box: np.ndarray  # float64 (ES, 6): each edge segment's control points' box
+    edge_band: np.ndarray  # float64 (NE,): hits this near an edge are decided by it
     hull_vertices: np.ndarray  # float32 (8 S, 3), normalized frame
     hull_triangles: np.ndarray  # int32 (12 S, 3)
     hull_centre: np.ndarray  # float64 (3,)

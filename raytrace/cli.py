@@ -181,7 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Print the scene's camera, image and, for each algebraic "
                                    "surface, its degree, number of terms, expanded and factored "
                                    "equation and clip volume; for each patch surface its Bezier "
-                                   "pieces and the continuity (G0, G1, G2) where they join.")
+                                   "pieces and the continuity (G0, G1, G2, G3) where they join, "
+                                   "within it and with the other patch surfaces.")
     i.add_argument("scene", help="TOML scene file")
     i.add_argument("-v", "--verbose", action="store_true",
                    help="list every pair of adjacent patches with its gap, normal angle and "
@@ -378,17 +379,112 @@ def _cmd_info(args: argparse.Namespace) -> int:
         factors = ", ".join(f"degree {f.total_degree()}" + (f" (multiplicity {m})" if m > 1
                                                             else "") for f, m in fz.factors)
         print(f"  traced factors: {factors}")
-        _info_clip(surface.clip)
+        _info_clip(surface.clip, poly)
+        _info_intersections(surface, scene.surfaces)
+    _info_between(scene)
     return EXIT_OK
 
 
-def _info_clip(clip) -> None:
+def _info_intersections(surface, surfaces) -> None:
+    """Each intersection curve drawn on the surface: its two equations, and where the other
+    surface is a plane, the curve in it, factored exactly."""
+    from .algebra import factor
+
+    for curve in surface.intersections:
+        g = curve.polynomial
+        if g is None:
+            g = next(s.polynomial for s in surfaces if getattr(s, "name", "") == curve.surface
+                     and getattr(s, "polynomial", None) is not None)
+            print(f"  intersection with surface {curve.surface!r} (drawn on both, "
+                  f"{curve.width:g} px):")
+        else:
+            print(f"  intersection with {curve.source} = 0 ({curve.width:g} px):")
+        print(f"    the curve f = g = 0 with f = {surface.polynomial}, g = {factor(g).format()}; "
+              f"degree at most {surface.polynomial.total_degree() * g.total_degree()} (Bezout)")
+        if g.total_degree() == 1:
+            print(f"    in the plane: {_curve_on_plane(surface.polynomial, g)}")
+    for index, other in enumerate(surfaces):
+        for curve in getattr(other, "intersections", ()):
+            if surface.name and curve.surface == surface.name and other is not surface:
+                print(f"  intersection with surface[{index}] {other.name!r} (its curve, "
+                      f"drawn here too)")
+
+
+def _info_between(scene) -> None:
+    """The boundaries that different patch surfaces share, each classified G0..G3 with its
+    measured jumps (patches.continuity.between); nothing when no two surfaces meet."""
+    from .patches import continuity
+    from .patches.pack import extent
+
+    index = [k for k, s in enumerate(scene.surfaces) if hasattr(s, "pieces") and
+             s.kind not in ("curve", "overlay")]  # (drawn lines and nets join nothing)
+    if len(index) < 2:
+        return
+    pieces = [list(scene.surfaces[k].pieces) for k in index]
+    size = max(extent(p) for p in pieces)
+    found = continuity.between(pieces, size)
+    if not found:
+        return
+    counts: dict[str, int] = {}
+    for _, _, jt in found:
+        counts[jt.order] = counts.get(jt.order, 0) + 1
+    print("continuity between surfaces: " + ", ".join(f"{n} {k}" for k, n in
+                                                        sorted(counts.items())))
+    for a, b, jt in found:
+        print(f"  surface[{index[a]}] piece {jt.a} {jt.edge_a} ~ surface[{index[b]}] piece "
+              f"{jt.b} {jt.edge_b}: {continuity.describe(jt)}")
+
+
+def _info_clip(clip, surface_poly=None) -> None:
     if clip.kind == "box":
         print(f"  clip: box {list(clip.lo)} to {list(clip.hi)}")
     elif clip.kind == "sphere":
         print(f"  clip: sphere centre {list(clip.lo)} radius {clip.radius:g}")
-    else:
+    elif clip.condition is None:
         print("  clip: none (traced to the camera's far distance)")
+    if clip.condition is not None:
+        _info_condition(clip.condition, surface_poly)
+
+
+def _info_condition(condition, surface_poly) -> None:
+    """What a condition clip keeps: the tree, each inequality factored, and where a factor is
+    a plane, the curve in which that plane meets the surface (the cut's edge lies on it)."""
+    from .algebra import factor
+    from .algebra.region import format_condition, leaves
+
+    print(f"  kept where: {format_condition(condition)} (the rest of the surface is cut away)")
+    planes = []
+    for n, leaf in enumerate(leaves(condition)):
+        fz = factor(leaf.polynomial)
+        print(f"  condition {n}: {fz.format()} {'<' if leaf.sign < 0 else '>'} 0")
+        planes += [f for f, m in fz.factors if f.total_degree() == 1 and m % 2 == 1
+                   and f not in planes]
+    for plane in planes if surface_poly is not None else []:
+        print(f"  edge on the plane {plane} = 0: {_curve_on_plane(surface_poly, plane)}")
+
+
+def _curve_on_plane(f, plane) -> str:
+    """f restricted to the plane (one coordinate solved for), factored exactly: e.g. a conic
+    and a line where a plane meets a cubic."""
+    from .algebra import factor
+    from .algebra.poly import gens
+
+    x, y, z = gens()
+    args = [x, y, z]
+    coeffs = {tuple(int(v) for v in m): c for m, c in zip(plane.monoms(), plane.coeffs())}
+    k = max(a for a in range(3) if coeffs.get(tuple(int(b == a) for b in range(3)), 0) != 0)
+    unit = tuple(int(b == k) for b in range(3))
+    args[k] = args[k] - plane * (1 / coeffs[unit])  # the plane's point above (x, y, z)
+    g = f.compose(*args)
+    name = "xyz"[k]
+    if g.is_zero():
+        return "the surface contains the whole plane"
+    if g.is_constant():
+        return "the plane does not meet the surface"
+    fz = factor(g)
+    return (f"{name} solved, the curve {fz.format()} = 0 (" + ", ".join(
+        f"degree {h.total_degree()}" + (f" (multiplicity {m})" if m > 1 else "")
+        for h, m in fz.factors) + ")")
 
 
 def _info_region(index: int, surface, traced) -> None:

@@ -22,6 +22,7 @@ from .tracer.pipeline import (
     rows_per_block,
     set_threads,
 )
+from .tracer.threads import bands, run_bands
 from .tracer.wavefront import render_wavefront
 
 
@@ -47,7 +48,7 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
         return {name: np.ascontiguousarray(plane[row0:row0 + nrows])
                 for name, plane in whole.items()}
     used = set_threads(threads)
-    if arrays.patches is not None:  # the wavefront, on these rows only
+    if arrays.patches is not None or arrays.curves:  # the wavefront, on these rows only
         planes = render_wavefront(arrays, threads=used, rows=(row0, nrows))[0]
         return {name: np.ascontiguousarray(plane) for name, plane in planes.items()}
     rows = row0 + nrows
@@ -55,9 +56,8 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
     geo = kernels.scene_record(arrays)
     args = (w, h, samples, arrays.camera, arrays.background, geo, arrays.shadow_offset,
             *out.kernel_args())
-    block = rows_per_block(arrays)
-    for start in range(row0, rows, block):
-        kernels.render_rows(start, min(block, rows - start), *args)
+    run_bands(lambda first, count: kernels.render_rows(row0 + first, count, *args),
+              bands(nrows, rows_per_block(arrays)), used)
     for j, i in zip(*np.nonzero(out.doubt[row0:] > 0.0)):
         render_pixel_exactly(arrays, geo, int(i), int(j) + row0, out)
     return out.channels(row0)

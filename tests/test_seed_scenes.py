@@ -475,3 +475,288 @@ def test_pencils_with_intersecting_and_skew_axes(capsys):
     x, y, z = (parse_polynomial(c) for c in "xyz")
     g = saddle.polynomial
     assert g == z * (x - y) + x + y - 2 * z - 2
+
+
+# -- seed 002: blending functions plotted by the renderer (basis_plot) -------------------------
+
+def _cox_de_boor(knots, i, k, t):
+    """N_i,k(t) in exact fractions, straight from the recursion (0/0 = 0), t inside a span."""
+    if k == 1:
+        return F(1) if knots[i] <= t < knots[i + 1] else F(0)
+    out = F(0)
+    if knots[i + k - 1] != knots[i]:
+        out += (t - knots[i]) / (knots[i + k - 1] - knots[i]) * _cox_de_boor(knots, i, k - 1, t)
+    if knots[i + k] != knots[i + 1]:
+        out += (knots[i + k] - t) / (knots[i + k] - knots[i + 1]) * \
+            _cox_de_boor(knots, i + 1, k - 1, t)
+    return out
+
+
+def _plots(name):
+    return [s for s in _data(name)["surface"] if s.get("type") == "basis_plot"]
+
+
+@pytest.mark.parametrize("name", ["basis_uniform", "basis_nonuniform", "basis_bernstein"])
+def test_basis_plot_graphs_are_the_cox_de_boor_functions_in_exact_fractions(name):
+    """Every point of every plotted graph lies on its function, computed by the recursion in
+    exact fractions at that point's own t; each graph covers its whole support."""
+    import numpy as np
+
+    from raytrace.patches import basis as bs
+
+    for plot in _plots(name):
+        if plot.get("basis") == "bernstein":
+            n = plot["degree"]
+            knots, order = [F(0)] * (n + 1) + [F(1)] * (n + 1), n + 1  # Bernstein = clamped
+        else:
+            knots, order = [F(repr(float(v))) for v in plot["knots"]], plot["order"]
+        t0, t1 = float(knots[0]), float(knots[-1])
+        frame = bs.PlotFrame(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
+                             t1 - t0, 1.0, (t0, t1))
+        graphs = bs.bernstein_graphs(plot["degree"], frame) if plot.get("basis") == \
+            "bernstein" else bs.bspline_graphs(np.array(plot["knots"], dtype=float), order, frame)
+        assert len(graphs) == len(knots) - order
+        for i, curves in enumerate(graphs):
+            xs = []
+            for c in curves:
+                pts = c.point(np.linspace(0.0, 1.0, 61))
+                assert np.all(np.abs(pts[:, 2]) == 0)
+                for x, y in pts[:, :2]:
+                    t = F(float(x)) + F(t0)
+                    if t >= knots[-1]:  # (the recursion's last span is half-open)
+                        t = knots[-1] - F(1, 10**12)
+                    assert abs(y - float(_cox_de_boor(knots, i, order, t))) < 1e-11, \
+                        (name, i, float(t), y)
+                xs.append((pts[0, 0] + t0, pts[-1, 0] + t0))
+            spans = [(float(a), float(b)) for a, b in zip(knots[i:i + order],
+                                                        knots[i + 1:i + order + 1]) if b > a]
+            assert min(a for a, _ in xs) == pytest.approx(spans[0][0], abs=1e-12)
+            assert max(b for _, b in xs) == pytest.approx(spans[-1][1], abs=1e-12)
+            for a, b in spans:  # every span of the support is drawn
+                assert any(lo <= (a + b) / 2 <= hi for lo, hi in xs)
+
+
+def test_uniform_cubic_blending_functions_are_the_seed_s_four_polynomials():
+    """Seed 002, slide 41: on a span of uniform knots the four cubic functions are t^3/6,
+    (-3t^3 + 3t^2 + 3t + 1)/6, (3t^3 - 6t^2 + 4)/6, (1 - t)^3/6 (t local); the plot's pieces on
+    [3, 4] of the uniform knots 0..7 are exactly these, and so is the exact recursion."""
+    import numpy as np
+
+    from raytrace.patches import basis as bs
+
+    plot = _plots("basis_uniform")[0]
+    knots = plot["knots"]
+    assert knots == list(range(8)) and plot["order"] == 4
+    seed = {3: [0, 0, 0, F(1, 6)], 2: [F(1, 6), F(1, 2), F(1, 2), F(-1, 2)],
+            1: [F(4, 6), 0, -1, F(1, 2)], 0: [F(1, 6), F(-1, 2), F(1, 2), F(-1, 6)]}
+    for i, coef in seed.items():  # power coefficients in t = x - 3
+        pieces = {lo: c for lo, hi, c in bs.bspline_span_polys(np.array(knots, float), 4, i)}
+        assert np.abs(pieces[3.0] - np.array([float(c) for c in coef])).max() < 1e-15, i
+        for j in range(1, 8):
+            t = F(j, 8)
+            value = sum(c * t ** p for p, c in enumerate(coef))
+            assert _cox_de_boor([F(v) for v in knots], i, 4, 3 + t) == value
+    t = F(3, 10)  # they sum to 1 (the seed's normalizing property)
+    assert sum(_cox_de_boor([F(v) for v in knots], i, 4, 3 + t) for i in range(4)) == 1
+
+
+# -- seed 001: continuity G0..G3 between separate surfaces (g_joins) ---------------------------
+
+def test_g_joins_classified_g0_to_g3_between_surfaces_with_the_closed_form_jumps(capsys):
+    """The four joins of g_joins, each between two separate surfaces, are G0, G1, G2 and G3 in
+    `raytrace info`; the crease angle, the relative curvature jump and the section's curvature
+    and its derivative at the middle of each join are the profiles' closed forms."""
+    import math
+
+    import numpy as np
+
+    from raytrace.patches import continuity
+
+    out = _info("g_joins", capsys)
+    between = out[out.index("continuity between surfaces"):]
+    orders = re.findall(r"surface\[(\d)\] piece 0 u=1 ~ surface\[(\d)\] piece 0 u=0: (G\d)",
+                        between)
+    assert orders == [("0", "1", "G0"), ("2", "3", "G1"), ("4", "5", "G2"), ("6", "7", "G3")]
+    mesh = out[out.index("the four joins, mean curvature"):out.index("continuity between")]
+    assert "continuity: 1 G0, 1 G1, 1 G2, 1 G3" in mesh
+
+    scene = load_scene(os.path.join(SCENES, "g_joins.toml"))
+    found = {(a, b): jt for a, b, jt in continuity.between(
+        [list(s.pieces) for s in scene.surfaces[:8]], 10.0)}
+    v = np.linspace(0.0, 1.0, continuity.SAMPLES)
+    dq = 0.6 * (1.2 * v - 0.6)  # d/dy of 0.3 (y - 0.6)^2 along the join
+    # G0: normals (0, -q', 1) and (-0.4 (1 + v/2), -q', 1)
+    s = 0.4 * (1 + v / 2)
+    cos = (1 + dq ** 2) / np.sqrt(1 + dq ** 2) / np.sqrt(s ** 2 + 1 + dq ** 2)
+    assert found[(0, 1)].angle_degrees == pytest.approx(math.degrees(np.arccos(cos).max()),
+                                                        abs=1e-6)
+    # G1: normal curvatures across (direction x; z_x = 0 on the join): f''(0)(1 + v/2) over
+    # sqrt(1 + q'^2), +0.6 and -0.6: the relative jump is 2
+    assert found[(2, 3)].curvature_jump == pytest.approx(2.0, abs=1e-9)
+    # at the middle (v = 1/2, q' = 0) the section is vertical: k = z_xx, dk/ds = -z_xxx in the
+    # frame of the left patch (its inward direction is -x)
+    profiles = {(0, 1): (0.6, 1.2, None, None), (2, 3): (0.6, 1.2, -0.6, None),
+                (4, 5): (0.6, 1.2, 0.6, -2.4), (6, 7): (0.6, 1.2, 0.6, 1.2)}
+    mid = np.array([0.5])
+    for (a, b), (k_a, dk_a, k_b, dk_b) in profiles.items():
+        jt = found[(a, b)]
+        pa, pb = scene.surfaces[a].pieces[0].cp, scene.surfaces[b].pieces[0].cp
+        frame = continuity.section_frame(pa, jt.edge_a, mid)
+        ka, ha = continuity.section_curvatures(pa, jt.edge_a, mid, frame)
+        assert ka[0] == pytest.approx(1.25 * k_a, abs=1e-12)
+        assert ha[0] == pytest.approx(-1.25 * dk_a, abs=1e-12)
+        if k_b is not None:
+            kb, hb = continuity.section_curvatures(pb, jt.edge_b, mid, frame)
+            assert kb[0] == pytest.approx(1.25 * k_b, abs=1e-12)
+            if dk_b is not None:
+                assert hb[0] == pytest.approx(-1.25 * dk_b, abs=1e-12)
+    assert found[(6, 7)].g3_jump < 1e-9 < 0.5 < found[(4, 5)].g3_jump
+
+
+# -- seed 002: nonperiodic B-splines of several degrees, local control, repeated points --------
+
+def _open_knots(degree, count):
+    """The nonperiodic (clamped) uniform knot vector in exact fractions, on [0, 1]."""
+    spans = count - degree
+    return [F(0)] * degree + [F(j, spans) for j in range(spans + 1)] + [F(1)] * degree
+
+
+def _bspline_exact(points, degree, t):
+    knots = _open_knots(degree, len(points))
+    if t == 1:
+        return [F(v) for v in points[-1]]
+    ns = [_cox_de_boor(knots, i, degree + 1, t) for i in range(len(points))]
+    assert sum(ns) == 1
+    return [sum(n * F(repr(float(p[c]))) for n, p in zip(ns, points)) for c in range(3)]
+
+
+def test_nonperiodic_bsplines_of_several_degrees_local_control_and_a_triple_point():
+    import numpy as np
+
+    surfaces = {s["name"]: s["curve"] for s in _data("bspline_degrees")["surface"]}
+    ts = [F(j, 16) for j in range(17)]
+    for name, data in surfaces.items():
+        c = parse_curve(None, data, ("curve",))
+        got = c.point(np.array([float(t) for t in ts]))
+        want = np.array([[float(v) for v in _bspline_exact(data["points"], data["degree"], t)]
+                         for t in ts])
+        assert np.abs(got - want).max() < 1e-12, name
+        # nonperiodic: the curve starts at the first control point and ends at the last
+        assert np.allclose(got[0], data["points"][0], atol=1e-15)
+        assert np.allclose(got[-1], data["points"][-1], atol=1e-15)
+    assert {surfaces[f"degree {d}"]["degree"] for d in (1, 2, 3, 5)} == {1, 2, 3, 5}
+    # local control: moving V3 changes the cubic only where N_3,4 is not zero, (t_3, t_7)
+    a, b = surfaces["local control: V3 as given"], surfaces["local control: V3 moved"]
+    moved = [i for i, (p, q) in enumerate(zip(a["points"], b["points"])) if p != q]
+    assert moved == [3]
+    knots = _open_knots(3, 7)
+    ca, cb = parse_curve(None, a, ("curve",)), parse_curve(None, b, ("curve",))
+    t = np.linspace(0.0, 1.0, 401)
+    diff = np.abs(ca.point(t) - cb.point(t)).max(axis=1)
+    inside = (t > float(knots[3])) & (t < float(knots[7]))
+    assert diff[~inside].max() < 1e-15 and diff[inside].min() > 0
+    # a triple control point: at the knot t_6 only N_3, N_4, N_5 are non-zero, so the cubic
+    # passes through the point
+    triple = surfaces["V3 three times"]
+    pts = triple["points"]
+    assert pts[3] == pts[4] == pts[5] != pts[2] and pts[6] != pts[5]
+    knots = _open_knots(3, len(pts))
+    at = knots[6]
+    ns = [_cox_de_boor(knots, i, 4, at) for i in range(len(pts))]
+    assert [i for i, n in enumerate(ns) if n] == [3, 4, 5]
+    c = parse_curve(None, triple, ("curve",))
+    assert np.abs(c.point(float(at)) - np.array(pts[3])).max() < 1e-14
+    once = parse_curve(None, surfaces["V3 once"], ("curve",))
+    gap = np.linalg.norm(once.point(np.linspace(0, 1, 2001)) - np.array(pts[3]), axis=1).min()
+    assert gap > 0.1  # once, the curve does not reach it
+
+
+# -- seed 002: twist and tangent vectors of bicubic Hermite patches (hermite_twist) ------------
+
+def test_hermite_twist_and_tangent_variations_are_the_seed_s_matrix_form():
+    """Each patch of hermite_twist is P(s, t) = [s^3 s^2 s 1] M_H [G]_H M_H^T [t^3 t^2 t 1]^T
+    (the seed's form; its second row of M_H reads "-3 3 -2 1", garbled: the standard Hermite
+    matrix has -1 there), in exact fractions; and twists w move the middle by
+    w s(1 - s) t(1 - t), tilted s-tangents k by k s(1 - s), against the untwisted patch."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    mh = [[2, -2, 1, 1], [-3, 3, -2, -1], [0, 0, 1, 0], [1, 0, 0, 0]]
+    scene = load_scene(os.path.join(SCENES, "hermite_twist.toml"))
+    tables = {s["name"]: s for s in _data("hermite_twist")["surface"]}
+
+    def exact(tab, s, t):
+        p, ps, pt, pst = (tab[k] for k in ("points", "du", "dv", "twist"))
+        g = [[p[0][0], p[0][1], pt[0][0], pt[0][1]], [p[1][0], p[1][1], pt[1][0], pt[1][1]],
+             [ps[0][0], ps[0][1], pst[0][0], pst[0][1]], [ps[1][0], ps[1][1], pst[1][0],
+                                                         pst[1][1]]]
+        sv, tv = [s ** 3, s ** 2, s, 1], [t ** 3, t ** 2, t, 1]
+        a = [sum(sv[r] * mh[r][c] for r in range(4)) for c in range(4)]  # [s] M_H
+        b = [sum(mh[c][r] * tv[c] for c in range(4)) for r in range(4)]  # M_H^T [t]^T
+        return [sum(a[i] * F(g[i][j][k]) * b[j] for i in range(4) for j in range(4))
+                for k in range(3)]
+
+    grid = [F(j, 6) for j in range(7)]
+    for surface in scene.surfaces:
+        tab = tables[surface.name]
+        (piece,) = surface.pieces
+        for s in grid:
+            for t in grid:
+                want = np.array([float(v) for v in exact(tab, s, t)])
+                got = patch_point(piece.cp, float(s), float(t))
+                assert np.abs(got - want).max() < 1e-13, (surface.name, s, t)
+        # against the same patch without twists and with level s-tangents
+        plain = dict(tab, twist=[[[0, 0, 0]] * 2] * 2, du=[[[2, 0, 0]] * 2] * 2)
+        s, t = F(1, 3), F(1, 4)
+        moved = [a - b for a, b in zip(exact(tab, s, t), exact(plain, s, t))]
+        w, k = tab["twist"][0][0][2], tab["du"][0][0][2]
+        assert moved == [0, 0, w * s * (1 - s) * t * (1 - t) + k * s * (1 - s)], surface.name
+    assert sorted(tables) == sorted(["twist -8", "twist 0", "twist 8", "tangent z -2",
+                                     "tangent z 0", "tangent z 2"])
+
+
+# -- seed 001: the Coons example n = 11, m = 9 ---------------------------------------------------
+
+def _bezier_exact(points, t):
+    """A Bezier curve's point at t by de Casteljau in exact fractions."""
+    pts = [[F(repr(float(c))) for c in p] for p in points]
+    while len(pts) > 1:
+        pts = [[(1 - t) * a + t * b for a, b in zip(p, q)] for p, q in zip(pts, pts[1:])]
+    return pts[0]
+
+
+def test_coons_n11_m9_is_the_seed_s_linear_coons_form_with_11_by_9_lines():
+    """The patch is the seed's matrix form Q(u, v) = [(1-u) u 1] [[-P00, -P01, P(0, v)],
+    [-P10, -P11, P(1, v)], [P(u, 0), P(u, 1), 0]] [(1-v) v 1]^T, in exact fractions, and takes
+    the boundary curves as its edges; its parameter lines are 11 along u and 9 along v."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    data = _data("coons_n11_m9")["surface"][0]
+    lines = data["isolines"]
+    assert round(1 / lines["u"]) + 1 == 11 and round(1 / lines["v"]) + 1 == 9
+    (piece,) = _surface("coons_n11_m9").pieces
+    assert piece.cp.shape[:2] == (len(data["u0"]["points"]), len(data["v0"]["points"]))
+    corner = {(i, j): _bezier_exact(data[f"v{i}"]["points"], F(j)) for i in (0, 1)
+              for j in (0, 1)}
+    for (i, j), p in corner.items():  # the corners meet
+        assert p == _bezier_exact(data[f"u{j}"]["points"], F(i))
+    grid = [F(k, 8) for k in range(9)]
+    for u in grid:
+        for v in grid:
+            left = [1 - u, u, 1]
+            right = [1 - v, v, 1]
+            m = [[[-c for c in corner[(0, 0)]], [-c for c in corner[(0, 1)]],
+                  _bezier_exact(data["v0"]["points"], v)],
+                 [[-c for c in corner[(1, 0)]], [-c for c in corner[(1, 1)]],
+                  _bezier_exact(data["v1"]["points"], v)],
+                 [_bezier_exact(data["u0"]["points"], u), _bezier_exact(data["u1"]["points"],
+                                                                         u), [0, 0, 0]]]
+            want = [sum(left[a] * m[a][b][k] * right[b] for a in range(3) for b in range(3))
+                    for k in range(3)]
+            got = patch_point(piece.cp, float(u), float(v))
+            assert np.abs(got - np.array([float(c) for c in want])).max() < 1e-12, (u, v)
+            if v == 0:
+                assert np.abs(got - np.array([float(c) for c in m[2][0]])).max() < 1e-13

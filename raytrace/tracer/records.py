@@ -36,7 +36,7 @@ class Polys(NamedTuple):
     abs_coefs: np.ndarray  # float64 (T,): |coefs| (error bounds of the composition)
     abs_by_degree: np.ndarray  # float64 (NP, D + 1): sum |c| by total degree (roots.py)
     degree: np.ndarray  # int64 (NP,)
-    mult: np.ndarray  # int64 (NP,): multiplicity in its surface (0: a region's cap)
+    mult: np.ndarray  # int64 (NP,): multiplicity in its surface (0: a cap, a condition factor)
     surface: np.ndarray  # int64 (NP,)
     color: np.ndarray  # float64 (NP, COLOR_WIDTH): front and back colour
     bound_when: np.ndarray  # float64 (NP,): when to cut a ray to its root bound (roots.py)
@@ -51,7 +51,7 @@ class Surfaces(NamedTuple):
     clip: np.ndarray  # float64 (NS, CLIP_WIDTH)
     sign: np.ndarray  # float64 (NS,): which side is the front
     material: np.ndarray  # float64 (NS, MATERIAL_WIDTH)
-    kind: np.ndarray  # int64 (NS,): layout.SURF_SURFACE or SURF_REGION
+    kind: np.ndarray  # int64 (NS,): layout.SURF_SURFACE, SURF_REGION or SURF_CUTOUT
 
 
 class Lights(NamedTuple):
@@ -109,6 +109,13 @@ class Patches(NamedTuple):
     loop_seg_start: np.ndarray
     seg_cp_start: np.ndarray
     seg_cp: np.ndarray
+    seg_edge: np.ndarray
+    seg_sense: np.ndarray
+    edge_seg_start: np.ndarray
+    edge_cp_start: np.ndarray
+    edge_cp: np.ndarray
+    edge_box: np.ndarray
+    edge_band: np.ndarray
     piece_patch: np.ndarray
     box_frame: np.ndarray
     box_nbr_start: np.ndarray
@@ -195,6 +202,7 @@ class CellScratch(NamedTuple):
     stack: np.ndarray  # cells: (a0, a1, b0, b1, depth, t estimate that orders the search)
     nets: np.ndarray  # three nets: two work, one result
     proj: np.ndarray  # the projected net (f1, f2, t w, w)
+    trim_pieces: np.ndarray  # halved trim or edge segments (patch_trims.py)
 
 
 @njit(cache=True)
@@ -202,4 +210,4 @@ def new_cell_scratch():
     """A fresh :class:`CellScratch`."""
     depth = config.PATCH_CELL_DEPTH
     return CellScratch(np.zeros((4 * depth + 8, 6)), np.zeros((3, _MAXD, _MAXD, 4)),
-                       np.zeros((4, _MAXD * _MAXD)))
+                       np.zeros((4, _MAXD * _MAXD)), np.zeros((48, _MAXD, 4)))
