@@ -179,7 +179,7 @@ def _projected(proj, m, n, s, r, basis):
 
 @njit(cache=True, inline="always")
 def _projected_body(proj, m, n, s, r, basis):
-    """The body of :func:`_interval_product` (inlined, so constant degrees unroll its loops)."""
+    """The body of :func:`_projected` (inlined, so constant degrees unroll its loops)."""
     _basis(m, s, 1, basis[0], basis[1], basis[2])
     _basis(n, r, 1, basis[3], basis[4], basis[5])
     stride = n + 1
