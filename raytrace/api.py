@@ -49,8 +49,11 @@ def _check_override(name: str, value: int | None, maximum: int) -> None:
 
 def prepare(scene: Scene | str | os.PathLike, width: int | None = None,
             height: int | None = None, samples: int | None = None,
-            max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES) -> SceneArrays:
-    """Validate overrides and build the kernel arrays of ``scene``."""
+            max_memory: int = config.DEFAULT_MAX_IMAGE_BYTES, *,
+            stream: bool = False) -> SceneArrays:
+    """Validate overrides and build the kernel arrays of ``scene``. ``stream``: the image
+    will be written band by band (io/exr.py BandWriter), so only a band must fit in
+    ``max_memory``, not the whole image."""
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     _check_override("width", width, 1 << 20)
@@ -58,7 +61,7 @@ def prepare(scene: Scene | str | os.PathLike, width: int | None = None,
     _check_override("samples", samples, config.MAX_SAMPLES)
     w = width or scene.image.width
     h = height or scene.image.height
-    message = check_image_size(w, h, max_memory)
+    message = check_image_size(w, h, max_memory, stream)
     if message:
         raise RaytraceError(message)
     return build_scene(scene, w, h, samples)

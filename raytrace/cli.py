@@ -4,6 +4,7 @@ done by the Python API. User errors print one line and exit 2, never a traceback
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -141,6 +142,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--max-memory", type=_memory, default=config.DEFAULT_MAX_IMAGE_BYTES,
                    metavar="SIZE", help="refuse images whose buffers exceed SIZE (default "
                         f"{config.DEFAULT_MAX_IMAGE_BYTES // 2**30}G)")
+    r.add_argument("--stream", action="store_true",
+                   help="write the EXR band by band as the bands are rendered, never holding "
+                        "the whole image (chosen by itself when the image's buffers exceed "
+                        "--max-memory); its header then holds no timings")
     r.add_argument("--pixel", type=_pixel, metavar="X,Y",
                    help="debug: trace only pixel X,Y (column, row from the top) and print "
                         "what its centre ray hits; writes no file")
@@ -255,13 +260,26 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .io.paths import check_output_path
 
     scene = api.load_scene(args.scene, dict(args.set))
-    arrays = api.prepare(scene, args.width, args.height, args.samples, args.max_memory)
+    from .scene.parse import check_image_size
+    whole = check_image_size(args.width or scene.image.width, args.height or scene.image.height,
+                             args.max_memory)
+    stream = (args.stream or whole is not None) and args.pixel is None
+    arrays = api.prepare(scene, args.width, args.height, args.samples, args.max_memory,
+                         stream=stream)
     if args.pixel is not None:
         return _debug_pixel(arrays, args.pixel)
     output = args.output if args.output is not None else _default_output(args.scene)
     check_output_path(output, (".exr",), "output", inputs=(args.scene,))
     if args.preview is not None:
         check_output_path(args.preview, (".png",), "preview", inputs=(args.scene, output))
+    if stream:
+        from .tiles import splittable
+        if not splittable(arrays):
+            from .errors import RaytraceError
+            reason = ("a scene showing a curvature map is not written band by band: its colour "
+                      "scale is measured over the whole image")
+            raise RaytraceError(f"{whole}, and {reason}" if whole else f"--stream: {reason}")
+        return _render_streamed(args, scene, arrays, output, whole)
     if args.dask is not None:
         from .distributed import render_distributed
         from .scene.parse import read_scene_file
@@ -272,19 +290,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     else:
         from .tracer.pipeline import render_arrays
         result = render_arrays(arrays, threads=args.threads, progress=not args.quiet)
-    settings = {"width": arrays.width, "height": arrays.height, "samples": arrays.samples,
-                "threads": result.threads}
-    metadata = {
-        "Software": f"raytrace {__version__}",
-        "raytrace:version": __version__,
-        "raytrace:scene": os.path.abspath(args.scene),
-        "raytrace:settings": json.dumps(settings, sort_keys=True),
-        "raytrace:compile_seconds": float(result.compile_seconds),
-        "raytrace:render_seconds": float(result.render_seconds),
-    }
-    if scene.parameters:
-        metadata["raytrace:parameters"] = json.dumps({n: str(v) for n, v in scene.parameters},
-                                                     sort_keys=True)
+    metadata = _render_metadata(args, scene, arrays, result.threads, result)
     if result.legend:  # the colour scale of curvature maps: value shown fully red / blue
         metadata["raytrace:legend"] = json.dumps(result.legend, sort_keys=True)
     write_exr(output, result, metadata, half=args.half, preview=args.preview)
@@ -296,6 +302,69 @@ def _cmd_render(args: argparse.Namespace) -> int:
         for key, value in (result.legend or {}).items():
             print(f"legend {key}: full red = +{value:.4g}, full blue = -{value:.4g}, white = 0",
                   file=sys.stderr)
+    return EXIT_OK
+
+
+def _render_metadata(args: argparse.Namespace, scene, arrays, threads: int,
+                     result=None) -> dict:
+    """The EXR header of `render`; the timings of ``result`` if it is done (a streamed file's
+    header is written before its first band, so it has none)."""
+    settings = {"width": arrays.width, "height": arrays.height, "samples": arrays.samples,
+                "threads": threads}
+    metadata = {
+        "Software": f"raytrace {__version__}",
+        "raytrace:version": __version__,
+        "raytrace:scene": os.path.abspath(args.scene),
+        "raytrace:settings": json.dumps(settings, sort_keys=True),
+    }
+    if result is not None:
+        metadata["raytrace:compile_seconds"] = float(result.compile_seconds)
+        metadata["raytrace:render_seconds"] = float(result.render_seconds)
+    if scene.parameters:
+        metadata["raytrace:parameters"] = json.dumps({n: str(v) for n, v in scene.parameters},
+                                                     sort_keys=True)
+    return metadata
+
+
+def _render_streamed(args: argparse.Namespace, scene, arrays, output: str,
+                     whole: str | None) -> int:
+    """`render` of an image written band by band as its bands are rendered, here or on a
+    cluster: the client holds a few bands, never the whole image (README: Dask)."""
+    import time
+
+    from .io.exr import write_exr_bands
+    from .scene.parse import stream_rows
+
+    w, h = arrays.width, arrays.height
+    why = ("its buffers exceed --max-memory" if whole is not None else "--stream")
+    start = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        if args.dask is not None:
+            from .distributed import stream_bands
+            from .scene.parse import read_scene_file
+            source = stack.enter_context(stream_bands(
+                args.dask, read_scene_file(args.scene), args.scene, dict(scene.parameters),
+                arrays, args.max_memory, progress=not args.quiet, threads=args.threads))
+            rows, window, threads, bands = (source.rows, source.window, source.threads,
+                                            source.bands())
+        else:
+            from .tiles import local_bands
+            from .tracer.pipeline import set_threads
+            rows, window = stream_rows(w, h, args.max_memory), 1
+            threads = set_threads(args.threads)
+            bands = local_bands(arrays, rows, threads, progress=not args.quiet)
+        if not args.quiet:
+            held = rows * w * config.IMAGE_BYTES_PER_PIXEL * window
+            print(f"streaming ({why}): {output} is written in bands of {rows} rows as they "
+                  f"are rendered; at most {window} band(s) held, about {held / 2**20:.0f} MiB "
+                  "of buffers", file=sys.stderr)
+        write_exr_bands(output, bands, w, h, _render_metadata(args, scene, arrays, threads),
+                        half=args.half, preview=args.preview)
+    if not args.quiet:
+        extra = f" and {args.preview}" if args.preview else ""
+        print(f"wrote {output}{extra}: {w}x{h}, {arrays.samples} sample(s)/pixel, streamed in "
+              f"{time.perf_counter() - start:.2f} s (compile/load included), {threads} "
+              "thread(s)", file=sys.stderr)
     return EXIT_OK
 
 

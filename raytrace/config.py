@@ -72,6 +72,16 @@ ROWS_PER_BLOCK = 8
 #: Bytes of buffers one pixel needs while rendering and writing (all channels, float32 copies).
 IMAGE_BYTES_PER_PIXEL = 176
 
+#: An image whose buffers exceed the memory limit is streamed: its EXR is written band by band
+#: as the bands are rendered (io/exr.py BandWriter), each band's buffers at most this size
+#: (or the limit, if smaller, shared by the bands in flight); bands are a multiple of 16 rows,
+#: the EXR's blocks of zip compression, when that many fit.
+STREAM_BAND_BYTES = 256 * 1024**2
+
+#: Most pixels of an image, streamed or not: 65536^2, whose EXR may take up to 56 bytes a pixel
+#: (224 GiB) before compression. Beyond it a typo (a million squared) would run for days.
+MAX_IMAGE_PIXELS = 2**32
+
 #: A composed ray polynomial whose |coefficients| sum to more than this many times its largest
 #: value at s = 0, 1/2, 1 is ill-conditioned for a Sturm sequence: its interval is halved.
 SUBDIVIDE_CONDITION = 1e3

@@ -22,6 +22,7 @@ from collections.abc import Callable, Iterator
 from fractions import Fraction
 
 from .errors import RaytraceError
+from .tiles import band_rows  # noqa: F401 (part of this module's interface)
 
 #: seconds to wait for a scheduler to answer
 CONNECT_TIMEOUT = 5.0
@@ -132,17 +133,18 @@ def _threads(slots: dict[str, int] | int) -> int:
 
 
 def _built(text: str, path: str, values: dict[str, Fraction], orbit, phase, width, height,
-           samples, max_memory):
-    """The scene's kernel arrays on this worker (built once per scene and settings)."""
+           samples, max_memory, stream: bool = False):
+    """The scene's kernel arrays on this worker (built once per scene and settings);
+    ``stream``: for bands, so only a band's buffers must fit in ``max_memory``."""
     key = hashlib.sha256(repr((text, path, sorted(values.items()), orbit, phase, width, height,
-                               samples, max_memory)).encode()).hexdigest()
+                               samples, max_memory, stream)).encode()).hexdigest()
     arrays = _BUILT.get(key)
     if arrays is None:
         from . import api, config
         from .frames import Frame, frame_scene
         scene = frame_scene(text, path, Frame(0, dict(values), phase, ""), orbit)
         arrays = api.prepare(scene, width, height, samples,
-                             max_memory or config.DEFAULT_MAX_IMAGE_BYTES)
+                             max_memory or config.DEFAULT_MAX_IMAGE_BYTES, stream=stream)
         while len(_BUILT) >= _BUILT_MAX:
             _BUILT.pop(next(iter(_BUILT)))
         _BUILT[key] = arrays
@@ -153,7 +155,8 @@ def band_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, w
               samples, max_memory, row0: int, nrows: int, threads: dict[str, int]) -> dict:
     """Worker side: rows ``row0 .. row0 + nrows - 1`` of the scene's image."""
     from .tiles import render_band
-    arrays = _built(text, path, values, orbit, phase, width, height, samples, max_memory)
+    arrays = _built(text, path, values, orbit, phase, width, height, samples, max_memory,
+                    stream=True)
     return render_band(arrays, row0, nrows, _threads(threads))
 
 
@@ -165,11 +168,6 @@ def frame_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, 
     result = render_arrays(arrays, threads=_threads(threads))
     return {"channels": dict(result), "legend": result.legend,
             "seconds": result.render_seconds}
-
-
-def band_rows(height: int, rows_per_band: int) -> list[tuple[int, int]]:
-    """``(row0, nrows)`` of the bands of an image of ``height`` rows."""
-    return [(r, min(rows_per_band, height - r)) for r in range(0, height, rows_per_band)]
 
 
 def _bar(total: int, unit: str, enabled: bool):
@@ -230,6 +228,84 @@ def render_distributed(spec: str, text: str, path: str, values: dict[str, Fracti
     result.render_seconds = time.perf_counter() - start
     result.threads = sum(slots.values())
     return result
+
+
+class BandStream:
+    """The bands of a streamed render on a cluster (:func:`stream_bands`): ``threads`` in use
+    across the cluster, ``rows`` per band, and ``bands()``, the ``(row0, band)`` pairs in
+    order, top to bottom."""
+
+    def __init__(self, client, submit: Callable, height: int, rows: int, window: int,
+                 threads: int, bar) -> None:
+        self.client, self.submit, self.height = client, submit, height
+        self.rows, self.window, self.threads, self.bar = rows, window, threads, bar
+
+    def bands(self) -> Iterator[tuple[int, dict]]:
+        """At most ``window`` bands are submitted or waiting for the rows above them at any
+        time, so the client holds at most that many bands whatever the image's size; a band
+        that arrives early waits (OpenEXR scanlines are written in order)."""
+        from distributed import as_completed
+
+        todo = iter(band_rows(self.height, self.rows))
+        running: dict = {}  # future -> row0
+        arrived: dict[int, dict] = {}
+        done = as_completed()
+        next_row = 0
+
+        def top_up() -> None:
+            while len(running) + len(arrived) < self.window:
+                band = next(todo, None)
+                if band is None:
+                    return
+                future = self.submit(*band)
+                running[future] = band[0]
+                done.add(future)
+
+        try:
+            top_up()
+            for future in done:
+                arrived[running.pop(future)] = future.result()
+                del future  # (the cluster frees a result nobody holds)
+                if self.bar is not None:
+                    self.bar.update(1)
+                while next_row in arrived:
+                    band = arrived.pop(next_row)
+                    yield next_row, band
+                    next_row += next(iter(band.values())).shape[0]
+                    del band
+                top_up()
+        finally:
+            self.client.cancel(list(running))
+
+
+@contextlib.contextmanager
+def stream_bands(spec: str, text: str, path: str, values: dict[str, Fraction], arrays,
+                 max_memory: int, rows_per_band: int | None = None, progress: bool = False,
+                 threads: int | None = None) -> Iterator[BandStream]:
+    """A streamed render of a scene (its text, built as ``arrays``) on the Dask cluster
+    ``spec``: a :class:`BandStream` whose bands, at most two per worker in flight, fit in
+    ``max_memory`` together (scene.parse.stream_rows)."""
+    from .scene.parse import stream_rows
+
+    w, h, s = arrays.width, arrays.height, arrays.samples
+    with client_for(spec) as client:
+        slots = _threads_per_task(client)
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        window = max(2, 2 * workers)
+        rows = min(rows_per_band or math.ceil(h / (4 * workers)),
+                   max(1, stream_rows(w, h, max_memory, window)))
+        common = (text, path, dict(values), None, Fraction(0), w, h, s, max_memory)
+        per_task = slots if threads is None else threads
+
+        def submit(row0: int, nrows: int):
+            return client.submit(band_task, *common, row0, nrows, per_task, pure=False)
+
+        bar = _bar(math.ceil(h / rows), "band", progress)
+        try:
+            yield BandStream(client, submit, h, rows, window, sum(slots.values()), bar)
+        finally:
+            if bar is not None:
+                bar.close()
 
 
 def frame_exr_task(text: str, path: str, values: dict[str, Fraction], orbit, phase, width,

@@ -8,6 +8,8 @@ renders whole images only: :func:`splittable` says whether a scene can be split.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 
 from .arrays import SceneArrays
@@ -22,6 +24,7 @@ from .tracer.pipeline import (
     rows_per_block,
     set_threads,
 )
+from .tracer.progress import progress_bar
 from .tracer.wavefront import render_wavefront
 
 
@@ -61,6 +64,22 @@ def render_band(arrays: SceneArrays, row0: int, nrows: int,
     for j, i in zip(*np.nonzero(out.doubt[row0:] > 0.0)):
         render_pixel_exactly(arrays, geo, int(i), int(j) + row0, out)
     return out.channels(row0)
+
+
+def band_rows(height: int, rows_per_band: int) -> list[tuple[int, int]]:
+    """``(row0, nrows)`` of the bands of an image of ``height`` rows."""
+    return [(r, min(rows_per_band, height - r)) for r in range(0, height, rows_per_band)]
+
+
+def local_bands(arrays: SceneArrays, rows_per_band: int, threads: int | None = None,
+                progress: bool = False) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """``(row0, band)`` of the whole image, top to bottom, rendered here one band at a time
+    (a streamed render: only the band in hand is held). Ctrl-C is seen between blocks of
+    rows, as in a whole render."""
+    with progress_bar(arrays.height, progress) as advance:
+        for row0, nrows in band_rows(arrays.height, rows_per_band):
+            yield row0, render_band(arrays, row0, nrows, threads)
+            advance(nrows)
 
 
 def assemble(bands: list[tuple[int, dict[str, np.ndarray]]], height: int) -> RenderResult:

@@ -163,3 +163,15 @@ def test_scheduler_without_workers_is_one_line(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert code == 2 and len(err.strip().splitlines()) == 1 and "no workers" in err, err
     assert not os.listdir(tmp_path)
+
+
+def test_a_streamed_render_on_the_cluster(cluster, tmp_path, capsys):
+    """--dask with an image beyond --max-memory: bands of 14 rows (four in flight fit in
+    3 MiB), arriving in any order, written in order; every channel is the local render's."""
+    out = tmp_path / "s.exr"
+    code = main(["render", FIGURE_3A, "--width", "300", "--height", "200", "--samples", "2",
+                 "--max-memory", "3M", "-o", str(out), "--dask", cluster.scheduler_address])
+    err = capsys.readouterr().err
+    assert code == 0 and "bands of 14 rows" in err and "at most 4 band(s)" in err, err
+    assert same(read_exr(str(out))[0], api.render(FIGURE_3A, 300, 200, 2))
+    assert os.listdir(tmp_path) == ["s.exr"]

@@ -56,14 +56,37 @@ def _camera(ctx: Context, data: Any) -> Camera:
 
 
 def check_image_size(width: int, height: int,
-                     max_bytes: int = config.DEFAULT_MAX_IMAGE_BYTES) -> str | None:
-    """A message if the image buffers would not fit in ``max_bytes``; None if they fit."""
+                     max_bytes: int = config.DEFAULT_MAX_IMAGE_BYTES,
+                     stream: bool = False) -> str | None:
+    """A message if the image buffers would not fit in ``max_bytes``; None if they fit.
+    ``stream``: the image is written band by band (stream_rows), so one band must fit."""
+    if width * height > config.MAX_IMAGE_PIXELS:
+        return (f"a {width}x{height} image has more than the {config.MAX_IMAGE_PIXELS:.3g} "
+                f"pixels (65536^2) a render allows: its EXR could take "
+                f"{width * height * 56 / 2**30:.0f} GiB before compression")
+    if stream:
+        if stream_rows(width, height, max_bytes) >= 1:
+            return None
+        need = width * config.IMAGE_BYTES_PER_PIXEL
+        return (f"even one row of a {width}-pixel-wide image needs {need / 2**20:.1f} MiB of "
+                f"buffers, more than the limit of {max_bytes / 2**20:.1f} MiB; raise it with "
+                f"--max-memory")
     need = width * height * config.IMAGE_BYTES_PER_PIXEL
     if need > max_bytes:
         return (f"a {width}x{height} image needs {need / 2**30:.1f} GiB of buffers, more than "
                 f"the limit of {max_bytes / 2**30:.1f} GiB; render smaller or raise the limit "
                 f"with --max-memory")
     return None
+
+
+def stream_rows(width: int, height: int, max_bytes: int = config.DEFAULT_MAX_IMAGE_BYTES,
+                in_flight: int = 1) -> int:
+    """Rows per band of a streamed render whose ``in_flight`` bands (rendering, or arrived
+    and waiting for the rows above them) together fit in ``max_bytes``, each at most
+    config.STREAM_BAND_BYTES; 0 if not even one row fits."""
+    budget = min(max_bytes, in_flight * config.STREAM_BAND_BYTES)
+    rows = min(height, budget // (max(1, in_flight) * width * config.IMAGE_BYTES_PER_PIXEL))
+    return rows - rows % 16 if 16 <= rows < height else rows
 
 
 def _image(ctx: Context, data: Any) -> ImageSettings:
@@ -75,7 +98,7 @@ def _image(ctx: Context, data: Any) -> ImageSettings:
         samples=t.integer("samples", d.samples, minimum=1, maximum=config.MAX_SAMPLES),
         background=t.color("background", list(d.background)),
     )
-    message = check_image_size(image.width, image.height)
+    message = check_image_size(image.width, image.height, stream=True)  # (render streams it)
     if message:
         raise t.error("width", message)
     return image
