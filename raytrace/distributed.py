@@ -345,6 +345,28 @@ def render_frames(spec: str, text: str, path: str, frames: list, orbit, width, h
             client.cancel(list(futures))
 
 
+def submit_scene(client, path: str, width: int | None, height: int | None,
+                 samples: int | None, values: dict[str, Fraction] | None = None,
+                 text: str | None = None, threads: dict[str, int] | int | None = None):
+    """A future of the whole render of the TOML scene file ``path`` (its text, read here,
+    travels with the task) on ``client``'s cluster; :func:`scene_result` makes it a
+    RenderResult. ``values`` override its parameters' defaults."""
+    from .scene.parse import read_scene_file
+    text = read_scene_file(path) if text is None else text
+    threads = _threads_per_task(client) if threads is None else threads
+    return client.submit(frame_task, text, path, dict(values or {}), None, Fraction(0), width,
+                         height, samples, None, threads, pure=False)
+
+
+def scene_result(out: dict):
+    """The RenderResult of a finished :func:`submit_scene` task."""
+    from .tracer.pipeline import RenderResult
+    result = RenderResult(out["channels"])
+    result.legend = out["legend"]
+    result.render_seconds = out["seconds"]
+    return result
+
+
 def render_scenes(spec: str, scenes: dict[str, str], width: int, height: int, samples: int
                   ) -> Iterator:
     """Yield ``(name, RenderResult)`` for scene files ``{name: path}`` (their default
@@ -352,21 +374,16 @@ def render_scenes(spec: str, scenes: dict[str, str], width: int, height: int, sa
     from distributed import as_completed
 
     from .scene.parse import read_scene_file
-    from .tracer.pipeline import RenderResult
 
     texts = {name: read_scene_file(path) for name, path in scenes.items()}
     with client_for(spec) as client:
         threads = _threads_per_task(client)
-        futures = {client.submit(frame_task, texts[name], path, {}, None, Fraction(0), width,
-                                 height, samples, None, threads, pure=False): name
+        futures = {submit_scene(client, path, width, height, samples, text=texts[name],
+                                threads=threads): name
                    for name, path in scenes.items()}
         try:
             for future in as_completed(futures):
-                out = future.result()
-                result = RenderResult(out["channels"])
-                result.legend = out["legend"]
-                result.render_seconds = out["seconds"]
-                yield futures[future], result
+                yield futures[future], scene_result(future.result())
         finally:
             client.cancel(list(futures))
 

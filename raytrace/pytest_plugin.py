@@ -30,6 +30,7 @@ if TYPE_CHECKING:
 
 _RESULTS = pytest.StashKey[list]()
 _WRITTEN = pytest.StashKey[list]()
+_CLUSTER = pytest.StashKey["_Cluster"]()
 _UPDATE_HINT = "pytest --raytrace-update-goldens"
 
 
@@ -42,6 +43,10 @@ def pytest_addoption(parser: pytest.Parser) -> None:
                     help="folder for the images of failed comparisons and index.html "
                          "(default: the ini option raytrace_results_dir, or raytrace-results "
                          "under the rootdir)")
+    group.addoption("--raytrace-dask", metavar="ADDRESS", default=None,
+                    help="render the golden tests' scene files on this Dask cluster (a "
+                         "scheduler address or local:N; needs raytrace[dask]) and compare "
+                         "here; tests marked raytrace_scene are all submitted at once")
     parser.addini("raytrace_golden_dir", "folder of golden EXRs, relative to the rootdir "
                   "(default: goldens/ beside each test file)", default="")
     parser.addini("raytrace_results_dir", "folder for failed comparisons' images, relative to "
@@ -52,11 +57,79 @@ def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line(
         "markers", "raytrace_golden(fail=, failpercent=, hardfail=, channels=, ids=): "
                    "thresholds of this test's golden comparisons")
+    config.addinivalue_line(
+        "markers", "raytrace_scene(scene, width=, height=, samples=): the render this test "
+                   "asks raytrace_golden for; with --raytrace-dask it is submitted to the "
+                   "cluster when the tests are collected, so the cluster renders them all in "
+                   "parallel while the tests compare them one by one")
     config.stash[_RESULTS] = []
     config.stash[_WRITTEN] = []
+    address = config.getoption("--raytrace-dask", None)
+    if address:
+        config.stash[_CLUSTER] = _Cluster(address, str(config.rootpath))
     stale = os.path.join(results_dir(config), "index.html")
     if os.path.isfile(stale):  # a summary of an earlier run would describe other failures
         os.remove(stale)
+
+
+class _Cluster:
+    """The session's Dask client (connected when first needed, closed when pytest ends) and
+    the renders submitted ahead of their tests: ``(scene path, width, height, samples)`` ->
+    future (raytrace/distributed.py)."""
+
+    def __init__(self, address: str, root: str) -> None:
+        import contextlib
+        self.address, self.root = address, root
+        self._stack = contextlib.ExitStack()
+        self._client = None
+        self.pending: dict[tuple, object] = {}
+
+    def client(self):
+        if self._client is None:
+            from .distributed import client_for
+            from .errors import RaytraceError
+            try:
+                self._client = self._stack.enter_context(client_for(self.address))
+            except RaytraceError as exc:
+                raise pytest.UsageError(f"--raytrace-dask: {exc}") from None
+        return self._client
+
+    def key(self, scene, width, height, samples) -> tuple:
+        return (os.path.abspath(os.path.join(self.root, os.fspath(scene))), width, height,
+                samples)
+
+    def submit(self, scene, width=None, height=None, samples=None) -> None:
+        from .distributed import submit_scene
+        key = self.key(scene, width, height, samples)
+        if key not in self.pending:
+            self.pending[key] = submit_scene(self.client(), key[0], width, height, samples)
+
+    def render(self, scene, width, height, samples):
+        """The render of scene file ``scene`` on the cluster (submitted now, or before)."""
+        from .distributed import scene_result
+        self.submit(scene, width, height, samples)
+        return scene_result(self.pending.pop(self.key(scene, width, height, samples)).result())
+
+    def close(self) -> None:
+        if self._client is not None and self.pending:
+            self._client.cancel(list(self.pending.values()))
+        self.pending.clear()
+        self._stack.close()
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    cluster = session.config.stash.get(_CLUSTER, None)
+    if cluster is None:
+        return
+    for item in session.items:
+        for mark in item.iter_markers("raytrace_scene"):
+            cluster.submit(*mark.args, **mark.kwargs)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    cluster = config.stash.get(_CLUSTER, None)
+    if cluster is not None:
+        cluster.close()
 
 
 def results_dir(config: pytest.Config) -> str:
@@ -119,9 +192,15 @@ def raytrace_golden(request: pytest.FixtureRequest) -> Callable[..., GoldenResul
             render, scene_label = scene, "(a render given to the fixture)"
             used_samples = getattr(scene, "samples", 0)
         else:
+            cluster = config.stash.get(_CLUSTER, None)
+            path = None
             if not isinstance(scene, Scene):  # a path: relative to the rootdir, as goldens are
-                scene = api.load_scene(os.path.join(str(config.rootpath), os.fspath(scene)))
-            render = api.render(scene, width, height, samples, threads=threads)
+                path = os.fspath(scene)
+                scene = api.load_scene(os.path.join(str(config.rootpath), path))  # (errors here)
+            if cluster is not None and path is not None and path.endswith(".toml"):
+                render = cluster.render(path, width, height, samples)
+            else:  # (a Scene built here, or a CAD file, is rendered here)
+                render = api.render(scene, width, height, samples, threads=threads)
             scene_label = _label(scene.path, str(config.rootpath))
             used_samples = samples or scene.image.samples
         h, w = next(iter(render.values())).shape

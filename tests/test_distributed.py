@@ -175,3 +175,54 @@ def test_a_streamed_render_on_the_cluster(cluster, tmp_path, capsys):
     assert code == 0 and "bands of 14 rows" in err and "at most 4 band(s)" in err, err
     assert same(read_exr(str(out))[0], api.render(FIGURE_3A, 300, 200, 2))
     assert os.listdir(tmp_path) == ["s.exr"]
+
+
+GOLDEN_TESTS = '''
+import pytest
+
+SCENES = {SCENES!r}
+
+@pytest.mark.parametrize("name", [
+    pytest.param(n, marks=pytest.mark.raytrace_scene(p, width=48, height=36, samples=1))
+    for n, p in SCENES.items()])
+def test_scene(name, raytrace_golden):
+    result = raytrace_golden(SCENES[name], name, width=48, height=36, samples=1)
+    if not result.missing:  # the cluster's render is the local golden's, value for value
+        assert result.report.max_error == 0.0
+'''
+
+
+class _CountTasks(distributed.WorkerPlugin):
+    """Appends a line to ``log`` for every scene task a worker starts."""
+
+    def __init__(self, log: str) -> None:
+        self.log = log
+
+    def transition(self, key, start, finish, **kwargs):
+        if finish == "executing" and "frame_task" in str(key):
+            with open(self.log, "a") as out:
+                out.write(f"{key}\n")
+
+
+def test_golden_tests_on_the_cluster(cluster, pytester, tmp_path):
+    """pytest --raytrace-dask ADDRESS: the golden tests' scenes (marked raytrace_scene) are
+    rendered on the cluster, all submitted at collection, and compared here: they pass against
+    goldens written by local renders, and a wrong golden fails."""
+    from conftest import PLUGIN_ARGS
+    scenes = {n: os.path.join(SCENES, f"{n}.toml") for n in ("figure_3a", "torus", "figure_1")}
+    pytester.makepyfile(test_goldens=GOLDEN_TESTS.replace("{SCENES!r}", repr(scenes)))
+    pytester.runpytest(*PLUGIN_ARGS, "--raytrace-update-goldens").assert_outcomes(passed=3)
+    log = str(tmp_path / "tasks.log")
+    with distributed.Client(cluster.scheduler_address) as client:
+        client.register_plugin(_CountTasks(log), name="count-tasks")
+        try:
+            dask = ("--raytrace-dask", cluster.scheduler_address)
+            pytester.runpytest(*PLUGIN_ARGS, *dask).assert_outcomes(passed=3)
+            assert len(open(log).read().splitlines()) == 3  # one task per scene
+            goldens = pytester.path / "goldens"
+            (goldens / "torus.exr").write_bytes((goldens / "figure_3a.exr").read_bytes())
+            result = pytester.runpytest(*PLUGIN_ARGS, *dask)
+        finally:
+            client.unregister_worker_plugin("count-tasks")
+    result.assert_outcomes(passed=2, failed=1)
+    assert "test_scene[torus]" in result.stdout.str()
