@@ -318,3 +318,56 @@ def test_interrupted_animation_keeps_finished_frames(capsys, tmp_path, monkeypat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["c.toml", "f.0.exr", "f.1.exr"]
     code, _, err = cli(capsys, *args)
     assert code == 0 and "wrote 2 frame(s)" in err and "2 already" in err, err
+
+
+def test_bundle_sweep_ball_is_the_planes_common_point_on_the_cubic():
+    """motion_bundle: for several c, the three plane surfaces' common point (solved here by
+    Cramer's rule, exactly, from their polynomials) is the white ball's centre (its x, y, z
+    coefficients are -2X, -2Y, -2Z) and lies on the bundles' cubic, exactly."""
+    def terms(p) -> dict:
+        return {tuple(int(k) for k in e): Fraction(int(q.p), int(q.q))
+                for e, q in p.to_dict().items()}
+
+    def coefficient(p, e):
+        return terms(p).get(e, Fraction(0))
+
+    def det(m):
+        return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+    unit = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+    for c in (Fraction(0), Fraction(1, 2), Fraction(1), Fraction(7, 5), Fraction(2)):
+        cubic, ball, *planes = [s.polynomial for s in
+                                load_scene(os.path.join(SCENES, "motion_bundle.toml"),
+                                           {"c": c}).surfaces]
+        m = [[coefficient(p, e) for e in unit] for p in planes]
+        b = [-coefficient(p, (0, 0, 0)) for p in planes]
+        point = [det([[b[i] if k == j else m[i][k] for k in range(3)] for i in range(3)])
+                 / det(m) for j in range(3)]
+        assert [coefficient(ball, e) for e in unit] == [-2 * v for v in point]
+        assert cubic.total_degree() == 3
+        assert sum(q * point[0] ** i * point[1] ** j * point[2] ** k
+                   for (i, j, k), q in terms(cubic).items()) == 0
+
+
+def test_moving_control_point_moves_the_surface_by_its_bernstein_weight():
+    """motion_control_point: x and y of the patch are linear in u, v, so the vertical ray
+    through (-1/2, -1/2) meets it once, at (u, v) = (1/3, 1/3), where z is the Bernstein sum
+    of the net's heights (computed here in exact rationals, h's weight 16/81). The net's
+    overlay is left out: that ray runs through the moving pole's ball."""
+    from math import comb
+
+    from raytrace.api import intersect
+    text = "\n".join(line for line in open(os.path.join(SCENES, "motion_control_point.toml"))
+                     .read().splitlines() if not line.startswith("overlay"))
+    heights = [[0, 0.3, 0.3, 0], [0.3, None, 0.8, 0.3], [0.3, 0.8, 0.8, 0.3], [0, 0.3, 0.3, 0]]
+    third = Fraction(1, 3)
+    weight = [comb(3, i) * third ** i * (1 - third) ** (3 - i) for i in range(4)]
+    for h in (-2, 1, 3):
+        z = sum(weight[i] * weight[j] * Fraction(h if heights[i][j] is None else heights[i][j])
+                for i in range(4) for j in range(4))
+        hits = intersect(parse_scene_text(text, "p.toml", {"h": h}), np.array([[-0.5, -0.5, 10.0]]),
+                         np.array([[0.0, 0.0, -1.0]]))
+        assert abs((10 - hits.t[0]) - float(z)) < 1e-9
+    assert weight[1] * weight[1] == Fraction(16, 81)
