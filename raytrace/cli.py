@@ -353,6 +353,7 @@ def _render_streamed(args: argparse.Namespace, scene, arrays, output: str,
             rows, window = stream_rows(w, h, args.max_memory), 1
             threads = set_threads(args.threads)
             bands = local_bands(arrays, rows, threads, progress=not args.quiet)
+        stack.callback(bands.close)  # (an interrupted generator ends before its cluster)
         if not args.quiet:
             held = rows * w * config.IMAGE_BYTES_PER_PIXEL * window
             print(f"streaming ({why}): {output} is written in bands of {rows} rows as they "

@@ -40,7 +40,7 @@ def test_the_limit_allows_a_streamed_poster():
     assert stream_rows(32768, 32768, 8 * 2**30, in_flight=128) == 11  # 2^33/128/32768/176
     assert stream_rows(300, 200, 3 * 2**20) == 48  # 3 MiB / (300 * 176) = 59.6
     assert stream_rows(10**6, 10, 2**20) == 0  # not one row fits
-    assert "1048576" not in (check_image_size(10**6, 10, 2**20, stream=True) or "")
+    assert "even one row" in check_image_size(10**6, 10, 2**20, stream=True)
     assert "65536^2" in check_image_size(70000, 70000, 2**40, stream=True)
 
 
