@@ -16,6 +16,7 @@ reports each finished band to ``advance`` (the progress bar).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import threading
 from collections.abc import Callable, Sequence
 
 #: how often the waiting main thread wakes (Ctrl-C is seen within this)
@@ -34,6 +35,8 @@ def run_bands(kernel: Callable[[int, int], object], work: Sequence[tuple[int, in
 
     With one thread the bands run in order on the calling thread. An exception in a band
     (a bug) is raised here once the running bands have finished; the rest are not started.
+    A band must not call this function itself (the pool's threads would wait on each
+    other).
     """
     if threads <= 1 or len(work) <= 1:
         for first, count in work:
@@ -41,9 +44,11 @@ def run_bands(kernel: Callable[[int, int], object], work: Sequence[tuple[int, in
             if advance is not None:
                 advance(count)
         return
-    pool = cf.ThreadPoolExecutor(max_workers=threads, thread_name_prefix="raytrace-band")
+    pending: dict[cf.Future, int] = {}
     try:
-        pending = {pool.submit(kernel, first, count): count for first, count in work}
+        pool = _pool(threads)
+        for first, count in work:
+            pending[pool.submit(kernel, first, count)] = count
         while pending:
             done, _ = cf.wait(pending, timeout=_POLL_SECONDS,
                               return_when=cf.FIRST_COMPLETED)
@@ -54,4 +59,21 @@ def run_bands(kernel: Callable[[int, int], object], work: Sequence[tuple[int, in
                     advance(count)
     finally:
         # Ctrl-C or an error: bands not started are dropped, running ones finish
-        pool.shutdown(wait=True, cancel_futures=True)
+        for future in pending:
+            future.cancel()
+        cf.wait(pending)
+
+
+#: one pool per thread count, kept for the process: starting and joining threads for each
+#: call cost 0.7 ms, and the patch tracer makes some twenty calls per render
+_POOLS: dict[int, cf.ThreadPoolExecutor] = {}
+_POOLS_LOCK = threading.Lock()
+
+
+def _pool(threads: int) -> cf.ThreadPoolExecutor:
+    with _POOLS_LOCK:
+        pool = _POOLS.get(threads)
+        if pool is None:
+            pool = _POOLS[threads] = cf.ThreadPoolExecutor(
+                max_workers=threads, thread_name_prefix=f"raytrace-band{threads}")
+        return pool
