@@ -73,12 +73,14 @@ def atomic_target(path: str) -> Iterator[str]:
     """
     folder = os.path.dirname(os.path.abspath(path))
     base, ext = os.path.splitext(os.path.basename(path))
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".partial{ext}", dir=folder)
-    except OSError as exc:
-        raise OutputError(f"cannot write: {os_reason(exc)}", path) from None
-    os.close(fd)
-    try:
+    tmp = None
+    try:  # (from the file's creation on: a Ctrl-C at any point still removes it)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".partial{ext}",
+                                       dir=folder)
+        except OSError as exc:
+            raise OutputError(f"cannot write: {os_reason(exc)}", path) from None
+        os.close(fd)
         yield tmp
         try:
             mode = stat.S_IMODE(os.stat(path).st_mode)
@@ -94,8 +96,9 @@ def atomic_target(path: str) -> Iterator[str]:
         except OSError as exc:
             raise OutputError(f"cannot write: {os_reason(exc)}", path) from None
     finally:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 def write_bytes(path: str, data: bytes) -> None:
