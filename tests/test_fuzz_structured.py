@@ -153,8 +153,9 @@ def test_mutated_scenes_load_and_build_or_fail_cleanly(warm_build, text):
     start = time.process_time()
     with CompileWatch(False) as watch:
         _bounded(_load_and_build, text)
-    # (slowest seen warm: 4.3 s; on an empty Numba cache one bezier-tube mutation takes 12-15 s
-    # of CPU that no compile event accounts for: not understood yet, see the stop-13 notes)
+    # (the heavy class is a "grow" of a scene's surface list: bezier_c1_join x 50 is 400 tubes,
+    # 15 s to parse them (rotation-minimizing frames, 52 s before they left numpy) and 17 s to
+    # build, mostly the box overlaps of 50 coincident copies, which grow as the square)
     assert time.process_time() - start - watch.seconds < 30.0
 
 

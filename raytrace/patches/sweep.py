@@ -62,6 +62,31 @@ def _start_frame(t0: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * kx + (1 - c) * kx @ kx
 
 
+def _double_reflection(x: np.ndarray, t: np.ndarray, r0: np.ndarray) -> np.ndarray:
+    """The frame vectors r at x[1:], carried from r0 at x[0] by Wang et al.'s double
+    reflection. A sequential recurrence, so it runs on Python floats: numpy's per-call cost
+    on 3-vectors made this loop most of a tube's build (80 ms for 4096 steps)."""
+    out = []
+    rx, ry, rz = (float(c) for c in r0)
+    xs, ts = x.tolist(), t.tolist()
+    for (ax, ay, az), (bx, by, bz), (tx, ty, tz), (ux, uy, uz) in zip(
+            xs, xs[1:], ts, ts[1:]):
+        vx, vy, vz = bx - ax, by - ay, bz - az
+        c1 = vx * vx + vy * vy + vz * vz
+        if c1 != 0:
+            k = (2 / c1) * (vx * rx + vy * ry + vz * rz)
+            lx, ly, lz = rx - k * vx, ry - k * vy, rz - k * vz
+            k = (2 / c1) * (vx * tx + vy * ty + vz * tz)
+            wx, wy, wz = ux - (tx - k * vx), uy - (ty - k * vy), uz - (tz - k * vz)
+            c2 = wx * wx + wy * wy + wz * wz
+            if c2 > 0:
+                k = (2 / c2) * (wx * lx + wy * ly + wz * lz)
+                lx, ly, lz = lx - k * wx, ly - k * wy, lz - k * wz
+            rx, ry, rz = lx, ly, lz
+        out.append((rx, ry, rz))
+    return np.array(out, dtype=np.float64).reshape(-1, 3)
+
+
 def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
         start: np.ndarray | None = None, normal: np.ndarray | None = None,
         tangent: PathFn | None = None) -> np.ndarray:
@@ -90,17 +115,7 @@ def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
         r0 = start - (start @ t[0]) * t[0]
         if np.linalg.norm(r0) > 1e-9 * np.linalg.norm(start):
             r[0] = r0 / np.linalg.norm(r0)
-    for i in range(len(grid) - 1):  # double reflection
-        v1 = x[i + 1] - x[i]
-        c1 = v1 @ v1
-        if c1 == 0:
-            r[i + 1] = r[i]
-            continue
-        rl = r[i] - (2 / c1) * (v1 @ r[i]) * v1
-        tl = t[i] - (2 / c1) * (v1 @ t[i]) * v1
-        v2 = t[i + 1] - tl
-        c2 = v2 @ v2
-        r[i + 1] = rl - (2 / c2) * (v2 @ rl) * v2 if c2 > 0 else rl
+    r[1:] = _double_reflection(x, t, r[0])
     idx = np.searchsorted(grid, s)
     rr, tt = r[idx], t[idx]
     rr = rr - np.sum(rr * tt, axis=1, keepdims=True) * tt
