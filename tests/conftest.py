@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import tempfile
+import threading
+import time
 
 # Numba's on-disk cache does not notice changes in other modules' symbols: tests always start
 # from an empty one unless the caller chose a cache folder (CI passes a fresh one).
@@ -33,6 +37,33 @@ def scene_text(surfaces: str, camera: str = "", image: str = "", lights: str = "
     image = image or "width = 32\nheight = 24\nsamples = 1"
     lights = lights or '[[light]]\ntype = "point"\nposition = [5.0, -5.0, 5.0]'
     return f"[camera]\n{camera}\n\n[image]\n{image}\n\n{lights}\n\n{surfaces}\n"
+
+
+@contextlib.contextmanager
+def sigint_once_partial(folder, settle: float = 0.0):
+    """Send this process SIGINT (as Ctrl-C does) once a ``.partial`` file appears in
+    ``folder`` (and ``settle`` seconds more); yields the list the send time goes into (empty
+    if the command ended first)."""
+    sent, running = [], threading.Event()
+
+    def interrupt():
+        deadline = time.perf_counter() + 60
+        while running.is_set() and time.perf_counter() < deadline:
+            if any(".partial" in name for name in os.listdir(folder)):
+                time.sleep(settle)
+                if running.is_set():
+                    sent.append(time.perf_counter())
+                    os.kill(os.getpid(), signal.SIGINT)
+                return
+            time.sleep(0.01)
+    watcher = threading.Thread(target=interrupt)
+    running.set()
+    watcher.start()
+    try:
+        yield sent
+    finally:
+        running.clear()
+        watcher.join()
 
 
 from hypothesis import settings as _hyp_settings  # noqa: E402

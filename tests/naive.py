@@ -238,3 +238,33 @@ def singular_points(poly, size: float, seed: int = 0, starts: int = 400) -> list
                 and all(np.linalg.norm(p - f) > 1e-9 * size for f in found)):
             found.append(p)
     return found
+
+
+def tree_value(node, signs) -> bool:
+    """A condition tree's truth from the exact sign (+1 / -1) of each leaf, keyed by id(leaf):
+    leaves have ``sign``, inner nodes ``op`` ("not", "and", "or", "xor") and ``children``."""
+    if not hasattr(node, "children"):
+        return signs[id(node)] == node.sign
+    values = [tree_value(c, signs) for c in node.children]
+    if node.op == "not":
+        return not values[0]
+    a, b = values
+    return {"and": a and b, "or": a or b, "xor": a != b}[node.op]
+
+
+def clip_interval(clip, o, d) -> tuple[float, float]:
+    """(t0, t1) of a ray inside a scene's clip table ({"box": [lo, hi]} or {"sphere": {center,
+    radius}}), (1, 0) where it misses; without either, (0, 100)."""
+    if "box" in clip:
+        lo, hi = clip["box"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ta, tb = (np.asarray(lo) - o) / d, (np.asarray(hi) - o) / d
+        return max(np.max(np.minimum(ta, tb)), 0.0), np.min(np.maximum(ta, tb))
+    if "sphere" in clip:
+        c, r = np.asarray(clip["sphere"]["center"]), clip["sphere"]["radius"]
+        b = np.dot(o - c, d)
+        h = b * b - (np.dot(o - c, o - c) - r * r)
+        if h < 0:
+            return 1.0, 0.0
+        return max(-b - np.sqrt(h), 0.0), -b + np.sqrt(h)
+    return 0.0, 100.0

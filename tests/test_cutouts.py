@@ -19,9 +19,9 @@ import pytest
 
 import raytrace
 from conftest import SCENES, scene_text
-from naive import exact_real_roots, q, ray_polynomial
+from naive import clip_interval, exact_real_roots, q, ray_polynomial, tree_value
 from raytrace.algebra import parse_polynomial
-from raytrace.algebra.region import Leaf, leaves, parse_condition
+from raytrace.algebra.region import leaves, parse_condition
 from raytrace.cli import main
 from raytrace.errors import SceneError
 from raytrace.scene.parse import parse_scene_text
@@ -37,32 +37,6 @@ CUTOUTS = {
                                     "sphere = { center = [0, 0, 0], radius = 1.6 }, ", 1.6),
 }
 RAYS = 200
-
-
-def tree_value(node, signs) -> bool:
-    if isinstance(node, Leaf):
-        return signs[id(node)] == node.sign
-    values = [tree_value(c, signs) for c in node.children]
-    if node.op == "not":
-        return not values[0]
-    a, b = values
-    return {"and": a and b, "or": a or b, "xor": a != b}[node.op]
-
-
-def clip_interval(clip, o, d):
-    if "box" in clip:
-        lo, hi = clip["box"]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ta, tb = (np.asarray(lo) - o) / d, (np.asarray(hi) - o) / d
-        return max(np.max(np.minimum(ta, tb)), 0.0), np.min(np.maximum(ta, tb))
-    if "sphere" in clip:
-        c, r = np.asarray(clip["sphere"]["center"]), clip["sphere"]["radius"]
-        b = np.dot(o - c, d)
-        h = b * b - (np.dot(o - c, o - c) - r * r)
-        if h < 0:
-            return 1.0, 0.0
-        return max(-b - np.sqrt(h), 0.0), -b + np.sqrt(h)
-    return 0.0, 100.0
 
 
 def reference(equation, tree, o, d, t0, t1):

@@ -10,7 +10,7 @@ import threading
 import distributed
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, sigint_once_partial
 from raytrace import api
 from raytrace.cli import main
 from raytrace.distributed import band_rows, render_distributed
@@ -231,29 +231,11 @@ def test_golden_tests_on_the_cluster(cluster, pytester, tmp_path):
 def test_ctrl_c_during_a_streamed_render_on_the_cluster(cluster, tmp_path, capsys):
     """Ctrl-C once the streamed file is open: the command answers within a second (its bands
     cancelled, the client closed), leaving no file."""
-    import signal
     import time
-    sent, running = [], threading.Event()
-
-    def interrupt():
-        deadline = time.perf_counter() + 60
-        while running.is_set() and time.perf_counter() < deadline:
-            if any(".partial" in name for name in os.listdir(tmp_path)):
-                if running.is_set():
-                    sent.append(time.perf_counter())
-                    os.kill(os.getpid(), signal.SIGINT)
-                return
-            time.sleep(0.01)
-    watcher = threading.Thread(target=interrupt)
-    running.set()
-    watcher.start()
-    try:
+    with sigint_once_partial(tmp_path) as sent:
         code = main(["render", FIGURE_3A, "--width", "1200", "--height", "1200", "--samples",
                      "2", "--max-memory", "8M", "-o", str(tmp_path / "big.exr"), "--quiet",
                      "--dask", cluster.scheduler_address])
-    finally:
-        running.clear()
-        watcher.join()
     err = capsys.readouterr().err
     assert sent and code == 130 and "interrupted" in err, err
     assert time.perf_counter() - sent[0] < 1.0

@@ -5,14 +5,12 @@ a whole-image render, bit for bit; an interrupted one leaves nothing under its n
 from __future__ import annotations
 
 import os
-import signal
-import threading
 import time
 
 import numpy as np
 import pytest
 
-from conftest import SCENES
+from conftest import SCENES, sigint_once_partial
 from raytrace import api, config
 from raytrace.cli import main
 from raytrace.io.exr import BandWriter, read_exr
@@ -86,27 +84,9 @@ def test_ctrl_c_during_a_streamed_render(tmp_path, capsys):
     temporary file is gone and the previous file under the output name is intact."""
     out = tmp_path / "big.exr"
     out.write_bytes(b"previous render")
-    sent, running = [], threading.Event()
-
-    def interrupt():
-        deadline = time.perf_counter() + 60
-        while running.is_set() and time.perf_counter() < deadline:
-            if any(".partial" in name for name in os.listdir(tmp_path)):
-                time.sleep(0.05)  # (some bands written)
-                if running.is_set():
-                    sent.append(time.perf_counter())
-                    os.kill(os.getpid(), signal.SIGINT)
-                return
-            time.sleep(0.01)
-    watcher = threading.Thread(target=interrupt)
-    running.set()
-    watcher.start()
-    try:
+    with sigint_once_partial(tmp_path, settle=0.05) as sent:  # (some bands written)
         code, err = cli(capsys, "render", FIGURE_3A, "--width", 1600, "--height", 1600,
                         "--samples", 4, "--max-memory", "8M", "-o", out, "--quiet")
-    finally:
-        running.clear()
-        watcher.join()
     assert sent and code == 130 and "interrupted" in err, err
     assert time.perf_counter() - sent[0] < 1.0
     assert os.listdir(tmp_path) == ["big.exr"]
