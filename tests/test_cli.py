@@ -47,6 +47,8 @@ BAD_SCENES = {
                         "surface[0].equation", "exceeds the supported maximum"),
     "huge exponent": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"(x + y)^100000"'),
                       "surface[0].equation", "exceeds the supported maximum"),
+    "exponent beyond any degree": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"x^99999999999"'),
+                                   "surface[0].equation", "exponent 99999999999 is far beyond"),
     "up parallel": (variant("up       = [0.0, 0.0, 1.0]", "up = [7.0, -9.0, 5.0]"),
                     "camera.up", "parallel"),
     "width zero": (variant("width = 320", "width = 0"), "image.width", "between 1"),

@@ -273,7 +273,11 @@ class _Parser:
         if self._is("^"):
             raise ExpressionError("write towers of powers with parentheses, e.g. x^(2^3)",
                                   self.tok.column)
-        return int(min(value, 10**9))  # anything this large fails the degree check above
+        if value > 10**9:  # (so that the degree checks multiply small numbers)
+            shown = str(int(value)) if value < 10**15 else "above 10^15"
+            raise ExpressionError(f"the exponent {shown} is far beyond the supported degree "
+                                  f"{config.MAX_DEGREE}", column)
+        return int(value)
 
     def atom(self) -> Polynomial:
         t = self.tok
