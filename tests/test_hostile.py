@@ -283,10 +283,10 @@ def test_coefficient_growth_is_refused_by_estimate(text):
     import time
 
     from raytrace.algebra import ExpressionError, parse_polynomial
-    start = time.perf_counter()
+    start = time.process_time()  # (CPU: other work on the machine must not fail it)
     with pytest.raises(ExpressionError, match="bits"):
         parse_polynomial(text)
-    assert time.perf_counter() - start < 5.0  # (the sum of 1/p: 2 s of FLINT additions)
+    assert time.process_time() - start < 5.0  # (the sum of 1/p: 2-3 s, 18,000 terms parsed)
 
 
 def test_scene_nesting_bom_and_special_files(capsys, tmp_path):
