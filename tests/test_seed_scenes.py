@@ -760,3 +760,361 @@ def test_coons_n11_m9_is_the_seed_s_linear_coons_form_with_11_by_9_lines():
             assert np.abs(got - np.array([float(c) for c in want])).max() < 1e-12, (u, v)
             if v == 0:
                 assert np.abs(got - np.array([float(c) for c in m[2][0]])).max() < 1e-13
+
+
+# -- seed 002: conversion between representations (slides 47-49, "[V]to = [M]to^-1 [M]from [V]from")
+
+_MH = [[2, -2, 1, 1], [-3, 3, -2, -1], [0, 0, 1, 0], [1, 0, 0, 0]]  # Hermite (standard)
+_MB = [[-1, 3, -3, 1], [3, -6, 3, 0], [-3, 3, 0, 0], [1, 0, 0, 0]]  # the notes' Bezier, slide 27
+_MS = [[F(c, 6) for c in row]  # the notes' uniform cubic B-spline, slide 42
+       for row in [[-1, 3, -3, 1], [3, -6, 3, 0], [-3, 0, 3, 0], [1, 4, 1, 0]]]
+
+
+def _convert(m_to, m_from):
+    """M_to^-1 M_from in exact fractions."""
+    return flint.fmpq_mat([[_q(c) for c in r] for r in m_to]).inv() * flint.fmpq_mat(
+        [[_q(c) for c in r] for r in m_from])
+
+
+def _rows(mat, geometry):
+    """mat (4 x 4 fmpq_mat) times a 4 x 3 geometry matrix, as lists of Fractions."""
+    g = flint.fmpq_mat([[_q(c) for c in row] for row in geometry])
+    out = mat * g
+    return [[F(int(out[i, k].p), int(out[i, k].q)) for k in range(3)] for i in range(4)]
+
+
+def test_conversion_between_curve_representations_seed_002():
+    """The notes' V_H = [-6 0 0 1; 6 0 0 1; 9 12 0 0; 9 12 0 0] converted with their own
+    matrices: V_B = M_B^-1 M_H V_H, V_S = M_S^-1 M_H V_H, and the three tables of the scene
+    (moved apart along x) are one curve."""
+    import numpy as np
+
+    vh = [[-6, 0, 0], [6, 0, 0], [9, 12, 0], [9, 12, 0]]
+    vb = _rows(_convert(_MB, _MH), vh)
+    vs = _rows(_convert(_MS, _MH), vh)
+    assert vb == [[-6, 0, 0], [-3, 4, 0], [3, -4, 0], [6, 0, 0]]
+    assert vs == [[-9, -36, 0], [-9, 12, 0], [9, -12, 0], [9, 36, 0]]
+    # back again: the B-spline geometry through M_S is the same cubic as V_H through M_H
+    assert _rows(_convert(_MH, _MS), vs) == vh
+    tables = {s["name"]: s["curve"] for s in _data("conversion_curves")["surface"]
+              if "curve" in s}
+    her, bez, bsp = tables["Hermite form"], tables["Bezier form"], tables["B-spline form"]
+    off_h, off_s = [-32, 0, 0], [30, 0, 0]
+    assert [[F(a) - b for a, b in zip(p, off_h)] for p in her["points"]] == vh[:2]
+    assert [[F(a) for a in p] for p in her["tangents"]] == vh[2:]
+    assert [[F(a) for a in p] for p in bez["points"]] == vb
+    assert [[F(a) - b for a, b in zip(p, off_s)] for p in bsp["points"]] == vs
+    assert bsp["knots"] == list(range(8)) and bsp["degree"] == 3  # uniform: the one span [3, 4]
+    for k in (0, 1):  # the tangent vectors drawn full length from P(0) and P(1)
+        line = tables[f"P'({k})"]["points"]
+        assert [[F(a) - b for a, b in zip(p, off_h)] for p in line] == [
+            vh[k], [a + b for a, b in zip(vh[k], vh[2 + k])]]
+    t = np.linspace(0, 1, 17)
+    h = parse_curve(None, her, ("curve",)).point(t) - off_h
+    b = parse_curve(None, bez, ("curve",)).point(t)
+    s = parse_curve(None, bsp, ("curve",)).point(t) - off_s
+    exact = []  # [t^3 t^2 t 1] M_H V_H in exact fractions
+    for tv in (F(k, 16) for k in range(17)):
+        basis = [sum(tv ** (3 - r) * _MH[r][c] for r in range(4)) for c in range(4)]
+        exact.append([float(sum(basis[i] * vh[i][k] for i in range(4))) for k in range(3)])
+    assert np.abs(h - exact).max() < 1e-13
+    assert np.abs(b - exact).max() < 1e-13 and np.abs(s - exact).max() < 1e-12
+
+
+def test_conversion_between_cubic_surface_representations_seed_002():
+    """V_to = [M_to^-1 M_from] V_from [M_to^-1 M_from]^T from the scene's Hermite geometry: the
+    Bezier net the renderer makes of the Hermite patch is V_B, the B-spline patch's net is V_S,
+    and both surfaces are the Hermite form's (exact fractions at 7 x 7 points)."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    scene = load_scene(os.path.join(SCENES, "conversion_surfaces.toml"))
+    surf = {s.name: s for s in scene.surfaces}
+    tables = {s["name"]: s for s in _data("conversion_surfaces")["surface"]}
+    her, bsp = tables["Hermite form"], tables["uniform B-spline form"]
+    off_h, off_s = F(-11), F(11)
+    p, pu, pv, puv = (her[k] for k in ("points", "du", "dv", "twist"))
+    cb, cs = _convert(_MB, _MH), _convert(_MS, _MH)
+    (piece,) = surf["Hermite form"].pieces
+    net_b = piece.cp[..., :3] / piece.cp[..., 3:]
+    for k in range(3):
+        move = off_h if k == 0 else 0
+        g = [[F(p[0][0][k]) - move, F(p[0][1][k]) - move, pv[0][0][k], pv[0][1][k]],
+             [F(p[1][0][k]) - move, F(p[1][1][k]) - move, pv[1][0][k], pv[1][1][k]],
+             [pu[0][0][k], pu[0][1][k], puv[0][0][k], puv[0][1][k]],
+             [pu[1][0][k], pu[1][1][k], puv[1][0][k], puv[1][1][k]]]
+        gm = flint.fmpq_mat([[_q(c) for c in row] for row in g])
+        vb, vs = cb * gm * cb.transpose(), cs * gm * cs.transpose()
+        for i in range(4):
+            for j in range(4):
+                want_b = F(int(vb[i, j].p), int(vb[i, j].q)) + move
+                assert net_b[i, j, k] == float(want_b), (k, i, j)
+                want_s = F(int(vs[i, j].p), int(vs[i, j].q)) + (off_s if k == 0 else 0)
+                assert F(bsp["control_points"][i][j][k]) == want_s, (k, i, j)
+    assert bsp["knots_u"] == bsp["knots_v"] == list(range(8))
+    # the three forms are one surface: the B-spline patch is the Hermite one moved by 22 in x
+    (spiece,) = surf["uniform B-spline form"].pieces
+    grid = np.linspace(0, 1, 7)
+    for u in grid:
+        for v in grid:
+            a = patch_point(piece.cp, u, v) + (off_s - off_h, 0, 0)
+            assert np.abs(patch_point(spiece.cp, u, v) - a).max() < 1e-12, (u, v)
+
+
+# -- seed 000: Table 2 and "Defining cubic surfaces by imposing base points" -----------------------
+
+def _info_surface(out, name):
+    """The lines `raytrace info` prints for the surface named ``name``."""
+    block = re.split(rf"\] {re.escape(name)}(?::[^\n]*)?\n", out, maxsplit=1)[1]
+    return block.split("\nsurface[", 1)[0]
+
+
+def test_general_cubic_triangle_has_implicit_degree_9(capsys):
+    """No base points, so n^2 - r = 9 (info); independently, a line in general position meets
+    the patch's surface 9 times: the two plane sections through it, cubic curves in (v, w),
+    have a resultant of degree 9 with 9 distinct roots (Bezout, none at infinity)."""
+    out = _info_surface(_info("cubic_triangle", capsys), "cubic triangle")
+    assert "rational parametrization of degree 3: 0 base point(s)" in out
+    assert "implicit degree n^2 - r = 9 - 0 = 9" in out
+    rows = _data("cubic_triangle")["surface"][0]["control_points"]
+    ctx = flint.fmpq_mpoly_ctx.get(("v", "w"), "lex")
+    v, w = ctx.gens()
+    u = 1 - v - w
+    fact = {(3, 0, 0): 1, (2, 1, 0): 3, (1, 2, 0): 3, (0, 3, 0): 1, (2, 0, 1): 3, (1, 1, 1): 6,
+            (0, 2, 1): 3, (1, 0, 2): 3, (0, 1, 2): 3, (0, 0, 3): 1}
+    patch = [ctx.from_dict({}) for _ in range(3)]
+    for k, row in enumerate(rows):  # row k holds b_(3-k-j, j, k)
+        for j, point in enumerate(row):
+            i = 3 - k - j
+            for c in range(3):
+                patch[c] += fact[(i, j, k)] * _q(point[c]) * u ** i * v ** j * w ** k
+    # the line through (1/3, 2/7, -1/5) along (3/11, -5/13, 7/17): two planes containing it
+    p0 = [F(1, 3), F(2, 7), F(-1, 5)]
+    for n1, n2 in (([F(5, 13), F(3, 11), 0], [F(7, 17), 0, F(-3, 11)]),
+                   ([1, F(1, 2), F(-1, 5)], [F(-2, 3), F(1, 7), F(9, 10)])):
+        a, b = (sum(_q(n[c]) * (patch[c] - _q(p0[c])) for c in range(3)) for n in (n1, n2))
+        res = a.resultant(b, "w")
+        coeffs = {e[0]: c for e, c in zip(res.monoms(), res.coeffs())}
+        poly = flint.fmpq_poly([coeffs.get(i, 0) for i in range(max(coeffs) + 1)])
+        assert poly.degree() == 9
+        assert poly.gcd(poly.derivative()).degree() == 0  # 9 distinct intersections
+
+
+def test_biquadratic_patch_with_five_base_points_is_a_cubic(capsys):
+    """Info finds the five imposed base points and 2mn - r = 8 - 5 = 3; independently, the four
+    homogeneous polynomials of the scene's net vanish at those five (s, t) exactly, no quadric
+    holds the patch and exactly one cubic does (null spaces of monomials at 40 exact points)."""
+    out = _info("biquadratic_five_base_points", capsys)
+    patch = _info_surface(out, "biquadratic patch (Newton)")
+    assert "degree 2 x 2: 5 base point(s)" in patch
+    assert "implicit degree 2mn - r = 8 - 5 = 3" in patch
+    found = set(re.findall(r"\(s, t\) = \((-?[\d/]+), (-?[\d/]+)\)", patch))
+    bases = [(F(-1), F(2)), (F(2), F(-1)), (F(3), F(3)), (F(-2), F(-3)), (F(3, 2), F(4))]
+    assert {(F(a), F(b)) for a, b in found} == set(bases)
+    assert "degree 3 (base points predict 3), null space of dimension 1" in _info_surface(
+        out, "its implicit cubic (Sturm)")
+    data = _data("biquadratic_five_base_points")["surface"][0]
+    cp, wt = data["control_points"], data["weights"]
+    # homogeneous Bernstein coefficients (x w, y w, z w, w) as the renderer forms them (floats)
+    hom = [[[F(float(cp[i][j][c]) * wt[i][j]) for c in range(3)] + [F(wt[i][j])]
+            for j in range(3)] for i in range(3)]
+
+    def at(s, t):
+        bs = [(1 - s) ** 2, 2 * s * (1 - s), s ** 2]
+        bt = [(1 - t) ** 2, 2 * t * (1 - t), t ** 2]
+        return [sum(bs[i] * bt[j] * hom[i][j][c] for i in range(3) for j in range(3))
+                for c in range(4)]
+
+    for s, t in bases:
+        assert at(s, t) == [0, 0, 0, 0]
+    assert at(F(1, 2), F(1, 2))[3] != 0
+    pts = []
+    for k in range(40):
+        x, y, z, w = at(F(k % 7, 6) + F(1, 13), F(k // 7, 6) + F(1, 17))
+        pts.append((x / w, y / w, z / w))
+
+    def null_dim(degree):
+        mons = [(i, j, k) for i in range(degree + 1) for j in range(degree + 1 - i)
+                for k in range(degree + 1 - i - j)]
+        m = flint.fmpq_mat([[_q(p[0] ** i * p[1] ** j * p[2] ** k) for i, j, k in mons]
+                            for p in pts])
+        return len(mons) - m.rank()
+
+    assert null_dim(2) == 0 and null_dim(3) == 1
+
+
+def test_base_point_maps_to_a_line_and_the_line_of_base_points_to_the_centre(capsys):
+    """Example 1's x = s(s+t-1)/W, y = t(s+t-1)/W, z = (s+t-1)/W, W = s^2 + t^2 + st - 1, in
+    exact fractions: along (1 + e a, e b) the point tends to lambda (1, 0, 1) with lambda =
+    (a + b) / (2a + b) (the red line); on s + t = 1 all three numerators vanish and W does not
+    (the point O); the lines the scene draws lie on its quadric and pass through O (the two
+    base points' lines) or meet the red line where their direction lands (the grey ones)."""
+    import numpy as np
+
+    ctx = flint.fmpq_mpoly_ctx.get(("s", "t", "e"), "lex")
+    s, t, e = ctx.gens()
+
+    def param(ss, tt):
+        n = ss + tt - 1
+        return [ss * n, tt * n, n], ss ** 2 + tt ** 2 + ss * tt - 1
+
+    for a, b in ((1, 0), (1, 1), (2, -1), (-1, 3), (1, 5)):
+        nums, w = param(1 + a * e, b * e)
+        # every numerator and W vanish at e = 0 (a base point) to first order: the limit is
+        # the ratio of the e-coefficients
+        lead = []
+        for p in nums + [w]:
+            terms = dict(zip(p.monoms(), p.coeffs()))
+            assert terms.get((0, 0, 0), 0) == 0
+            lead.append(terms.get((0, 0, 1), 0))
+        lam = F(a + b, 2 * a + b)
+        assert [F(str(c)) / F(str(lead[3])) for c in lead[:3]] == [lam, 0, lam]
+    nums, w = param(s, 1 - s)
+    assert all(p == 0 for p in nums) and w != 0
+    surfaces = _data("base_points_lines")["surface"]
+    quadric = parse_polynomial(surfaces[0]["equation"])
+    lines = {d["name"]: d["curve"]["points"] for d in surfaces if d.get("type") == "curve"}
+
+    def on_quadric(pts):
+        a, b = (np.array(p, dtype=float) for p in pts)
+        for u in np.linspace(0, 1, 7):
+            q = a + u * (b - a)
+            assert abs(float(quadric(*[_q(F(c)) for c in q]))) < 1e-9
+        return a, b
+
+    red = on_quadric(lines["image of the base point (1, 0): x = z, y = 0"])
+    blue = on_quadric(lines["image of the base point (0, 1): y = z, x = 0"])
+    for a, b in (red, blue):  # both through O
+        assert np.linalg.norm(np.cross(b - a, -a)) < 1e-9
+    assert np.allclose(np.cross(red[1] - red[0], [1, 0, 1]), 0, atol=1e-9)
+    assert np.allclose(np.cross(blue[1] - blue[0], [0, 1, 1]), 0, atol=1e-9)
+    greys = [(n, p) for n, p in lines.items() if n.startswith("image of the parameter line")]
+    assert len(greys) == 5
+    for name, pts in greys:
+        k = F(name.split("t = ")[1].split(" ")[0])
+        a, b = on_quadric(pts)
+        lam = float((1 + k) / (2 + k))
+        meet = np.array([lam, 0, lam])  # the grey ruling passes through that point of the red line
+        assert np.linalg.norm(np.cross(b - a, meet - a)) < 1e-9 * np.linalg.norm(b - a), name
+
+
+def test_cubic_curves_that_cannot_bound_two_c1_cubic_triangles_seed_001():
+    """At each end of the shared edge AB the three tangents are coplanar (alpha, beta exist),
+    but the two corners ask for different domain quadrilaterals."""
+    curves = {s["name"]: [[F(c) for c in p] for p in s["curve"]["points"]]
+              for s in _data("c1_triangles_impossible")["surface"]}
+    ab = curves["AB (shared edge)"]
+    a_pt, b_pt = ab[0], ab[3]
+
+    def tangent(name, at_start):
+        pts = curves[name]
+        if at_start:
+            return [3 * (q - p) for p, q in zip(pts[0], pts[1])]
+        return [3 * (q - p) for p, q in zip(pts[3], pts[2])]
+
+    def coefficients(t_other, t_c, t_edge):
+        """alpha, beta with t_other = alpha t_c + beta t_edge (exact; asserts it is possible)."""
+        m = flint.fmpq_mat([[_q(t_c[k]), _q(t_edge[k])] for k in range(3)])
+        rhs = flint.fmpq_mat([[_q(t_other[k])] for k in range(3)])
+        x = (m.transpose() * m).inv() * (m.transpose() * rhs)
+        alpha, beta = (F(int(x[i, 0].p), int(x[i, 0].q)) for i in range(2))
+        assert [alpha * c + beta * d for c, d in zip(t_c, t_edge)] == t_other  # coplanar
+        return alpha, beta
+
+    assert curves["AC"][0] == curves["AD"][0] == a_pt
+    assert curves["BC"][0] == curves["BD"][0] == b_pt
+    assert curves["AC"][3] == curves["BC"][3] and curves["AD"][3] == curves["BD"][3]
+    alpha, beta = coefficients(tangent("AD", True), tangent("AC", True), tangent(
+        "AB (shared edge)", True))
+    alpha_b, beta_b = coefficients(tangent("BD", True), tangent("BC", True), tangent(
+        "AB (shared edge)", False))
+    assert (alpha, beta) == (-1, 1) and (alpha_b, beta_b) == (F(-1, 2), F(1, 2))
+    # a domain pair would give alpha_b = alpha and beta_b = 1 - alpha - beta
+    assert (alpha_b, beta_b) != (alpha, 1 - alpha - beta)
+
+
+def _bundle_net(bundles):
+    """Exact homogeneous control points b_ijk (i, j, k the exponents of s, t, u) of the cubic
+    triangle of three bundles, by Cramer's rule on the planes s Ps + t Pt + u Pu, and the forms."""
+    from math import factorial
+
+    ctx = flint.fmpq_mpoly_ctx.get(("s", "t", "u"), "lex")
+    s, t, u = ctx.gens()
+    rows = []
+    for bundle in bundles:
+        vecs = []
+        for text in bundle:
+            p = parse_polynomial(text)
+            terms = dict(zip((tuple(int(e) for e in m) for m in p.monoms()), p.coeffs()))
+            vecs.append([terms.get(m, 0) for m in ((1, 0, 0), (0, 1, 0), (0, 0, 1), (0, 0, 0))])
+        rows.append([s * _q(F(str(vecs[0][k]))) + t * _q(F(str(vecs[1][k])))
+                     + u * _q(F(str(vecs[2][k]))) for k in range(4)])
+
+    def det3(m):
+        return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+    forms = [det3([[-r[3] if c == i else r[c] for c in range(3)] for r in rows])
+             for i in range(3)] + [det3([r[:3] for r in rows])]
+    net = {}
+    for i in range(4):
+        for j in range(4 - i):
+            k = 3 - i - j
+            mult = F(factorial(3), factorial(i) * factorial(j) * factorial(k))
+            net[i, j, k] = [F(str(dict(zip(f.monoms(), f.coeffs())).get((i, j, k), 0))) / mult
+                            for f in forms]
+    return net, forms, ctx
+
+
+def test_second_bundle_patch_joins_c1_is_the_same_surface_and_has_twisted_edges(capsys):
+    """Seed 000: the neighbour across u = 0 over the domain vertex (1, 1, -1): its four edge
+    points equal the first patch's and its next three are the de Casteljau step
+    b_ij1' = b_(i+1)j0 + b_i(j+1)0 - b_ij1 (C1: the seven constrained control points); its
+    forms are the first's composed with (s, t, u) = (sigma + upsilon, tau + upsilon, -upsilon)
+    (the same surface); both lie on det [[Ps Pt Pu], ...] = 0; no boundary cubic is planar."""
+    surfaces = _data("bundles_c1_neighbour")["surface"]
+    net1, forms1, ctx = _bundle_net(surfaces[0]["planes"])
+    net2, forms2, _ = _bundle_net(surfaces[1]["planes"])
+    constrained = 0
+    for i in range(4):
+        for j in range(4 - i):
+            if i + j == 3:
+                assert net2[i, j, 0] == net1[i, j, 0]
+                constrained += 1
+            elif i + j == 2:
+                assert net2[i, j, 1] == [a + b - c for a, b, c in zip(
+                    net1[i + 1, j, 0], net1[i, j + 1, 0], net1[i, j, 1])]
+                constrained += 1
+    assert constrained == 7
+    s, t, u = ctx.gens()
+    for f1, f2 in zip(forms1, forms2):
+        assert f2 == f1.compose(s + u, t + u, -u)
+    # both patches on the implicit cubic, at exact parameter points
+    from raytrace.patches.constructions import bundle_forms
+
+    implicit, _ = bundle_forms([[parse_polynomial(p) for p in b] for b in surfaces[0]["planes"]])
+    for forms in (forms1, forms2):
+        for a, b in ((F(1, 3), F(1, 5)), (F(2, 7), F(3, 5)), (F(1, 9), F(1, 11))):
+            vals = [F(str(f(_q(a), _q(b), _q(1 - a - b)))) for f in forms]
+            assert implicit(*[_q(v / vals[3]) for v in vals[:3]]) == 0
+    # the boundary cubics are twisted: their four homogeneous control points span space
+    edges = {"u": [(3 - j, j, 0) for j in range(4)], "t": [(3 - k, 0, k) for k in range(4)],
+             "s": [(0, 3 - k, k) for k in range(4)]}
+    for net, names in ((net1, "uts"), (net2, "ts")):
+        for e in names:
+            m = flint.fmpq_mat([[_q(c) for c in net[idx]] for idx in edges[e]])
+            assert m.det() != 0, e
+    # the scene draws those edges: its curve tables are the exact edges (to double precision)
+    drawn = {d["name"]: d["curve"] for d in surfaces if d.get("type") == "curve"}
+    for name, net, e in (("shared edge u = 0", net1, "u"), ("first patch, edge t = 0", net1, "t"),
+                         ("second patch, edge s = 0", net2, "s")):
+        pts = [net[idx] for idx in edges[e]]
+        sign = 1 if pts[0][3] > 0 else -1
+        for p, q, w in zip(pts, drawn[name]["points"], drawn[name]["weights"]):
+            assert abs(float(sign * p[3]) - w) < 1e-15
+            assert max(abs(float(a / p[3]) - b) for a, b in zip(p, q)) < 1e-14
+    out = _info("bundles_c1_neighbour", capsys).split("continuity between surfaces: ", 1)[1]
+    assert re.search(r"surface\[0\] piece 0 \S+ ~ surface\[1\] piece 0 \S+: G[123] \(gap 0\.0e\+00",
+                     out), out
