@@ -211,6 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--dask", type=_dask_spec, metavar="SCHEDULER",
                    help="render the scenes as tasks on a Dask cluster (tcp://host:8786 or "
                         "local:N)")
+    g.add_argument("--sections", metavar="FILE",
+                   help="group the page by seed and section as this TOML file says (e.g. "
+                        "docs/gallery_sections.toml)")
 
     c = sub.add_parser(
         "compare", help="compare two images (OpenImageIO ImageBufAlgo.compare)",
@@ -701,7 +704,8 @@ def _info_base_points(par) -> None:
 
 def _cmd_gallery(args: argparse.Namespace) -> int:
     from .gallery import make_gallery
-    make_gallery(args.scenes, args.out, args.width, args.height, args.samples, args.dask)
+    make_gallery(args.scenes, args.out, args.width, args.height, args.samples, args.dask,
+                 args.sections)
     return EXIT_OK
 
 

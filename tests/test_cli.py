@@ -300,6 +300,31 @@ def test_gallery_renders_every_scene_given_and_writes_the_page(tmp_path):
     assert (tmp_path / "figure_2b.png").stat().st_size > 0
 
 
+def test_gallery_groups_rows_by_seed_and_section(tmp_path):
+    """With --sections the page has one heading per seed and section, in the file's order,
+    each caption starting with where in the seed; unlisted scenes come last; re-rendering
+    one scene keeps the others' captions without doubling their prefix."""
+    from raytrace.cli import main
+
+    sections = tmp_path / "sections.toml"
+    sections.write_text('[[group]]\nseed = "Seed 000"\nsection = "Figures"\n[group.scenes]\n'
+                        'figure_2b = "Figure 2b: the half-space"\nfigure_2a = "Figure 2a"\n')
+    out = tmp_path / "gal"
+    scenes = [os.path.join(SCENES, f"{n}.toml") for n in ("torus", "figure_2a", "figure_2b")]
+    small = ["--width", "24", "--height", "18", "--samples", "1", "--sections", str(sections)]
+    assert main(["gallery", *scenes, "-o", str(out), *small]) == 0
+    page = (out / "README.md").read_text()
+    heads = [line for line in page.splitlines() if line.startswith("#")]
+    assert heads == ["# Gallery", "## Seed 000", "### Figures", "## Other scenes"]
+    rows = [line for line in page.splitlines() if line.startswith("| `")]
+    assert [r.split("`")[1] for r in rows] == ["figure_2b", "figure_2a", "torus"]
+    assert rows[0].startswith("| `figure_2b` | ![figure_2b](figure_2b.png) | **Figure 2b: the "
+                              "half-space.** Sederberg (seed 000), Figure 2b")
+    assert "| `torus` | ![torus](torus.png) | A torus" in rows[2]
+    assert main(["gallery", scenes[1], "-o", str(out), *small]) == 0
+    assert (out / "README.md").read_text() == page
+
+
 def test_compile_notice_only_when_compiling_is_slow(capsys):
     """The notice comes when what it watches outlasts its delay (a compilation), not for a
     cache load, and never after it was stopped."""

@@ -176,7 +176,7 @@ FLAGS = {
     "render": ["--width", "--height", "--samples", "--threads", "--half", "--quiet",
                "--max-memory", "--pixel", "-o", "--preview", "--float", "--help"],
     "info": ["-v", "--help"],
-    "gallery": ["-o", "--width", "--height", "--samples", "--help"],
+    "gallery": ["-o", "--width", "--height", "--samples", "--sections", "--help"],
     "compare": ["--fail", "--failpercent", "--hardfail", "--channels", "--diff", "--help"],
 }
 SWITCHES = {"--half", "--quiet", "--float", "--help", "-v"}
@@ -196,7 +196,7 @@ def command_lines(draw) -> list[str]:
         argv.append(flag)
         if flag in SWITCHES:
             continue
-        if flag in ("-o", "--preview", "--diff"):
+        if flag in ("-o", "--preview", "--diff", "--sections"):
             argv.append(draw(st.sampled_from(files + ["new.exr", "new.png", "gal"])))
         else:
             argv.append(draw(VALUES))

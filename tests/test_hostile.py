@@ -333,6 +333,29 @@ def test_gallery_keeps_rows_of_scenes_not_given(capsys, tmp_path):
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
 
 
+def test_gallery_refuses_a_bad_sections_file_before_writing(capsys, tmp_path):
+    torus = os.path.join(SCENES, "torus.toml")
+    out = tmp_path / "gal"
+    small = ("--width", "24", "--height", "18", "--samples", "1")
+    for text, words in (
+            ("[[group]\n", ("sections.toml", "not valid TOML")),
+            ('[[group]]\nseed = "s"\nsection = "x"\n', ("group[0]", "seed, section and scenes")),
+            ('[[group]]\nseed = "s"\nsection = "x"\nscenes = { torus = 3 }\n',
+             ("group[0].scenes", "where in the seed")),
+            ('[[group]]\nseed = "s"\nsection = "x"\nscenes = { torus = "a" }\n'
+             '[[group]]\nseed = "s"\nsection = "y"\nscenes = { torus = "b" }\n',
+             ("group[1].scenes.torus", "listed twice"))):
+        sections = tmp_path / "sections.toml"
+        sections.write_text(text)
+        code, _, err = cli(capsys, "gallery", torus, "-o", out, *small, "--sections", sections)
+        one_line_error(code, err, *words)
+        assert not out.exists()
+    code, _, err = cli(capsys, "gallery", torus, "-o", out, *small, "--sections",
+                       tmp_path / "missing.toml")
+    one_line_error(code, err, "missing.toml", "cannot read the sections file")
+    assert not out.exists()
+
+
 def test_gallery_refuses_files_and_foreign_pages(capsys, tmp_path):
     torus = os.path.join(SCENES, "torus.toml")
     target = tmp_path / "file"

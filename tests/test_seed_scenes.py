@@ -794,6 +794,7 @@ def test_conversion_between_curve_representations_seed_002():
     vs = _rows(_convert(_MS, _MH), vh)
     assert vb == [[-6, 0, 0], [-3, 4, 0], [3, -4, 0], [6, 0, 0]]
     assert vs == [[-9, -36, 0], [-9, 12, 0], [9, -12, 0], [9, 36, 0]]
+    assert _rows(_convert(_MS, _MB), vb) == vs  # the slide's "from Bezier to B-spline"
     # back again: the B-spline geometry through M_S is the same cubic as V_H through M_H
     assert _rows(_convert(_MH, _MS), vs) == vh
     tables = {s["name"]: s["curve"] for s in _data("conversion_curves")["surface"]

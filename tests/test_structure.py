@@ -317,3 +317,17 @@ def test_readme_names_every_module():
             if name.endswith(".py") and name != "__init__.py" and f"{name}`" not in table:
                 missing.append(os.path.relpath(os.path.join(dirpath, name), ROOT))
     assert not missing, f"README's 'Where things live' does not name {sorted(missing)}"
+
+
+def test_gallery_sections_list_every_scene_once():
+    """docs/gallery_sections.toml groups the gallery by seed: every scene in scenes/ is in one
+    group, and it names no scene that does not exist."""
+    import glob
+
+    from raytrace.gallery import read_sections
+
+    groups = read_sections(os.path.join(ROOT, "docs", "gallery_sections.toml"))
+    listed = [name for g in groups for name in g.scenes]  # (a name twice is refused on reading)
+    scenes = {os.path.splitext(os.path.basename(p))[0]
+              for p in glob.glob(os.path.join(ROOT, "scenes", "*.toml"))}
+    assert set(listed) == scenes, (sorted(scenes - set(listed)), sorted(set(listed) - scenes))
