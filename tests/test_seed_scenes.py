@@ -1119,3 +1119,38 @@ def test_second_bundle_patch_joins_c1_is_the_same_surface_and_has_twisted_edges(
     out = _info("bundles_c1_neighbour", capsys).split("continuity between surfaces: ", 1)[1]
     assert re.search(r"surface\[0\] piece 0 \S+ ~ surface\[1\] piece 0 \S+: G[123] \(gap 0\.0e\+00",
                      out), out
+
+
+def test_nurbs_fan_blades_are_one_net_turned_by_quarter_turns():
+    """Seed 001's NURBS blade (our own data): blades 2-4 are blade 1 turned by k x 90 degrees
+    about z, exactly; the only weights not 1 are the tip's; the built surface is clamped (its
+    corners are the corner control points) and rational where the weights say."""
+    import numpy as np
+
+    from raytrace.patches.bezier import patch_point
+
+    tables = {s["name"]: s for s in _data("nurbs_fan_blade")["surface"]}
+    blade = tables["blade 1"]
+    for k in (1, 2, 3):
+        turned = tables[f"blade {k + 1}"]
+        for row, trow in zip(blade["control_points"], turned["control_points"]):
+            for p, q in zip(row, trow):
+                x, y = F(p[0]), F(p[1])
+                for _ in range(k):
+                    x, y = -y, x
+                assert [F(c) for c in q] == [x, y, F(p[2])]
+        assert turned["weights"] == blade["weights"] and turned["knots_u"] == blade["knots_u"]
+    weights = blade["weights"]
+    assert [w for row in weights[:-1] for w in row] == [1.0] * 16
+    assert weights[-1] == [1.0, 1.6, 1.6, 1.0]
+    assert blade["knots_u"] == [0, 0, 0, 0, 0.5, 1, 1, 1, 1]  # 5 rows, clamped: two spans
+    net = np.asarray(blade["control_points"], dtype=float)
+    surface = {s.name: s for s in load_scene(os.path.join(SCENES,
+                                                           "nurbs_fan_blade.toml")).surfaces}
+    pieces = surface["blade 1"].pieces
+    assert len(pieces) == 2
+    first, last = pieces[0].cp, pieces[-1].cp
+    for cp, (u, row) in ((first, (0.0, 0)), (last, (1.0, -1))):
+        for v, col in ((0.0, 0), (1.0, -1)):
+            assert np.abs(patch_point(cp, u, v) - net[row, col]).max() < 1e-14
+    assert np.ptp(last[..., 3]) > 0.1  # the tip piece is rational
