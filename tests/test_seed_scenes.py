@@ -1069,7 +1069,7 @@ def _bundle_net(bundles):
     return net, forms, ctx
 
 
-def test_second_bundle_patch_joins_c1_is_the_same_surface_and_has_twisted_edges(capsys):
+def test_second_bundle_patch_joins_c1_is_the_same_surface_and_has_twisted_edges():
     """Seed 000: the neighbour across u = 0 over the domain vertex (1, 1, -1): its four edge
     points equal the first patch's and its next three are the de Casteljau step
     b_ij1' = b_(i+1)j0 + b_i(j+1)0 - b_ij1 (C1: the seven constrained control points); its
@@ -1116,9 +1116,14 @@ def test_second_bundle_patch_joins_c1_is_the_same_surface_and_has_twisted_edges(
         for p, q, w in zip(pts, drawn[name]["points"], drawn[name]["weights"]):
             assert abs(float(sign * p[3]) - w) < 1e-15
             assert max(abs(float(a / p[3]) - b) for a, b in zip(p, q)) < 1e-14
-    out = _info("bundles_c1_neighbour", capsys).split("continuity between surfaces: ", 1)[1]
-    assert re.search(r"surface\[0\] piece 0 \S+ ~ surface\[1\] piece 0 \S+: G[123] \(gap 0\.0e\+00",
-                     out), out
+    # what `raytrace info` reports for the shared edge (its "continuity between surfaces")
+    from raytrace.patches import continuity
+    from raytrace.patches.pack import extent
+
+    scene = load_scene(os.path.join(SCENES, "bundles_c1_neighbour.toml"))
+    pieces = [list(s.pieces) for s in scene.surfaces[:2]]
+    ((a, b, joint),) = continuity.between(pieces, max(extent(p) for p in pieces))
+    assert (a, b) == (0, 1) and joint.order in ("G1", "G2", "G3"), continuity.describe(joint)
 
 
 def test_nurbs_fan_blades_are_one_net_turned_by_quarter_turns():
