@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..patches import nurbs as nb
-from ..patches.bezier import patch_derivatives, split
+from ..patches.bezier import first_derivatives, split
 from ..patches.pack import EdgeRef, Piece, SharedEdge
 from . import CadError
 
@@ -128,9 +128,19 @@ def bspline2d_segments(bs) -> list[np.ndarray]:
     for i in range(n):
         p, w = bs.Pole(i + 1), bs.Weight(i + 1)
         cp[i] = (w * p.X(), w * p.Y(), 0.0, w)
-    knots = _array1(bs.KnotSequence())
-    return [np.stack([c[:, 0], c[:, 1], c[:, 3]], axis=1)
-            for _, _, c in nb.bezier_pieces(cp, knots, bs.Degree())]
+    return [np.stack([c[:, 0], c[:, 1], c[:, 3]], axis=1) for c in _bezier_segments(bs, cp)]
+
+
+def _bezier_segments(bs, cp: np.ndarray) -> list[np.ndarray]:
+    """The Bezier segments of the B-spline curve ``bs`` (Geom or Geom2d, not periodic) whose
+    homogeneous poles are ``cp``: slices of cp when the curve already is in Bezier form (end
+    knots of multiplicity degree + 1, inner ones of degree, as OpenCASCADE writes conics),
+    else by knot insertion (nurbs.bezier_pieces). Either way the same numbers."""
+    degree, count = bs.Degree(), bs.NbKnots()
+    mults = [bs.Multiplicity(i) for i in range(1, count + 1)]
+    if mults[0] == mults[-1] == degree + 1 and all(m == degree for m in mults[1:-1]):
+        return [cp[i * degree:i * degree + degree + 1] for i in range(count - 1)]
+    return [c for _, _, c in nb.bezier_pieces(cp, _array1(bs.KnotSequence()), degree)]
 
 
 def _close(loop: list[list[np.ndarray]], span: float, index: int) -> list[np.ndarray]:
@@ -311,11 +321,16 @@ class SharedEdges:
         key = (index, seam)
         if key not in self.made:
             faces = self.ancestors.FindFromIndex(index)
-            distinct = []
-            for f in faces:
-                if not any(f.IsSame(g) for g in distinct):
-                    distinct.append(f)
-            self.made[key] = self._make(edge, seam) if seam or len(distinct) == 2 else None
+            # (iterating an OCP list costs ~0.3 ms; First/Last/Size do not)
+            if faces.Size() <= 2:
+                two = faces.Size() == 2 and not faces.First().IsSame(faces.Last())
+            else:
+                distinct = []
+                for f in faces:
+                    if not any(f.IsSame(g) for g in distinct):
+                        distinct.append(f)
+                two = len(distinct) == 2
+            self.made[key] = self._make(edge, seam) if seam or two else None
         return self.made[key]
 
     def _make(self, edge, seam: bool) -> SharedEdge | None:
@@ -341,8 +356,7 @@ class SharedEdges:
             cp[i] = (w * pt.X(), w * pt.Y(), w * pt.Z(), w)
         if not np.all(cp[:, 3] > 0):
             return None
-        segments = tuple(c for _, _, c in nb.bezier_pieces(cp, _array1(bs.KnotSequence()),
-                                                            bs.Degree()))
+        segments = tuple(_bezier_segments(bs, cp))
         band = EDGE_BAND_TOLERANCES * BRep_Tool.Tolerance_s(edge) + SEAM_RELATIVE * self.size
         return SharedEdge(segments=segments, band=band, seam=seam)
 
@@ -359,10 +373,11 @@ def _speeds(pieces: list[Piece], uv: np.ndarray, n: np.ndarray) -> np.ndarray:
     for k in np.unique(nearest):
         sel = nearest == k
         a0, a1, b0, b1 = dom[k]
-        der = patch_derivatives(pieces[k].cp, np.clip((uv[sel, 0] - a0) / (a1 - a0), 0, 1),
-                                np.clip((uv[sel, 1] - b0) / (b1 - b0), 0, 1))
-        out[sel] = np.linalg.norm(der["Su"] * (n[sel, :1] / (a1 - a0))
-                                  + der["Sv"] * (n[sel, 1:] / (b1 - b0)), axis=-1)
+        su, sv = first_derivatives(pieces[k].cp,
+                                    np.clip((uv[sel, 0] - a0) / (a1 - a0), 0, 1),
+                                    np.clip((uv[sel, 1] - b0) / (b1 - b0), 0, 1))
+        out[sel] = np.linalg.norm(su * (n[sel, :1] / (a1 - a0))
+                                  + sv * (n[sel, 1:] / (b1 - b0)), axis=-1)
     return out
 
 
@@ -372,7 +387,9 @@ def _dilate(loops: list[list[np.ndarray]], pieces: list[Piece], reach: float) ->
     speed in that direction (capped at SEAM_MAX_UV); where segments join, both ends move by the
     same mitred vector, so the loop stays closed. Lines move exactly; curves by a convex
     combination of their control points' moves (what the exactness of a crack-free seam
-    needs is only "outwards, by about reach")."""
+    needs is only "outwards, by about reach"). The control points of all loops are handled
+    as one array, the surface's speeds found in one pass."""
+    plans = []  # per loop: (points (P, 2), the move vectors (P, 2), segment starts)
     for k, loop in enumerate(loops):
         proj = [seg[:, :2] / seg[:, 2:] for seg in loop]
         poly = np.concatenate([p[:-1] for p in proj])
@@ -381,56 +398,58 @@ def _dilate(loops: list[list[np.ndarray]], pieces: list[Piece], reach: float) ->
         # the right-hand normal (t_y, -t_x) points out of a counter-clockwise loop; a hole's
         # outside-of-the-face is its inside
         sign = 1.0 if (area > 0) == (k == 0) else -1.0
-
-        def normal(t, sign=sign):
-            length = float(np.hypot(t[0], t[1]))
-            return None if length == 0 else sign * np.array([t[1], -t[0]]) / length
-
-        normals = []
-        for p in proj:
-            n = len(p) - 1
-            ns = []
-            for i in range(n + 1):
-                lo_, hi_ = max(i - 1, 0), min(i + 1, n)
-                ns.append(normal(p[hi_] - p[lo_]))
-            normals.append(ns)
-        for j, p in enumerate(proj):  # interior control points
-            for i in range(1, len(p) - 1):
-                if normals[j][i] is None:
-                    normals[j][i] = normals[j][i - 1] if normals[j][i - 1] is not None \
-                        else np.zeros(2)
-        moves = [np.zeros_like(p) for p in proj]
-        for j in range(len(proj)):
+        sizes = np.array([len(p) for p in proj])
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        ends = starts + sizes - 1
+        pts = np.concatenate(proj)
+        own = np.repeat(np.arange(len(proj)), sizes)  # each point's segment
+        i = np.arange(len(pts))
+        # the tangent at a control point: the chord between its neighbours in its segment
+        tangent = pts[np.minimum(i + 1, ends[own])] - pts[np.maximum(i - 1, starts[own])]
+        length = np.hypot(tangent[:, 0], tangent[:, 1])
+        none = length == 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            normals = sign * np.stack([tangent[:, 1], -tangent[:, 0]], axis=1) / length[:, None]
+        for j in np.flatnonzero(none):  # an interior point without a direction: its
+            if j not in starts and j not in ends:  # predecessor's, or none
+                if none[j - 1]:
+                    normals[j] = 0.0
+                else:
+                    normals[j] = normals[j - 1]
+                none[j] = False
+        mitres = []
+        for j in range(len(proj)):  # one vector at each joint, the same for both segments
             nxt = (j + 1) % len(proj)
-            a, b = normals[j][-1], normals[nxt][0]
+            a = None if none[ends[j]] else normals[ends[j]]
+            b = None if none[starts[nxt]] else normals[starts[nxt]]
             if a is None or b is None:
                 m = a if b is None else b
                 m = np.zeros(2) if m is None else m
             else:
                 c = 1.0 + float(a @ b)
                 m = (a + b) / c if c > 0.25 else (a + b) / max(np.linalg.norm(a + b), 0.5)
-            normals[j][-1] = normals[nxt][0] = m
-        where, pts, dirs, vecs = [], [], [], []
-        for j, p in enumerate(proj):
-            for i in range(len(p)):
-                n = normals[j][i]
-                size = float(np.linalg.norm(n))
-                if size > 0:
-                    where.append((j, i))
-                    pts.append(p[i])
-                    dirs.append(n / size)
-                    vecs.append(n)
-        if where:
-            speed = _speeds(pieces, np.array(pts), np.array(dirs))
-            with np.errstate(divide="ignore"):
-                step = np.minimum(np.where(speed > 0, reach / speed, SEAM_MAX_UV), SEAM_MAX_UV)
-            for (j, i), n, st in zip(where, vecs, step):
-                moves[j][i] = n * st
-        for j in range(len(proj)):  # a joint moves once, the same for both segments
-            nxt = (j + 1) % len(proj)
-            moves[nxt][0] = moves[j][-1]
-        for seg, p, mv in zip(loop, proj, moves):
-            seg[:, :2] = (p + mv) * seg[:, 2:]
+            mitres.append((ends[j], starts[nxt], m))
+        for e, s, m in mitres:
+            normals[e] = normals[s] = m
+        plans.append((pts, normals, starts, ends))
+    vecs = np.concatenate([n for _, n, _, _ in plans])
+    size = np.linalg.norm(vecs, axis=1)
+    moving = size > 0
+    step = np.zeros(len(vecs))
+    if np.any(moving):
+        uv = np.concatenate([p for p, _, _, _ in plans])[moving]
+        speed = _speeds(pieces, uv, vecs[moving] / size[moving, None])
+        with np.errstate(divide="ignore"):
+            step[moving] = np.minimum(np.where(speed > 0, reach / speed, SEAM_MAX_UV),
+                                      SEAM_MAX_UV)
+    moves = vecs * step[:, None]
+    at = 0
+    for loop, (pts, _, starts, ends) in zip(loops, plans):
+        mv = moves[at:at + len(pts)]
+        at += len(pts)
+        mv[starts] = mv[np.roll(ends, 1)]  # a joint moves once, the same for both segments
+        for seg, s0 in zip(loop, starts):
+            seg[:, :2] = (pts[s0:s0 + len(seg)] + mv[s0:s0 + len(seg)]) * seg[:, 2:]
 
 
 def _extend(piece: Piece, margin: float) -> Piece:

@@ -160,6 +160,17 @@ def patch_derivatives(cp: np.ndarray, u, v) -> dict[str, np.ndarray]:
     return {"S": s, "Su": su, "Sv": sv, "Suu": suu, "Suv": suv, "Svv": svv}
 
 
+def first_derivatives(cp: np.ndarray, u, v) -> tuple[np.ndarray, np.ndarray]:
+    """(Su, Sv) of the rational patch at (u, v): the same bits as :func:`patch_derivatives`'
+    (the same operations), without the second derivatives' three nets."""
+    h = patch_homogeneous(cp, u, v)
+    hu = patch_homogeneous(_derivative_net(cp, 0), u, v)
+    hv = patch_homogeneous(_derivative_net(cp, 1), u, v)
+    w = h[..., 3:4]
+    s = h[..., :3] / w
+    return (hu[..., :3] - hu[..., 3:4] * s) / w, (hv[..., :3] - hv[..., 3:4] * s) / w
+
+
 def curvatures(der: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(unit normal Su x Sv, Gaussian K, mean H) from :func:`patch_derivatives`."""
     n = np.cross(der["Su"], der["Sv"])
