@@ -789,3 +789,128 @@ def test_rays_beside_shared_edges_hit_the_face_on_their_side(name, parts, loaded
           f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
     assert len(want) > 200 and wrong == 0
     assert np.max(np.abs(hits.t - 0.01)) < 1e-11
+
+
+# -- Rhino .3dm: shared edges ------------------------------------------------------------------
+
+def _rhino_edge_rays(path, beside: float = 0.0):
+    """Rays at points of the edges of every Brep in the .3dm file at ``path`` (3 per edge, from
+    rhino3dm's edge curves), from 0.01 outside along the faces' mean outward normal. Without
+    ``beside``: 3 directions per point, and the faces that may be hit. With it: each point
+    moved ``beside`` into each of the two faces in its tangent plane (OpenNURBS' convention:
+    a face lies to the left of its trims, seen from the surface's S_u x S_v), and that face.
+    The surface parameters of a point come from OpenCASCADE's projection onto the face's
+    NURBS surface; normals from rhino3dm. Seams give rays only without ``beside``."""
+    import rhino3dm as r
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from raytrace.cad import rhino
+    model = r.File3dm.Read(str(path))
+    origins, dirs, want, base = [], [], [], 0
+    for obj in model.Objects:
+        brep = obj.Geometry
+        if isinstance(brep, r.Extrusion):
+            brep = brep.ToBrep(True)
+        users = {}
+        for fi in range(len(brep.Faces)):
+            for loop in brep.Faces[fi].Loops:
+                for trim in loop.Trims:
+                    if trim.EdgeIndex >= 0:
+                        users.setdefault(trim.EdgeIndex, []).append((fi, trim.IsReversed))
+        for ei, uses in users.items():
+            assert len(uses) == 2, "a solid's edge has two trims"
+            seam = uses[0][0] == uses[1][0]
+            if beside and seam:
+                continue
+            edge = brep.Edges[ei]
+            dom = edge.Domain
+            for s in (np.arange(3) + 0.5) / 3:
+                t = dom.T0 + s * (dom.T1 - dom.T0)
+                p = np.array([edge.PointAt(t).X, edge.PointAt(t).Y, edge.PointAt(t).Z])
+                tan = edge.TangentAt(t)
+                tangent = np.array([tan.X, tan.Y, tan.Z])
+                normals, inward = [], []
+                for fi, rev in uses:
+                    face = brep.Faces[fi]
+                    srf = face.UnderlyingSurface()
+                    occ = rhino._occ_surface(*rhino._surface_net(srf.ToNurbsSurface()))
+                    u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), occ).LowerDistanceParameters()
+                    nv = srf.NormalAt(u, v)
+                    n = np.array([nv.X, nv.Y, nv.Z])
+                    normals.append(-n if face.OrientationIsReversed else n)
+                    inward.append(np.cross(n, -tangent if rev else tangent))
+                mean = normals[0] + normals[1]
+                if np.linalg.norm(mean) < 1e-6:
+                    continue
+                mean /= np.linalg.norm(mean)
+                if not beside:
+                    for w0, w1 in ((0.5, 0.5), (0.8, 0.2), (0.2, 0.8))[:1 if seam else 3]:
+                        m = w0 * normals[0] + w1 * normals[1]
+                        m /= np.linalg.norm(m)
+                        origins.append(p + 0.01 * m)
+                        dirs.append(-m)
+                        want.append({base + fi for fi, _ in uses})
+                    continue
+                for (fi, _), w in zip(uses, inward):
+                    origins.append(p + beside * w / np.linalg.norm(w) + 0.01 * mean)
+                    dirs.append(-mean)
+                    want.append(base + fi)
+        base += len(brep.Faces)
+    return np.array(origins), np.array(dirs), want
+
+
+RHINO_PARTS = ("primitives", "tube", "tilted")
+
+
+@pytest.fixture(scope="module")
+def rhino_parts(tmp_path_factory):
+    """{name: (path, arrays)} of the .3dm sample parts, built at the test size."""
+    from raytrace.cad import samples
+    folder = tmp_path_factory.mktemp("rhino")
+    out = {}
+    for name, write in zip(RHINO_PARTS, (samples.write_rhino_primitives,
+                                         samples.write_rhino_tube, samples.write_rhino_tilted)):
+        path = folder / f"{name}.3dm"
+        write(str(path))
+        out[name] = (path, raytrace.prepare(raytrace.load_scene(path), WIDTH, HEIGHT, 1))
+    return out
+
+
+@pytest.mark.parametrize("name", RHINO_PARTS)
+def test_3dm_rays_at_shared_edges_hit_one_face(name, rhino_parts):
+    """.3dm faces share their edges as STEP's do: rays aimed exactly at points of every edge
+    (seams included) stop there, on one of its faces; none passes through."""
+    path, arrays = rhino_parts[name]
+    o, d, owners = _rhino_edge_rays(path)
+    hits = raytrace.intersect(arrays, o, d)
+    stopped = np.abs(hits.t - 0.01) <= 1e-9
+    right = np.array([s in own for s, own in zip(hits.surface, owners)])
+    bad = int(np.sum(~stopped | ~right))
+    print(f"\n{name}.3dm: {len(o)} rays at edges: {bad} pass through or hit another face")
+    assert len(o) >= 27 and bad == 0 and int(np.sum(hits.undecided)) == 0
+
+
+@pytest.mark.parametrize("name", RHINO_PARTS)
+def test_3dm_rays_beside_shared_edges_hit_the_face_on_their_side(name, rhino_parts):
+    """Rays aimed 1e-9 to one side of a .3dm edge hit the face on that side at the aimed point:
+    the two faces decide against the one 3-D edge curve. (Before .3dm faces shared edges,
+    their trims were pushed out by 3e-9 and every one of these rays, 192, hit the other
+    face's overlap, 1.4e-9 off in t.)"""
+    path, arrays = rhino_parts[name]
+    o, d, want = _rhino_edge_rays(path, beside=1e-9)
+    hits = raytrace.intersect(arrays, o, d)
+    wrong = int(np.sum(hits.surface != np.array(want)))
+    print(f"\n{name}.3dm: {len(want)} rays 1e-9 beside edges: {wrong} hit the other face; "
+          f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(want) >= 18 and wrong == 0
+    assert np.max(np.abs(hits.t - 0.01)) < 1e-11
+
+
+def test_info_on_3dm_prints_edge_continuity(rhino_parts):
+    """`raytrace info` on a .3dm names its shared edges' continuity as for STEP: the
+    primitives' box edges and cylinder rims (12 + 2) are creases; seams are not counted."""
+    proc = run_cli("info", str(rhino_parts["primitives"][0]))
+    assert proc.returncode == 0, proc.stderr
+    assert "shared edges: 14, continuity across them: G0 14, G1 0, G2 0" in proc.stdout, \
+        proc.stdout

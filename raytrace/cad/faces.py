@@ -338,27 +338,34 @@ class SharedEdges:
         from OCP.Geom import Geom_TrimmedCurve
         from OCP.GeomConvert import GeomConvert
 
-        from ..config import PATCH_MAX_DEGREE
-
         curve = BRep_Tool.Curve_s(edge, 0.0, 0.0)  # (the edge's location applied)
         if curve is None:
             return None
         a, b = BRep_Tool.Range_s(edge)
         bs = GeomConvert.CurveToBSplineCurve_s(Geom_TrimmedCurve(curve, a, b))
-        if bs.IsPeriodic():
-            bs.SetNotPeriodic()
-        if bs.Degree() > PATCH_MAX_DEGREE:
-            return None
-        n = bs.NbPoles()
-        cp = np.zeros((n, 4))
-        for i in range(n):
-            pt, w = bs.Pole(i + 1), bs.Weight(i + 1)
-            cp[i] = (w * pt.X(), w * pt.Y(), w * pt.Z(), w)
-        if not np.all(cp[:, 3] > 0):
-            return None
-        segments = tuple(_bezier_segments(bs, cp))
-        band = EDGE_BAND_TOLERANCES * BRep_Tool.Tolerance_s(edge) + SEAM_RELATIVE * self.size
-        return SharedEdge(segments=segments, band=band, seam=seam)
+        return shared_edge(bs, BRep_Tool.Tolerance_s(edge), self.size, seam)
+
+
+def shared_edge(bs, tolerance: float, size: float, seam: bool) -> SharedEdge | None:
+    """The SharedEdge of a 3-D Geom_BSplineCurve (made non-periodic in place) whose faces'
+    trims agree with it to ``tolerance``, in a part ``size`` across; None if the tracer cannot
+    hold it (degree too high, a weight not positive)."""
+    from ..config import PATCH_MAX_DEGREE
+
+    if bs.IsPeriodic():
+        bs.SetNotPeriodic()
+    if bs.Degree() > PATCH_MAX_DEGREE:
+        return None
+    n = bs.NbPoles()
+    cp = np.zeros((n, 4))
+    for i in range(n):
+        pt, w = bs.Pole(i + 1), bs.Weight(i + 1)
+        cp[i] = (w * pt.X(), w * pt.Y(), w * pt.Z(), w)
+    if not np.all(cp[:, 3] > 0):
+        return None
+    segments = tuple(_bezier_segments(bs, cp))
+    band = EDGE_BAND_TOLERANCES * tolerance + SEAM_RELATIVE * size
+    return SharedEdge(segments=segments, band=band, seam=seam)
 
 
 def _speeds(pieces: list[Piece], uv: np.ndarray, n: np.ndarray) -> np.ndarray:

@@ -12,13 +12,19 @@ neighbours.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import EXTRA_MESSAGE, CadError
-from .faces import bspline2d_segments, build_record
+from .faces import bspline2d_segments, build_record, shared_edge
 
 PROJECTION_TOLERANCE = 1e-9
+#: A .3dm edge has no tolerance of its own: it is taken as twice the largest distance, at this
+#: many points of the edge, between the edge and its faces' projected trims (at least
+#: PROJECTION_TOLERANCE); it sets the edge's band and the trims' push-out, as OpenCASCADE's
+#: edge tolerance does for STEP.
+DEVIATION_SAMPLES = 17
 
 
 def _rhino():
@@ -94,17 +100,23 @@ def _occ_curve(crv):
 
 
 def _project(edge_curve, surface, reversed_: bool):
+    """(the trim's segments in the loop's direction, the projected 2-D curve in the edge's
+    direction and parameter, how far from the edge it puts the surface at sampled points)."""
     from OCP.Geom2dConvert import Geom2dConvert
     from OCP.GeomProjLib import GeomProjLib
 
-    c2 = GeomProjLib.Curve2d_s(edge_curve, edge_curve.FirstParameter(),
-                               edge_curve.LastParameter(), surface, PROJECTION_TOLERANCE)
+    a, b = edge_curve.FirstParameter(), edge_curve.LastParameter()
+    c2 = GeomProjLib.Curve2d_s(edge_curve, a, b, surface, PROJECTION_TOLERANCE)
     if c2 is None:
         raise CadError("OpenCASCADE could not project an edge onto its face")
+    gap = 0.0
+    for t in np.linspace(a, b, DEVIATION_SAMPLES):
+        uv = c2.Value(t)
+        gap = max(gap, surface.Value(uv.X(), uv.Y()).Distance(edge_curve.Value(t)))
     bs = Geom2dConvert.CurveToBSplineCurve_s(c2)
     if reversed_:
         bs.Reverse()
-    return bspline2d_segments(bs)
+    return bspline2d_segments(bs), c2, gap
 
 
 def _shift(segs, du: float, dv: float) -> None:
@@ -121,17 +133,19 @@ def _line(a, b) -> list[np.ndarray]:
     return [np.array([[a[0], a[1], 1.0], [b[0], b[1], 1.0]])]
 
 
-def _loop(loop, brep, surface, lo, hi, closed, outer: bool) -> list[list[np.ndarray]]:
-    """The trims of one Brep loop as per-edge segment lists, in (u, v) of the surface."""
+def _loop(loop, curves, surface, lo, hi, closed, outer: bool):
+    """(the trims of one Brep loop as per-edge segment lists in (u, v) of the surface, and per
+    trim its TrimUse, None for a singular trim); ``curves``: the Brep's edges (OCC curves)."""
     span = hi - lo
-    trims = []
+    trims, uses = [], []
     for trim in loop.Trims:
         if trim.EdgeIndex < 0:
             trims.append(None)  # singular: filled in below
+            uses.append(None)
             continue
-        edge = brep.Edges[trim.EdgeIndex]
-        curve = _occ_curve(edge.ToNurbsCurve())
-        segs = _project(curve, surface, trim.IsReversed)
+        curve = curves[trim.EdgeIndex]
+        segs, c2, gap = _project(curve, surface, trim.IsReversed)
+        uses.append(TrimUse(trim.EdgeIndex, trim.IsReversed, c2, gap))
         a, b = _ends(segs)
         for axis in (0, 1):  # a trim along a seam of a closed direction: pick its side
             if not closed[axis]:
@@ -158,18 +172,52 @@ def _loop(loop, brep, surface, lo, hi, closed, outer: bool) -> list[list[np.ndar
                        if trims[(i + k) % len(trims)] is not None)
             segs = _line(_ends(prev)[1], _ends(nxt)[0])
         out.append(segs)
-    return out  # (faces.build_record closes gaps up to LOOP_GAP and refuses larger ones)
+    return out, uses  # (faces.build_record closes gaps up to LOOP_GAP, refuses larger ones)
 
 
-def read_part(path: str, progress=None):
-    """(records, colours, bodies, bounds) of the Breps (and extrusions, surfaces) in a .3dm."""
+@dataclass
+class TrimUse:
+    """One trim's edge: its index in the Brep, whether the loop runs against the edge's
+    direction, the projected 2-D curve (in the edge's direction and parameter) and how far it
+    lies from the edge in space at sampled points."""
+
+    edge: int
+    reversed: bool
+    curve2d: object  # Geom2d_Curve
+    gap: float
+
+
+@dataclass
+class EdgeFaces:
+    """An edge two faces of a Brep share, for ``info``'s continuity (report.py): its 3-D
+    curve and, per face, (surface, 2-D curve on it, +1 or -1 for the outward side)."""
+
+    curve: object  # Geom_BSplineCurve
+    faces: list
+
+
+@dataclass
+class RhinoPart:
+    """What :func:`read_part` gives: one record, colour and body name per face, the Breps."""
+
+    records: list
+    colors: list
+    bodies: int
+    bounds: tuple
+    names: list = field(default_factory=list)  # per face: "object name (layer)" or None
+    edges: list = field(default_factory=list)  # EdgeFaces of the shared edges
+
+
+def read_part(path: str, progress=None) -> RhinoPart:
+    """The Breps (and extrusions, surfaces) of a .3dm file as face records, their shared edges
+    tied to one 3-D edge curve each as STEP's are (faces.SharedEdge)."""
     r = _rhino()
     if not os.path.exists(path):
         raise CadError("no such file; check the path")
     model = r.File3dm.Read(path)
     if model is None:
         raise CadError("rhino3dm cannot read this file: not a .3dm file, or truncated")
-    breps, colors = [], []
+    breps = []
     for obj in model.Objects:
         g = obj.Geometry
         if isinstance(g, r.Extrusion):
@@ -180,34 +228,59 @@ def read_part(path: str, progress=None):
             continue
         attrs = obj.Attributes
         color = None
+        layer = model.Layers[attrs.LayerIndex] if 0 <= attrs.LayerIndex < len(model.Layers) \
+            else None
         if attrs.ColorSource == r.ObjectColorSource.ColorFromObject:
             color = attrs.ObjectColor
-        elif 0 <= attrs.LayerIndex < len(model.Layers):
-            color = model.Layers[attrs.LayerIndex].Color
+        elif layer is not None:
+            color = layer.Color
         rgb = None if color is None else tuple(c / 255.0 for c in color[:3])
-        breps.append((g, rgb))
+        name = " ".join(filter(None, [f"'{attrs.Name}'" if attrs.Name else None,
+                                      f"(layer '{layer.Name}')" if layer is not None and
+                                      layer.Name else None])) or None
+        breps.append((g, rgb, name))
     if not breps:
         raise CadError("the .3dm file holds no Brep, extrusion or surface objects")
-    total = sum(len(b.Faces) for b, _ in breps)
-    records, lo3, hi3 = [], [], []
-    for brep, rgb in breps:
+    total = sum(len(b.Faces) for b, _, _ in breps)
+    lo3, hi3 = [], []
+    for brep, _, _ in breps:
         box = brep.GetBoundingBox()
         lo3.append((box.Min.X, box.Min.Y, box.Min.Z))
         hi3.append((box.Max.X, box.Max.Y, box.Max.Z))
-        for fi in range(len(brep.Faces)):
-            face = brep.Faces[fi]
-            try:
-                records.append(_face(face, brep))
-            except CadError as exc:
-                raise CadError(f"face {len(records)}: {exc}") from None
-            colors.append(rgb)
-            if progress is not None:
-                progress(len(records), total)
     bounds = (tuple(map(float, np.min(lo3, axis=0))), tuple(map(float, np.max(hi3, axis=0))))
-    return records, colors, len(breps), bounds
+    size = float(np.max(np.subtract(bounds[1], bounds[0])))
+    part = RhinoPart([], [], len(breps), bounds)
+    for brep, rgb, name in breps:
+        curves = [_occ_curve(brep.Edges[i].ToNurbsCurve()) for i in range(len(brep.Edges))]
+        plans = []
+        for fi in range(len(brep.Faces)):
+            try:
+                plans.append(_plan(brep.Faces[fi], curves))
+            except CadError as exc:
+                raise CadError(f"face {len(part.records) + fi}: {exc}") from None
+        shared, tolerance = _shared_edges(plans, curves, size, part.edges)
+        for plan in plans:
+            try:
+                part.records.append(_record(plan, shared, tolerance))
+            except CadError as exc:
+                raise CadError(f"face {len(part.records)}: {exc}") from None
+            part.colors.append(rgb)
+            part.names.append(name)
+            if progress is not None:
+                progress(len(part.records), total)
+    return part
 
 
-def _face(face, brep):
+@dataclass
+class _FacePlan:
+    net: tuple  # (cp, ku, kv, p, q)
+    surface: object  # Geom_BSplineSurface
+    loops: list  # (segments per trim, TrimUse per trim), the outer loop first
+    reversed: bool
+    kind: str
+
+
+def _plan(face, curves) -> _FacePlan:
     srf = face.UnderlyingSurface().ToNurbsSurface()
     cp, ku, kv, p, q = _surface_net(srf)
     surface = _occ_surface(cp, ku, kv, p, q)
@@ -217,12 +290,45 @@ def _face(face, brep):
     loops = []
     for loop in face.Loops:
         outer = str(loop.LoopType).endswith("Outer")
-        trims = _loop(loop, brep, surface, lo, hi, closed, outer)
-        loops.append((not outer, trims))
+        loops.append((not outer, _loop(loop, curves, surface, lo, hi, closed, outer)))
     loops.sort(key=lambda x: x[0])  # the outer loop first
     kind = ("plane" if face.IsPlanar() else "sphere" if face.IsSphere() else
             "cylinder" if face.IsCylinder() else "cone" if face.IsCone() else
             "torus" if face.IsTorus() else "nurbs")
-    return build_record(cp, ku, kv, p, q, (0.0, 0.0), [t for _, t in loops],
-                        PROJECTION_TOLERANCE, reversed=face.OrientationIsReversed,
-                        surface_type=kind)
+    return _FacePlan((cp, ku, kv, p, q), surface, [t for _, t in loops],
+                     face.OrientationIsReversed, kind)
+
+
+def _shared_edges(plans: list, curves: list, size: float, out: list):
+    """({edge index: SharedEdge} for the edges two faces share or a face's seam, {edge index:
+    tolerance}); the two-face edges are appended to ``out`` as EdgeFaces."""
+    users: dict = {}
+    for fi, plan in enumerate(plans):
+        for _, uses in plan.loops:
+            for use in uses:
+                if use is not None:
+                    users.setdefault(use.edge, []).append((fi, use))
+    shared, tolerance = {}, {}
+    for index, us in users.items():
+        tolerance[index] = max(PROJECTION_TOLERANCE, 2 * max(u.gap for _, u in us))
+        owners = {fi for fi, _ in us}
+        if len(us) != 2:
+            continue
+        edge = shared_edge(curves[index], tolerance[index], size, seam=len(owners) == 1)
+        if edge is not None:
+            shared[index] = edge
+        if len(owners) == 2:
+            out.append(EdgeFaces(curves[index], [
+                (plans[fi].surface, u.curve2d, -1.0 if plans[fi].reversed else 1.0)
+                for fi, u in us]))
+    return shared, tolerance
+
+
+def _record(plan: _FacePlan, shared: dict, tolerance: dict):
+    tol = max([PROJECTION_TOLERANCE] + [tolerance[u.edge] for _, uses in plan.loops
+                                        for u in uses if u is not None])
+    refs = [[None if u is None or u.edge not in shared else
+             (shared[u.edge], -1.0 if u.reversed else 1.0) for u in uses]
+            for _, uses in plan.loops]
+    return build_record(*plan.net, (0.0, 0.0), [segs for segs, _ in plan.loops], tol,
+                        reversed=plan.reversed, surface_type=plan.kind, edge_refs=refs)

@@ -231,3 +231,21 @@ def write_rhino_tube(path: str) -> None:
     model.Objects.AddBrep(ext.ToBrep(False))
     if not model.Write(path, 7):
         raise OSError(f"rhino3dm could not write {path}")
+
+
+def write_rhino_tilted(path: str) -> None:
+    """A .3dm file (rhino3dm) of a box and a capped cylinder, each turned about a skew axis and
+    moved, so that no edge lies along a coordinate axis or plane."""
+    import rhino3dm as r
+
+    box = r.Brep.CreateFromBox(r.Box(r.BoundingBox(-0.5, -0.4, -0.3, 0.5, 0.4, 0.3)))
+    box.Transform(r.Transform.Rotation(0.7, r.Vector3d(1, 2, 3), r.Point3d(0, 0, 0)))
+    cylinder = r.Brep.CreateFromCylinder(
+        r.Cylinder(r.Circle(r.Point3d(0, 0, -0.4), 0.45), 0.8), True, True)
+    cylinder.Transform(r.Transform.Rotation(1.1, r.Vector3d(-2, 1, 0.5), r.Point3d(0, 0, 0)))
+    cylinder.Transform(r.Transform.Translation(1.6, 0.3, -0.2))
+    model = r.File3dm()
+    for brep in (box, cylinder):
+        model.Objects.AddBrep(brep)
+    if not model.Write(path, 7):
+        raise OSError(f"rhino3dm could not write {path}")

@@ -54,6 +54,13 @@ def read_shape(path: str, kind: str):
 
     Raises CadError for a missing file, a file that is not STEP / IGES, or one whose
     transfer gives no faces (a truncated file typically)."""
+    return _read(path, kind, xcaf=False)[0]
+
+
+def _read(path: str, kind: str, xcaf: bool):
+    """(shape, XCAF document or None): :func:`read_shape`, for STEP with ``xcaf`` through
+    OpenCASCADE's XCAF reader (one parse gives the shape and the file's colours and names;
+    the shape is the same the plain reader gives, ``Reader().OneShape()``)."""
     _ocp()
     from OCP.IFSelect import IFSelect_ReturnStatus
     from OCP.TopAbs import TopAbs_FACE
@@ -64,21 +71,35 @@ def read_shape(path: str, kind: str):
     if not os.path.isfile(path):
         raise CadError("is not a regular file")
     name = "STEP" if kind == "step" else "IGES"
+    doc = None
     if kind == "step":
         with open(path, "rb") as handle:  # OpenCASCADE reads any text "successfully"
             head = handle.read(64).lstrip()
         if not head.startswith(b"ISO-10303-21"):
             raise CadError("is not a STEP file (it does not start with ISO-10303-21;)")
-        from OCP.STEPControl import STEPControl_Reader
-        reader = STEPControl_Reader()
+        if xcaf:
+            from OCP.STEPCAFControl import STEPCAFControl_Reader
+            from OCP.TCollection import TCollection_ExtendedString
+            from OCP.TDocStd import TDocStd_Document
+            doc = TDocStd_Document(TCollection_ExtendedString("raytrace"))
+            reader = STEPCAFControl_Reader()
+            reader.SetColorMode(True)
+            reader.SetNameMode(True)
+        else:
+            from OCP.STEPControl import STEPControl_Reader
+            reader = STEPControl_Reader()
     else:
         from OCP.IGESControl import IGESControl_Reader
         reader = IGESControl_Reader()
     said: list[str] = []
     with _captured_stdout(said):
         status = reader.ReadFile(path)
-        transferred = reader.TransferRoots() if status == IFSelect_ReturnStatus.IFSelect_RetDone \
-            else 0
+        if status != IFSelect_ReturnStatus.IFSelect_RetDone:
+            transferred = 0
+        elif doc is not None:
+            transferred = reader.Reader().NbShapes() if reader.Transfer(doc) else 0
+        else:
+            transferred = reader.TransferRoots()
     if status != IFSelect_ReturnStatus.IFSelect_RetDone:
         m = re.search(r"Line (\d+)", _first_error(said))
         raise CadError(f"OpenCASCADE cannot read this {name} file (truncated, or not "
@@ -86,10 +107,10 @@ def read_shape(path: str, kind: str):
     if transferred == 0:
         raise CadError(f"the {name} file holds no shape OpenCASCADE can transfer"
                        f"{_first_error(said)}")
-    shape = reader.OneShape()
+    shape = (reader.Reader() if doc is not None else reader).OneShape()
     if shape.IsNull() or not TopExp_Explorer(shape, TopAbs_FACE).More():
         raise CadError(f"the {name} file holds no faces (truncated?)")
-    return shape
+    return shape, doc
 
 
 def write_step(shape, path: str) -> None:
@@ -133,12 +154,17 @@ def bounds(shape) -> tuple:
 def read_shape_colors(path: str, kind: str):
     """(shape, faces, per-face colour or None) of a STEP or IGES file. STEP colours come
     through XCAF: a face's own colour, else the nearest coloured shape containing it."""
-    shape = read_shape(path, kind)
+    try:
+        shape, doc = _read(path, kind, xcaf=kind == "step")
+    except CadError:
+        raise
+    except Exception:  # (an OCC exception in XCAF's own transfer: read the plain way)
+        shape, doc = _read(path, kind, xcaf=False)
     from .faces import shape_faces
     faces = shape_faces(shape)
-    if kind == "step":
+    if doc is not None:
         try:
-            top, got = _xcaf_faces(path)
+            top, got = _xcaf_faces(doc)
             if len(got) == len(faces) and any(c is not None for _, c in got):
                 return top, [f for f, _ in got], [c for _, c in got]
         except (ImportError, AttributeError, NameError):
@@ -148,24 +174,16 @@ def read_shape_colors(path: str, kind: str):
     return shape, faces, [None] * len(faces)
 
 
-def _xcaf_faces(path: str) -> list:
-    """(shape, [(face, colour or None)] in explorer order), from the XCAF reading of the
+def _xcaf_faces(doc) -> list:
+    """(shape, [(face, colour or None)] in explorer order), from the XCAF document of the
     file (the shape: its free shapes, in one compound if several)."""
     from OCP.BRep import BRep_Builder
     from OCP.collections import Sequence_TDF_Label
     from OCP.Quantity import Quantity_Color
-    from OCP.STEPCAFControl import STEPCAFControl_Reader
-    from OCP.TCollection import TCollection_ExtendedString
-    from OCP.TDocStd import TDocStd_Document
     from OCP.TopAbs import TopAbs_FACE
     from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Iterator
     from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
 
-    doc = TDocStd_Document(TCollection_ExtendedString("raytrace"))
-    reader = STEPCAFControl_Reader()
-    reader.SetColorMode(True)
-    reader.ReadFile(path)
-    reader.Transfer(doc)
     shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
     colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
     labels = Sequence_TDF_Label()

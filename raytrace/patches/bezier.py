@@ -7,6 +7,7 @@ curve or patch lies in the convex hull of its projected control points (what the
 
 from __future__ import annotations
 
+import functools
 from math import comb
 
 import numpy as np
@@ -29,9 +30,17 @@ def project(h: np.ndarray) -> np.ndarray:
 def bernstein(n: int, t) -> np.ndarray:
     """Bernstein basis values B_i^n(t), shape (..., n + 1)."""
     t = np.asarray(t, dtype=np.float64)[..., None]
+    i, binom = _binomials(n)
+    return binom * t ** i * (1 - t) ** (n - i)
+
+
+@functools.cache
+def _binomials(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(0 ... n, the binomial coefficients C(n, i) as floats), made once per degree."""
     i = np.arange(n + 1)
     binom = np.array([comb(n, k) for k in range(n + 1)], dtype=np.float64)
-    return binom * t ** i * (1 - t) ** (n - i)
+    i.flags.writeable = binom.flags.writeable = False
+    return i, binom
 
 
 def curve_point(cp: np.ndarray, t) -> np.ndarray:
@@ -54,17 +63,18 @@ def patch_point(cp: np.ndarray, u, v) -> np.ndarray:
 
 def split(cp: np.ndarray, t: float, axis: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """de Casteljau split at t along ``axis``: the pieces over [0, t] and [t, 1]."""
-    c = np.moveaxis(np.asarray(cp, dtype=np.float64), axis, 0).copy()
+    # (swapaxes, not moveaxis: the same view for the two axes a patch has, a tenth the cost)
+    c = np.asarray(cp, dtype=np.float64).swapaxes(0, axis).copy()
     n = c.shape[0] - 1
-    left = [c[0].copy()]
-    right = [c[n].copy()]
+    lo = np.empty_like(c)
+    hi = np.empty_like(c)
+    lo[0] = c[0]
+    hi[n] = c[n]
     for r in range(1, n + 1):
         c[:n - r + 1] = (1 - t) * c[:n - r + 1] + t * c[1:n - r + 2]
-        left.append(c[0].copy())
-        right.append(c[n - r].copy())
-    lo = np.stack(left)
-    hi = np.stack(right[::-1])
-    return np.moveaxis(lo, 0, axis), np.moveaxis(hi, 0, axis)
+        lo[r] = c[0]
+        hi[n - r] = c[n - r]
+    return lo.swapaxes(0, axis), hi.swapaxes(0, axis)
 
 
 def segment(cp: np.ndarray, t0: float, t1: float, axis: int = 0) -> np.ndarray:

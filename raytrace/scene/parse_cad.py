@@ -40,6 +40,8 @@ class CadPart:
     bodies: int  # solids (STEP/IGES) or Breps (3dm)
     bounds: tuple | None = None  # ((x0, y0, z0), (x1, y1, z1)) of the faces, for framing
     shape: object = None  # the OpenCASCADE shape (STEP / IGES), for info's edge continuity
+    names: list = dataclasses.field(default_factory=list)  # per face: its body's name or None
+    edges: list = dataclasses.field(default_factory=list)  # .3dm: rhino.EdgeFaces, for info
 
 
 def cad_kind(path: str) -> str | None:
@@ -59,7 +61,9 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
                       end="\n" if done == total else "", file=sys.stderr, flush=True)
     if kind == "3dm":
         from ..cad import rhino
-        return CadPart(*rhino.read_part(path, report))
+        got = rhino.read_part(path, report)
+        return CadPart(got.records, got.colors, got.bodies, got.bounds, names=got.names,
+                       edges=got.edges)
     from ..cad import faces, step
     shape, face_list, colors = step.read_shape_colors(path, kind)
     step.check_solids_closed(shape, face_list)
