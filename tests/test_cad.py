@@ -914,3 +914,24 @@ def test_info_on_3dm_prints_edge_continuity(rhino_parts):
     assert proc.returncode == 0, proc.stderr
     assert "shared edges: 14, continuity across them: G0 14, G1 0, G2 0" in proc.stdout, \
         proc.stdout
+
+
+def test_info_shows_the_names_in_the_file(tmp_path, rhino_parts):
+    """Names from the file reach `info` and the faces' surface names: a STEP assembly's
+    name, its parts' names and an instance's own name (XCAF), and a .3dm object's name and
+    layer."""
+    from raytrace.cad import samples, step
+    path = tmp_path / "bench.step"
+    step.write_step_assembly("Bench", [(samples.filleted_box(), "Box part", "", (0, 0, 0)),
+                                       (samples.cone_and_sphere(), "Cone part", "cone #1",
+                                        (3, 0, 0))], str(path))
+    proc = run_cli("info", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "names from the file: 'Bench / Box part' (26 faces), 'Bench / cone #1' (3 faces)" \
+        in proc.stdout, proc.stdout
+    assert "surface[26] bench.step face 26 (" in proc.stdout
+    assert " of Bench / cone #1" in proc.stdout.split("surface[26]")[1].splitlines()[0]
+    proc = run_cli("info", str(rhino_parts["tilted"][0]))
+    assert proc.returncode == 0, proc.stderr
+    assert "names from the file: 'tilted box, layer Parts' (6 faces), 'layer Parts' (3 faces)" \
+        in proc.stdout, proc.stdout

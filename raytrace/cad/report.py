@@ -68,6 +68,9 @@ def _level(samples) -> int:
     return level
 
 
+#: How many of the file's body names ``info`` lists (the most faces first).
+NAMES_SHOWN = 8
+
 #: Where along each shared edge its continuity is sampled (fractions of its parameter range).
 EDGE_SAMPLES = (0.21, 0.5, 0.79)
 
@@ -160,6 +163,11 @@ def describe(part, shape=None) -> list[str]:
            "near vertices the trims, pushed out by 3 x it)"
            if any(r.edge_refs for r in records) else
            "trims pushed out by 3 x it, so neighbours overlap instead of cracking")]
+    named = Counter(n for n in part.names if n)
+    if named:
+        shown = ", ".join(f"'{n}' ({c} faces)" for n, c in named.most_common(NAMES_SHOWN))
+        more = len(named) - NAMES_SHOWN
+        lines.append(f"  names from the file: {shown}" + (f", and {more} more" if more > 0 else ""))
     if part.bounds is not None:
         lo, hi = part.bounds
         lines.append(f"  bounds {[round(v, 6) for v in lo]} to {[round(v, 6) for v in hi]}")

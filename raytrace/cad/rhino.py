@@ -204,7 +204,7 @@ class RhinoPart:
     colors: list
     bodies: int
     bounds: tuple
-    names: list = field(default_factory=list)  # per face: "object name (layer)" or None
+    names: list = field(default_factory=list)  # per face: "object name, layer L" or None
     edges: list = field(default_factory=list)  # EdgeFaces of the shared edges
 
 
@@ -235,9 +235,8 @@ def read_part(path: str, progress=None) -> RhinoPart:
         elif layer is not None:
             color = layer.Color
         rgb = None if color is None else tuple(c / 255.0 for c in color[:3])
-        name = " ".join(filter(None, [f"'{attrs.Name}'" if attrs.Name else None,
-                                      f"(layer '{layer.Name}')" if layer is not None and
-                                      layer.Name else None])) or None
+        name = ", ".join(filter(None, [attrs.Name, f"layer {layer.Name}" if layer is not None
+                                       and layer.Name else None])) or None
         breps.append((g, rgb, name))
     if not breps:
         raise CadError("the .3dm file holds no Brep, extrusion or surface objects")

@@ -235,7 +235,8 @@ def write_rhino_tube(path: str) -> None:
 
 def write_rhino_tilted(path: str) -> None:
     """A .3dm file (rhino3dm) of a box and a capped cylinder, each turned about a skew axis and
-    moved, so that no edge lies along a coordinate axis or plane."""
+    moved, so that no edge lies along a coordinate axis or plane; both on layer "Parts", the
+    box named "tilted box"."""
     import rhino3dm as r
 
     box = r.Brep.CreateFromBox(r.Box(r.BoundingBox(-0.5, -0.4, -0.3, 0.5, 0.4, 0.3)))
@@ -245,7 +246,13 @@ def write_rhino_tilted(path: str) -> None:
     cylinder.Transform(r.Transform.Rotation(1.1, r.Vector3d(-2, 1, 0.5), r.Point3d(0, 0, 0)))
     cylinder.Transform(r.Transform.Translation(1.6, 0.3, -0.2))
     model = r.File3dm()
-    for brep in (box, cylinder):
-        model.Objects.AddBrep(brep)
+    layer = r.Layer()
+    layer.Name = "Parts"
+    index = model.Layers.Add(layer)
+    for brep, name in ((box, "tilted box"), (cylinder, "")):
+        attrs = r.ObjectAttributes()
+        attrs.Name = name
+        attrs.LayerIndex = index
+        model.Objects.AddBrep(brep, attrs)
     if not model.Write(path, 7):
         raise OSError(f"rhino3dm could not write {path}")

@@ -152,8 +152,9 @@ def bounds(shape) -> tuple:
 
 
 def read_shape_colors(path: str, kind: str):
-    """(shape, faces, per-face colour or None) of a STEP or IGES file. STEP colours come
-    through XCAF: a face's own colour, else the nearest coloured shape containing it."""
+    """(shape, faces, per-face colour or None, per-face name or None) of a STEP or IGES file.
+    STEP colours and names come through XCAF: a face's own colour, else the nearest coloured
+    shape containing it; the names of the assemblies, parts and instances containing it."""
     try:
         shape, doc = _read(path, kind, xcaf=kind == "step")
     except CadError:
@@ -165,24 +166,37 @@ def read_shape_colors(path: str, kind: str):
     if doc is not None:
         try:
             top, got = _xcaf_faces(doc)
-            if len(got) == len(faces) and any(c is not None for _, c in got):
-                return top, [f for f, _ in got], [c for _, c in got]
+            if len(got) == len(faces) and any(c is not None for _, c, _ in got):
+                return top, [f for f, _, _ in got], [c for _, c, _ in got], \
+                    [n for _, _, n in got]
+            if len(got) == len(faces) and all(f.IsSame(g) for f, (g, _, _) in zip(faces, got)):
+                return shape, faces, [None] * len(faces), [n for _, _, n in got]
         except (ImportError, AttributeError, NameError):
             raise  # (our bug, not the file's)
         except Exception:  # colours are a nicety: a file XCAF cannot read keeps its grey
             pass
-    return shape, faces, [None] * len(faces)
+    return shape, faces, [None] * len(faces), [None] * len(faces)
+
+
+def _label_name(label) -> str | None:
+    from OCP.TDataStd import TDataStd_Name
+
+    attr = TDataStd_Name()
+    return attr.Get().ToExtString() if label.FindAttribute(TDataStd_Name.GetID_s(), attr) \
+        else None
 
 
 def _xcaf_faces(doc) -> list:
-    """(shape, [(face, colour or None)] in explorer order), from the XCAF document of the
-    file (the shape: its free shapes, in one compound if several)."""
+    """(shape, [(face, colour or None, name or None)] in explorer order), from the XCAF
+    document of the file (the shape: its free shapes, in one compound if several; a face's
+    name: the names of the assemblies, parts or instances above it, outermost first)."""
     from OCP.BRep import BRep_Builder
     from OCP.collections import Sequence_TDF_Label
     from OCP.Quantity import Quantity_Color
+    from OCP.TDF import TDF_Label
     from OCP.TopAbs import TopAbs_FACE
     from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Iterator
-    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool, XCAFDoc_ShapeTool
 
     shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
     colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
@@ -197,21 +211,36 @@ def _xcaf_faces(doc) -> list:
                 return (c.Red(), c.Green(), c.Blue())
         return None
 
+    def name_of(s):
+        """The name the file gives the shape (an assembly, part or instance), or None; an
+        instance without a name of its own takes its part's."""
+        label = TDF_Label()
+        if s.ShapeType() == TopAbs_FACE or not shapes.Search(s, label, True, True, False):
+            return None
+        got = _label_name(label)
+        ref = TDF_Label()
+        if (got is None or got.startswith("=>")) and XCAFDoc_ShapeTool.IsReference_s(label) \
+                and XCAFDoc_ShapeTool.GetReferredShape_s(label, ref):
+            got = _label_name(ref)
+        return None if got is None or got.startswith("=>") else got
+
     out: list = []
 
-    def walk(s, inherited):  # depth first, as TopExp_Explorer visits the faces
+    def walk(s, inherited, path):  # depth first, as TopExp_Explorer visits the faces
         c = color_of(s) or inherited
         if s.ShapeType() == TopAbs_FACE:
-            out.append((TopoDS.Face(s), c))
+            out.append((TopoDS.Face(s), c, " / ".join(path) or None))
             return
+        name = name_of(s)
+        path = path + [name] if name and (not path or path[-1] != name) else path
         it = TopoDS_Iterator(s)
         while it.More():
-            walk(it.Value(), c)
+            walk(it.Value(), c, path)
             it.Next()
 
     tops = [shapes.GetShape_s(labels.Value(i)) for i in range(1, labels.Length() + 1)]
     for top in tops:
-        walk(top, None)
+        walk(top, None, [])
     if len(tops) == 1:
         return tops[0], out
     compound, builder = TopoDS_Compound(), BRep_Builder()
@@ -293,6 +322,43 @@ def write_step_colors(shape, path: str, color, face_colors: dict | None = None) 
     writer.SetColorMode(True)
     writer.Transfer(doc, STEPControl_AsIs)
     if writer.Write(path) != IFSelect_ReturnStatus.IFSelect_RetDone:
+        raise CadError(f"OpenCASCADE could not write {path}")
+
+
+def write_step_assembly(name: str, parts: list, path: str) -> None:
+    """Write an assembly ``name`` of ``parts`` [(shape, part name, instance name or "",
+    (dx, dy, dz))] to STEP through XCAF, each part placed once by its translation, for tests."""
+    _ocp()
+    from OCP.gp import gp_Trsf, gp_Vec
+    from OCP.IFSelect import IFSelect_ReturnStatus
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_AsIs
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.TopLoc import TopLoc_Location
+    from OCP.XCAFDoc import XCAFDoc_DocumentTool
+
+    doc = TDocStd_Document(TCollection_ExtendedString("raytrace"))
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    top = shapes.NewShape()
+    TDataStd_Name.Set_s(top, TCollection_ExtendedString(name))
+    for shape, part_name, instance, move in parts:
+        label = shapes.AddShape(shape, False)
+        TDataStd_Name.Set_s(label, TCollection_ExtendedString(part_name))
+        trsf = gp_Trsf()
+        trsf.SetTranslation(gp_Vec(*move))
+        component = shapes.AddComponent(top, label, TopLoc_Location(trsf))
+        if instance:
+            TDataStd_Name.Set_s(component, TCollection_ExtendedString(instance))
+    shapes.UpdateAssemblies()
+    writer = STEPCAFControl_Writer()
+    writer.SetNameMode(True)
+    said: list[str] = []
+    with _captured_stdout(said):  # (the writer's statistics go to stdout)
+        writer.Transfer(doc, STEPControl_AsIs)
+        status = writer.Write(path)
+    if status != IFSelect_ReturnStatus.IFSelect_RetDone:
         raise CadError(f"OpenCASCADE could not write {path}")
 
 

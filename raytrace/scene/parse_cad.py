@@ -65,12 +65,13 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
         return CadPart(got.records, got.colors, got.bodies, got.bounds, names=got.names,
                        edges=got.edges)
     from ..cad import faces, step
-    shape, face_list, colors = step.read_shape_colors(path, kind)
+    shape, face_list, colors, names = step.read_shape_colors(path, kind)
     step.check_solids_closed(shape, face_list)
     records = faces.convert_shape(shape, report, face_list)
     if kind == "step":  # (after the faces: an open trim loop is the more precise message)
         step.check_declared_solids(path, shape, face_list)
-    return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape)
+    return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape,
+                   names=names)
 
 
 def _transform(t: Table):
@@ -99,13 +100,15 @@ def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: s
     flip = placement.mirrors(m)  # a mirror turns S_u x S_v inside out
     moved_edges: dict = {}  # (each shared edge moved once, for both of its faces)
     out = []
-    for i, (rec, color) in enumerate(zip(part.records, part.colors)):
+    names = part.names or [None] * len(part.records)
+    for i, (rec, color, body) in enumerate(zip(part.records, part.colors, names)):
         mat = material if own_color or color is None else dataclasses.replace(
             material, color=tuple(color))
         out.append(ParametricSurface(
             kind="cad face", pieces=placement.moved(rec.pieces, m), loops=tuple(rec.loops),
             edges=placement.moved_edges(rec.edge_refs, m, moved_edges),
-            material=mat, loc=loc, name=f"{name} face {i} ({rec.surface_type})",
+            material=mat, loc=loc, name=f"{name} face {i} ({rec.surface_type})"
+                                        + (f" of {body}" if body else ""),
             front="negative" if rec.reversed != flip else "positive", shading=shading,
             note=f"exact: OpenCASCADE's NURBS conversion of a {rec.surface_type}, edge "
                  f"tolerance {rec.tolerance:.1g}"))
