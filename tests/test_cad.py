@@ -935,3 +935,127 @@ def test_info_shows_the_names_in_the_file(tmp_path, rhino_parts):
     assert proc.returncode == 0, proc.stderr
     assert "names from the file: 'tilted box, layer Parts' (6 faces), 'layer Parts' (3 faces)" \
         in proc.stdout, proc.stdout
+
+
+# -- vertices ----------------------------------------------------------------------------------
+
+def _vertex_rays(shape):
+    """Rays at every vertex of ``shape`` where two or more faces meet (not at degenerate
+    edges: poles and apexes have their own test), from 0.01 outside: along the faces' mean
+    outward normal there and tilted 0.3 towards each face's own normal. Returns (origins,
+    directions, the vertex's face indices per ray). Normals from OpenCASCADE at the vertex's
+    (u, v) on each face."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.collections import (
+        IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher as Map,
+    )
+    from OCP.gp import gp_Pnt, gp_Vec
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED, TopAbs_VERTEX
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+    faces = _faces(shape)
+    ancestors = Map()
+    TopExp.MapShapesAndAncestors_s(shape, TopAbs_VERTEX, TopAbs_FACE, ancestors)
+    origins, dirs, owners = [], [], []
+    for i in range(1, ancestors.Size() + 1):
+        vertex = TopoDS.Vertex(ancestors.FindKey(i))
+        around = []
+        for f in ancestors.FindFromIndex(i):
+            k = next(k for k, g in enumerate(faces) if g.IsSame(f))
+            if k not in [a for a, _ in around]:
+                around.append((k, TopoDS.Face(f)))
+        if len(around) < 2:
+            continue
+        p = BRep_Tool.Pnt_s(vertex)
+        normals = []
+        for _, f in around:
+            uv = BRep_Tool.Parameters_s(vertex, f)
+            q, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+            BRepAdaptor_Surface(f).D1(uv.X(), uv.Y(), q, du, dv)
+            n = du.Crossed(dv)
+            if n.Magnitude() < 1e-12:
+                break
+            sign = -1.0 if f.Orientation() == TopAbs_REVERSED else 1.0
+            normals.append(sign * np.array([n.X(), n.Y(), n.Z()]) / n.Magnitude())
+        else:
+            mean = np.sum(normals, axis=0)
+            if np.linalg.norm(mean) < 1e-6:
+                continue
+            mean /= np.linalg.norm(mean)
+            for n in [mean] + [mean + 0.3 * m for m in normals]:
+                n = n / np.linalg.norm(n)
+                origins.append(np.array([p.X(), p.Y(), p.Z()]) + 0.01 * n)
+                dirs.append(-n)
+                owners.append({k for k, _ in around})
+    return np.array(origins), np.array(dirs), owners
+
+
+@pytest.mark.parametrize("name", ("filleted_box", "revolved_hole", "bottle"))
+def test_rays_at_vertices_hit_one_of_their_faces(name, parts, loaded):
+    """Rays aimed exactly at the B-rep's vertices (where two or more faces meet) stop there,
+    on one of those faces: near a vertex the trims decide, pushed out by 3 x the tolerance so
+    that the faces overlap there (a ray may take any of them, at the vertex to the tolerance)
+    and never leave a crack."""
+    _, arrays, _ = loaded[name]
+    o, d, owners = _vertex_rays(_read_step(parts[name]))
+    hits = raytrace.intersect(arrays, o, d)
+    stopped = np.abs(hits.t - 0.01) <= 1e-6
+    right = np.array([s in own for s, own in zip(hits.surface, owners)])
+    bad = int(np.sum(~stopped | ~right))
+    print(f"\n{name}: {len(o)} rays at vertices: {bad} pass through or hit another face; "
+          f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(o) >= 12 and bad == 0 and int(np.sum(hits.undecided)) == 0
+
+
+@pytest.mark.parametrize("name", RHINO_PARTS)
+def test_3dm_rays_at_vertices_hit_one_of_their_faces(name, rhino_parts):
+    """As for STEP: rays aimed exactly at every vertex of the .3dm parts (rhino3dm's vertex
+    points; the faces around one: those with a trim starting there) stop there, on one of
+    those faces, from along the mean normal and tilted towards each face's normal."""
+    import rhino3dm as r
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from raytrace.cad import rhino
+    path, arrays = rhino_parts[name]
+    origins, dirs, owners, base = [], [], [], 0
+    for obj in r.File3dm.Read(str(path)).Objects:
+        brep = obj.Geometry
+        if isinstance(brep, r.Extrusion):
+            brep = brep.ToBrep(True)
+        around: dict = {}
+        for fi in range(len(brep.Faces)):
+            for loop in brep.Faces[fi].Loops:
+                for trim in loop.Trims:
+                    if trim.EdgeIndex >= 0:
+                        around.setdefault(trim.StartVertexIndex, set()).add(fi)
+        for vi, fis in around.items():
+            loc = brep.Vertices[vi].Location
+            p = np.array([loc.X, loc.Y, loc.Z])
+            normals = []
+            for fi in sorted(fis):
+                face = brep.Faces[fi]
+                srf = face.UnderlyingSurface()
+                occ = rhino._occ_surface(*rhino._surface_net(srf.ToNurbsSurface()))
+                u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), occ).LowerDistanceParameters()
+                nv = srf.NormalAt(u, v)
+                n = np.array([nv.X, nv.Y, nv.Z])
+                normals.append(-n if face.OrientationIsReversed else n)
+            mean = np.sum(normals, axis=0)
+            if np.linalg.norm(mean) < 1e-6:
+                continue
+            mean /= np.linalg.norm(mean)
+            for n in [mean] + [mean + 0.3 * m for m in normals]:
+                n = n / np.linalg.norm(n)
+                origins.append(p + 0.01 * n)
+                dirs.append(-n)
+                owners.append({base + fi for fi in fis})
+        base += len(brep.Faces)
+    hits = raytrace.intersect(arrays, np.array(origins), np.array(dirs))
+    stopped = np.abs(hits.t - 0.01) <= 1e-6
+    right = np.array([s in own for s, own in zip(hits.surface, owners)])
+    bad = int(np.sum(~stopped | ~right))
+    print(f"\n{name}.3dm: {len(origins)} rays at vertices: {bad} pass through or hit another "
+          f"face; largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(origins) >= 8 and bad == 0 and int(np.sum(hits.undecided)) == 0
