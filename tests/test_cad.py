@@ -789,3 +789,273 @@ def test_rays_beside_shared_edges_hit_the_face_on_their_side(name, parts, loaded
           f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
     assert len(want) > 200 and wrong == 0
     assert np.max(np.abs(hits.t - 0.01)) < 1e-11
+
+
+# -- Rhino .3dm: shared edges ------------------------------------------------------------------
+
+def _rhino_edge_rays(path, beside: float = 0.0):
+    """Rays at points of the edges of every Brep in the .3dm file at ``path`` (3 per edge, from
+    rhino3dm's edge curves), from 0.01 outside along the faces' mean outward normal. Without
+    ``beside``: 3 directions per point, and the faces that may be hit. With it: each point
+    moved ``beside`` into each of the two faces in its tangent plane (OpenNURBS' convention:
+    a face lies to the left of its trims, seen from the surface's S_u x S_v), and that face.
+    The surface parameters of a point come from OpenCASCADE's projection onto the face's
+    NURBS surface; normals from rhino3dm. Seams give rays only without ``beside``."""
+    import rhino3dm as r
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from raytrace.cad import rhino
+    model = r.File3dm.Read(str(path))
+    origins, dirs, want, base = [], [], [], 0
+    for obj in model.Objects:
+        brep = obj.Geometry
+        if isinstance(brep, r.Extrusion):
+            brep = brep.ToBrep(True)
+        users = {}
+        for fi in range(len(brep.Faces)):
+            for loop in brep.Faces[fi].Loops:
+                for trim in loop.Trims:
+                    if trim.EdgeIndex >= 0:
+                        users.setdefault(trim.EdgeIndex, []).append((fi, trim.IsReversed))
+        for ei, uses in users.items():
+            assert len(uses) == 2, "a solid's edge has two trims"
+            seam = uses[0][0] == uses[1][0]
+            if beside and seam:
+                continue
+            edge = brep.Edges[ei]
+            dom = edge.Domain
+            for s in (np.arange(3) + 0.5) / 3:
+                t = dom.T0 + s * (dom.T1 - dom.T0)
+                p = np.array([edge.PointAt(t).X, edge.PointAt(t).Y, edge.PointAt(t).Z])
+                tan = edge.TangentAt(t)
+                tangent = np.array([tan.X, tan.Y, tan.Z])
+                normals, inward = [], []
+                for fi, rev in uses:
+                    face = brep.Faces[fi]
+                    srf = face.UnderlyingSurface()
+                    occ = rhino._occ_surface(*rhino._surface_net(srf.ToNurbsSurface()))
+                    u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), occ).LowerDistanceParameters()
+                    nv = srf.NormalAt(u, v)
+                    n = np.array([nv.X, nv.Y, nv.Z])
+                    normals.append(-n if face.OrientationIsReversed else n)
+                    inward.append(np.cross(n, -tangent if rev else tangent))
+                mean = normals[0] + normals[1]
+                if np.linalg.norm(mean) < 1e-6:
+                    continue
+                mean /= np.linalg.norm(mean)
+                if not beside:
+                    for w0, w1 in ((0.5, 0.5), (0.8, 0.2), (0.2, 0.8))[:1 if seam else 3]:
+                        m = w0 * normals[0] + w1 * normals[1]
+                        m /= np.linalg.norm(m)
+                        origins.append(p + 0.01 * m)
+                        dirs.append(-m)
+                        want.append({base + fi for fi, _ in uses})
+                    continue
+                for (fi, _), w in zip(uses, inward):
+                    origins.append(p + beside * w / np.linalg.norm(w) + 0.01 * mean)
+                    dirs.append(-mean)
+                    want.append(base + fi)
+        base += len(brep.Faces)
+    return np.array(origins), np.array(dirs), want
+
+
+RHINO_PARTS = ("primitives", "tube", "tilted")
+
+
+@pytest.fixture(scope="module")
+def rhino_parts(tmp_path_factory):
+    """{name: (path, arrays)} of the .3dm sample parts, built at the test size."""
+    from raytrace.cad import samples
+    folder = tmp_path_factory.mktemp("rhino")
+    out = {}
+    for name, write in zip(RHINO_PARTS, (samples.write_rhino_primitives,
+                                         samples.write_rhino_tube, samples.write_rhino_tilted)):
+        path = folder / f"{name}.3dm"
+        write(str(path))
+        out[name] = (path, raytrace.prepare(raytrace.load_scene(path), WIDTH, HEIGHT, 1))
+    return out
+
+
+@pytest.mark.parametrize("name", RHINO_PARTS)
+def test_3dm_rays_at_shared_edges_hit_one_face(name, rhino_parts):
+    """.3dm faces share their edges as STEP's do: rays aimed exactly at points of every edge
+    (seams included) stop there, on one of its faces; none passes through."""
+    path, arrays = rhino_parts[name]
+    o, d, owners = _rhino_edge_rays(path)
+    hits = raytrace.intersect(arrays, o, d)
+    stopped = np.abs(hits.t - 0.01) <= 1e-9
+    right = np.array([s in own for s, own in zip(hits.surface, owners)])
+    bad = int(np.sum(~stopped | ~right))
+    print(f"\n{name}.3dm: {len(o)} rays at edges: {bad} pass through or hit another face")
+    assert len(o) >= 27 and bad == 0 and int(np.sum(hits.undecided)) == 0
+
+
+@pytest.mark.parametrize("name", RHINO_PARTS)
+def test_3dm_rays_beside_shared_edges_hit_the_face_on_their_side(name, rhino_parts):
+    """Rays aimed 1e-9 to one side of a .3dm edge hit the face on that side at the aimed point:
+    the two faces decide against the one 3-D edge curve. (Before .3dm faces shared edges,
+    their trims were pushed out by 3e-9 and every one of these rays, 192, hit the other
+    face's overlap, 1.4e-9 off in t.)"""
+    path, arrays = rhino_parts[name]
+    o, d, want = _rhino_edge_rays(path, beside=1e-9)
+    hits = raytrace.intersect(arrays, o, d)
+    wrong = int(np.sum(hits.surface != np.array(want)))
+    print(f"\n{name}.3dm: {len(want)} rays 1e-9 beside edges: {wrong} hit the other face; "
+          f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(want) >= 18 and wrong == 0
+    assert np.max(np.abs(hits.t - 0.01)) < 1e-11
+
+
+def test_info_on_3dm_prints_edge_continuity(rhino_parts):
+    """`raytrace info` on a .3dm names its shared edges' continuity as for STEP: the
+    primitives' box edges and cylinder rims (12 + 2) are creases; seams are not counted."""
+    proc = run_cli("info", str(rhino_parts["primitives"][0]))
+    assert proc.returncode == 0, proc.stderr
+    assert "shared edges: 14, continuity across them: G0 14, G1 0, G2 0" in proc.stdout, \
+        proc.stdout
+
+
+def test_info_shows_the_names_in_the_file(tmp_path, rhino_parts):
+    """Names from the file reach `info` and the faces' surface names: a STEP assembly's
+    name, its parts' names and an instance's own name (XCAF), and a .3dm object's name and
+    layer."""
+    from raytrace.cad import samples, step
+    path = tmp_path / "bench.step"
+    step.write_step_assembly("Bench", [(samples.filleted_box(), "Box part", "", (0, 0, 0)),
+                                       (samples.cone_and_sphere(), "Cone part", "cone #1",
+                                        (3, 0, 0))], str(path))
+    proc = run_cli("info", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "names from the file: 'Bench / Box part' (26 faces), 'Bench / cone #1' (3 faces)" \
+        in proc.stdout, proc.stdout
+    assert "surface[26] bench.step face 26 (" in proc.stdout
+    assert " of Bench / cone #1" in proc.stdout.split("surface[26]")[1].splitlines()[0]
+    proc = run_cli("info", str(rhino_parts["tilted"][0]))
+    assert proc.returncode == 0, proc.stderr
+    assert "names from the file: 'tilted box, layer Parts' (6 faces), 'layer Parts' (3 faces)" \
+        in proc.stdout, proc.stdout
+
+
+# -- vertices ----------------------------------------------------------------------------------
+
+def _vertex_rays(shape):
+    """Rays at every vertex of ``shape`` where two or more faces meet (not at degenerate
+    edges: poles and apexes have their own test), from 0.01 outside: along the faces' mean
+    outward normal there and tilted 0.3 towards each face's own normal. Returns (origins,
+    directions, the vertex's face indices per ray). Normals from OpenCASCADE at the vertex's
+    (u, v) on each face."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.collections import (
+        IndexedDataMap_TopoDS_Shape_List_TopoDS_Shape_TopTools_ShapeMapHasher as Map,
+    )
+    from OCP.gp import gp_Pnt, gp_Vec
+    from OCP.TopAbs import TopAbs_FACE, TopAbs_REVERSED, TopAbs_VERTEX
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+    faces = _faces(shape)
+    ancestors = Map()
+    TopExp.MapShapesAndAncestors_s(shape, TopAbs_VERTEX, TopAbs_FACE, ancestors)
+    origins, dirs, owners = [], [], []
+    for i in range(1, ancestors.Size() + 1):
+        vertex = TopoDS.Vertex(ancestors.FindKey(i))
+        around = []
+        for f in ancestors.FindFromIndex(i):
+            k = next(k for k, g in enumerate(faces) if g.IsSame(f))
+            if k not in [a for a, _ in around]:
+                around.append((k, TopoDS.Face(f)))
+        if len(around) < 2:
+            continue
+        p = BRep_Tool.Pnt_s(vertex)
+        normals = []
+        for _, f in around:
+            uv = BRep_Tool.Parameters_s(vertex, f)
+            q, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+            BRepAdaptor_Surface(f).D1(uv.X(), uv.Y(), q, du, dv)
+            n = du.Crossed(dv)
+            if n.Magnitude() < 1e-12:
+                break
+            sign = -1.0 if f.Orientation() == TopAbs_REVERSED else 1.0
+            normals.append(sign * np.array([n.X(), n.Y(), n.Z()]) / n.Magnitude())
+        else:
+            mean = np.sum(normals, axis=0)
+            if np.linalg.norm(mean) < 1e-6:
+                continue
+            mean /= np.linalg.norm(mean)
+            for n in [mean] + [mean + 0.3 * m for m in normals]:
+                n = n / np.linalg.norm(n)
+                origins.append(np.array([p.X(), p.Y(), p.Z()]) + 0.01 * n)
+                dirs.append(-n)
+                owners.append({k for k, _ in around})
+    return np.array(origins), np.array(dirs), owners
+
+
+@pytest.mark.parametrize("name", ("filleted_box", "revolved_hole", "bottle"))
+def test_rays_at_vertices_hit_one_of_their_faces(name, parts, loaded):
+    """Rays aimed exactly at the B-rep's vertices (where two or more faces meet) stop there,
+    on one of those faces: near a vertex the trims decide, pushed out by 3 x the tolerance so
+    that the faces overlap there (a ray may take any of them, at the vertex to the tolerance)
+    and never leave a crack."""
+    _, arrays, _ = loaded[name]
+    o, d, owners = _vertex_rays(_read_step(parts[name]))
+    hits = raytrace.intersect(arrays, o, d)
+    stopped = np.abs(hits.t - 0.01) <= 1e-6
+    right = np.array([s in own for s, own in zip(hits.surface, owners)])
+    bad = int(np.sum(~stopped | ~right))
+    print(f"\n{name}: {len(o)} rays at vertices: {bad} pass through or hit another face; "
+          f"largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(o) >= 12 and bad == 0 and int(np.sum(hits.undecided)) == 0
+
+
+@pytest.mark.parametrize("name", RHINO_PARTS)
+def test_3dm_rays_at_vertices_hit_one_of_their_faces(name, rhino_parts):
+    """As for STEP: rays aimed exactly at every vertex of the .3dm parts (rhino3dm's vertex
+    points; the faces around one: those with a trim starting there) stop there, on one of
+    those faces, from along the mean normal and tilted towards each face's normal."""
+    import rhino3dm as r
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from raytrace.cad import rhino
+    path, arrays = rhino_parts[name]
+    origins, dirs, owners, base = [], [], [], 0
+    for obj in r.File3dm.Read(str(path)).Objects:
+        brep = obj.Geometry
+        if isinstance(brep, r.Extrusion):
+            brep = brep.ToBrep(True)
+        around: dict = {}
+        for fi in range(len(brep.Faces)):
+            for loop in brep.Faces[fi].Loops:
+                for trim in loop.Trims:
+                    if trim.EdgeIndex >= 0:
+                        around.setdefault(trim.StartVertexIndex, set()).add(fi)
+        for vi, fis in around.items():
+            loc = brep.Vertices[vi].Location
+            p = np.array([loc.X, loc.Y, loc.Z])
+            normals = []
+            for fi in sorted(fis):
+                face = brep.Faces[fi]
+                srf = face.UnderlyingSurface()
+                occ = rhino._occ_surface(*rhino._surface_net(srf.ToNurbsSurface()))
+                u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), occ).LowerDistanceParameters()
+                nv = srf.NormalAt(u, v)
+                n = np.array([nv.X, nv.Y, nv.Z])
+                normals.append(-n if face.OrientationIsReversed else n)
+            mean = np.sum(normals, axis=0)
+            if np.linalg.norm(mean) < 1e-6:
+                continue
+            mean /= np.linalg.norm(mean)
+            for n in [mean] + [mean + 0.3 * m for m in normals]:
+                n = n / np.linalg.norm(n)
+                origins.append(p + 0.01 * n)
+                dirs.append(-n)
+                owners.append({base + fi for fi in fis})
+        base += len(brep.Faces)
+    hits = raytrace.intersect(arrays, np.array(origins), np.array(dirs))
+    stopped = np.abs(hits.t - 0.01) <= 1e-6
+    right = np.array([s in own for s, own in zip(hits.surface, owners)])
+    bad = int(np.sum(~stopped | ~right))
+    print(f"\n{name}.3dm: {len(origins)} rays at vertices: {bad} pass through or hit another "
+          f"face; largest |t - 0.01| {np.max(np.abs(hits.t - 0.01)):.2g}")
+    assert len(origins) >= 8 and bad == 0 and int(np.sum(hits.undecided)) == 0
