@@ -222,7 +222,10 @@ def _xcaf_faces(doc) -> list:
         if (got is None or got.startswith("=>")) and XCAFDoc_ShapeTool.IsReference_s(label) \
                 and XCAFDoc_ShapeTool.GetReferredShape_s(label, ref):
             got = _label_name(ref)
-        return None if got is None or got.startswith("=>") else got
+        # (OpenCASCADE's writer names an unnamed product after itself: no name of the user's)
+        if got is None or got.startswith(("=>", "Open CASCADE STEP translator")):
+            return None
+        return got
 
     out: list = []
 
