@@ -62,6 +62,32 @@ def _start_frame(t0: np.ndarray) -> np.ndarray:
     return np.eye(3) + s * kx + (1 - c) * kx @ kx
 
 
+def _reflection(v: np.ndarray) -> np.ndarray:
+    """The reflections I - 2 v v^T / (v . v), (n, 3, 3); the identity where v = 0."""
+    c = np.einsum("ij,ij->i", v, v)
+    scale = np.divide(2.0, c, out=np.zeros_like(c), where=c > 0)
+    return np.eye(3)[None] - scale[:, None, None] * v[:, :, None] * v[:, None, :]
+
+
+def _carried(r0: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """r_1 .. r_(n-1) of the double reflection method from r_0 along the points x and unit
+    tangents t (n, 3). Each step is r_(i+1) = H2_i H1_i r_i, where H1_i reflects in the
+    bisector plane of x_i x_(i+1) and H2_i takes H1_i t_i to t_(i+1): neither depends on r, so
+    all the steps are built at once and chained by a prefix product in log2(n) batched matrix
+    products (a Python loop of 4096 small steps took 0.1-0.3 s a call, several seconds a tube
+    under tracemalloc)."""
+    v1 = x[1:] - x[:-1]
+    h1 = _reflection(v1)
+    v2 = t[1:] - np.einsum("nij,nj->ni", h1, t[:-1])
+    steps = _reflection(v2) @ h1  # (n - 1, 3, 3): step i takes r_i to r_(i+1)
+    steps[~np.any(v1 != 0, axis=1)] = np.eye(3)  # a repeated point: the frame stays
+    span = 1
+    while span < len(steps):  # prefix: steps[i] becomes step i @ ... @ step 0
+        steps[span:] = steps[span:] @ steps[:-span]
+        span *= 2
+    return steps @ r0
+
+
 def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
         start: np.ndarray | None = None, normal: np.ndarray | None = None,
         tangent: PathFn | None = None) -> np.ndarray:
@@ -90,17 +116,7 @@ def rmf(path: PathFn, s: np.ndarray, steps: int = 4096,
         r0 = start - (start @ t[0]) * t[0]
         if np.linalg.norm(r0) > 1e-9 * np.linalg.norm(start):
             r[0] = r0 / np.linalg.norm(r0)
-    for i in range(len(grid) - 1):  # double reflection
-        v1 = x[i + 1] - x[i]
-        c1 = v1 @ v1
-        if c1 == 0:
-            r[i + 1] = r[i]
-            continue
-        rl = r[i] - (2 / c1) * (v1 @ r[i]) * v1
-        tl = t[i] - (2 / c1) * (v1 @ t[i]) * v1
-        v2 = t[i + 1] - tl
-        c2 = v2 @ v2
-        r[i + 1] = rl - (2 / c2) * (v2 @ rl) * v2 if c2 > 0 else rl
+    r[1:] = _carried(r[0], x, t)
     idx = np.searchsorted(grid, s)
     rr, tt = r[idx], t[idx]
     rr = rr - np.sum(rr * tt, axis=1, keepdims=True) * tt
