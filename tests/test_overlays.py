@@ -357,3 +357,19 @@ def test_a_tube_shows_its_curve_s_control_polygon():
     r = raytrace.render(scene)
     (x, y), = project(scene, [[0.5, 1.0, 0.0]])  # the middle of the edge (0, 0)-(1, 2)
     assert r["id.surface"][int(y), int(x)] == 1
+
+
+def test_a_net_whose_pixel_radius_dwarfs_its_edges_is_left_out():
+    """A camera 1e10 away makes "6px" tubes longer in radius than the net is long: every edge
+    is skipped, and the net's surface is left out rather than built empty (the fuzz test found
+    an empty surface crashing the scene's extent)."""
+    from raytrace.scene.build import build_scene
+    from raytrace.scene.parse import parse_scene_text
+
+    text = ('[camera]\nposition = [1e10, -4.6, 4.6]\nlook_at = [1.5, 1.5, 0.45]\n'
+            '[[surface]]\ntype = "bezier"\nname = "p"\ncontrol_points = [[[0, 0, 0], [0, 1, 0]],'
+            ' [[1, 0, 0], [1, 1, 0.5]]]\noverlay = { radius = "6px", net_radius = "3px" }\n')
+    scene = parse_scene_text(text, "far.toml")
+    names = [s.name for s in scene.surfaces]
+    assert "p control net" not in names and "p control point 0" in names
+    build_scene(scene, 8, 6, 1)

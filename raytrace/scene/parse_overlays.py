@@ -113,15 +113,18 @@ def read_overlays(ctx: Context, t: Table, surface: ParametricSurface
     out: list = []
     if show_net and len(edges):
         radii = _sizes(ctx, net_radius, net_px, ov.edge_midpoints(points, edges), centre)
-        out.append(_tubes(ctx, o, "net", ov.net_pieces(points, edges, radii), net_color,
-                          f"{label} control net"))
+        tubes = ov.net_pieces(points, edges, radii)
+        if tubes:  # (none when every edge is shorter than a hundredth of its radius)
+            out.append(_tubes(ctx, o, "net", tubes, net_color, f"{label} control net"))
     if o.boolean("hull", False):
         hull_radius, hull_px = read_size(o, "hull_radius", f"{net_radius / 2}px" if net_px
                                          else net_radius / 2)
         hull = ov.hull_edges(points)
         radii = _sizes(ctx, hull_radius, hull_px, ov.edge_midpoints(points, hull), centre)
-        out.append(_tubes(ctx, o, "hull", ov.net_pieces(points, hull, radii),
-                          o.color("hull_color", [0.2, 0.45, 0.85]), f"{label} convex hull"))
+        hull_color = o.color("hull_color", [0.2, 0.45, 0.85])
+        tubes = ov.net_pieces(points, hull, radii)
+        if tubes:
+            out.append(_tubes(ctx, o, "hull", tubes, hull_color, f"{label} convex hull"))
     if show_points:
         radii = _sizes(ctx, radius, radius_px, points, centre)
         out += [_sphere(ctx, o, "points", p, r, point_color, f"{label} control point {k}")
