@@ -143,7 +143,7 @@ def warm_build() -> None:
         _load_and_build(_document(SEEDS[name]))
 
 
-@FUZZ
+@settings(FUZZ, deadline=None)  # (the bound below is in CPU seconds; hypothesis's is wall)
 @given(mutated_scenes())
 def test_mutated_scenes_load_and_build_or_fail_cleanly(warm_build, text):
     from raytrace.jit import CompileWatch
