@@ -9,8 +9,6 @@ the exact determinant of the given doubles: collinear points are 0, never +-1 by
 
 from __future__ import annotations
 
-from fractions import Fraction
-
 import numpy as np
 
 _EPS = 2.0 ** -53
@@ -37,7 +35,13 @@ def orient2d(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def _exact(a, b, c) -> int:
-    ax, ay, bx, by, cx, cy = (Fraction(float(v)) for v in (*a, *b, *c))
+    # every finite double is an integer over a power of two: scaled to the largest of the six
+    # denominators they are integers, and the determinant's sign is that of the integer one
+    # (Python integers, several times faster than Fraction, which the trim checks of a
+    # rounded rectangle's collinear samples called thousands of times)
+    ratios = [float(v).as_integer_ratio() for v in (*a, *b, *c)]
+    den = max(d for _, d in ratios)
+    ax, ay, bx, by, cx, cy = (n * (den // d) for n, d in ratios)
     det = (ax - cx) * (by - cy) - (ay - cy) * (bx - cx)
     return (det > 0) - (det < 0)
 
