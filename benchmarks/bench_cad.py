@@ -11,8 +11,9 @@ tessellation of the same part, then load / build / render time against the face 
     part's size (the triangle count is printed), +WT2, no antialiasing, same camera and
     lights (benchmarks/povray.py);
 (c) embreex alone on that tessellation: the same camera rays, closest hit only;
-then grids of bottles (1 to ~10,000 faces) in one STEP file: read + convert, build (hull
-boxes, Embree), and render seconds. Prints Markdown.
+then grids of bottles (1 to ~10,000 faces) in one STEP file: read + convert (wall and this
+process's CPU seconds: on a shared machine the CPU figure is the one that compares), build
+(hull boxes, Embree), and render seconds. Prints Markdown.
 """
 
 from __future__ import annotations
@@ -162,19 +163,21 @@ def main() -> None:
           f"{f'{p:.3f}' if p else '-'} | {f'{p / o:.2f}' if p else '-'} | {emb:.4f} | "
           f"{len(tris):,} | {first.compile_seconds + first.render_seconds:.1f} |")
     print()
-    print("| bottles | faces | read + convert s | build s | render s |")
-    print("| --- | --- | --- | --- | --- |")
+    print("| bottles | faces | read + convert s | read + convert CPU s | faces / CPU s | build s | "
+          "render s |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for count in args.counts:
         grid = os.path.join(tmp, f"grid{count}.step")
         step.write_step(grid_of(bottle, count, 1.6), grid)
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         sc = raytrace.load_scene(grid)
-        load = time.perf_counter() - start
+        load, cpu = time.perf_counter() - start, time.process_time() - cpu
         start = time.perf_counter()
         arr = raytrace.prepare(sc, w, h, 1)
         build = time.perf_counter() - start
         r = render_arrays(arr).render_seconds
-        print(f"| {count} | {len(sc.surfaces):,} | {load:.2f} | {build:.2f} | {r:.3f} |")
+        print(f"| {count} | {len(sc.surfaces):,} | {load:.2f} | {cpu:.2f} | "
+              f"{len(sc.surfaces) / cpu:.0f} | {build:.2f} | {r:.3f} |")
 
 
 if __name__ == "__main__":

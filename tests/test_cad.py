@@ -569,8 +569,9 @@ def test_iges_reads_like_step(tmp_path, loaded):
     step.write_iges(samples.filleted_box(), str(path))
     scene_step, arrays_step, _ = loaded["filleted_box"]
     scene = raytrace.load_scene(path)
-    assert sorted(s.name.split("(")[1] for s in scene.surfaces) == sorted(
-        s.name.split("(")[1] for s in scene_step.surfaces)
+    def types(surfaces):  # ("box.igs face 3 (plane)", STEP's with " of <the file's name>")
+        return sorted(s.name.split("(")[1].split(")")[0] for s in surfaces)
+    assert types(scene.surfaces) == types(scene_step.surfaces)
     o, d = camera_rays(scene_step.camera, WIDTH, HEIGHT)
     a = raytrace.intersect(raytrace.prepare(scene, WIDTH, HEIGHT, 1), o, d)
     b = raytrace.intersect(arrays_step, o, d)
