@@ -42,6 +42,7 @@ class CadPart:
     shape: object = None  # the OpenCASCADE shape (STEP / IGES), for info's edge continuity
     names: list = dataclasses.field(default_factory=list)  # per face: its body's name or None
     edges: list = dataclasses.field(default_factory=list)  # .3dm: rhino.EdgeFaces, for info
+    kind: str = "step"  # "step", "iges" or "3dm"
 
 
 def cad_kind(path: str) -> str | None:
@@ -63,7 +64,7 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
         from ..cad import rhino
         got = rhino.read_part(path, report)
         return CadPart(got.records, got.colors, got.bodies, got.bounds, names=got.names,
-                       edges=got.edges)
+                       edges=got.edges, kind=kind)
     from ..cad import faces, step
     shape, face_list, colors, names = step.read_shape_colors(path, kind)
     step.check_solids_closed(shape, face_list)
@@ -71,7 +72,7 @@ def read_part(path: str, kind: str, progress: bool = False) -> CadPart:
     if kind == "step":  # (after the faces: an open trim loop is the more precise message)
         step.check_declared_solids(path, shape, face_list)
     return CadPart(records, colors, step.count_solids(shape), step.bounds(shape), shape,
-                   names=names)
+                   names=names, kind=kind)
 
 
 def _transform(t: Table):
@@ -110,8 +111,10 @@ def surfaces_of(part: CadPart, material: Material, own_color: bool, loc, name: s
             material=mat, loc=loc, name=f"{name} face {i} ({rec.surface_type})"
                                         + (f" of {body}" if body else ""),
             front="negative" if rec.reversed != flip else "positive", shading=shading,
-            note=f"exact: OpenCASCADE's NURBS conversion of a {rec.surface_type}, edge "
-                 f"tolerance {rec.tolerance:.1g}"))
+            note=(f"exact: the file's own NURBS surface (a {rec.surface_type})"
+                  if part.kind == "3dm" else
+                  f"exact: OpenCASCADE's NURBS conversion of a {rec.surface_type}")
+            + f", edge tolerance {rec.tolerance:.1g}"))
     return tuple(out)
 
 
