@@ -647,12 +647,14 @@ def test_nonperiodic_bsplines_of_several_degrees_local_control_and_a_triple_poin
     assert {surfaces[f"degree {d}"]["degree"] for d in (1, 2, 3, 5)} == {1, 2, 3, 5}
     # local control: moving V3 changes the cubic only where N_3,4 is not zero, (t_3, t_7)
     a, b = surfaces["local control: V3 as given"], surfaces["local control: V3 moved"]
-    moved = [i for i, (p, q) in enumerate(zip(a["points"], b["points"])) if p != q]
+    # (overlapping curves lie 0.01 apart in z, which only orders them: compare x and y)
+    assert len({p[2] for p in a["points"]}) == len({p[2] for p in b["points"]}) == 1
+    moved = [i for i, (p, q) in enumerate(zip(a["points"], b["points"])) if p[:2] != q[:2]]
     assert moved == [3]
     knots = _open_knots(3, 7)
     ca, cb = parse_curve(None, a, ("curve",)), parse_curve(None, b, ("curve",))
     t = np.linspace(0.0, 1.0, 401)
-    diff = np.abs(ca.point(t) - cb.point(t)).max(axis=1)
+    diff = np.abs(ca.point(t) - cb.point(t))[:, :2].max(axis=1)
     inside = (t > float(knots[3])) & (t < float(knots[7]))
     assert diff[~inside].max() < 1e-15 and diff[inside].min() > 0
     # a triple control point: at the knot t_6 only N_3, N_4, N_5 are non-zero, so the cubic
@@ -667,7 +669,8 @@ def test_nonperiodic_bsplines_of_several_degrees_local_control_and_a_triple_poin
     c = parse_curve(None, triple, ("curve",))
     assert np.abs(c.point(float(at)) - np.array(pts[3])).max() < 1e-14
     once = parse_curve(None, surfaces["V3 once"], ("curve",))
-    gap = np.linalg.norm(once.point(np.linspace(0, 1, 2001)) - np.array(pts[3]), axis=1).min()
+    gap = np.linalg.norm(once.point(np.linspace(0, 1, 2001))[:, :2] - np.array(pts[3][:2]),
+                         axis=1).min()
     assert gap > 0.1  # once, the curve does not reach it
 
 
