@@ -299,11 +299,19 @@ def _cmd_render(args: argparse.Namespace) -> int:
         extra = f" and {args.preview}" if args.preview else ""
         print(f"wrote {output}{extra}: {arrays.width}x{arrays.height}, {arrays.samples} "
               f"sample(s)/pixel, render {result.render_seconds:.2f} s, compile/load "
-              f"{result.compile_seconds:.2f} s, {result.threads} thread(s)", file=sys.stderr)
+              f"{result.compile_seconds:.2f} s, {result.threads} thread(s)"
+              f"{_exact_note(result)}", file=sys.stderr)
         for key, value in (result.legend or {}).items():
             print(f"legend {key}: full red = +{value:.4g}, full blue = -{value:.4g}, white = 0",
                   file=sys.stderr)
     return EXIT_OK
+
+
+def _exact_note(result) -> str:
+    """'; N ray(s) re-solved exactly (how)' for the summary line when the render had
+    rays double precision could not decide (tracer/exact.py ExactWork), else ''."""
+    work = getattr(result, "exact", None)
+    return f"; {work.describe()}" if work is not None and work.rays else ""
 
 
 def _render_metadata(args: argparse.Namespace, scene, arrays, threads: int,

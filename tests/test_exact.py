@@ -182,3 +182,110 @@ def test_low_degree_first_root_by_exact_sturm_bisection():
         got = exact.first_root(F, lo, hi)
         assert (got == np.inf) if not want else abs(got - want[0]) <= 1e-15 * abs(want[0]), (
             roots, lo, hi, got, want)
+
+
+def _rational_first_root(F, lo: float, hi: float) -> float:
+    """The first root of F in (lo, hi] to the nearest double by bisection on rational Sturm
+    counts alone (the exact path before Arb balls), as the reference."""
+    from raytrace.tracer import exact
+
+    sq = F / F.gcd(F.derivative())
+    seq = [sq, sq.derivative()]
+    while seq[-1].degree() > 0:
+        r = -(seq[-2] % seq[-1])
+        if r == 0:
+            break
+        seq.append(r)
+    q = exact._q
+    a, va = lo, exact._sturm_changes(seq, q(lo))
+    if exact._sturm_changes(seq, q(hi)) >= va:
+        return np.inf
+    b = hi
+    while 0.5 * (a + b) not in (a, b):
+        mid = 0.5 * (a + b)
+        vm = exact._sturm_changes(seq, q(mid))
+        if va - vm >= 1:
+            b = mid
+        else:
+            a, va = mid, vm
+    if sq(q(b)) == 0:
+        return b
+    return a if va - exact._sturm_changes(seq, (q(a) + q(b)) / 2) >= 1 else b
+
+
+def test_ball_sturm_counts_and_newton_give_the_rational_answer_at_any_scale():
+    """Sturm counts in Arb balls (bounded precision) and the Newton refinement proven by a
+    sign change give the same double as bisection on rational Sturm counts, bit for bit: at
+    coefficient scales from 1e-150 to 1e150, roots 1e-200 apart and at a double's midpoint;
+    and rationals are needed only at exact zeros of the sequence."""
+    import flint
+
+    from naive import q
+    from raytrace.tracer import exact
+
+    rng = np.random.default_rng(13)
+    work = exact.ExactWork()
+    for trial in range(42):
+        roots = [q(r) for r in rng.uniform(-2, 3, size=rng.integers(1, 5))]
+        if trial % 3 == 0:
+            roots.append(roots[-1] + q(1e-200) * (1 + trial))
+        if trial % 7 == 0:  # a root exactly at the midpoint of two doubles
+            roots.append((q(1.25) + q(np.nextafter(1.25, 2))) / 2)
+        F = flint.fmpq_poly([1])
+        for r in roots:
+            F *= flint.fmpq_poly([-r, 1])
+        if trial % 2:
+            F *= flint.fmpq_poly([q(1e-30), 0, 1])  # a complex pair near 0
+        scale = flint.fmpq(10) ** int(rng.integers(-150, 150))
+        F = F * scale
+        lo, hi = sorted(rng.uniform(-1, 2.5, size=2))
+        want = _rational_first_root(F, lo, hi)
+        got = exact.first_root(F, lo, hi, work)
+        assert got == want, (trial, roots, lo, hi, got, want)
+    assert work.arb_counts > 10 * max(1, work.rational_counts)
+
+
+def test_overflowing_coefficients_are_rendered_exactly_and_said_so(tmp_path, capsys):
+    """(1e60 y)^6 + x^6 + z^6 = 1 overflows double precision on every ray (1e360): the
+    kernel flags them all, the exact path renders them with Arb balls, the summary line says
+    how. The picture is checked against the first roots of the same rays by bisection on
+    rational Sturm counts."""
+    from raytrace import cli
+    from raytrace.api import prepare
+    from raytrace.layout import C_FAR, C_NEAR
+    from raytrace.tracer import exact, kernels
+
+    path = tmp_path / "scaled.toml"
+    path.write_text(scene_text('[[surface]]\nequation = "(1e60*y)^6 + x^6 + z^6 - 1"\n'
+                               'clip = { box = [[-2, -2, -2], [2, 2, 2]] }',
+                               camera="position = [0.3, -4, 0.5]\nlook_at = [0, 0, 0]\n"
+                               "up = [0, 0, 1]\nfov = 40"))
+    assert cli.main(["render", str(path), "-o", str(tmp_path / "out.exr"), "--width", "12",
+                     "--height", "9", "--samples", "1"]) == 0
+    err = capsys.readouterr().err
+    assert "108 ray(s) re-solved exactly (" in err and "Arb balls" in err, err
+    image = raytrace.render(str(path), 12, 9, 1)
+    arrays = prepare(str(path), 12, 9, 1)
+    f = arrays.factorizations[0].factors[0][0]
+    cam = arrays.camera
+    hits = 0
+    for j in range(9):
+        for i in range(12):
+            ray = kernels.camera_ray(cam, 12, 9, i + 0.5, j + 0.5)
+            o, d = np.ascontiguousarray(ray[:3]), np.ascontiguousarray(ray[3:])
+            t0, t1 = kernels_clip(arrays, o, d, cam[C_NEAR], cam[C_FAR])
+            want = (_rational_first_root(exact.ray_polynomial(f, o, d), t0, t1) if t0 < t1
+                    else np.inf)
+            z = image["Z"][j, i]
+            if want < np.inf:
+                hits += 1
+                assert z == np.float32(want), (i, j, z, want)
+            else:
+                assert z == np.inf, (i, j, z)
+    assert 10 < hits < 108
+
+
+def kernels_clip(arrays, o, d, near, far):
+    from raytrace.geometry.clip import clip_interval
+
+    return clip_interval(arrays.surf_clip_kind[0], arrays.surf_clip[0], o, d, near, far)

@@ -21,6 +21,8 @@ and a factor sharing the root with the surface counted as positive).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import flint
 import numpy as np
 
@@ -111,6 +113,180 @@ def real_roots(F: flint.fmpq_poly, lo: float, hi: float) -> list[float]:
 STURM_DEGREE = 6
 
 
+@dataclass
+class ExactWork:
+    """What the exact path did in one render or batch (the summary line reports it)."""
+
+    rays: int = 0  # rays re-solved
+    arb_counts: int = 0  # Sturm sign counts decided in Arb balls (at most ARB_BITS bits)
+    rational_counts: int = 0  # ... that needed exact rational arithmetic
+    isolations: int = 0  # high-degree rays whose roots were isolated by FLINT (exactly)
+
+    def describe(self) -> str:
+        """A phrase for the summary line, e.g. '12 ray(s) re-solved exactly (...)'."""
+        how = []
+        if self.arb_counts:
+            how.append(f"{self.arb_counts} Sturm counts in Arb balls of at most {ARB_BITS} bits")
+        if self.rational_counts:
+            how.append(f"{self.rational_counts} with rationals")
+        if self.isolations:
+            how.append(f"{self.isolations} ray(s) isolated by FLINT above degree {STURM_DEGREE}")
+        return f"{self.rays} ray(s) re-solved exactly" + (f" ({', '.join(how)})" if how else "")
+
+
+#: Arb working precisions (bits) tried in turn for a Sturm count, then exact rationals. The
+#: remainders cancel about as many bits as the coefficients' size over the answer's (a
+#: 1e200-scaled quadric: 1330 bits), unknown beforehand, so the precision grows fourfold up
+#: to a cap. A ball's cost hardly grows with the rationals' size: (1e50 x)^6 + y^6 + z^6 - 1
+#: gave rational sequences of thousands of digits, 18 ms a ray, 0.8 ms in balls.
+_STURM_BITS = (128, 512, 2048, 4096)
+ARB_BITS = _STURM_BITS[-1]
+
+
+class _Sturm:
+    """A square-free polynomial's Sturm sequence, counting sign changes at rationals: first
+    as a sequence of Arb ball polynomials (bounded precision; each ball holds the exact
+    coefficient, every divisor's leading ball excludes 0, so the balls' signs are the exact
+    sequence's), exactly with rationals only where no ball sequence decides."""
+
+    def __init__(self, sq: flint.fmpq_poly, work: ExactWork | None):
+        self.sq = sq
+        self.work = work
+        self._balls: dict[int, list | None] = {}
+        self._exact: list | None = None
+        self._first = 0  # precisions below _STURM_BITS[_first] gave no ball sequence
+
+    def _ball_sequence(self, prec: int) -> list | None:
+        if prec not in self._balls:
+            flint.ctx.prec = prec
+            seq = [flint.arb_poly([flint.arb(c) for c in self.sq.coeffs()])]
+            seq.append(seq[0].derivative())
+            while seq[-1].degree() > 0:
+                if not _excludes_zero(seq[-1].coeffs()[-1]):
+                    seq = None  # a divisor's degree is not certain at this precision
+                    break
+                r = -(seq[-2] % seq[-1])
+                while r.degree() >= 0 and r.coeffs()[-1] == 0:  # (exact zeros only)
+                    r = r.truncate(r.degree())
+                if r.degree() < 0 or not _excludes_zero(r.coeffs()[-1]):
+                    seq = None  # a zero or uncertain remainder: the exact sequence decides
+                    break
+                seq.append(r)
+            self._balls[prec] = seq
+        return self._balls[prec]
+
+    def _exact_sequence(self) -> list:
+        if self._exact is None:
+            seq = [self.sq, self.sq.derivative()]
+            while seq[-1].degree() > 0:
+                r = -(seq[-2] % seq[-1])
+                if r == 0:
+                    break
+                seq.append(r)
+            self._exact = seq
+        return self._exact
+
+    def changes(self, x: flint.fmpq) -> int:
+        """Sign changes of the sequence at x (zeros skipped), exactly."""
+        saved = flint.ctx.prec
+        try:
+            for k in range(self._first, len(_STURM_BITS)):
+                prec = _STURM_BITS[k]
+                seq = self._ball_sequence(prec)
+                if seq is None:
+                    if k == self._first:
+                        self._first += 1
+                    continue
+                flint.ctx.prec = prec
+                xa = flint.arb(x)
+                signs = []
+                for p in seq:
+                    v = p(xa)
+                    if v > 0:
+                        signs.append(1)
+                    elif v < 0:
+                        signs.append(-1)
+                    else:
+                        break  # the ball holds 0 (maybe exactly 0: only rationals can say)
+                else:
+                    if self.work is not None:
+                        self.work.arb_counts += 1
+                    return sum(1 for a, b in zip(signs, signs[1:]) if a != b)
+        finally:
+            flint.ctx.prec = saved
+        if self.work is not None:
+            self.work.rational_counts += 1
+        return _sturm_changes(self._exact_sequence(), x)
+
+    def sign(self, x: flint.fmpq) -> int:
+        """The sign of sq at x, exactly (balls first)."""
+        saved = flint.ctx.prec
+        try:
+            for prec in _STURM_BITS[self._first:]:
+                if self._ball_sequence(prec) is None:
+                    continue
+                flint.ctx.prec = prec
+                v = self._balls[prec][0](flint.arb(x))
+                if v > 0 or v < 0:
+                    return 1 if v > 0 else -1
+        finally:
+            flint.ctx.prec = saved
+        v = self.sq(x)
+        return (v > 0) - (v < 0)
+
+    def refine(self, a: float, b: float) -> float | None:
+        """The nearest double to the only root of sq in (a, b], by Newton's method kept
+        inside a sign bracket, in balls; None unless a sign change across the double's
+        rounding cell (between the midpoints to its neighbours) proves it."""
+        if self._first >= len(_STURM_BITS):
+            return None
+        fa, fb = self.sign(_q(a)), self.sign(_q(b))
+        if fa == 0 or fb == 0 or fa == fb:
+            return None  # a root at an end: the bisection decides
+        x = 0.5 * (a + b)
+        if not a < x < b:
+            return None
+        prec = _STURM_BITS[self._first]
+        saved = flint.ctx.prec
+        try:
+            flint.ctx.prec = prec
+            P, D = self._balls[prec][0], self._balls[prec][1]
+            for _ in range(200):
+                v = P(flint.arb(x))
+                if not (v > 0 or v < 0):
+                    break  # within the ball's width of the root
+                if (v > 0) == (fa > 0):
+                    a = x
+                else:
+                    b = x
+                d = D(flint.arb(x))
+                step = float((v / d).mid()) if (d > 0 or d < 0) else np.nan
+                nxt = x - step
+                if not a < nxt < b:
+                    nxt = 0.5 * (a + b)
+                if nxt == x or not a < nxt < b:
+                    break
+                x = nxt
+        finally:
+            flint.ctx.prec = saved
+        below, above = np.nextafter(x, -np.inf), np.nextafter(x, np.inf)
+        if not np.isfinite(below) or not np.isfinite(above):
+            return None
+        cell_lo, cell_hi = (_q(x) + _q(below)) / 2, (_q(x) + _q(above)) / 2
+        s_lo, s_hi = self.sign(cell_lo), self.sign(cell_hi)
+        if s_lo * s_hi < 0:
+            return float(x)
+        return None
+
+    def changes_at_infinity(self) -> int:
+        """Sign changes at +infinity: the leading coefficients' signs (exact ones)."""
+        return _changes_at_infinity(self._exact_sequence())
+
+
+def _excludes_zero(c: flint.arb) -> bool:
+    return bool(c > 0 or c < 0)
+
+
 def _sturm_changes(seq, x) -> int:
     count, last = 0, 0
     for p in seq:
@@ -133,48 +309,56 @@ def _changes_at_infinity(seq) -> int:
     return count
 
 
-def _first_root_sturm(sq: flint.fmpq_poly, lo: float, hi: float) -> float:
-    """The smallest root of the square-free sq in (lo, hi] to the nearest double, by
-    bisection on exact Sturm counts between doubles: no two roots ever need separating."""
-    seq = [sq, sq.derivative()]
-    while seq[-1].degree() > 0:
-        r = -(seq[-2] % seq[-1])
-        if r == 0:
-            break
-        seq.append(r)
+def _first_root_sturm(sq: flint.fmpq_poly, lo: float, hi: float,
+                      work: ExactWork | None = None) -> float:
+    """The smallest root of the square-free sq in (lo, hi] to the nearest double: Sturm
+    counts between doubles isolate it (no two roots ever need separating), then Newton's
+    method in balls within the isolating interval, the result proven by a sign change across
+    its rounding cell; bisection on Sturm counts down to adjacent doubles where that fails."""
+    seq = _Sturm(sq, work)
     a = lo
-    va = _sturm_changes(seq, _q(a))
-    vb = _changes_at_infinity(seq) if hi == np.inf else _sturm_changes(seq, _q(hi))
+    va = seq.changes(_q(a))
+    vb = seq.changes_at_infinity() if hi == np.inf else seq.changes(_q(hi))
     if va - vb <= 0:
         return np.inf
     b = hi
     if b == np.inf:  # a finite end: double until the first root is inside
         b = max(1.0, 2.0 * abs(a))
-        while va - _sturm_changes(seq, _q(b)) <= 0:
+        vb = seq.changes(_q(b))
+        while va - vb <= 0:
             b *= 2.0
+            vb = seq.changes(_q(b))
     while True:
+        if va - vb == 1:  # (a, b] isolates the first root
+            t = seq.refine(a, b)
+            if t is not None:
+                return t
+            vb = -1  # (bisect to the end)
         mid = 0.5 * (a + b)
         if not a < mid < b:
             break  # adjacent doubles: the root is in (a, b]
-        vm = _sturm_changes(seq, _q(mid))
+        vm = seq.changes(_q(mid))
         if va - vm >= 1:
-            b = mid
+            b, vb = mid, (vm if vb >= 0 else -1)
         else:
             a, va = mid, vm
     if sq(_q(b)) == 0:
         return b
     # the root lies strictly between two adjacent doubles: the nearer one
     half = (_q(a) + _q(b)) / 2
-    return a if va - _sturm_changes(seq, half) >= 1 else b
+    return a if va - seq.changes(half) >= 1 else b
 
 
-def first_root(F: flint.fmpq_poly, lo: float, hi: float) -> float:
+def first_root(F: flint.fmpq_poly, lo: float, hi: float,
+               work: ExactWork | None = None) -> float:
     """Smallest real root of F in (lo, hi], or inf; multiple roots count once."""
     if 1 <= F.degree() <= STURM_DEGREE:
         square_free = F / F.gcd(F.derivative())
         if square_free.degree() >= 1:
-            return _first_root_sturm(square_free, lo, hi)
+            return _first_root_sturm(square_free, lo, hi, work)
         return np.inf
+    if work is not None and F.degree() >= 1:
+        work.isolations += 1
     roots = real_roots(F, lo, hi)
     return roots[0] if roots else np.inf
 
@@ -313,9 +497,11 @@ def cutout_hit_exact(arrays: SceneArrays, s: int, fz, origin, direction, t0: flo
 
 
 def closest_hit_exact(arrays: SceneArrays, origin, direction, tmin: float,
-                      tmax: float) -> tuple[float, int]:
+                      tmax: float, work: ExactWork | None = None) -> tuple[float, int]:
     """(t, traced poly or -1): the nearest hit over the algebraic surfaces, solid regions and
-    surfaces cut by conditions, exactly."""
+    surfaces cut by conditions, exactly; ``work`` counts what it took."""
+    if work is not None:
+        work.rays += 1
     best_t, best_p = np.inf, -1
     o = np.ascontiguousarray(origin, dtype=np.float64)
     d = np.ascontiguousarray(direction, dtype=np.float64)
@@ -334,7 +520,7 @@ def closest_hit_exact(arrays: SceneArrays, origin, direction, tmin: float,
                 best_t, best_p = t, p
             continue
         for k, (factor, _) in enumerate(fz.factors):
-            t = first_root(ray_polynomial(factor, o, d), t0, t1)
+            t = first_root(ray_polynomial(factor, o, d), t0, t1, work)
             if t < best_t:
                 best_t, best_p = t, int(arrays.surf_poly_start[s]) + k
     return best_t, best_p

@@ -15,6 +15,7 @@ from ..jit import CompileWatch
 from ..layout import C_FAR, C_NEAR
 from . import kernels
 from .channels import CHANNELS
+from .exact import ExactWork
 from .progress import progress_bar
 from .records import new_trace_scratch
 from .threads import bands, run_bands
@@ -25,6 +26,7 @@ class RenderResult(dict):
 
     compile_seconds: float = 0.0
     legend: dict | None = None  # curvature colour scales of analysis views, if any
+    exact: ExactWork | None = None  # what re-solving doubtful rays took (None: no such ray)
     render_seconds: float = 0.0
     threads: int = 1
 
@@ -111,11 +113,13 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
                       bands(h, rows_per_block(arrays)), used, advance)
         exact_load = 0.0
         doubtful = np.nonzero(out.doubt > 0.0)  # (a bool mask: 5x faster than on floats)
+        work = ExactWork() if doubtful[0].size else None
         if doubtful[0].size:
             before = watch.seconds
             exact_load = _compile_exact_path(arrays, geo) - (watch.seconds - before)
+        scratch = new_trace_scratch()
         for j, i in zip(*doubtful):
-            render_pixel_exactly(arrays, geo, int(i), int(j), out)
+            render_pixel_exactly(arrays, geo, int(i), int(j), out, work, scratch)
         done = time.perf_counter()
     compile_seconds = warm + exact_load + (watch.seconds - compiled_in_warm)
 
@@ -124,6 +128,7 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
     result.compile_seconds = compile_seconds  # (and cache loads)
     result.render_seconds = max(done - start - compile_seconds, 0.0)
     result.threads = used
+    result.exact = work
     return result
 
 
@@ -139,18 +144,22 @@ def _compile_exact_path(arrays: SceneArrays, geo) -> float:
     return time.perf_counter() - start
 
 
-def render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, out: FusedBuffers) -> None:
+def render_pixel_exactly(arrays: SceneArrays, geo, i: int, j: int, out: FusedBuffers,
+                         work: ExactWork | None = None, scratch=None) -> None:
     """Pixel (i, j) again, every ray's hit re-solved exactly (tracer/exact.py): the pixels the
-    kernel marked as not decidable in double precision. Shading is the kernel's own."""
+    kernel marked as not decidable in double precision. Shading is the kernel's own;
+    ``work`` counts what the exact path did; ``scratch`` (records.new_trace_scratch) may be
+    shared by the pixels of one render (0.2 ms each to make)."""
     from .exact import closest_hit_exact
 
     cam, w, h, samples = arrays.camera, arrays.width, arrays.height, arrays.samples
     near, far = cam[C_NEAR], cam[C_FAR]
-    scratch = new_trace_scratch()
+    if scratch is None:
+        scratch = new_trace_scratch()
 
     def trace(sx: float, sy: float):
         ray = kernels.camera_ray(cam, w, h, sx, sy)
-        t, poly = closest_hit_exact(arrays, ray[:3], ray[3:], near, far)
+        t, poly = closest_hit_exact(arrays, ray[:3], ray[3:], near, far, work)
         if poly < 0:
             return ray, t, poly, tuple(arrays.background) + (0.0, 0.0, 0.0)
         return ray, t, poly, kernels.shade(*ray, t, poly, geo, arrays.shadow_offset, far,
