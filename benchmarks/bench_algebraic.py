@@ -1,6 +1,12 @@
 """Render time of algebraic surfaces beside POV-Ray 3.7, in one run.
 
-    python benchmarks/bench_algebraic.py [--width 640 --height 480 --repeat 3]
+    python benchmarks/bench_algebraic.py [--width 640 --height 480 --repeat 3] [--no-variants]
+
+Each scene is measured three ways (unless --no-variants): as in scenes/, in POV-Ray's own
+framing ("pov": the camera at distance 6 from the scene's centre along the same direction, the
+clip volume filling the frame), and oblique ("oblique": the surface turned by an exact
+rotation, its axes along none of the coordinate axes, e.g. the torus's axis along
+(48/65, -36/65, 5/13), with a tilted camera up vector, in POV-Ray's framing).
 
 For each scene: Numba compile time (cold: empty cache, in a fresh process; warm: loading the
 cache), the median render time over --repeat runs (after compilation and one untimed
@@ -14,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import math
 import os
 import platform
 import re
@@ -24,12 +31,94 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
+from fractions import Fraction
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
 SCENES = ["torus", "figure_1", "kummer", "clebsch", "barth_sextic"]
+
+
+#: the exact rotation of the oblique variants: about z by (3/5, 4/5) after about x by
+#: (5/13, 12/13); the z axis goes to (48/65, -36/65, 5/13)
+_C1, _S1, _C2, _S2 = Fraction(5, 13), Fraction(12, 13), Fraction(3, 5), Fraction(4, 5)
+ROTATION = [[_C2, -_S2 * _C1, _S2 * _S1],
+            [_S2, _C2 * _C1, -_C2 * _S1],
+            [Fraction(0), _S1, _C1]]
+
+
+def _rotate(p) -> list[float]:
+    return [float(sum(ROTATION[r][c] * Fraction(p[c]) for c in range(3))) for r in range(3)]
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(v)
+
+
+def _toml(data: dict) -> str:
+    lines = []
+    for key, value in data.items():
+        if isinstance(value, dict):
+            lines.append(f"[{key}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in value.items()]
+        else:  # arrays of tables
+            for table in value:
+                lines.append(f"[[{key}]]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _clip_centre_radius(clip: dict | None) -> tuple[list[float], float]:
+    if clip and "sphere" in clip:
+        return [float(c) for c in clip["sphere"]["center"]], float(clip["sphere"]["radius"])
+    if clip and "box" in clip:
+        lo, hi = clip["box"]
+        centre = [(float(a) + float(b)) / 2 for a, b in zip(lo, hi)]
+        return centre, max(float(b) - float(a) for a, b in zip(lo, hi)) / 2
+    return [0.0, 0.0, 0.0], 2.0
+
+
+def variant(name: str, kind: str, out_dir: str) -> str:
+    """The path of a TOML scene: scenes/<name>.toml in POV-Ray's framing ("pov") or also
+    turned by ROTATION ("oblique")."""
+    with open(os.path.join(ROOT, "scenes", f"{name}.toml"), "rb") as handle:
+        data = tomllib.load(handle)
+    surface = data["surface"][0]
+    centre, radius = _clip_centre_radius(surface.get("clip"))
+    cam = data["camera"]
+    if kind == "oblique":
+        inverse = [[ROTATION[c][r] for c in range(3)] for r in range(3)]  # (the transpose)
+        coords = ["(" + " + ".join(f"{inverse[a][b]}*{v}" for b, v in enumerate("xyz")
+                                   if inverse[a][b] != 0) + ")" for a in range(3)]
+        for s in data["surface"]:  # f(R^T p): the surface turned by R
+            s["equation"] = re.sub(r"\b([xyz])\b", lambda m: coords["xyz".index(m.group(1))],
+                                   s["equation"])
+            clip = s.get("clip")
+            if clip and "sphere" in clip:
+                clip["sphere"]["center"] = _rotate(clip["sphere"]["center"])
+        centre = _rotate(centre)
+        cam["up"] = [0.3, -0.2, 1.0]  # a tilted camera, looking from the same side
+    cam["position"] = [c + p - q for c, p, q in zip(centre, cam["position"], cam["look_at"])]
+    offset = [p - c for p, c in zip(cam["position"], centre)]
+    norm = sum(o * o for o in offset) ** 0.5
+    cam["position"] = [c + 6.0 * o / norm for c, o in zip(centre, offset)]
+    cam["look_at"] = centre
+    cam["fov"] = 2 * math.degrees(math.atan(radius / 6.0))  # the clip volume fills the frame
+    path = os.path.join(out_dir, f"{name}_{kind}.toml")
+    with open(path, "w") as handle:
+        handle.write(_toml(data))
+    return path
 
 
 def compile_seconds(cache: str) -> float:
@@ -68,6 +157,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--scenes", nargs="+", default=SCENES)
     parser.add_argument("--no-povray", action="store_true")
+    parser.add_argument("--no-variants", action="store_true",
+                        help="only the scenes as in scenes/, not their pov and oblique variants")
     args = parser.parse_args()
 
     cache = tempfile.mkdtemp(prefix="raytrace-bench-cache-")
@@ -85,8 +176,13 @@ def main() -> None:
     # timed right after a POV-Ray or raytrace process came out 20-50% slower and scattered on
     # this VM (0.19-0.31 s for a torus that renders in 0.18 s back to back), while POV-Ray's
     # own times did not move; so no render is timed right after another process.
-    scenes = {name: raytrace.load_scene(os.path.join(ROOT, "scenes", f"{name}.toml"))
-              for name in args.scenes}
+    paths = {}
+    for name in args.scenes:
+        paths[name] = os.path.join(ROOT, "scenes", f"{name}.toml")
+        if not args.no_variants:
+            for kind in ("pov", "oblique"):
+                paths[f"{name} {kind}"] = variant(name, kind, cache)
+    scenes = {name: raytrace.load_scene(path) for name, path in paths.items()}
     renders = {}
     for name, scene in scenes.items():
         raytrace.render(scene, args.width, args.height, 1)
@@ -97,7 +193,7 @@ def main() -> None:
            for name, scene in scenes.items()} if have_povray else {}
     rows = []
     for name, scene in scenes.items():
-        path = os.path.join(ROOT, "scenes", f"{name}.toml")
+        path = paths[name]
         ours = statistics.median(renders[name])
         processes = []
         for _ in range(args.repeat):

@@ -107,9 +107,10 @@ def real_roots(F: flint.fmpq_poly, lo: float, hi: float) -> list[float]:
     return sorted(found)
 
 
-#: Up to this degree the first root is found by bisection on an exact Sturm sequence (cheap
-#: at low degree, and it never separates roots closer than a double apart, which Arb must);
-#: above it, Arb isolates the roots (an exact Sturm sequence of degree 40 takes seconds).
+#: The first root is found by bisection on Sturm counts (it never separates roots closer
+#: than a double apart, which isolation must), in Arb balls first. Where no ball sequence
+#: decides, up to this degree the counts are made with rationals; above it FLINT isolates the
+#: roots exactly instead (an exact Sturm sequence of degree 40 takes seconds).
 STURM_DEGREE = 6
 
 
@@ -149,9 +150,10 @@ class _Sturm:
     coefficient, every divisor's leading ball excludes 0, so the balls' signs are the exact
     sequence's), exactly with rationals only where no ball sequence decides."""
 
-    def __init__(self, sq: flint.fmpq_poly, work: ExactWork | None):
+    def __init__(self, sq: flint.fmpq_poly, work: ExactWork | None, rationals: bool = True):
         self.sq = sq
         self.work = work
+        self.rationals = rationals  # False: raise _NoBalls where rationals would be needed
         self._balls: dict[int, list | None] = {}
         self._exact: list | None = None
         self._first = 0  # precisions below _STURM_BITS[_first] gave no ball sequence
@@ -214,6 +216,8 @@ class _Sturm:
                     return sum(1 for a, b in zip(signs, signs[1:]) if a != b)
         finally:
             flint.ctx.prec = saved
+        if not self.rationals:
+            raise _NoBalls
         if self.work is not None:
             self.work.rational_counts += 1
         return _sturm_changes(self._exact_sequence(), x)
@@ -279,8 +283,21 @@ class _Sturm:
         return None
 
     def changes_at_infinity(self) -> int:
-        """Sign changes at +infinity: the leading coefficients' signs (exact ones)."""
+        """Sign changes at +infinity: the leading coefficients' signs (a ball sequence's
+        exclude 0, so they are the exact ones')."""
+        for prec in _STURM_BITS[self._first:]:
+            seq = self._ball_sequence(prec)
+            if seq is not None:
+                signs = [1 if p.coeffs()[-1] > 0 else -1 for p in seq]
+                return sum(1 for a, b in zip(signs, signs[1:]) if a != b)
+            self._first += 1
+        if not self.rationals:
+            raise _NoBalls
         return _changes_at_infinity(self._exact_sequence())
+
+
+class _NoBalls(Exception):
+    """No Arb ball sequence decided, and rationals were not to be used."""
 
 
 def _excludes_zero(c: flint.arb) -> bool:
@@ -310,12 +327,13 @@ def _changes_at_infinity(seq) -> int:
 
 
 def _first_root_sturm(sq: flint.fmpq_poly, lo: float, hi: float,
-                      work: ExactWork | None = None) -> float:
+                      work: ExactWork | None = None, rationals: bool = True) -> float:
     """The smallest root of the square-free sq in (lo, hi] to the nearest double: Sturm
     counts between doubles isolate it (no two roots ever need separating), then Newton's
     method in balls within the isolating interval, the result proven by a sign change across
-    its rounding cell; bisection on Sturm counts down to adjacent doubles where that fails."""
-    seq = _Sturm(sq, work)
+    its rounding cell; bisection on Sturm counts down to adjacent doubles where that fails.
+    Without ``rationals``, raises _NoBalls where the balls cannot decide."""
+    seq = _Sturm(sq, work, rationals)
     a = lo
     va = seq.changes(_q(a))
     vb = seq.changes_at_infinity() if hi == np.inf else seq.changes(_q(hi))
@@ -357,6 +375,12 @@ def first_root(F: flint.fmpq_poly, lo: float, hi: float,
         if square_free.degree() >= 1:
             return _first_root_sturm(square_free, lo, hi, work)
         return np.inf
+    if F.degree() >= 1:  # above: an exact Sturm sequence is too costly, but balls are not
+        square_free = F / F.gcd(F.derivative())
+        try:
+            return _first_root_sturm(square_free, lo, hi, work, rationals=False)
+        except _NoBalls:
+            pass
     if work is not None and F.degree() >= 1:
         work.isolations += 1
     roots = real_roots(F, lo, hi)
