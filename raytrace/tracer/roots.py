@@ -60,14 +60,22 @@ def abs_by_degree(arrays) -> np.ndarray:
     return table
 
 
+#: how many times its extent a quadric's clip must be before rays are cut to the root bound
+_QUADRIC_LOOSE = 32.0
+
+
+def _degree(exps, start: int, end: int) -> int:
+    return int(exps[start:end].sum(axis=1).max()) if end > start else 0
+
+
 def bound_settings(arrays, abs_table):
     """(per poly: when to cut a ray to its root bound, the centre of the bound; the camera's
     far as a 1-array) for the kernels (tracer/kernels.py: _ray_bound).
 
     The first is 0 for unclipped surfaces (always), the length above which a ray's clip
     interval is cut for surfaces whose clip is more than 4 times their extent seen from its
-    centre (estimated from the root bounds of 26 lines through it), and -1 (never: a tight clip
-    is cheaper than the bound's composition) otherwise."""
+    centre (estimated from the root bounds of 26 lines through it; 32 times for quadrics), and
+    -1 (never: a tight clip is cheaper than the bound's composition) otherwise."""
     from ..layout import C_FAR, CLIP_BOX, CLIP_NONE, CLIP_SPHERE
 
     npoly = arrays.poly_start.shape[0] - 1
@@ -100,8 +108,13 @@ def bound_settings(arrays, abs_table):
                               arrays.poly_start[p + 1], c[0], c[1], c[2], d[0], d[1], d[2],
                               c[0], c[1], c[2], scratch)
             extent = max(extent, b)
-        if 4.0 * extent < size:
-            when[p] = 4.0 * extent
+        # a quadric's composition on a long interval is as well-conditioned as on a short
+        # one, so the bound's extra composition pays only for much looser clips (figure_1's
+        # sphere in a box 8 times its size: 11% more CPU cut than not, same pixels)
+        loose = _QUADRIC_LOOSE if _degree(arrays.exps, arrays.poly_start[p],
+                                          arrays.poly_start[p + 1]) <= 2 else 4.0
+        if loose * extent < size:
+            when[p] = loose * extent
     return when, centre, np.array([arrays.camera[C_FAR]])
 
 
