@@ -336,3 +336,127 @@ def test_teapot_image_against_a_dense_tessellation_per_pixel(teapot):
           f"band {band.sum()}, disagreeing inside the band {inside.sum()} "
           f"({inside.sum() / band.sum():.2%})")
     assert inside.sum() <= 0.02 * band.sum()
+
+
+# -- cells past a sub-patch's edge (the degree-11 x 9 Coons crash) ------------------------------
+
+def _blossom_reparam(points, t0, t1):
+    """Bezier points of the curve `points` on [t0, t1], exactly (Fractions): the k-th is the
+    blossom at (t0 x (deg - k), t1 x k)."""
+    deg = len(points) - 1
+    out = []
+    for k in range(deg + 1):
+        level = [list(p) for p in points]
+        for x in [t0] * (deg - k) + [t1] * k:
+            level = [[(1 - x) * a + x * b for a, b in zip(level[i], level[i + 1])]
+                     for i in range(len(level) - 1)]
+        out.append(level[0])
+    return out
+
+
+@pytest.mark.parametrize("a0, a1", [(-0.0662, 0.0009), (-0.05, -0.003), (-0.03, 0.0),
+                                    (-1.0 / 17, 1.0), (0.2, 0.4), (0.999, 1.0625)])
+def test_cell_extraction_past_the_edge_matches_exact_reparameterization(a0, a1):
+    """A cell that Krawczyk shrinks into a sub-patch's widened margin can lie mostly before 0;
+    extracting it as [0, a1] then a0 / a1 extrapolated by |a0 / a1| per de Casteljau step
+    (rounding times ~1e16 at degree 11, garbage nets) and divided by zero at a1 = 0."""
+    from fractions import Fraction
+
+    from raytrace.tracer.patch_cells import extract_cell
+    from raytrace.tracer.patch_eval import _MAXD
+    rng = np.random.default_rng(11)
+    m, n = 11, 9
+    net = np.concatenate([rng.uniform(-2.4, 2.4, ((m + 1) * (n + 1), 3)),
+                          np.ones(((m + 1) * (n + 1), 1))], axis=1)
+    b0, b1 = 0.31, 0.36
+    cell = np.zeros((3, _MAXD, _MAXD, 4))
+    got = extract_cell(net, 0, m, n, a0, a1, b0, b1, cell)[:(m + 1) * (n + 1), :3]
+    grid = [[[Fraction(x) for x in net[i * (n + 1) + j, :3]] for j in range(n + 1)]
+            for i in range(m + 1)]
+    fa0, fa1, fb0, fb1 = (Fraction(x) for x in (a0, a1, b0, b1))
+    cols = [_blossom_reparam([grid[i][j] for i in range(m + 1)], fa0, fa1) for j in range(n + 1)]
+    rows = [_blossom_reparam([cols[j][i] for j in range(n + 1)], fb0, fb1) for i in range(m + 1)]
+    exact = np.array([[float(x) for x in rows[i][j]] for i in range(m + 1) for j in range(n + 1)])
+    worst = np.abs(got - exact).max()
+    assert worst <= 64 * 2.0 ** -52 * 2.4 * 3, f"extraction off by {worst:.1e}"
+
+
+def _coons_case(degree_u, degree_v, amplitude):
+    """A linear Coons patch of wavy Bezier boundaries (z waves of the given amplitude): the
+    curves helper's crash scene at (11, 9, 2.4); its boundary curves, and the scene text."""
+    def curve(deg, along_x, fixed, wobble, phase):
+        pts = []
+        for i in range(deg + 1):
+            s = -2 + 4 * i / deg
+            z = 0.0 if i in (0, deg) else amplitude * (1 if (i + phase) % 2 else -1)
+            p = [s, fixed] if along_x else [fixed, s]
+            if wobble and 0 < i < deg:
+                p[1 if along_x else 0] += 0.3 * (1 if i % 2 else -1)
+            pts.append([float(f"{x:g}") for x in (p[0], p[1], z)])  # (as the scene file)
+        return pts
+    u0, u1 = curve(degree_u, True, -2, True, 0), curve(degree_u, True, 2, False, 1)
+    v0, v1 = curve(degree_v, False, -2, False, 0), curve(degree_v, False, 2, True, 1)
+    text = "[[surface]]\ntype = \"coons\"\n" + "".join(
+        f"{k} = {{ type = \"bezier\", points = {c} }}\n"
+        for k, c in (("u0", u0), ("u1", u1), ("v0", v0), ("v1", v1)))
+    return (np.array(u0), np.array(u1), np.array(v0), np.array(v1)), text
+
+
+def _bezier_point(points, t):
+    deg = len(points) - 1
+    return sum(math.comb(deg, i) * t ** i * (1 - t) ** (deg - i) * points[i]
+               for i in range(deg + 1))
+
+
+def _coons_point(curves, u, v):
+    """The linear Coons formula itself, from the boundary curves (the reference)."""
+    c0, c1, d0, d1 = curves
+    corners = ((1 - u) * (1 - v) * c0[0] + u * (1 - v) * c0[-1] + (1 - u) * v * c1[0]
+               + u * v * c1[-1])
+    return ((1 - v) * _bezier_point(c0, u) + v * _bezier_point(c1, u)
+            + (1 - u) * _bezier_point(d0, v) + u * _bezier_point(d1, v) - corners)
+
+
+# the ray that crashed the render (SystemError from walk_rays: a ZeroDivisionError in the cell
+# search of a garbage cell), camera ray 3667 of the crash scene at 320 x 240, 4 samples
+_CRASH_RAY = ([4.4, -6.4, 4.6], [-0.5192912058869111, 0.6920734177145224, -0.5013691534004243])
+
+
+@pytest.mark.parametrize("degrees, amplitude", [((11, 9), 2.4), ((11, 9), 4.0), ((8, 7), 2.4),
+                                                ((5, 4), 4.0)])
+def test_wavy_high_degree_coons_patches_trace(degrees, amplitude):
+    """Rays from the crash scene's camera aimed at points of the patch, and shadow rays from
+    their hits to its light, on wavy Coons patches of high degree: every query finishes, every
+    aimed ray hits at or before its target, every hit lies on the Coons surface, none is
+    undecided."""
+    curves, text = _coons_case(*degrees, amplitude)
+    camera = (f"position = {_CRASH_RAY[0]}\nlook_at = [0.0, 0.0, -0.1]\nup = [0.0, 0.0, 1.0]\n"
+              "fov = 38.0")
+    arrays = raytrace.prepare(parse_scene_text(scene_text(text, camera=camera)))
+    rng = np.random.default_rng(sum(degrees) + int(amplitude * 10))
+    size = 4.0 + 2 * amplitude
+    uv = rng.uniform(0, 1, (60, 2))
+    targets = np.array([_coons_point(curves, u, v) for u, v in uv])
+    eye = np.array(_CRASH_RAY[0])
+    d = unit(targets - eye)
+    dist = np.linalg.norm(targets - eye, axis=1)
+    d = np.concatenate([d, [_CRASH_RAY[1]]])
+    dist = np.concatenate([dist, [np.inf]])
+    o = np.broadcast_to(eye, d.shape)
+    hits = raytrace.intersect(arrays, o, d, 0.0, np.minimum(dist * 1.01, 1e3))
+    assert hits.hit[:-1].all() and (hits.undecided == 0).all()
+    assert np.all(hits.t[:-1] <= dist[:-1] + 1e-9 * size)
+    p = o + hits.t[:, None] * d
+    on = np.array([_coons_point(curves, u, v) for u, v in hits.uv[hits.hit]])
+    err = np.linalg.norm(on - p[hits.hit], axis=1).max()
+    assert err < 1e-9 * size, f"a hit lies {err:.1e} off the Coons surface"
+    # shadow rays: from each hit towards a light (the closest-hit query, from the surface)
+    light = np.array([4.0, -6.0, 8.0])
+    s = p[hits.hit]
+    sd = unit(light - s)
+    shadow = raytrace.intersect(arrays, s, sd, 1e-7 * size, np.linalg.norm(light - s, axis=1))
+    assert (shadow.undecided == 0).all()
+    if shadow.hit.any():
+        q = s[shadow.hit] + shadow.t[shadow.hit, None] * sd[shadow.hit]
+        on = np.array([_coons_point(curves, u, v) for u, v in shadow.uv[shadow.hit]])
+        assert np.linalg.norm(on - q, axis=1).max() < 1e-9 * size

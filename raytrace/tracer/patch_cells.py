@@ -43,6 +43,7 @@ _WIDEN = config.PATCH_CELL_WIDEN  # each side, in cell widths
 _DEPTH = config.PATCH_CELL_DEPTH
 _CELLS = config.PATCH_CELL_LIMIT
 _TRIM_DEPTH = 4  # cells this deep that Krawczyk leaves undecided are tried against the trims
+_MIN_WIDTH = 32 * 2.0 ** -52  # a shrunk cell's least half-width, relative to its magnitude
 _ROUND = 64 * 2.0 ** -52  # rounding allowance of a projected control point, relative (as
 # points_miss: the dot products and about 24 de Casteljau steps of extraction, each within
 # 2 ulp of the magnitudes involved)
@@ -407,6 +408,20 @@ def _cell_trimmed_away(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, ce
 
 
 @njit(cache=True)
+def _shrunk(lo, hi, k0, k1):
+    """The part [k0, k1] (local, in [0, 1]) of the cell side [lo, hi], and whether it had to be
+    grown to its minimal width: the next cell's widening (1/16 of its width) must still cover
+    this map's rounding (a couple of ulp), and a cell of width 0 would be a curve that no test
+    can shrink (Krawczyk clips K at the cell's border, so k1 - k0 can be anything >= 0)."""
+    a0 = lo + (hi - lo) * k0
+    a1 = lo + (hi - lo) * k1
+    pad = _MIN_WIDTH * max(abs(lo), abs(hi))
+    if a1 - a0 < pad:
+        return a0 - pad, a1 + pad, True
+    return a0, a1, False
+
+
+@njit(cache=True)
 def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_hit,
                  scratch, cells, out):
     """Nearest crossing of the ray with sub-patch ``sub`` in (tmin, best), by the certified
@@ -474,13 +489,16 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
             ks0, ks1 = max(s - rs, 0.0), min(s + rs, 1.0)
             kr0, kr1 = max(r - rr, 0.0), min(r + rr, 1.0)
             if (ks1 - ks0) * (kr1 - kr0) < 0.25:  # (then it shrinks even once widened)
-                stack[top, 0] = lo_a + (hi_a - lo_a) * ks0
-                stack[top, 1] = lo_a + (hi_a - lo_a) * ks1
-                stack[top, 2] = lo_b + (hi_b - lo_b) * kr0
-                stack[top, 3] = lo_b + (hi_b - lo_b) * kr1
-                stack[top, 4] = depth + 1.0
-                top += 1
-                continue
+                na0, na1, thin_a = _shrunk(lo_a, hi_a, ks0, ks1)
+                nb0, nb1, thin_b = _shrunk(lo_b, hi_b, kr0, kr1)
+                if not (thin_a or thin_b) or ((na1 - na0) * (nb1 - nb0)
+                                              < 0.25 * (hi_a - lo_a) * (hi_b - lo_b)):
+                    stack[top, 0], stack[top, 1] = na0, na1
+                    stack[top, 2], stack[top, 3] = nb0, nb1
+                    stack[top, 4] = depth + 1.0
+                    top += 1
+                    continue
+                # (a sliver K kept at its minimal width no longer shrinks: split instead)
         if verdict > 0:
             ok, s, r = _solve_unique(proj, m, n, s, r, tol, basis)
             if ok:
@@ -530,8 +548,8 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
             ca0, ca1 = (a0, am) if qa == 0 else (am, a1)
             cb0, cb1 = (b0, bm) if qb == 0 else (bm, b1)
             # t at the child's centre, bilinear in the corners' t: orders the search only
-            sa = 0.5 * (ca0 + ca1 - 2.0 * a0) / (a1 - a0)
-            sb = 0.5 * (cb0 + cb1 - 2.0 * b0) / (b1 - b0)
+            sa = 0.5 * (ca0 + ca1 - 2.0 * a0) / (a1 - a0) if a1 > a0 else 0.5
+            sb = 0.5 * (cb0 + cb1 - 2.0 * b0) / (b1 - b0) if b1 > b0 else 0.5
             est = ((1.0 - sa) * (1.0 - sb) * t00 + sa * (1.0 - sb) * t10
                    + (1.0 - sa) * sb * t01 + sa * sb * t11)
             k = top  # insertion: far estimates deeper in the stack
