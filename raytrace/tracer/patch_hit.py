@@ -149,12 +149,12 @@ def _segment_line(c, deg, fixed, t0, t1, axis, stride, tmp):
         r = i * stride + fixed if axis == 0 else fixed * stride + i
         for k in range(4):
             line[i, k] = c[r, k]
-    if 8.0 * t0 + t1 < 0.0:
-        # a cell reaching well before 0 (a Krawczyk-shrunk cell in the widened margin): [0, t1]
-        # first would then extrapolate to t0 / t1 < -1/8, multiplying the rounding by up to
+    if t0 + t1 < 0.0:
+        # a cell lying mostly before 0 (a Krawczyk-shrunk cell in the widened margin): [0, t1]
+        # first would then extrapolate to t0 / t1 < -1, multiplying the rounding by up to
         # 1 + 2 |t0 / t1| per step (|t0 / t1| reached 70 at degree 11: garbage nets), and
-        # divide by zero at t1 = 0; from [t0, 1] the second step interpolates. (A cell on the
-        # edge, widened by 1/16 each side, has t0 / t1 = -1/17: the usual path.)
+        # divide by zero at t1 = 0; from [t0, 1] the second step interpolates. (Cells whose
+        # middle is in [0, 1] keep the usual path and their bits; it costs up to 3 per step.)
         _keep_part(line, deg, t0, False, tmp[1])  # [t0, 1] (t0 < 0: a short extrapolation)
         _keep_part(line, deg, (t1 - t0) / (1.0 - t0), True, tmp[1])  # then [t0, t1]
     else:
