@@ -432,7 +432,10 @@ def test_wavy_high_degree_coons_patches_trace(degrees, amplitude):
     curves, text = _coons_case(*degrees, amplitude)
     camera = (f"position = {_CRASH_RAY[0]}\nlook_at = [0.0, 0.0, -0.1]\nup = [0.0, 0.0, 1.0]\n"
               "fov = 38.0")
-    arrays = raytrace.prepare(parse_scene_text(scene_text(text, camera=camera)))
+    lights = ('[[light]]\ntype = "point"\nposition = [4.0, -6.0, 8.0]\n\n'
+              '[[light]]\ntype = "point"\nposition = [-6.0, -2.0, 3.0]\nintensity = 0.4')
+    image = "width = 320\nheight = 240\nsamples = 4"  # (the crash scene's)
+    arrays = raytrace.prepare(parse_scene_text(scene_text(text, camera, image, lights)))
     rng = np.random.default_rng(sum(degrees) + int(amplitude * 10))
     size = 4.0 + 2 * amplitude
     uv = rng.uniform(0, 1, (60, 2))
@@ -445,6 +448,8 @@ def test_wavy_high_degree_coons_patches_trace(degrees, amplitude):
     o = np.broadcast_to(eye, d.shape)
     hits = raytrace.intersect(arrays, o, d, 0.0, np.minimum(dist * 1.01, 1e3))
     assert hits.hit[:-1].all() and (hits.undecided == 0).all()
+    if (degrees, amplitude) == ((11, 9), 2.4):  # (an exception in a walk thread can also be
+        assert hits.hit[-1] and abs(hits.t[-1] - 9.1737090328742) < 1e-9 * size  # lost)
     assert np.all(hits.t[:-1] <= dist[:-1] + 1e-9 * size)
     p = o + hits.t[:, None] * d
     on = np.array([_coons_point(curves, u, v) for u, v in hits.uv[hits.hit]])
