@@ -125,3 +125,15 @@ def test_bad_sweep_path_expression():
                       'y = "open(s)", z = "s" }')
     with pytest.raises(SceneError, match=r"surface\[0\]\.path\.y: unknown name 'open'"):
         parse_scene_text(text, "bad.toml")
+
+
+def test_normal_angle_resolves_tiny_angles():
+    """Normals 1e-10 rad apart: atan2(|a x b|, |a . b|) gives 1e-10 (arccos of the cosine,
+    which rounds to 1, gives 0, and one ulp below 1 gives 1.5e-8); orientation is ignored."""
+    import numpy as np
+
+    a = np.array([[0.0, 0.0, 1.0]])
+    for angle in (1e-10, 1e-13, 0.3):
+        b = np.array([[np.sin(angle), 0.0, np.cos(angle)]])
+        assert continuity.normal_angle(a, b)[0] == pytest.approx(angle, rel=1e-12)
+        assert continuity.normal_angle(a, -b)[0] == pytest.approx(angle, rel=1e-12)

@@ -296,6 +296,21 @@ def test_figure_2_3_cone_is_tangent_to_the_planes_along_lines():
             assert np.abs(p[..., k]).max() == 0 and (p[..., 1 - k] - p[..., 2]).min() >= -1e-15
 
 
+def test_figure_2_3_cone_joins_the_walls_g1_not_g2_in_info(capsys):
+    """Across the lines of tangency the cone is curved (normal curvature across a ruling of the
+    cone over the conic, nonzero) and the wall is flat: G1 with relative curvature jump 1. The
+    apex end of each line has no normal (Su x Sv = 0): it is skipped, not read as a 90 degree
+    crease (G0) or a NaN curvature that passes every threshold (G2)."""
+    out = _info("g1_cone_planes", capsys)
+    between = out[out.index("continuity between surfaces"):]
+    assert between.startswith("continuity between surfaces: 2 G1")
+    found = re.findall(r"surface\[0\] piece 0 u=[01] ~ surface\[([12])\] piece 0 u=0: G1 \(gap "
+                       r"(\S+), angle (\S+) deg, curvature jump (\S+)\)", between)
+    assert [f[0] for f in found] == ["1", "2"]
+    for _, gap, angle, jump in found:
+        assert float(gap) == 0.0 and float(angle) < 1e-10 and float(jump) == pytest.approx(1.0)
+
+
 def test_hermite_worked_example_seed_002():
     """P(0) = (2, 20, 2), P(1) = (10, 20, 2), P'(0) = (x1, 0, 4 x1), P'(1) = (x2, 0, -2 x2),
     P(0.5) = (6, 20, 6): the seed finds x1 = x2 = 16/3."""
@@ -1126,7 +1141,11 @@ def test_second_bundle_patch_joins_c1_is_the_same_surface_and_has_twisted_edges(
     scene = load_scene(os.path.join(SCENES, "bundles_c1_neighbour.toml"))
     pieces = [list(s.pieces) for s in scene.surfaces[:2]]
     ((a, b, joint),) = continuity.between(pieces, max(extent(p) for p in pieces))
-    assert (a, b) == (0, 1) and joint.order in ("G1", "G2", "G3"), continuity.describe(joint)
+    assert (a, b) == (0, 1) and joint.order == "G3", continuity.describe(joint)
+    # one surface reparametrized: the two normals agree to rounding (1e-12 degrees is 1.7e-14
+    # rad, some 80 ulps; arccos of the cosine read one rounding of 1 as 1.2e-6 degrees)
+    assert joint.angle_degrees < 1e-12 and joint.curvature_jump < 1e-12
+    assert joint.g3_jump < 1e-11
 
 
 def test_nurbs_fan_blades_are_one_net_turned_by_quarter_turns():

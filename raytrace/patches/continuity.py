@@ -3,7 +3,8 @@
 Two pieces of a surface are adjacent when one of the four boundary edges of each coincides
 (as point sets, in either direction, to 1e-9 of the surface's size). Along the shared edge,
 sampled at 33 points: G0 gap = largest distance between the two sides; G1 angle = largest
-angle between their normals (orientation ignored: a flipped parameterization is still G1);
+angle between their normals (orientation ignored: a flipped parameterization is still G1;
+atan2(|n_a x n_b|, |n_a . n_b|), which resolves angles near 0 that arccos cannot);
 G2 jump = largest difference of the normal curvature in the direction across the edge,
 relative to the largest curvature seen there; G3 jump = largest difference of the derivative
 of that curvature along the normal section across the edge (the curve cut by the plane of the
@@ -13,7 +14,8 @@ cross direction c): the section is h(y) = (S - p) . n over the curve where (S - 
 (S - p) . c = y, whose parameters w(y) follow from the implicit function theorem with the
 patch's exact derivatives up to third order (homogeneous derivative nets, Leibniz's rule), so
 the second and third derivatives of h (the curvature and its derivative) are exact to rounding,
-not finite differences. Poles (edges collapsed to a point) are skipped: they join no neighbour.
+not finite differences. Poles (edges collapsed to a point) are skipped: they join no neighbour;
+so are the points of an edge without a normal (a cone's apex: :func:`regular`).
 
 :func:`between` does the same for the pieces of different surfaces of a scene (the boundaries
 two separate [[surface]] tables share), which `raytrace info` prints.
@@ -26,7 +28,7 @@ from math import comb, perm
 
 import numpy as np
 
-from .bezier import curvatures, patch_derivatives, patch_homogeneous, patch_point
+from .bezier import curvatures, first_derivatives, patch_derivatives, patch_homogeneous, patch_point
 
 SAMPLES = 33
 G0_TOLERANCE = 1e-9  # relative to the surface's size
@@ -67,6 +69,24 @@ class Joint:
 
     size_tol: float = 0.0
     g3_jump: float = 0.0  # relative jump of dk/ds across the edge (measured where G2 holds)
+
+
+def normal_angle(na: np.ndarray, nb: np.ndarray) -> np.ndarray:
+    """The angle in radians between unit normals, orientation ignored (0 to pi/2), from
+    atan2(|na x nb|, |na . nb|): arccos of the cosine cannot tell angles below sqrt(2 eps)
+    = 1.5e-8 rad apart (one rounding of a cosine of 1 reads as 8.5e-7 degrees)."""
+    sin = np.linalg.norm(np.cross(na, nb), axis=-1)
+    return np.arctan2(sin, np.abs(np.sum(na * nb, axis=-1)))
+
+
+def regular(cp, name: str, t, size: float) -> np.ndarray:
+    """Which points t of a piece's edge have a normal: the area element |Su x Sv| above
+    (1e-6 size)^2. A cone's apex or a collapsed corner has none (Su x Sv is 0 or rounding
+    noise there), so no angle or curvature is measured at it (it read as 90 degrees, or as a
+    NaN curvature that passed every threshold)."""
+    uv, _ = _EDGES[name]
+    su, sv = first_derivatives(cp, *uv(t))
+    return np.linalg.norm(np.cross(su, sv), axis=-1) > (1e-6 * size) ** 2
 
 
 def _edge_points(cp, name, t):
@@ -253,18 +273,20 @@ def joints(pieces, size: float, keep=None) -> list[Joint]:
             continue
         tj = 1.0 - t if flip else t
         gap = float(np.max(np.linalg.norm(_edge_points(pieces[j].cp, nj, tj) - pi, axis=1)))
-        na, ka = _normal_curvature_across(pieces[i].cp, ni, t)
-        nb, kb = _normal_curvature_across(pieces[j].cp, nj, tj)
-        cos = np.clip(np.abs(np.sum(na * nb, axis=1)), 0.0, 1.0)
-        angle = float(np.degrees(np.max(np.arccos(cos))))
+        ok = regular(pieces[i].cp, ni, t, size) & regular(pieces[j].cp, nj, tj, size)
+        if not ok.any():
+            continue  # (no point of the edge has a normal on both sides)
+        na, ka = _normal_curvature_across(pieces[i].cp, ni, t[ok])
+        nb, kb = _normal_curvature_across(pieces[j].cp, nj, tj[ok])
+        angle = float(np.degrees(np.max(normal_angle(na, nb))))
         # across the edge the inward directions are opposite: curvature in a common
         # direction flips sign with the normal's orientation
         same = np.sign(np.sum(na * nb, axis=1))
         jump = np.abs(ka - same * kb)
-        scale = np.maximum(np.maximum(np.abs(ka), np.abs(kb)).max(), 1.0 / size)
-        jt = Joint(i, j, ni, nj, gap, angle, float(np.nanmax(jump) / scale), size_tol=tol)
+        scale = max(float(np.max(np.maximum(np.abs(ka), np.abs(kb)))), 1.0 / size)
+        jt = Joint(i, j, ni, nj, gap, angle, float(np.max(jump) / scale), size_tol=tol)
         if jt.order == "G3":  # (G2 holds: is the curvature's derivative continuous too?)
-            jt.g3_jump = _g3_jump(pieces[i].cp, ni, pieces[j].cp, nj, t, tj, size)
+            jt.g3_jump = _g3_jump(pieces[i].cp, ni, pieces[j].cp, nj, t[ok], tj[ok], size)
         out.append(jt)
     return out
 
