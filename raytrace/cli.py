@@ -484,28 +484,44 @@ def _info_intersections(surface, surfaces) -> None:
 
 
 def _info_between(scene) -> None:
-    """The boundaries that different patch surfaces share, each classified G0..G3 with its
-    measured jumps (patches.continuity.between); nothing when no two surfaces meet."""
+    """The boundaries that different patch surfaces share, and the patch edges that lie on an
+    algebraic surface of the scene, each classified G0..G3 with its measured jumps
+    (patches.continuity.between and with_implicits); nothing when no two surfaces meet."""
     from .patches import continuity
     from .patches.pack import extent
+    from .scene.model import AlgebraicSurface
 
     index = [k for k, s in enumerate(scene.surfaces) if hasattr(s, "pieces") and
              s.kind not in ("curve", "overlay")]  # (drawn lines and nets join nothing)
-    if len(index) < 2:
+    implicit = [k for k, s in enumerate(scene.surfaces) if isinstance(s, AlgebraicSurface)]
+    if len(index) < 2 and not (index and implicit):
         return
     pieces = [list(scene.surfaces[k].pieces) for k in index]
     size = max(extent(p) for p in pieces)
-    found = continuity.between(pieces, size)
-    if not found:
-        return
-    counts: dict[str, int] = {}
-    for _, _, jt in found:
-        counts[jt.order] = counts.get(jt.order, 0) + 1
-    print("continuity between surfaces: " + ", ".join(f"{n} {k}" for k, n in
-                                                        sorted(counts.items())))
+    found = continuity.between(pieces, size) if len(index) >= 2 else []
+    if found:
+        print("continuity between surfaces: " + _order_counts(jt for _, _, jt in found))
     for a, b, jt in found:
         print(f"  surface[{index[a]}] piece {jt.a} {jt.edge_a} ~ surface[{index[b]}] piece "
               f"{jt.b} {jt.edge_b}: {continuity.describe(jt)}")
+    if not implicit:
+        return
+    imps = [continuity.Implicit.of(scene.surfaces[k].polynomial, scene.surfaces[k].clip)
+            for k in implicit]
+    on = continuity.with_implicits(pieces, imps, size)
+    if on:
+        print("continuity of patch edges on implicit surfaces: " +
+              _order_counts(jt for _, _, jt in on))
+    for a, q, jt in on:
+        print(f"  surface[{index[a]}] piece {jt.a} {jt.edge_a} on surface[{implicit[q]}] "
+              f"(f = 0): {continuity.describe(jt)}")
+
+
+def _order_counts(found) -> str:
+    counts: dict[str, int] = {}
+    for jt in found:
+        counts[jt.order] = counts.get(jt.order, 0) + 1
+    return ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
 
 
 def _info_clip(clip, surface_poly=None) -> None:

@@ -310,8 +310,9 @@ def between(surfaces: list[list], size: float) -> list[tuple[int, int, Joint]]:
 
 def describe(jt: Joint) -> str:
     """A joint's class and measures, as `raytrace info` prints them."""
-    text = (f"{jt.order} (gap {jt.gap:.1e}, angle {jt.angle_degrees:.3g} deg, curvature jump "
-            f"{jt.curvature_jump:.2g}")
+    text = f"{jt.order} (gap {jt.gap:.1e}, angle {jt.angle_degrees:.3g} deg"
+    if jt.b >= 0 or jt.order not in ("G0", "not G0 (open)"):  # (on f: measured where G1 holds)
+        text += f", curvature jump {jt.curvature_jump:.2g}"
     if jt.order in ("G2", "G3"):
         text += f", dk/ds jump {jt.g3_jump:.2g}"
     return text + ")"
@@ -326,3 +327,184 @@ def report(pieces, size: float) -> list[str]:
         lines.append(f"    piece {jt.a} {jt.edge_a} ~ piece {jt.b} {jt.edge_b}: {describe(jt)}")
     summary = ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) or "no shared edges"
     return [f"  continuity: {summary}"] + lines
+
+
+# -- a patch's edge on an implicit surface f = 0 -------------------------------------------------
+
+@dataclass(frozen=True)
+class Implicit:
+    """f = 0 with its derivatives to third order as float polynomials (exponents, coefficients;
+    f first divided exactly by its largest coefficient: the measures below are ratios), and the
+    clip volume that bounds the drawn part ("box" lo..hi, "sphere" lo, radius, or "none")."""
+
+    terms: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]]  # (0,) f, (i,) f_i, (i, j) ...
+    degree: int
+    clip_kind: str = "none"
+    lo: tuple = (0.0, 0.0, 0.0)
+    hi: tuple = (0.0, 0.0, 0.0)
+    radius: float = 0.0
+
+    @classmethod
+    def of(cls, poly, clip=None) -> Implicit:
+        """From an exact polynomial (algebra.poly) and a scene Clip (or None)."""
+        import flint
+
+        from ..algebra.poly import coefficient_fraction, polynomial_to_arrays
+
+        big = max(abs(coefficient_fraction(c)) for c in poly.coeffs())
+        f = poly * flint.fmpq(big.denominator, big.numerator)
+        derivs = {(): f}
+        for i in range(3):
+            derivs[(i,)] = derivs[()].derivative(i)
+            for j in range(i, 3):
+                derivs[(i, j)] = derivs[(i,)].derivative(j)
+                for k in range(j, 3):
+                    derivs[(i, j, k)] = derivs[(i, j)].derivative(k)
+        terms = {key: polynomial_to_arrays(d) for key, d in derivs.items()}
+        if clip is None:
+            return cls(terms, poly.total_degree())
+        return cls(terms, poly.total_degree(), clip.kind, tuple(clip.lo), tuple(clip.hi),
+                   clip.radius)
+
+    def value(self, key: tuple[int, ...], p: np.ndarray) -> np.ndarray:
+        """The derivative ``key`` (indices sorted: (0, 2) is f_xz) at the points p (k, 3)."""
+        exps, coefs = self.terms[tuple(sorted(key))]
+        if len(coefs) == 0:
+            return np.zeros(len(p))
+        return np.prod(p[:, None, :] ** exps[None, :, :], axis=2) @ coefs
+
+    def gradient(self, p):
+        return np.stack([self.value((i,), p) for i in range(3)], axis=1)
+
+    def hessian(self, p):
+        return np.stack([np.stack([self.value((i, j), p) for j in range(3)], axis=1)
+                         for i in range(3)], axis=1)
+
+    def third(self, p):
+        return np.stack([np.stack([np.stack([self.value((i, j, k), p) for k in range(3)], axis=1)
+                                   for j in range(3)], axis=1) for i in range(3)], axis=1)
+
+    def inside_clip(self, p: np.ndarray, tol: float) -> bool:
+        if self.clip_kind == "box":
+            lo, hi = np.minimum(self.lo, self.hi), np.maximum(self.lo, self.hi)
+            return bool(np.all(p >= lo - tol) and np.all(p <= hi + tol))
+        if self.clip_kind == "sphere":
+            return bool(np.all(np.linalg.norm(p - np.asarray(self.lo), axis=1)
+                               <= self.radius + tol))
+        return True
+
+
+def _implicit_section(imp: Implicit, p, e, c, n):
+    """(h'', h''') at y = 0 of f's normal section in the frame (e, c, n) at p: the curve
+    r(y) = p + y c + h(y) n on f = 0 (in the plane of c and n). From f(r(y)) = 0:
+    h' = -f_c / f_n, h'' = -H(r', r') / f_n, h''' = -(T(r', r', r') + 3 h'' H(r', n)) / f_n with
+    r' = c + h' n (exact derivatives of f: no finite differences)."""
+    g, hm, tm = imp.gradient(p), imp.hessian(p), imp.third(p)
+    fn = np.sum(g * n, axis=1)
+    h1 = -np.sum(g * c, axis=1) / fn
+    r1 = c + h1[:, None] * n
+    h2 = -np.einsum("ki,kij,kj->k", r1, hm, r1) / fn
+    h3 = -(np.einsum("kijl,ki,kj,kl->k", tm, r1, r1, r1)
+           + 3 * h2 * np.einsum("ki,kij,kj->k", r1, hm, n)) / fn
+    return h2, h3
+
+
+def on_implicit(pieces, imp: Implicit, size: float) -> list[Joint]:
+    """The edges of the pieces that lie on f = 0 (within the clip), each as a Joint (b = -1,
+    edge_b "f = 0") with: gap = largest first-order distance |f| / |grad f| at the sample points
+    (an edge of degree n makes W^d f a polynomial of degree n d along it: the samples, more than
+    n d, all within tolerance stand for the whole edge); angle = largest angle between the
+    patch's normal Su x Sv and grad f; curvature jump = largest difference of the normal
+    curvature over every tangent direction (the spectral norm of the difference of the two
+    second fundamental forms in one orthonormal tangent frame: the patch's L, M, N against
+    -H / |grad f| projected on the tangent plane), relative to the largest curvature seen (or
+    1 / size); G3 jump = as between patches, the difference of h''' of the normal section across
+    the edge (given G2, the cross direction decides: derivatives along the edge follow from the
+    lower orders holding all along it). Points without a normal on either side (a cone's apex,
+    where grad f = 0 too) are skipped."""
+    tol = G0_TOLERANCE * max(size, 1e-300)
+    out = []
+    for i, p in enumerate(pieces):
+        cp = p.cp
+        for name in _EDGES:
+            degree = cp.shape[1 if name.startswith("u") else 0] - 1
+            t = np.linspace(0.0, 1.0, max(SAMPLES, degree * imp.degree + 2))
+            pts = _edge_points(cp, name, t)
+            if np.ptp(pts, axis=0).max() <= tol:
+                continue  # a pole
+            mid = pts[len(t) // 2: len(t) // 2 + 1]
+            g = imp.gradient(mid)
+            if abs(imp.value((), mid)[0]) > tol * np.linalg.norm(g):
+                continue  # (the quick rejection: its midpoint is off f)
+            g = imp.gradient(pts)
+            gn = np.linalg.norm(g, axis=1)
+            ok = regular(cp, name, t, size) & (gn > 1e-9 * gn.max())
+            if ok.sum() <= degree * imp.degree or not imp.inside_clip(pts, tol):
+                continue
+            t, pts, g, gn = t[ok], pts[ok], g[ok], gn[ok]
+            gap = float(np.max(np.abs(imp.value((), pts)) / gn))
+            if gap > tol:
+                continue
+            uv, _ = _EDGES[name]
+            der = patch_derivatives(cp, *uv(t))
+            n_p, _, _ = curvatures(der)
+            nf = g / gn[:, None]
+            angle = float(np.degrees(np.max(normal_angle(n_p, nf))))
+            jt = Joint(i, -1, name, "f = 0", gap, angle, 0.0, size_tol=tol)
+            if jt.order != "G0":
+                jt.curvature_jump = _form_jump(der, n_p, imp, pts, g, gn, size)
+            if jt.order == "G3":
+                frame = section_frame(cp, name, t)
+                _, hp = section_curvatures(cp, name, t, frame)
+                _, hf = _implicit_section(imp, pts, *frame)
+                scale = max(float(np.max(np.maximum(np.abs(hp), np.abs(hf)))), 1.0 / size ** 2)
+                jt.g3_jump = float(np.max(np.abs(hp - hf)) / scale)
+            out.append(jt)
+    return out
+
+
+def _form_jump(der, n_p, imp: Implicit, pts, g, gn, size: float) -> float:
+    """The largest difference of normal curvature over all tangent directions, relative (see
+    :func:`on_implicit`): both forms in the orthonormal frame (e, c) of the patch's tangent
+    plane, f's taken on the same vectors projected on its own tangent plane, oriented by n_p."""
+    su, sv = der["Su"], der["Sv"]
+    e = su / np.linalg.norm(su, axis=1, keepdims=True)
+    c = np.cross(n_p, e)
+    big_e, big_f, big_g = (np.sum(a * b, axis=1) for a, b in ((su, su), (su, sv), (sv, sv)))
+    det = big_e * big_g - big_f ** 2
+    ll, mm, nn = (np.sum(der[k] * n_p, axis=1) for k in ("Suu", "Suv", "Svv"))
+
+    def params(w):  # w = alpha Su + beta Sv (w in the tangent plane)
+        a, b = np.sum(w * su, axis=1), np.sum(w * sv, axis=1)
+        return (big_g * a - big_f * b) / det, (big_e * b - big_f * a) / det
+
+    def patch_form(w1, w2):
+        (a1, b1), (a2, b2) = params(w1), params(w2)
+        return ll * a1 * a2 + mm * (a1 * b2 + a2 * b1) + nn * b1 * b2
+
+    nf = g / gn[:, None]
+    orient = np.sign(np.sum(nf * n_p, axis=1))
+    hm = imp.hessian(pts)
+
+    def implicit_form(w1, w2):
+        w1 = w1 - np.sum(w1 * nf, axis=1)[:, None] * nf
+        w2 = w2 - np.sum(w2 * nf, axis=1)[:, None] * nf
+        return -orient * np.einsum("ki,kij,kj->k", w1, hm, w2) / gn
+
+    def matrix(form):
+        ee, ec, cc = form(e, e), form(e, c), form(c, c)
+        return np.stack([np.stack([ee, ec], axis=1), np.stack([ec, cc], axis=1)], axis=1)
+
+    bp, bf = matrix(patch_form), matrix(implicit_form)
+    jump = np.abs(np.linalg.eigvalsh(bp - bf)).max(axis=1)
+    scale = max(float(np.abs(np.linalg.eigvalsh(bp)).max()),
+                float(np.abs(np.linalg.eigvalsh(bf)).max()), 1.0 / size)
+    return float(jump.max() / scale)
+
+
+def with_implicits(surfaces: list[list], implicits: list[Implicit], size: float
+                   ) -> list[tuple[int, int, Joint]]:
+    """Every patch edge lying on an implicit surface of the scene: (index of the patch surface,
+    index of the implicit, the joint with its piece numbered within its surface)."""
+    return [(k, q, jt) for k, pieces in enumerate(surfaces)
+            for q, imp in enumerate(implicits) for jt in on_implicit(pieces, imp, size)]
