@@ -18,7 +18,9 @@ not finite differences. Poles (edges collapsed to a point) are skipped: they joi
 so are the points of an edge without a normal (a cone's apex: :func:`regular`).
 
 :func:`between` does the same for the pieces of different surfaces of a scene (the boundaries
-two separate [[surface]] tables share), which `raytrace info` prints.
+two separate [[surface]] tables share), which `raytrace info` prints; :func:`on_implicit` for a
+piece's edges that lie on an algebraic surface f = 0 (:class:`Implicit`: f's exact
+derivatives to third order), the other side being f itself.
 """
 
 from __future__ import annotations
