@@ -411,7 +411,15 @@ def _implicit_section(imp: Implicit, p, e, c, n):
     return h2, h3
 
 
-def on_implicit(pieces, imp: Implicit, size: float) -> list[Joint]:
+def edge_midpoints(pieces) -> np.ndarray:
+    """The midpoints of the pieces' four edges, (4 x pieces, 3), in the order of _EDGES."""
+    mids = np.array([[0.0, 0.5], [1.0, 0.5], [0.5, 0.0], [0.5, 1.0]])
+    if not pieces:
+        return np.zeros((0, 3))
+    return np.concatenate([patch_point(p.cp, mids[:, 0], mids[:, 1]) for p in pieces])
+
+
+def on_implicit(pieces, imp: Implicit, size: float, centres=None) -> list[Joint]:
     """The edges of the pieces that lie on f = 0 (within the clip), each as a Joint (b = -1,
     edge_b "f = 0") with: gap = largest first-order distance |f| / |grad f| at the sample points
     (an edge of degree n makes W^d f a polynomial of degree n d along it: the samples, more than
@@ -423,45 +431,48 @@ def on_implicit(pieces, imp: Implicit, size: float) -> list[Joint]:
     1 / size); G3 jump = as between patches, the difference of h''' of the normal section across
     the edge (given G2, the cross direction decides: derivatives along the edge follow from the
     lower orders holding all along it). Points without a normal on either side (a cone's apex,
-    where grad f = 0 too) are skipped."""
+    where grad f = 0 too) are skipped. Only edges whose midpoint is on f are sampled (``centres``:
+    :func:`edge_midpoints`, if already computed)."""
     tol = G0_TOLERANCE * max(size, 1e-300)
+    names = list(_EDGES)
+    centre = edge_midpoints(pieces) if centres is None else centres
+    if len(centre) == 0:
+        return []
+    near = np.abs(imp.value((), centre)) <= tol * np.linalg.norm(imp.gradient(centre), axis=1)
     out = []
-    for i, p in enumerate(pieces):
-        cp = p.cp
-        for name in _EDGES:
-            degree = cp.shape[1 if name.startswith("u") else 0] - 1
-            t = np.linspace(0.0, 1.0, max(SAMPLES, degree * imp.degree + 2))
-            pts = _edge_points(cp, name, t)
-            if np.ptp(pts, axis=0).max() <= tol:
-                continue  # a pole
-            mid = pts[len(t) // 2: len(t) // 2 + 1]
-            g = imp.gradient(mid)
-            if abs(imp.value((), mid)[0]) > tol * np.linalg.norm(g):
-                continue  # (the quick rejection: its midpoint is off f)
-            g = imp.gradient(pts)
-            gn = np.linalg.norm(g, axis=1)
-            ok = regular(cp, name, t, size) & (gn > 1e-9 * gn.max())
-            if ok.sum() <= degree * imp.degree or not imp.inside_clip(pts, tol):
-                continue
-            t, pts, g, gn = t[ok], pts[ok], g[ok], gn[ok]
-            gap = float(np.max(np.abs(imp.value((), pts)) / gn))
-            if gap > tol:
-                continue
-            uv, _ = _EDGES[name]
-            der = patch_derivatives(cp, *uv(t))
-            n_p, _, _ = curvatures(der)
-            nf = g / gn[:, None]
-            angle = float(np.degrees(np.max(normal_angle(n_p, nf))))
-            jt = Joint(i, -1, name, "f = 0", gap, angle, 0.0, size_tol=tol)
-            if jt.order != "G0":
-                jt.curvature_jump = _form_jump(der, n_p, imp, pts, g, gn, size)
-            if jt.order == "G3":
-                frame = section_frame(cp, name, t)
-                _, hp = section_curvatures(cp, name, t, frame)
-                _, hf = _implicit_section(imp, pts, *frame)
-                scale = max(float(np.max(np.maximum(np.abs(hp), np.abs(hf)))), 1.0 / size ** 2)
-                jt.g3_jump = float(np.max(np.abs(hp - hf)) / scale)
-            out.append(jt)
+    for index in np.flatnonzero(near):  # (only the edges whose midpoint is on f, to tolerance)
+        i, name = divmod(int(index), 4)
+        name = names[name]
+        cp = pieces[i].cp
+        degree = cp.shape[1 if name.startswith("u") else 0] - 1
+        t = np.linspace(0.0, 1.0, max(SAMPLES, degree * imp.degree + 3))
+        pts = _edge_points(cp, name, t)
+        if np.ptp(pts, axis=0).max() <= tol:
+            continue  # a pole
+        g = imp.gradient(pts)
+        gn = np.linalg.norm(g, axis=1)
+        ok = regular(cp, name, t, size) & (gn > 1e-9 * gn.max())
+        if ok.sum() <= degree * imp.degree or not imp.inside_clip(pts, tol):
+            continue
+        t, pts, g, gn = t[ok], pts[ok], g[ok], gn[ok]
+        gap = float(np.max(np.abs(imp.value((), pts)) / gn))
+        if gap > tol:
+            continue
+        uv, _ = _EDGES[name]
+        der = patch_derivatives(cp, *uv(t))
+        n_p, _, _ = curvatures(der)
+        nf = g / gn[:, None]
+        angle = float(np.degrees(np.max(normal_angle(n_p, nf))))
+        jt = Joint(i, -1, name, "f = 0", gap, angle, 0.0, size_tol=tol)
+        if jt.order != "G0":
+            jt.curvature_jump = _form_jump(der, n_p, imp, pts, g, gn, size)
+        if jt.order == "G3":
+            frame = section_frame(cp, name, t)
+            _, hp = section_curvatures(cp, name, t, frame)
+            _, hf = _implicit_section(imp, pts, *frame)
+            scale = max(float(np.max(np.maximum(np.abs(hp), np.abs(hf)))), 1.0 / size ** 2)
+            jt.g3_jump = float(np.max(np.abs(hp - hf)) / scale)
+        out.append(jt)
     return out
 
 
@@ -508,5 +519,9 @@ def with_implicits(surfaces: list[list], implicits: list[Implicit], size: float
                    ) -> list[tuple[int, int, Joint]]:
     """Every patch edge lying on an implicit surface of the scene: (index of the patch surface,
     index of the implicit, the joint with its piece numbered within its surface)."""
-    return [(k, q, jt) for k, pieces in enumerate(surfaces)
-            for q, imp in enumerate(implicits) for jt in on_implicit(pieces, imp, size)]
+    out = []
+    for k, pieces in enumerate(surfaces):
+        centres = edge_midpoints(pieces)
+        out += [(k, q, jt) for q, imp in enumerate(implicits)
+                for jt in on_implicit(pieces, imp, size, centres)]
+    return out
