@@ -85,6 +85,26 @@ def test_the_clip_volume_bounds_the_drawn_part():
     assert "u=0" not in _on(_sphere_octant(), "x^2 + y^2 + z^2 - 1", clip=away)
 
 
+def test_a_clip_condition_keeps_the_edges_where_it_holds_or_is_on_its_cut():
+    """The equator (u=0) lies in z = 0: kept by z > -1/2 and by the cut z > 0 itself (on the
+    cut's zero set: drawn up to it), not by z > 1/2 nor by not (z > -1/2); the meridian in
+    y = 0 (v=0) is kept by "x > 1/2 or y < 1/4" (y = 0 there), not by "x > 1/2 and y < 1/4"
+    (x runs down to 0 along it)."""
+    from raytrace.algebra.region import parse_condition
+    from raytrace.scene.model import Clip
+
+    def edges(condition):
+        clip = Clip("none", condition=parse_condition(condition))
+        return sorted(_on(_sphere_octant(), "x^2 + y^2 + z^2 - 1", clip=clip))
+
+    assert "u=0" in edges("z > -1/2") and "u=0" in edges("z > 0")
+    assert "u=0" not in edges("z > 1/2") and "u=0" not in edges("not (z > -1/2)")
+    assert "v=0" in edges("x > 1/2 or y < 1/4")
+    assert "v=0" not in edges("x > 1/2 and y < 1/4")
+    # xor: the equator has z = 0 and x^2 + y^2 = 1; (x > 2) xor (z > -1) holds along it
+    assert "u=0" in edges("x > 2 xor z > -1") and "u=0" not in edges("x > -2 xor z > -1")
+
+
 def test_cylinder_tangent_to_planes_along_lines_is_g1_with_relative_jump_1():
     """Along (1, 0, z) the cylinder's normal is x, the plane x = 1's too; across it the
     cylinder curves with 1 / radius = 1 and the plane not at all: relative jump |1 - 0| / 1."""

@@ -337,7 +337,9 @@ def report(pieces, size: float) -> list[str]:
 class Implicit:
     """f = 0 with its derivatives to third order as float polynomials (exponents, coefficients;
     f first divided exactly by its largest coefficient: the measures below are ratios), and the
-    clip volume that bounds the drawn part ("box" lo..hi, "sphere" lo, radius, or "none")."""
+    clip that bounds the drawn part ("box" lo..hi, "sphere" lo, radius, or "none"; and a
+    condition, an edge kept where no leaf fails: on a leaf's zero set, to tolerance, counts
+    as kept, so an edge drawn up to the cut joins)."""
 
     terms: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]]  # (0,) f, (i,) f_i, (i, j) ...
     degree: int
@@ -345,6 +347,8 @@ class Implicit:
     lo: tuple = (0.0, 0.0, 0.0)
     hi: tuple = (0.0, 0.0, 0.0)
     radius: float = 0.0
+    condition: object = None  # the clip's condition tree (algebra.region), or None
+    leaf_terms: tuple = ()  # per leaf (left to right): float arrays of p, p_x, p_y, p_z
 
     @classmethod
     def of(cls, poly, clip=None) -> Implicit:
@@ -365,8 +369,20 @@ class Implicit:
         terms = {key: polynomial_to_arrays(d) for key, d in derivs.items()}
         if clip is None:
             return cls(terms, poly.total_degree())
+        leaf_terms = ()
+        if clip.condition is not None:
+            from ..algebra.region import leaves
+
+            def scaled(q):  # sign * q / (its largest coefficient), exactly
+                top = max(abs(coefficient_fraction(c)) for c in q.coeffs())
+                return q * flint.fmpq(top.denominator, top.numerator)
+
+            leaf_terms = tuple(tuple(polynomial_to_arrays(d) for d in (
+                q, q.derivative(0), q.derivative(1), q.derivative(2)))
+                for q in (scaled(leaf.polynomial * leaf.sign)
+                          for leaf in leaves(clip.condition)))
         return cls(terms, poly.total_degree(), clip.kind, tuple(clip.lo), tuple(clip.hi),
-                   clip.radius)
+                   clip.radius, clip.condition, leaf_terms)
 
     def value(self, key: tuple[int, ...], p: np.ndarray) -> np.ndarray:
         """The derivative ``key`` (indices sorted: (0, 2) is f_xz) at the points p (k, 3)."""
@@ -391,9 +407,44 @@ class Implicit:
             lo, hi = np.minimum(self.lo, self.hi), np.maximum(self.lo, self.hi)
             return bool(np.all(p >= lo - tol) and np.all(p <= hi + tol))
         if self.clip_kind == "sphere":
-            return bool(np.all(np.linalg.norm(p - np.asarray(self.lo), axis=1)
-                               <= self.radius + tol))
-        return True
+            if not np.all(np.linalg.norm(p - np.asarray(self.lo), axis=1) <= self.radius + tol):
+                return False
+        if self.condition is None:
+            return True
+        values = iter([_leaf_truth(arrays, p, tol) for arrays in self.leaf_terms])
+        return bool(np.all(_kleene(self.condition, values) >= 0))
+
+
+def _evaluate(arrays, p):
+    exps, coefs = arrays
+    if len(coefs) == 0:
+        return np.zeros(len(p))
+    return np.prod(p[:, None, :] ** exps[None, :, :], axis=2) @ coefs
+
+
+def _leaf_truth(arrays, p, tol: float) -> np.ndarray:
+    """+1 where sign * q > 0 holds, -1 where it fails, 0 on q = 0 to tolerance (the first-order
+    distance |q| / |grad q| within ``tol``: an edge drawn up to the cut is kept)."""
+    q = _evaluate(arrays[0], p)
+    grad = np.linalg.norm(np.stack([_evaluate(a, p) for a in arrays[1:]], axis=1), axis=1)
+    return np.where(np.abs(q) <= tol * grad, 0, np.sign(q)).astype(int)
+
+
+def _kleene(tree, values) -> np.ndarray:
+    """The condition in three-valued logic (+1 true, -1 false, 0 unknown), leaves from
+    ``values`` in left-to-right order."""
+    from ..algebra.region import Leaf
+
+    if isinstance(tree, Leaf):
+        return next(values)
+    parts = [_kleene(c, values) for c in tree.children]
+    if tree.op == "not":
+        return -parts[0]
+    if tree.op == "and":
+        return np.minimum(*parts)
+    if tree.op == "or":
+        return np.maximum(*parts)
+    return -(parts[0] * parts[1])  # xor: unknown if either is
 
 
 def _implicit_section(imp: Implicit, p, e, c, n):
