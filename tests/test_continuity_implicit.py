@@ -171,3 +171,27 @@ def test_info_prints_the_figure_2_3_cone_on_its_planes_and_on_its_own_equation(t
     assert all("on surface[3]" in line for line in block[3:6])
     assert "on surface[4] (f = 0): G0 (gap 0.0e+00, angle 90 deg)" in block[6]
     assert len(block) == 7 or not block[7].startswith("  surface[0]")  # (x = 1/1000: none)
+
+
+def test_implicit_joins_scene_info_prints_g0_to_g3_with_the_closed_forms(capsys):
+    """scenes/implicit_joins.toml: each patch's edge x = 0 lies on the equations of several
+    implicit surfaces, but only its own partner's clip box holds it: one join per pair, G0 at
+    atan(1/2) (the plane z = x / 2 on z = 0), G1 with relative curvature jump 1, G2 with
+    relative dk/ds jump 1 (x^3 / 2 against the circle's 0: 3 / 3), G3."""
+    import math
+    import re
+
+    from raytrace.cli import main
+
+    assert main(["info", os.path.join(SCENES, "implicit_joins.toml")]) == 0
+    out = capsys.readouterr().out
+    block = out[out.index("continuity of patch edges on implicit surfaces"):].splitlines()
+    assert block[0].endswith(": 1 G0, 1 G1, 1 G2, 1 G3") and len(block) == 5
+    pairs = re.findall(r"surface\[(\d)\] piece 0 u=0 on surface\[(\d)\] \(f = 0\): (G\d) \((.*)\)",
+                       "\n".join(block[1:]))
+    assert [(a, b, g) for a, b, g, _ in pairs] == [("0", "1", "G0"), ("2", "3", "G1"),
+                                                   ("4", "5", "G2"), ("6", "7", "G3")]
+    angle = float(re.search(r"angle (\S+) deg", pairs[0][3]).group(1))
+    assert angle == pytest.approx(math.degrees(math.atan(0.5)), abs=0.05)
+    assert pairs[1][3].endswith("curvature jump 1")
+    assert re.search(r"dk/ds jump 1$", pairs[2][3])
