@@ -49,7 +49,7 @@ _EDGES = {
 
 @dataclass
 class Joint:
-    a: int  # piece indices
+    a: int  # piece indices (b = -1, edge_b "f = 0": an edge on an implicit surface)
     b: int
     edge_a: str
     edge_b: str
