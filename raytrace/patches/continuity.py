@@ -3,7 +3,8 @@
 Two pieces of a surface are adjacent when one of the four boundary edges of each coincides
 (as point sets, in either direction, to 1e-9 of the surface's size). Along the shared edge,
 sampled at 33 points: G0 gap = largest distance between the two sides; G1 angle = largest
-angle between their normals (orientation ignored: a flipped parameterization is still G1);
+angle between their normals (orientation ignored: a flipped parameterization is still G1;
+atan2(|n_a x n_b|, |n_a . n_b|), which resolves angles near 0 that arccos cannot);
 G2 jump = largest difference of the normal curvature in the direction across the edge,
 relative to the largest curvature seen there; G3 jump = largest difference of the derivative
 of that curvature along the normal section across the edge (the curve cut by the plane of the
@@ -13,10 +14,13 @@ cross direction c): the section is h(y) = (S - p) . n over the curve where (S - 
 (S - p) . c = y, whose parameters w(y) follow from the implicit function theorem with the
 patch's exact derivatives up to third order (homogeneous derivative nets, Leibniz's rule), so
 the second and third derivatives of h (the curvature and its derivative) are exact to rounding,
-not finite differences. Poles (edges collapsed to a point) are skipped: they join no neighbour.
+not finite differences. Poles (edges collapsed to a point) are skipped: they join no neighbour;
+so are the points of an edge without a normal (a cone's apex: :func:`regular`).
 
 :func:`between` does the same for the pieces of different surfaces of a scene (the boundaries
-two separate [[surface]] tables share), which `raytrace info` prints.
+two separate [[surface]] tables share), which `raytrace info` prints; :func:`on_implicit` for a
+piece's edges that lie on an algebraic surface f = 0 (:class:`Implicit`: f's exact
+derivatives to third order), the other side being f itself.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from math import comb, perm
 
 import numpy as np
 
-from .bezier import curvatures, patch_derivatives, patch_homogeneous, patch_point
+from .bezier import curvatures, first_derivatives, patch_derivatives, patch_homogeneous, patch_point
 
 SAMPLES = 33
 G0_TOLERANCE = 1e-9  # relative to the surface's size
@@ -45,7 +49,7 @@ _EDGES = {
 
 @dataclass
 class Joint:
-    a: int  # piece indices
+    a: int  # piece indices (b = -1, edge_b "f = 0": an edge on an implicit surface)
     b: int
     edge_a: str
     edge_b: str
@@ -67,6 +71,24 @@ class Joint:
 
     size_tol: float = 0.0
     g3_jump: float = 0.0  # relative jump of dk/ds across the edge (measured where G2 holds)
+
+
+def normal_angle(na: np.ndarray, nb: np.ndarray) -> np.ndarray:
+    """The angle in radians between unit normals, orientation ignored (0 to pi/2), from
+    atan2(|na x nb|, |na . nb|): arccos of the cosine cannot tell angles below sqrt(2 eps)
+    = 1.5e-8 rad apart (one rounding of a cosine of 1 reads as 8.5e-7 degrees)."""
+    sin = np.linalg.norm(np.cross(na, nb), axis=-1)
+    return np.arctan2(sin, np.abs(np.sum(na * nb, axis=-1)))
+
+
+def regular(cp, name: str, t, size: float) -> np.ndarray:
+    """Which points t of a piece's edge have a normal: the area element |Su x Sv| above
+    (1e-6 size)^2. A cone's apex or a collapsed corner has none (Su x Sv is 0 or rounding
+    noise there), so no angle or curvature is measured at it (it read as 90 degrees, or as a
+    NaN curvature that passed every threshold)."""
+    uv, _ = _EDGES[name]
+    su, sv = first_derivatives(cp, *uv(t))
+    return np.linalg.norm(np.cross(su, sv), axis=-1) > (1e-6 * size) ** 2
 
 
 def _edge_points(cp, name, t):
@@ -253,18 +275,20 @@ def joints(pieces, size: float, keep=None) -> list[Joint]:
             continue
         tj = 1.0 - t if flip else t
         gap = float(np.max(np.linalg.norm(_edge_points(pieces[j].cp, nj, tj) - pi, axis=1)))
-        na, ka = _normal_curvature_across(pieces[i].cp, ni, t)
-        nb, kb = _normal_curvature_across(pieces[j].cp, nj, tj)
-        cos = np.clip(np.abs(np.sum(na * nb, axis=1)), 0.0, 1.0)
-        angle = float(np.degrees(np.max(np.arccos(cos))))
+        ok = regular(pieces[i].cp, ni, t, size) & regular(pieces[j].cp, nj, tj, size)
+        if not ok.any():
+            continue  # (no point of the edge has a normal on both sides)
+        na, ka = _normal_curvature_across(pieces[i].cp, ni, t[ok])
+        nb, kb = _normal_curvature_across(pieces[j].cp, nj, tj[ok])
+        angle = float(np.degrees(np.max(normal_angle(na, nb))))
         # across the edge the inward directions are opposite: curvature in a common
         # direction flips sign with the normal's orientation
         same = np.sign(np.sum(na * nb, axis=1))
         jump = np.abs(ka - same * kb)
-        scale = np.maximum(np.maximum(np.abs(ka), np.abs(kb)).max(), 1.0 / size)
-        jt = Joint(i, j, ni, nj, gap, angle, float(np.nanmax(jump) / scale), size_tol=tol)
+        scale = max(float(np.max(np.maximum(np.abs(ka), np.abs(kb)))), 1.0 / size)
+        jt = Joint(i, j, ni, nj, gap, angle, float(np.max(jump) / scale), size_tol=tol)
         if jt.order == "G3":  # (G2 holds: is the curvature's derivative continuous too?)
-            jt.g3_jump = _g3_jump(pieces[i].cp, ni, pieces[j].cp, nj, t, tj, size)
+            jt.g3_jump = _g3_jump(pieces[i].cp, ni, pieces[j].cp, nj, t[ok], tj[ok], size)
         out.append(jt)
     return out
 
@@ -288,8 +312,9 @@ def between(surfaces: list[list], size: float) -> list[tuple[int, int, Joint]]:
 
 def describe(jt: Joint) -> str:
     """A joint's class and measures, as `raytrace info` prints them."""
-    text = (f"{jt.order} (gap {jt.gap:.1e}, angle {jt.angle_degrees:.3g} deg, curvature jump "
-            f"{jt.curvature_jump:.2g}")
+    text = f"{jt.order} (gap {jt.gap:.1e}, angle {jt.angle_degrees:.3g} deg"
+    if jt.b >= 0 or jt.order not in ("G0", "not G0 (open)"):  # (on f: measured where G1 holds)
+        text += f", curvature jump {jt.curvature_jump:.2g}"
     if jt.order in ("G2", "G3"):
         text += f", dk/ds jump {jt.g3_jump:.2g}"
     return text + ")"
@@ -304,3 +329,250 @@ def report(pieces, size: float) -> list[str]:
         lines.append(f"    piece {jt.a} {jt.edge_a} ~ piece {jt.b} {jt.edge_b}: {describe(jt)}")
     summary = ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) or "no shared edges"
     return [f"  continuity: {summary}"] + lines
+
+
+# -- a patch's edge on an implicit surface f = 0 -------------------------------------------------
+
+@dataclass(frozen=True)
+class Implicit:
+    """f = 0 with its derivatives to third order as float polynomials (exponents, coefficients;
+    f first divided exactly by its largest coefficient: the measures below are ratios), and the
+    clip that bounds the drawn part ("box" lo..hi, "sphere" lo, radius, or "none"; and a
+    condition, an edge kept where no leaf fails: on a leaf's zero set, to tolerance, counts
+    as kept, so an edge drawn up to the cut joins)."""
+
+    terms: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]]  # (0,) f, (i,) f_i, (i, j) ...
+    degree: int
+    clip_kind: str = "none"
+    lo: tuple = (0.0, 0.0, 0.0)
+    hi: tuple = (0.0, 0.0, 0.0)
+    radius: float = 0.0
+    condition: object = None  # the clip's condition tree (algebra.region), or None
+    leaf_terms: tuple = ()  # per leaf (left to right): float arrays of p, p_x, p_y, p_z
+
+    @classmethod
+    def of(cls, poly, clip=None) -> Implicit:
+        """From an exact polynomial (algebra.poly) and a scene Clip (or None)."""
+        import flint
+
+        from ..algebra.poly import coefficient_fraction, polynomial_to_arrays
+
+        big = max(abs(coefficient_fraction(c)) for c in poly.coeffs())
+        f = poly * flint.fmpq(big.denominator, big.numerator)
+        derivs = {(): f}
+        for i in range(3):
+            derivs[(i,)] = derivs[()].derivative(i)
+            for j in range(i, 3):
+                derivs[(i, j)] = derivs[(i,)].derivative(j)
+                for k in range(j, 3):
+                    derivs[(i, j, k)] = derivs[(i, j)].derivative(k)
+        terms = {key: polynomial_to_arrays(d) for key, d in derivs.items()}
+        if clip is None:
+            return cls(terms, poly.total_degree())
+        leaf_terms = ()
+        if clip.condition is not None:
+            from ..algebra.region import leaves
+
+            def scaled(q):  # sign * q / (its largest coefficient), exactly
+                top = max(abs(coefficient_fraction(c)) for c in q.coeffs())
+                return q * flint.fmpq(top.denominator, top.numerator)
+
+            leaf_terms = tuple(tuple(polynomial_to_arrays(d) for d in (
+                q, q.derivative(0), q.derivative(1), q.derivative(2)))
+                for q in (scaled(leaf.polynomial * leaf.sign)
+                          for leaf in leaves(clip.condition)))
+        return cls(terms, poly.total_degree(), clip.kind, tuple(clip.lo), tuple(clip.hi),
+                   clip.radius, clip.condition, leaf_terms)
+
+    def value(self, key: tuple[int, ...], p: np.ndarray) -> np.ndarray:
+        """The derivative ``key`` (indices sorted: (0, 2) is f_xz) at the points p (k, 3)."""
+        exps, coefs = self.terms[tuple(sorted(key))]
+        if len(coefs) == 0:
+            return np.zeros(len(p))
+        return np.prod(p[:, None, :] ** exps[None, :, :], axis=2) @ coefs
+
+    def gradient(self, p):
+        return np.stack([self.value((i,), p) for i in range(3)], axis=1)
+
+    def hessian(self, p):
+        return np.stack([np.stack([self.value((i, j), p) for j in range(3)], axis=1)
+                         for i in range(3)], axis=1)
+
+    def third(self, p):
+        return np.stack([np.stack([np.stack([self.value((i, j, k), p) for k in range(3)], axis=1)
+                                   for j in range(3)], axis=1) for i in range(3)], axis=1)
+
+    def inside_clip(self, p: np.ndarray, tol: float) -> bool:
+        if self.clip_kind == "box":
+            lo, hi = np.minimum(self.lo, self.hi), np.maximum(self.lo, self.hi)
+            return bool(np.all(p >= lo - tol) and np.all(p <= hi + tol))
+        if self.clip_kind == "sphere":
+            if not np.all(np.linalg.norm(p - np.asarray(self.lo), axis=1) <= self.radius + tol):
+                return False
+        if self.condition is None:
+            return True
+        values = iter([_leaf_truth(arrays, p, tol) for arrays in self.leaf_terms])
+        return bool(np.all(_kleene(self.condition, values) >= 0))
+
+
+def _evaluate(arrays, p):
+    exps, coefs = arrays
+    if len(coefs) == 0:
+        return np.zeros(len(p))
+    return np.prod(p[:, None, :] ** exps[None, :, :], axis=2) @ coefs
+
+
+def _leaf_truth(arrays, p, tol: float) -> np.ndarray:
+    """+1 where sign * q > 0 holds, -1 where it fails, 0 on q = 0 to tolerance (the first-order
+    distance |q| / |grad q| within ``tol``: an edge drawn up to the cut is kept)."""
+    q = _evaluate(arrays[0], p)
+    grad = np.linalg.norm(np.stack([_evaluate(a, p) for a in arrays[1:]], axis=1), axis=1)
+    return np.where(np.abs(q) <= tol * grad, 0, np.sign(q)).astype(int)
+
+
+def _kleene(tree, values) -> np.ndarray:
+    """The condition in three-valued logic (+1 true, -1 false, 0 unknown), leaves from
+    ``values`` in left-to-right order."""
+    from ..algebra.region import Leaf
+
+    if isinstance(tree, Leaf):
+        return next(values)
+    parts = [_kleene(c, values) for c in tree.children]
+    if tree.op == "not":
+        return -parts[0]
+    if tree.op == "and":
+        return np.minimum(*parts)
+    if tree.op == "or":
+        return np.maximum(*parts)
+    return -(parts[0] * parts[1])  # xor: unknown if either is
+
+
+def _implicit_section(imp: Implicit, p, e, c, n):
+    """(h'', h''') at y = 0 of f's normal section in the frame (e, c, n) at p: the curve
+    r(y) = p + y c + h(y) n on f = 0 (in the plane of c and n). From f(r(y)) = 0:
+    h' = -f_c / f_n, h'' = -H(r', r') / f_n, h''' = -(T(r', r', r') + 3 h'' H(r', n)) / f_n with
+    r' = c + h' n (exact derivatives of f: no finite differences)."""
+    g, hm, tm = imp.gradient(p), imp.hessian(p), imp.third(p)
+    fn = np.sum(g * n, axis=1)
+    h1 = -np.sum(g * c, axis=1) / fn
+    r1 = c + h1[:, None] * n
+    h2 = -np.einsum("ki,kij,kj->k", r1, hm, r1) / fn
+    h3 = -(np.einsum("kijl,ki,kj,kl->k", tm, r1, r1, r1)
+           + 3 * h2 * np.einsum("ki,kij,kj->k", r1, hm, n)) / fn
+    return h2, h3
+
+
+def edge_midpoints(pieces) -> np.ndarray:
+    """The midpoints of the pieces' four edges, (4 x pieces, 3), in the order of _EDGES."""
+    mids = np.array([[0.0, 0.5], [1.0, 0.5], [0.5, 0.0], [0.5, 1.0]])
+    if not pieces:
+        return np.zeros((0, 3))
+    return np.concatenate([patch_point(p.cp, mids[:, 0], mids[:, 1]) for p in pieces])
+
+
+def on_implicit(pieces, imp: Implicit, size: float, centres=None) -> list[Joint]:
+    """The edges of the pieces that lie on f = 0 (within the clip), each as a Joint (b = -1,
+    edge_b "f = 0") with: gap = largest first-order distance |f| / |grad f| at the sample points
+    (an edge of degree n makes W^d f a polynomial of degree n d along it: the samples, more than
+    n d, all within tolerance stand for the whole edge); angle = largest angle between the
+    patch's normal Su x Sv and grad f; curvature jump = largest difference of the normal
+    curvature over every tangent direction (the spectral norm of the difference of the two
+    second fundamental forms in one orthonormal tangent frame: the patch's L, M, N against
+    -H / |grad f| projected on the tangent plane), relative to the largest curvature seen (or
+    1 / size); G3 jump = as between patches, the difference of h''' of the normal section across
+    the edge (given G2, the cross direction decides: derivatives along the edge follow from the
+    lower orders holding all along it). Points without a normal on either side (a cone's apex,
+    where grad f = 0 too) are skipped. Only edges whose midpoint is on f are sampled (``centres``:
+    :func:`edge_midpoints`, if already computed)."""
+    tol = G0_TOLERANCE * max(size, 1e-300)
+    names = list(_EDGES)
+    centre = edge_midpoints(pieces) if centres is None else centres
+    if len(centre) == 0:
+        return []
+    near = np.abs(imp.value((), centre)) <= tol * np.linalg.norm(imp.gradient(centre), axis=1)
+    out = []
+    for index in np.flatnonzero(near):  # (only the edges whose midpoint is on f, to tolerance)
+        i, name = divmod(int(index), 4)
+        name = names[name]
+        cp = pieces[i].cp
+        degree = cp.shape[1 if name.startswith("u") else 0] - 1
+        t = np.linspace(0.0, 1.0, max(SAMPLES, degree * imp.degree + 3))
+        pts = _edge_points(cp, name, t)
+        if np.ptp(pts, axis=0).max() <= tol:
+            continue  # a pole
+        g = imp.gradient(pts)
+        gn = np.linalg.norm(g, axis=1)
+        ok = regular(cp, name, t, size) & (gn > 1e-9 * gn.max())
+        if ok.sum() <= degree * imp.degree or not imp.inside_clip(pts, tol):
+            continue
+        t, pts, g, gn = t[ok], pts[ok], g[ok], gn[ok]
+        gap = float(np.max(np.abs(imp.value((), pts)) / gn))
+        if gap > tol:
+            continue
+        uv, _ = _EDGES[name]
+        der = patch_derivatives(cp, *uv(t))
+        n_p, _, _ = curvatures(der)
+        nf = g / gn[:, None]
+        angle = float(np.degrees(np.max(normal_angle(n_p, nf))))
+        jt = Joint(i, -1, name, "f = 0", gap, angle, 0.0, size_tol=tol)
+        if jt.order != "G0":
+            jt.curvature_jump = _form_jump(der, n_p, imp, pts, g, gn, size)
+        if jt.order == "G3":
+            frame = section_frame(cp, name, t)
+            _, hp = section_curvatures(cp, name, t, frame)
+            _, hf = _implicit_section(imp, pts, *frame)
+            scale = max(float(np.max(np.maximum(np.abs(hp), np.abs(hf)))), 1.0 / size ** 2)
+            jt.g3_jump = float(np.max(np.abs(hp - hf)) / scale)
+        out.append(jt)
+    return out
+
+
+def _form_jump(der, n_p, imp: Implicit, pts, g, gn, size: float) -> float:
+    """The largest difference of normal curvature over all tangent directions, relative (see
+    :func:`on_implicit`): both forms in the orthonormal frame (e, c) of the patch's tangent
+    plane, f's taken on the same vectors projected on its own tangent plane, oriented by n_p."""
+    su, sv = der["Su"], der["Sv"]
+    e = su / np.linalg.norm(su, axis=1, keepdims=True)
+    c = np.cross(n_p, e)
+    big_e, big_f, big_g = (np.sum(a * b, axis=1) for a, b in ((su, su), (su, sv), (sv, sv)))
+    det = big_e * big_g - big_f ** 2
+    ll, mm, nn = (np.sum(der[k] * n_p, axis=1) for k in ("Suu", "Suv", "Svv"))
+
+    def params(w):  # w = alpha Su + beta Sv (w in the tangent plane)
+        a, b = np.sum(w * su, axis=1), np.sum(w * sv, axis=1)
+        return (big_g * a - big_f * b) / det, (big_e * b - big_f * a) / det
+
+    def patch_form(w1, w2):
+        (a1, b1), (a2, b2) = params(w1), params(w2)
+        return ll * a1 * a2 + mm * (a1 * b2 + a2 * b1) + nn * b1 * b2
+
+    nf = g / gn[:, None]
+    orient = np.sign(np.sum(nf * n_p, axis=1))
+    hm = imp.hessian(pts)
+
+    def implicit_form(w1, w2):
+        w1 = w1 - np.sum(w1 * nf, axis=1)[:, None] * nf
+        w2 = w2 - np.sum(w2 * nf, axis=1)[:, None] * nf
+        return -orient * np.einsum("ki,kij,kj->k", w1, hm, w2) / gn
+
+    def matrix(form):
+        ee, ec, cc = form(e, e), form(e, c), form(c, c)
+        return np.stack([np.stack([ee, ec], axis=1), np.stack([ec, cc], axis=1)], axis=1)
+
+    bp, bf = matrix(patch_form), matrix(implicit_form)
+    jump = np.abs(np.linalg.eigvalsh(bp - bf)).max(axis=1)
+    scale = max(float(np.abs(np.linalg.eigvalsh(bp)).max()),
+                float(np.abs(np.linalg.eigvalsh(bf)).max()), 1.0 / size)
+    return float(jump.max() / scale)
+
+
+def with_implicits(surfaces: list[list], implicits: list[Implicit], size: float
+                   ) -> list[tuple[int, int, Joint]]:
+    """Every patch edge lying on an implicit surface of the scene: (index of the patch surface,
+    index of the implicit, the joint with its piece numbered within its surface)."""
+    out = []
+    for k, pieces in enumerate(surfaces):
+        centres = edge_midpoints(pieces)
+        out += [(k, q, jt) for q, imp in enumerate(implicits)
+                for jt in on_implicit(pieces, imp, size, centres)]
+    return out
