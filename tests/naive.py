@@ -65,18 +65,25 @@ def _changes(seq, x) -> int:
     return count
 
 
-def exact_real_roots(F: flint.fmpq_poly, lo, hi, bits: int = 80) -> list[float]:
-    """Distinct real roots of F in (lo, hi], ascending, each to ``bits`` bits then rounded."""
-    if F.degree() < 1:
-        return []
-    lo, hi = q(lo), q(hi)
-    sq = F / F.gcd(F.derivative())  # square-free part: same distinct roots, all simple
+def sturm_sequence(F: flint.fmpq_poly) -> list:
+    """The exact Sturm sequence of F's square-free part (same distinct roots, all simple)."""
+    sq = F / F.gcd(F.derivative())
     seq = [sq, sq.derivative()]
     while seq[-1].degree() > 0:
         r = -(seq[-2] % seq[-1])
         if r == 0:
             break
         seq.append(r)
+    return seq
+
+
+def exact_real_roots(F: flint.fmpq_poly, lo, hi, bits: int = 80) -> list[float]:
+    """Distinct real roots of F in (lo, hi], ascending, each to ``bits`` bits then rounded."""
+    if F.degree() < 1:
+        return []
+    lo, hi = q(lo), q(hi)
+    seq = sturm_sequence(F)
+    sq = seq[0]
     roots: list[float] = []
 
     def isolate(a, va, b, vb):

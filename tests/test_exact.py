@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+import naive
 import raytrace
 from conftest import scene_text
 from raytrace.scene.parse import parse_scene_text
@@ -189,13 +190,7 @@ def _rational_first_root(F, lo: float, hi: float) -> float:
     counts alone (the exact path before Arb balls), as the reference."""
     from raytrace.tracer import exact
 
-    sq = F / F.gcd(F.derivative())
-    seq = [sq, sq.derivative()]
-    while seq[-1].degree() > 0:
-        r = -(seq[-2] % seq[-1])
-        if r == 0:
-            break
-        seq.append(r)
+    seq = naive.sturm_sequence(F)
     q = exact._q
     a, va = lo, exact._sturm_changes(seq, q(lo))
     if exact._sturm_changes(seq, q(hi)) >= va:
@@ -208,7 +203,7 @@ def _rational_first_root(F, lo: float, hi: float) -> float:
             b = mid
         else:
             a, va = mid, vm
-    if sq(q(b)) == 0:
+    if seq[0](q(b)) == 0:
         return b
     return a if va - exact._sturm_changes(seq, (q(a) + q(b)) / 2) >= 1 else b
 
