@@ -792,6 +792,23 @@ def test_rays_beside_shared_edges_hit_the_face_on_their_side(name, parts, loaded
     assert np.max(np.abs(hits.t - 0.01)) < 1e-11
 
 
+def _3dm_normals(brep, fi: int, p):
+    """(S_u x S_v, the outward normal) of face fi of a rhino3dm Brep at the point p on it: its
+    parameters from OpenCASCADE's projection onto the face's NURBS surface, the normals from
+    rhino3dm."""
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from raytrace.cad import rhino
+    face = brep.Faces[fi]
+    srf = face.UnderlyingSurface()
+    occ = rhino._occ_surface(*rhino._surface_net(srf.ToNurbsSurface()))
+    u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), occ).LowerDistanceParameters()
+    nv = srf.NormalAt(u, v)
+    n = np.array([nv.X, nv.Y, nv.Z])
+    return n, (-n if face.OrientationIsReversed else n)
+
+
 # -- Rhino .3dm: shared edges ------------------------------------------------------------------
 
 def _rhino_edge_rays(path, beside: float = 0.0):
@@ -803,10 +820,7 @@ def _rhino_edge_rays(path, beside: float = 0.0):
     The surface parameters of a point come from OpenCASCADE's projection onto the face's
     NURBS surface; normals from rhino3dm. Seams give rays only without ``beside``."""
     import rhino3dm as r
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
-    from OCP.gp import gp_Pnt
 
-    from raytrace.cad import rhino
     model = r.File3dm.Read(str(path))
     origins, dirs, want, base = [], [], [], 0
     for obj in model.Objects:
@@ -833,13 +847,8 @@ def _rhino_edge_rays(path, beside: float = 0.0):
                 tangent = np.array([tan.X, tan.Y, tan.Z])
                 normals, inward = [], []
                 for fi, rev in uses:
-                    face = brep.Faces[fi]
-                    srf = face.UnderlyingSurface()
-                    occ = rhino._occ_surface(*rhino._surface_net(srf.ToNurbsSurface()))
-                    u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), occ).LowerDistanceParameters()
-                    nv = srf.NormalAt(u, v)
-                    n = np.array([nv.X, nv.Y, nv.Z])
-                    normals.append(-n if face.OrientationIsReversed else n)
+                    n, outward = _3dm_normals(brep, fi, p)
+                    normals.append(outward)
                     inward.append(np.cross(n, -tangent if rev else tangent))
                 mean = normals[0] + normals[1]
                 if np.linalg.norm(mean) < 1e-6:
@@ -1015,10 +1024,7 @@ def test_3dm_rays_at_vertices_hit_one_of_their_faces(name, rhino_parts):
     points; the faces around one: those with a trim starting there) stop there, on one of
     those faces, from along the mean normal and tilted towards each face's normal."""
     import rhino3dm as r
-    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
-    from OCP.gp import gp_Pnt
 
-    from raytrace.cad import rhino
     path, arrays = rhino_parts[name]
     origins, dirs, owners, base = [], [], [], 0
     for obj in r.File3dm.Read(str(path)).Objects:
@@ -1036,13 +1042,7 @@ def test_3dm_rays_at_vertices_hit_one_of_their_faces(name, rhino_parts):
             p = np.array([loc.X, loc.Y, loc.Z])
             normals = []
             for fi in sorted(fis):
-                face = brep.Faces[fi]
-                srf = face.UnderlyingSurface()
-                occ = rhino._occ_surface(*rhino._surface_net(srf.ToNurbsSurface()))
-                u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), occ).LowerDistanceParameters()
-                nv = srf.NormalAt(u, v)
-                n = np.array([nv.X, nv.Y, nv.Z])
-                normals.append(-n if face.OrientationIsReversed else n)
+                normals.append(_3dm_normals(brep, fi, p)[1])
             mean = np.sum(normals, axis=0)
             if np.linalg.norm(mean) < 1e-6:
                 continue
