@@ -36,6 +36,7 @@ BAD_SCENES = {
     "wrong length": (variant("position = [6.0, -9.0, 5.0]", "position = [6.0, -9.0]"),
                      ":6: camera.position", "list of 3 numbers"),
     "nan": (variant("fov      = 40.0", "fov = nan"), "camera.fov", "finite"),
+    "tiny fov": (variant("fov      = 40.0", "fov = 1e-300"), ":9: camera.fov", "too narrow"),
     "infinite": (variant("intensity = 1.0", "intensity = inf"), "light[0].intensity", "finite"),
     "bad equation": (variant('"(x + 3)*(x^2 + y^2 + z^2 - 1)"', '"(x + 3)*(x^2 + y^2 +) "'),
                      ":24: surface[0].equation", "column 21"),

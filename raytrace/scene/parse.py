@@ -23,6 +23,11 @@ from .toml_lines import nesting_depth
 
 # -- sections -----------------------------------------------------------------------------------
 
+# Narrower than this, neighbouring pixels' ray directions differ by less than a few hundred
+# units in the last place of a double even at 16k pixels across, so the picture degenerates
+# to one colour: refuse it rather than draw that.
+MIN_FOV_DEGREES = 1e-6
+
 def _camera(ctx: Context, data: Any) -> Camera:
     t = Table(ctx, data, ("camera",), ("position", "look_at", "up", "fov", "projection",
                                         "height", "near", "far"))
@@ -38,6 +43,9 @@ def _camera(ctx: Context, data: Any) -> Camera:
         near=t.number("near", None, minimum=0, exclusive_min=True),
         far=t.number("far", None, minimum=0, exclusive_min=True),
     )
+    if cam.fov < MIN_FOV_DEGREES:
+        raise t.error("fov", f"{cam.fov:g} degrees is too narrow to resolve in double precision "
+                             f"(at least {MIN_FOV_DEGREES:g}); move the camera closer instead")
     view = [b - a for a, b in zip(cam.position, cam.look_at)]
     length = math.hypot(*view)  # (hypot: no underflow or overflow of the squares)
     if length == 0:
