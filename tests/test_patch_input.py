@@ -50,6 +50,12 @@ BAD = {
                                '{ type = "polygon", points = [[0.1, 0.1], [0.9, 0.9], '
                                '[0.9, 0.1], [0.1, 0.9]] } }', "surface[0].trim.outer",
                                "crosses or touches itself"),
+    "trim outside domain": (f'type = "bezier"\ncontrol_points = {NET}\ntrim = {{ outer = '
+                            '{ type = "polygon", points = [[1.5, 0.1], [1.9, 0.1], '
+                            '[1.7, 0.9]] } }', "surface[0].trim.outer", "wholly outside"),
+    "trim hole outside domain": (f'type = "bezier"\ncontrol_points = {NET}\ntrim = {{ holes = '
+                                 '[{ type = "polygon", points = [[0.1, -0.5], [0.9, -0.5], '
+                                 '[0.5, -0.1]] }] }', "surface[0].trim.holes[0]", "cut nothing"),
     "degenerate curve": ('type = "ruled"\ncurves = [{ type = "line", points = [[0, 0, 0], '
                          f'[0, 0, 0]] }}, {LINE}]', "surface[0].curves[0].points",
                          "degenerate"),

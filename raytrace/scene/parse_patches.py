@@ -348,6 +348,27 @@ def read_section(ctx: Context, t: Table) -> PatchPieces:
     return PatchPieces(cons.section_rectangle(centre, frame, size))
 
 
+def _check_trims_meet_domain(t: Table, pieces, loops) -> None:
+    """Refuses a trim loop that lies wholly outside the (u, v) domain: an outer loop there
+    would draw nothing and a hole there would cut nothing, without a word. Judged by the
+    loop's control points' box (which holds the curve, weights being positive), so a loop
+    that touches the domain is never refused."""
+    dom = np.array([p.domain for p in pieces])
+    u0, u1, v0, v1 = dom[:, 0].min(), dom[:, 1].max(), dom[:, 2].min(), dom[:, 3].max()
+    has_outer = isinstance(t.raw("trim"), dict) and "outer" in t.raw("trim")
+    for k, loop in enumerate(loops):
+        uv = np.concatenate([s[:, :2] / s[:, 2:3] for s in loop])
+        lo, hi = uv.min(axis=0), uv.max(axis=0)
+        if hi[0] < u0 or lo[0] > u1 or hi[1] < v0 or lo[1] > v1:
+            field = ("trim", "outer") if has_outer and k == 0 else \
+                ("trim", "holes", k - 1 if has_outer else k)
+            raise t.error(field, f"the loop (u in [{lo[0]:g}, {hi[0]:g}], v in [{lo[1]:g}, "
+                                 f"{hi[1]:g}]) lies wholly outside the surface's (u, v) "
+                                 f"domain [{u0:g}, {u1:g}] x [{v0:g}, {v1:g}], so it "
+                                 f"would {'draw' if field[1] == 'outer' else 'cut'} nothing; "
+                                 "give its points in the domain's parameters")
+
+
 def _section_data(t):
     text = t.string("equation")
     try:
@@ -418,6 +439,8 @@ def parse_patch_surface(ctx: Context, t: Table, kind: str, material,
     loops = read_trims(ctx, t)
     if loops and kind == "triangular":
         raise t.error("trim", "trims apply to rectangular patches, not triangles")
+    if loops:
+        _check_trims_meet_domain(t, pieces, loops)
     if loops and not (isinstance(t.raw("trim"), dict) and "outer" in t.raw("trim")):
         # holes only: the outer loop is the parameter domain's border (a hair outside it, so
         # the border itself stays in)
