@@ -547,9 +547,20 @@ def _info_clip(clip, surface_poly=None) -> None:
     elif clip.kind == "sphere":
         print(f"  clip: sphere centre {list(clip.lo)} radius {clip.radius:g}")
     elif clip.condition is None:
-        print("  clip: none (traced to the camera's far distance)")
+        print("  clip: none")
     if clip.condition is not None:
         _info_condition(clip.condition, surface_poly)
+    elif surface_poly is not None:
+        from .algebra.enclosure import bounding_sphere
+        ball = bounding_sphere(surface_poly)
+        if ball is None:
+            print("  bounding sphere: none proved (not compact, or its leading form not "
+                  "definite); rays are searched within the clip and, where it is loose or "
+                  "absent, their own polynomial's root bound")
+        else:
+            c = ", ".join(f"{v:.9g}" for v in ball.centre)
+            print(f"  bounding sphere: centre [{c}] radius {ball.radius:.9g}, proved from the "
+                  "equation: rays are searched only inside it (and the clip)")
 
 
 def _info_condition(condition, surface_poly) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 
 from .. import config
 from ..algebra import Factorization, factor, polynomial_to_arrays
+from ..algebra.enclosure import Enclosure, bounding_sphere
 from ..algebra.region import Leaf
 from ..arrays import CurveArrays, IsolineArrays, SceneArrays, SectionArrays
 from ..errors import SceneError
@@ -187,14 +188,9 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         poly_color.extend(rows + [rows[0]] * len(cut))
         if isinstance(surface, RegionSurface):
             poly_color.append(list(surface.cap_color) + list(surface.cap_color))
-        c = surface.clip
-        clip_kind.append(CLIP_KINDS[c.kind])
-        if c.kind == "box":
-            clip_params.append(list(c.lo) + list(c.hi))
-        elif c.kind == "sphere":
-            clip_params.append(list(c.lo) + [c.radius, 0.0, 0.0])
-        else:
-            clip_params.append([0.0] * 6)
+        kind_name, params = _clip_row(surface)
+        clip_kind.append(CLIP_KINDS[kind_name])
+        clip_params.append(params)
         sign.append(math.copysign(1.0, fz.content))
         materials.append([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front])
 
@@ -251,6 +247,39 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         curves=_intersection_curves(scene),
         patches=pack(patch_surfaces, scale) if patch_surfaces else None,
     )
+
+
+def _clip_row(surface) -> tuple[str, list[float]]:
+    """The clip the kernels use: the scene's, or, for a plain surface whose real points are
+    proved to lie in a sphere (algebra/enclosure.py) smaller than its clip or without one,
+    that sphere. No real root lies outside it, so every ray finds the same roots, and the
+    rays that miss it are culled by its box instead of searched along their whole length."""
+    c = surface.clip
+    if isinstance(surface, RegionSurface) or c.condition is not None or c.kind not in (
+            "none", "box", "sphere"):
+        return _user_clip_row(c)
+    ball = bounding_sphere(surface.polynomial)
+    if ball is None or not _clip_holds(c, ball):
+        return _user_clip_row(c)
+    return "sphere", list(ball.centre) + [ball.radius, 0.0, 0.0]
+
+
+def _user_clip_row(c) -> tuple[str, list[float]]:
+    if c.kind == "box":
+        return "box", list(c.lo) + list(c.hi)
+    if c.kind == "sphere":
+        return "sphere", list(c.lo) + [c.radius, 0.0, 0.0]
+    return c.kind, [0.0] * 6
+
+
+def _clip_holds(c, ball: Enclosure) -> bool:
+    """Whether the scene's clip holds the whole sphere (then the sphere alone is the clip)."""
+    r = ball.radius
+    if c.kind == "none":
+        return True
+    if c.kind == "box":
+        return all(lo <= x - r and x + r <= hi for lo, x, hi in zip(c.lo, ball.centre, c.hi))
+    return math.dist(c.lo, ball.centre) + r <= c.radius
 
 
 def _surface_boxes(scene: Scene, clip_kind: list, clip_params: list):
