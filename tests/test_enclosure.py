@@ -146,3 +146,19 @@ def test_the_builder_uses_the_sphere_only_where_it_holds_the_same_roots():
     assert kind == CLIP_SPHERE and row[3] == 2.05
     # a surface that is not compact keeps no clip
     assert _clip_row("", "x^2 + y^2 - z^2 - 1")[0] == CLIP_NONE
+
+
+@pytest.mark.parametrize("distance", [10.0, 1e6, 1e9])
+def test_rays_from_far_away_still_find_roots_near_the_sphere_rim(distance):
+    """The proved sphere (the clip the builder gives an unclipped sphere) cuts no root of
+    rays from far away: rays passing the unit sphere's centre at 0.99 .. 0.9999 of its
+    radius hit it at the exact distance."""
+    import raytrace
+
+    scene = parse_scene_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"'))
+    offsets = np.array([0.99, 0.999, 0.9999])
+    origins = np.stack([np.full(3, -distance), offsets, np.zeros(3)], axis=1)
+    hits = raytrace.intersect(scene, origins, np.tile([1.0, 0.0, 0.0], (3, 1)))
+    assert hits.hit.all(), hits.t
+    expected = distance - np.sqrt(1 - offsets ** 2)
+    assert np.all(np.abs(hits.t - expected) <= 1e-9 * distance), (hits.t, expected)

@@ -52,8 +52,10 @@ BISECTIONS = 24
 MAX_DEGREE = 24
 MAX_TERMS = 600
 #: the sphere used is this much larger than the proved radius, so the kernels' rounded
-#: ray-sphere test cannot cut a root just inside the proved one
-RADIUS_MARGIN = 1e-6
+#: ray-sphere test (geometry/clip.py) cannot cut a root just inside the proved one: a root
+#: then lies at least sqrt(2e-3) r inside the chord's ends in t, and the test's rounding is
+#: about eps |o - c| for a ray from o, so rays from up to ~1e12 radii away are safe
+RADIUS_MARGIN = 1e-3
 
 _DOWN, _UP = -np.inf, np.inf
 
@@ -236,8 +238,8 @@ def _cell_bounds(lo, a_lo, a_hi, b_lo, b_hi) -> np.ndarray | None:
     reach = _cell_reach(lo)
     if reach is None:
         return None
-    a2 = np.maximum(a_lo * a_lo, a_hi * a_hi)
-    b2 = np.maximum(b_lo * b_lo, b_hi * b_hi)
+    a2 = _up(np.maximum(a_lo * a_lo, a_hi * a_hi))
+    b2 = _up(np.maximum(b_lo * b_lo, b_hi * b_hi))
     return _up(reach * _up(np.sqrt(_up(_up(1.0 + a2) + b2))))
 
 
