@@ -338,6 +338,11 @@ def test_tube_points_are_at_the_radius_around_the_curve():
 CUBE_V = [[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1],
           [1, 1, 1], [-1, 1, 1]]
 CUBE_F = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+PRISM_V = [[4.0, 0.0, -1], [3.309, 0.951, -1], [2.191, 0.588, -1], [2.191, -0.588, -1],
+           [3.309, -0.951, -1], [4.0, 0.0, 1], [3.309, 0.951, 1], [2.191, 0.588, 1],
+           [2.191, -0.588, 1], [3.309, -0.951, 1]]  # (scenes/catmull_clark.toml's prism)
+PRISM_F = [[0, 4, 3, 2, 1], [5, 6, 7, 8, 9], [0, 1, 6, 5], [1, 2, 7, 6], [2, 3, 8, 7],
+           [3, 4, 9, 8], [4, 0, 5, 9]]
 
 
 def test_catmull_clark_regular_patches_end_at_limit_points():
@@ -373,15 +378,92 @@ def test_catmull_clark_is_g2_between_regular_patches_and_converges_at_evs():
     pieces, err4 = sd.catmull_clark(CUBE_V, CUBE_F, 4)
     _, err6 = sd.catmull_clark(CUBE_V, CUBE_F, 6)
     assert err6 < err4 / 10 and err6 < 1e-6
-    regular = [p for p in pieces if p.cp.shape == (4, 4, 4)]
+    regular = pieces[:-24]  # (the last 8 x 3 are the fills at the vertices of valence 3)
     joints = continuity.joints(regular, 2.0)
     assert len(joints) > 400 and all(j.order == "G2" for j in joints)
+    # the fills: tangent-continuous with the exact pieces, joined to each other along the
+    # edges through the vertex (a crease of at most 0.04 degrees at 4 levels)
+    fills = [j for j in continuity.joints(pieces, 2.0) if max(j.a, j.b) >= len(regular)]
+    pairs = [(min(j.a, j.b) >= len(regular), j.order) for j in fills]
+    assert sorted(pairs) == [(False, "G1")] * 48 + [(True, "G0")] * 24
+    assert max(j.angle_degrees for j in fills) < 0.04
     # the limit surface of a cube is symmetric: every piece point mirrored is on it too
     pts = np.concatenate([bezier.patch_point(p.cp, *np.meshgrid(np.linspace(0, 1, 3),
                                                                 np.linspace(0, 1, 3))
                                              ).reshape(-1, 3) for p in pieces])
     r = np.linalg.norm(pts, axis=1)
     assert 0.8 < r.min() and r.max() < 1.3
+
+
+def _cubic(t):
+    """The cubic Bernstein basis at t (k,) -> (k, 4), by math.comb."""
+    t = np.asarray(t, dtype=float)[:, None]
+    i = np.arange(4)
+    return np.array([math.comb(3, k) for k in range(4)]) * t ** i * (1 - t) ** (3 - i)
+
+
+def _quadratic(t):
+    """The quadratic Bernstein basis at t (k,) -> (k, 3)."""
+    return np.stack([(1 - t) ** 2, 2 * t * (1 - t), t ** 2], axis=1)
+
+
+def _edge_gaps(pieces, k=7):
+    """For k points on each edge of each piece (bilinear pieces raised to cubic), the
+    distance to the nearest point of any other piece's edges: the nearest of 17 samples on
+    each edge whose box meets the point's edge, then Newton on that cubic."""
+    def net(cp):
+        x = cp[..., :3] / cp[..., 3:]
+        if x.shape[:2] == (2, 2):  # the same bilinear patch, as a bicubic net
+            w = np.array([[1, 0], [2 / 3, 1 / 3], [1 / 3, 2 / 3], [0, 1]])
+            x = np.einsum("ai,bj,ijk->abk", w, w, x)
+        return x
+    nets = np.stack([net(p.cp) for p in pieces])
+    e = np.concatenate([nets[:, 0], nets[:, 3], nets[:, :, 0], nets[:, :, 3]])  # (M, 4, 3)
+    owner = np.tile(np.arange(len(pieces)), 4)
+    pts = np.einsum("ki,mij->mkj", _cubic(np.linspace(0, 1, k)), e)
+    lo, hi = e.min(axis=1), e.max(axis=1)
+    m, q = np.nonzero(np.all(lo[:, None] <= hi[None] + 1e-9, axis=2)
+                      & np.all(hi[:, None] >= lo[None] - 1e-9, axis=2)
+                      & (owner[:, None] != owner[None]))
+    g = np.linspace(0, 1, 17)
+    dist = np.linalg.norm(np.einsum("gi,qij->qgj", _cubic(g), e)[q][:, None]
+                          - pts[m][:, :, None], axis=3)  # (pairs, k, 17)
+    nearest = dist.min(axis=2)
+    least = np.full((len(e), k), np.inf)
+    np.minimum.at(least, m, nearest)
+    pick = np.full((len(e), k), -1)
+    pair, sample = np.nonzero(nearest == least[m])
+    pick[m[pair], sample] = pair
+    assert np.all(pick >= 0)  # (every edge has edges of other pieces around it)
+    pair = pick.ravel()
+    c, p = e[q[pair]], pts.reshape(-1, 3)
+    s = g[np.argmin(dist[pair, np.tile(np.arange(k), len(e))], axis=1)]
+    d1 = 3 * np.diff(c, axis=1)
+    d2 = 2 * np.diff(d1, axis=1)
+    for _ in range(10):
+        r = np.einsum("ni,nij->nj", _cubic(s), c) - p
+        dp = np.einsum("ni,nij->nj", _quadratic(s), d1)
+        ddp = (1 - s)[:, None] * d2[:, 0] + s[:, None] * d2[:, 1]
+        hess = np.sum(dp * dp, axis=1) + np.sum(r * ddp, axis=1)
+        s = np.clip(s - np.sum(r * dp, axis=1) / np.where(hess > 0, hess, np.inf), 0.0, 1.0)
+    return np.linalg.norm(np.einsum("ni,nij->nj", _cubic(s), c) - p, axis=1)
+
+
+@pytest.mark.parametrize("mesh, levels", [("cube", 0), ("cube", 2), ("prism", 1)])
+def test_catmull_clark_pieces_meet_along_every_edge_to_rounding(mesh, levels):
+    """Watertight: every point of every piece's edge lies on an edge of another piece, to
+    rounding (16 ulp of the largest coordinate), whether the neighbour shares the whole
+    edge or is coarser (a T-junction: the finer pieces' edges are halves of its edge). The
+    fills at extraordinary vertices (valence 3 and 5 here) included: their edges away from
+    the vertex are the exact neighbours', the ones through it are shared with the next fill.
+    (The bilinear fills of before left gaps of 2e-3 at 2 levels, 8e-6 at 8.)"""
+    from raytrace.patches import subdivision as sd
+
+    verts, faces = (CUBE_V, CUBE_F) if mesh == "cube" else (PRISM_V, PRISM_F)
+    pieces, _ = sd.catmull_clark(verts, faces, levels)
+    gaps = _edge_gaps(pieces)
+    largest = max(np.abs(p.cp[..., :3]).max() for p in pieces)
+    assert gaps.max() <= 16 * 2.0 ** -52 * largest, gaps.max()
 
 
 def test_open_mesh_is_refused():

@@ -7,10 +7,13 @@ The quads touching an extraordinary vertex are subdivided further, locally (only
 of faces around each such vertex are kept per level): at each level the three children that
 do not touch it are regular and emitted exactly, the one that does is refined again. After
 ``levels`` extra levels the remaining tiny quads (n around a vertex of valence n) are filled
-by bilinear patches through the limit positions of their corners; the largest distance found
-between such a patch's centre and the limit surface there (the limit position of the centre
-after one more step) is the stated error, reported by `raytrace info` (Stam's exact
-evaluation would not give Bezier pieces for the intersector).
+by bicubic patches (:func:`_fill`, Loop and Schaefer's "geometry patch" of approximate
+Catmull-Clark): their two edges away from the vertex are copied from the exact neighbouring
+patches and the two through it are computed the same way on both sides, so the surface is
+watertight (neighbouring pieces share every edge to rounding). The stated error, reported by
+`raytrace info`, is the largest distance found between a fill patch and points of the limit
+surface inside it (the limit positions of the vertices two steps finer); Stam's exact
+evaluation would not give Bezier pieces for the intersector.
 """
 
 from __future__ import annotations
@@ -293,6 +296,88 @@ def _limit_position(mesh: QuadMesh, a: int) -> np.ndarray:
     return (n * n * mesh.verts[a] + 4 * edge_sum + diag_sum) / (n * (n + 5))
 
 
+_CORNER = ((0, 0), (3, 0), (3, 3), (0, 3))  # Bezier corner of a regular quad's vertex k
+
+
+def _interior(mesh: QuadMesh, face: tuple[int, ...], k: int) -> np.ndarray:
+    """The geometry patch's interior control point of quad ``face`` next to its corner k:
+    (n v + 2 (both edge neighbours) + diagonal) / (n + 5), for v of valence n (for n = 4 the
+    uniform B-spline's Bezier point). A function of the face and k alone, so the two quads
+    that share an edge get the same bits for it."""
+    v = mesh.verts
+    n = int(mesh.valence[face[k]])
+    return (n * v[face[k]] + 2 * v[face[(k + 1) % 4]] + 2 * v[face[k - 1]]
+            + v[face[(k + 2) % 4]]) / (n + 5)
+
+
+def _fill(mesh: QuadMesh, face: tuple[int, ...], pieces: list[Piece],
+          emitted: dict[int, int]) -> np.ndarray:
+    """The bicubic net (4, 4, 3) of quad ``face`` = (a, b, c, d) of ``mesh`` at an
+    extraordinary vertex a (u runs a -> b, v runs a -> d; b, c, d have valence 4), watertight
+    with its neighbours: the edges b-c and d-c are copied from the exact patches across them
+    (``emitted``: face of ``mesh`` -> index in ``pieces``); on the edges a-b and a-d each
+    inner point is the mean of the two quads' interior points beside it (the same sum in
+    either quad); the corner a is the limit position; the interior points are
+    :func:`_interior`. On a regular quad this is exactly its B-spline patch."""
+    a, b, c, d = face
+    out = np.empty((4, 4, 3))
+    for k, (i, j) in enumerate(((1, 1), (2, 1), (2, 2), (1, 2))):
+        out[i, j] = _interior(mesh, face, k)
+    out[0, 0] = _limit_position(mesh, a)
+    for (x, y), across, row in (((b, c), (c, b), [(3, 0), (3, 1), (3, 2), (3, 3)]),
+                                ((d, c), (d, c), [(0, 3), (1, 3), (2, 3), (3, 3)])):
+        h = mesh.edge_face.get(across)  # (the quad's own edges run b -> c and c -> d)
+        if h not in emitted:
+            raise MeshError("internal: a quad at an extraordinary vertex lacks the exact "
+                            "patch beside it")
+        other = mesh.faces[h]
+        p0, p1 = np.array(_CORNER[other.index(x)]), np.array(_CORNER[other.index(y)])
+        net = pieces[emitted[h]].cp
+        for t, at in enumerate(row):
+            i, j = p0 + (p1 - p0) * t // 3
+            out[at] = net[i, j, :3]
+    for x, k, inner in ((b, 1, [(1, 0), (2, 0)]), (d, 3, [(0, 1), (0, 2)])):
+        h = mesh.edge_face[(x, a)] if k == 1 else mesh.edge_face[(a, x)]
+        other = mesh.faces[h]  # the quad across the edge a-x, also at a
+        for corner, at in zip((a, x), inner):
+            mine = _interior(mesh, face, face.index(corner))
+            theirs = _interior(mesh, other, other.index(corner))
+            out[at] = 0.5 * (mine + theirs)
+    return out
+
+
+def _fill_error(local: QuadMesh, wanted: list[int], fills: list[np.ndarray]) -> float:
+    """Largest distance from the limit positions of the vertices two steps finer inside each
+    quad of ``wanted`` (5 x 5 points of the limit surface) to the nearest point of its fill
+    patch (a grid search, then Gauss-Newton steps on the patch, clamped to its square)."""
+    from .bezier import first_derivatives, patch_point
+
+    once, first = _step(local)
+    twice, second = _step(once)
+    error = 0.0
+    g = np.linspace(0.0, 1.0, 17)
+    gu, gv = np.meshgrid(g, g, indexing="ij")
+    for f, cp in zip(wanted, fills):
+        net = homogeneous(cp)
+        quads = [q for _, child in first[f] for _, q in second[child]]
+        ids = sorted({x for q in quads for x in twice.faces[q]})
+        targets = np.array([_limit_position(twice, x) for x in ids])
+        grid = patch_point(net, gu, gv).reshape(-1, 3)
+        start = np.argmin(np.linalg.norm(grid[None] - targets[:, None], axis=2), axis=1)
+        u, v = gu.ravel()[start], gv.ravel()[start]
+        for _ in range(8):
+            su, sv = first_derivatives(net, u, v)
+            r = targets - patch_point(net, u, v)
+            jac = np.stack([su, sv], axis=2)  # (k, 3, 2)
+            normal = np.einsum("kia,kib->kab", jac, jac)
+            rhs = np.einsum("kia,ki->ka", jac, r)
+            du = np.linalg.solve(normal, rhs[..., None])[..., 0]
+            u, v = np.clip(u + du[:, 0], 0.0, 1.0), np.clip(v + du[:, 1], 0.0, 1.0)
+        dist = np.linalg.norm(targets - patch_point(net, u, v), axis=1)
+        error = max(error, float(dist.max()))
+    return error
+
+
 def _local(mesh: QuadMesh, seeds: set[int], rings: int) -> QuadMesh:
     """The faces within ``rings`` rings of the given vertices, as a mesh of its own."""
     vert_faces: dict[int, list[int]] = {}
@@ -325,6 +410,7 @@ def catmull_clark(verts, faces, levels: int) -> tuple[list[Piece], float]:
     is_regular[regular] = True
     irregular = np.flatnonzero(~is_regular).tolist()
     evs = set(np.flatnonzero(mesh.valence != 4).tolist())
+    emitted = dict(zip(regular.tolist(), range(len(regular))))  # face of mesh -> its piece
     error = 0.0
     for level in range(levels + 1):
         if not irregular:
@@ -333,20 +419,14 @@ def catmull_clark(verts, faces, levels: int) -> tuple[list[Piece], float]:
         index = {face: i for i, face in enumerate(local.faces)}
         wanted = [index[mesh.faces[f]] for f in irregular]
         if level == levels:
-            nxt, _ = _step(local)
-            for f in wanted:
-                face = local.faces[f]
-                corners = [_limit_position(local, a) for a in face]
-                p00, p10, p11, p01 = corners
-                cp = homogeneous(np.array([[p00, p01], [p10, p11]]))
-                pieces.append(Piece(cp, patch=len(pieces)))
-                # the face point's child vertex is regular: its limit position is on the
-                # surface at the face's centre; compare with the bilinear patch's centre
-                exact = _limit_position(nxt, f)  # face points come first in the next mesh
-                error = max(error, float(np.linalg.norm(exact - 0.25 * sum(corners))))
+            fills = [_fill(mesh, local.faces[f], pieces, emitted) for f in wanted]
+            error = _fill_error(local, wanted, fills)
+            pieces.extend(Piece(homogeneous(cp), patch=len(pieces) + k)
+                          for k, cp in enumerate(fills))
             break
         nxt, children = _step(local)
         new_irregular = []
+        emitted = {}
         for f in wanted:
             for corner, child in children[f]:
                 if local.valence[corner] != 4:
@@ -355,6 +435,7 @@ def catmull_clark(verts, faces, levels: int) -> tuple[list[Piece], float]:
                 g = _grid(nxt, child)
                 if g is None:
                     raise MeshError("internal: a regular child quad lacks its neighbourhood")
+                emitted[child] = len(pieces)
                 pieces.append(Piece(homogeneous(_bezier_from_grid(nxt.verts[g])),
                                     patch=len(pieces)))
         evs = {nxt.faces[c][0] for c in new_irregular}  # a child quad starts at its corner

@@ -332,8 +332,9 @@ def read_catmull_clark(ctx: Context, t: Table) -> PatchPieces:
     except subdivision.MeshError as exc:
         raise t.error("faces", str(exc)) from None
     return PatchPieces(pieces, f"exact bicubic patches; the quads left at extraordinary "
-                               f"vertices after {levels} local levels are bilinear, within "
-                               f"{error:.2g} of the limit surface")
+                               f"vertices after {levels} local levels are filled by bicubic "
+                               f"patches that meet their neighbours, within {error:.2g} of "
+                               f"the limit surface (measured at 25 points each)")
 
 
 def read_section(ctx: Context, t: Table) -> PatchPieces:
