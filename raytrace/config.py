@@ -153,6 +153,14 @@ PATCH_CELL_WIDEN = 1.0 / 16.0
 #: hit. Far above the rounding of the projected control points (about 1e-14 of the size).
 PATCH_BAND = 1e-12
 
+#: A crossing found just outside its Bezier piece is kept when it is within 1e-12 of the
+#: piece's parameter range, or within the distance the rounding of the ray's plane conditions
+#: can move it (tracer/patch_eval.py: in_piece), but never more than this (of the range): so
+#: that neighbouring pieces overlap to more than rounding and no ray aimed at their shared
+#: edge passes between them, while a hit kept outside an open boundary stays within the
+#: 1e-9 accuracy of hit points for pieces up to the scene's size.
+PATCH_EDGE_CAP = 1e-9
+
 #: At a pole (S_u x S_v = 0, e.g. the teapot's lid) the normal is taken this far (in the
 #: sub-patch's parameters) towards its centre: the limit normal, to rounding.
 PATCH_POLE_NUDGE = 1e-6

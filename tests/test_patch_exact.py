@@ -317,3 +317,82 @@ def test_rays_at_a_patch_edge_hit_exactly_inside_it(axis):
     assert inside > n // 3
     assert not missed, (len(missed), missed[:3])
     assert not false, (len(false), false[:3])
+
+
+PRISM_V = [[4.0, 0.0, -1], [3.309, 0.951, -1], [2.191, 0.588, -1], [2.191, -0.588, -1],
+           [3.309, -0.951, -1], [4.0, 0.0, 1], [3.309, 0.951, 1], [2.191, 0.588, 1],
+           [2.191, -0.588, 1], [3.309, -0.951, 1]]
+PRISM_F = [[0, 4, 3, 2, 1], [5, 6, 7, 8, 9], [0, 1, 6, 5], [1, 2, 7, 6], [2, 3, 8, 7],
+           [3, 4, 9, 8], [4, 0, 5, 9]]
+
+
+@pytest.mark.parametrize("offset, levels", [((0.0, 0.0, 0.0), 2), ((300.0, -200.0, 100.0), 3)])
+def test_rays_aimed_at_catmull_clark_edges_corners_and_extraordinary_vertices(offset, levels):
+    """A pentagonal prism's Catmull-Clark surface (ten vertices of valence 3, two of valence
+    5 at the pentagons' centres): regular bicubic pieces, finer ones around each
+    extraordinary vertex (T-junctions where a piece meets two of the next level) and the
+    fill pieces at the vertices. 7,200 seeded rays, from outside along roughly the normal or
+    from inside the solid, aimed at points on the pieces' edges, at their corners, and at
+    the extraordinary vertices themselves, each point evaluated from the piece's net by the
+    build's numpy evaluator (patches/bezier.py, no code shared with the tracer). The segment
+    from the origin to that point ends on the surface, so the first hit is at or before it:
+    t <= |S - o| + 1e-9 of the size (the tracer's accuracy for t; the point itself is good
+    to rounding, 1e-16 of the size). A ray passing between two pieces would go on to the far
+    side of the solid, at least 0.5 further. A sixth of the rays start inside the solid and
+    are aimed near a fill's edge, up to a third of the fill's size off it: the surface is
+    closed, so every one must hit. Once far from the origin (300 units: a coordinate's
+    rounding about 1e-13, more than 1e-12 of a fill piece's parameters), where the tracer's
+    edge allowance used to be smaller than the rounding of the crossing."""
+    from raytrace.patches import bezier
+
+    verts = (np.array(PRISM_V) + offset).tolist()
+    scene = parse_scene_text(scene_text(
+        f'[[surface]]\ntype = "catmull_clark"\nlevels = {levels}\nvertices = {verts}\n'
+        f'faces = {PRISM_F}\n'))
+    pieces = scene.surfaces[0].pieces
+    arrays = raytrace.prepare(scene)
+    fills = len(pieces) - 40  # (the last 10 x 3 + 2 x 5 pieces touch the vertices)
+    centre = np.array([3.0, 0.0, 0.0]) + offset
+    rng = np.random.default_rng(levels)
+    k = 7200
+    # edge point, corner, a fill's edge point, its corner, its vertex, near its edge
+    kind = rng.integers(0, 6, k)
+    index = np.where(kind >= 2, rng.integers(fills, len(pieces), k),
+                     rng.integers(0, len(pieces), k))
+    s = rng.uniform(0.0, 1.0, k)
+    side = rng.integers(0, 4, k)
+    u = np.where(side == 0, 0.0, np.where(side == 1, 1.0, s))
+    v = np.where(side == 2, 0.0, np.where(side == 3, 1.0, s))
+    corner = (kind == 1) | (kind == 3)
+    u, v = np.where(corner, np.round(u), u), np.where(corner, np.round(v), v)
+    u, v = np.where(kind == 4, 0.0, u), np.where(kind == 4, 0.0, v)  # (a fill's corner (0, 0))
+    target = np.array([bezier.patch_point(pieces[i].cp, np.array(a), np.array(b))
+                       for i, a, b in zip(index, u, v)])
+    normal = np.array([np.cross(*bezier.first_derivatives(pieces[i].cp, np.array(a),
+                                                          np.array(b)))
+                       for i, a, b in zip(index, u, v)])
+    normal = unit(normal)
+    outside = target + rng.uniform(0.5, 3.0, (k, 1)) * (
+        normal + 0.5 * rng.uniform(-1.0, 1.0, (k, 3)))
+    inside = centre + rng.uniform(-0.2, 0.2, (k, 3))
+    near = kind == 5
+    o = np.where((rng.integers(0, 2, (k, 1)) == 1) & ~near[:, None], outside, inside)
+    fill_size = np.array([np.ptp(pieces[i].cp[..., :3].reshape(-1, 3), axis=0).max()
+                          for i in index])
+    target = np.where(near[:, None], target + unit(rng.normal(size=(k, 3)))
+                      * (fill_size * rng.uniform(0.0, 0.33, k))[:, None], target)
+    d = target - o
+    dist = np.linalg.norm(d, axis=1)
+    d /= dist[:, None]
+    size = 2.0
+    h = raytrace.intersect(arrays, o, d)
+    assert not np.any(h.undecided)
+    lost = near & ~h.hit
+    assert not lost.any(), (
+        f"{lost.sum()} of {near.sum()} rays from inside the closed surface missed it, e.g. "
+        f"o={o[lost][0].tolist()} d={d[lost][0].tolist()}")
+    beyond = ~near & ~(h.t <= dist + 1e-9 * size)
+    assert not beyond.any(), (
+        f"{beyond.sum()} of {k} rays passed their target, e.g. piece {index[beyond][0]} of "
+        f"{len(pieces)} at (u, v) = ({u[beyond][0]}, {v[beyond][0]}): o={o[beyond][0].tolist()}"
+        f" d={d[beyond][0].tolist()} target at {dist[beyond][0]}, hit at {h.t[beyond][0]}")

@@ -17,6 +17,10 @@ from .records import new_patch_scratch
 _MAXD = config.PATCH_MAX_DEGREE + 1
 _NUDGE = config.PATCH_POLE_NUDGE
 _CHUNKS = 64  # interleaved chunks of hits per call (load balance between threads)
+_EDGE = 1e-12  # a crossing this far outside its piece (in the piece's parameters) is kept ...
+_EDGE_CAP = config.PATCH_EDGE_CAP  # ... or up to this far, where rounding cannot tell
+_EDGE_ROUND = 64 * 2.0 ** -52  # rounding allowance of f1, f2 at a point, relative (as in
+# patch_hit.points_miss: the dot products of the ray planes with the point's coordinates)
 
 PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
 
@@ -109,13 +113,41 @@ def piece_params(pgeo, sub, a, b):
 
 
 @njit(cache=True)
-def _in_piece(pgeo, sub, a, b):
-    """Whether sub-patch parameters (a, b) fall inside the piece the sub-patch belongs to."""
+def in_piece(pgeo, sub, a, b, ray, basis, point):
+    """Whether sub-patch parameters (a, b) of a crossing of the ray ``ray`` (its two planes,
+    patch_hit.ray_planes) fall inside the piece the sub-patch belongs to, up to what double
+    precision can tell: 1e-12 of the piece's range, or, where more, the distance the rounding
+    of the plane conditions f1, f2 at the point can move the solved crossing (|J^-1| times
+    their rounding allowance, J the Jacobian of (f1, f2) in (a, b): the allowance of the
+    Krawczyk test, tracer/patch_cells.py), at most config.PATCH_EDGE_CAP. On a small piece far
+    from the origin 1e-12 of its range is below the rounding of a coordinate, and a ray aimed
+    at the edge two pieces share passed between them (both rejected their crossing).
+    ``point`` is overwritten (point and derivatives at (a, b))."""
     d = pgeo.sub_dom[sub]
-    s = d[0] + (d[1] - d[0]) * a
-    t = d[2] + (d[3] - d[2]) * b
-    eps = 1e-12
-    return -eps <= s <= 1.0 + eps and -eps <= t <= 1.0 + eps
+    ws, wt = d[1] - d[0], d[3] - d[2]
+    s = d[0] + ws * a
+    t = d[2] + wt * b
+    over_s = max(-s, s - 1.0, 0.0)
+    over_t = max(-t, t - 1.0, 0.0)
+    if over_s <= _EDGE and over_t <= _EDGE:
+        return True
+    if not (over_s <= _EDGE_CAP and over_t <= _EDGE_CAP):
+        return False
+    m, n = pgeo.sub_deg[sub, 0], pgeo.sub_deg[sub, 1]
+    evaluate(pgeo.sub_cp, pgeo.sub_start[sub], m, n, a, b, np.int64(1), basis, point)
+    x, y, z, w = point[0, 0], point[0, 1], point[0, 2], point[0, 3]
+    e = _EDGE_ROUND * (abs(x) + abs(y) + abs(z) + (abs(ray[3]) + abs(ray[7])) * abs(w))
+    ha, hb = point[1], point[2]  # the Jacobian of (f1, f2) in (a, b)
+    j11 = ray[0] * ha[0] + ray[1] * ha[1] + ray[2] * ha[2] - ray[3] * ha[3]
+    j12 = ray[0] * hb[0] + ray[1] * hb[1] + ray[2] * hb[2] - ray[3] * hb[3]
+    j21 = ray[4] * ha[0] + ray[5] * ha[1] + ray[6] * ha[2] - ray[7] * ha[3]
+    j22 = ray[4] * hb[0] + ray[5] * hb[1] + ray[6] * hb[2] - ray[7] * hb[3]
+    det = abs(j11 * j22 - j12 * j21)
+    if not (det > 0.0 and math.isfinite(det)):
+        return False
+    reach_s = (abs(j22) + abs(j12)) / det * e * abs(ws)  # rows of |J^-1|, in piece units
+    reach_t = (abs(j21) + abs(j11)) / det * e * abs(wt)
+    return over_s <= max(_EDGE, reach_s) and over_t <= max(_EDGE, reach_t)
 
 
 @njit(cache=True)

@@ -18,7 +18,7 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from .patch_eval import _in_piece, evaluate, piece_params
+from .patch_eval import evaluate, in_piece, piece_params
 from .patch_trims import edge_keeps, trimmed_away
 
 _ITER = config.PATCH_NEWTON_ITERATIONS
@@ -106,10 +106,10 @@ def accept_t(pgeo, sub, a, b, t, tmin, best, scratch, ox, oy, oz, dx, dy, dz):
     """t if the crossing at sub-patch parameters (a, b) and ray parameter t is a valid hit
     nearer than ``best`` (in range, inside its piece, not trimmed away), else inf. Near a
     shared edge the edge decides (patch_trims.edge_keeps; scratch.ray holds the ray's
-    planes), elsewhere the trim loops."""
-    if not _in_piece(pgeo, sub, a, b):
-        return np.inf
+    planes), elsewhere the trim loops. Overwrites scratch.point and scratch.basis."""
     if not (tmin < t < best):
+        return np.inf
+    if not in_piece(pgeo, sub, a, b, scratch.ray, scratch.basis, scratch.point):
         return np.inf
     surface = pgeo.piece_surface[pgeo.sub_piece[sub]]
     if pgeo.surf_loop_start[surface] != pgeo.surf_loop_start[surface + 1]:
