@@ -352,6 +352,10 @@ def _fill_error(local: QuadMesh, wanted: list[int], fills: list[np.ndarray]) -> 
     patch (a grid search, then Gauss-Newton steps on the patch, clamped to its square)."""
     from .bezier import first_derivatives, patch_point
 
+    # those limit positions depend only on the faces touching the quads (two steps' stencils)
+    near = _local(local, {x for f in wanted for x in local.faces[f]}, 1)
+    index = {face: i for i, face in enumerate(near.faces)}
+    local, wanted = near, [index[local.faces[f]] for f in wanted]
     once, first = _step(local)
     twice, second = _step(once)
     error = 0.0
