@@ -95,6 +95,11 @@ COMPOSE_LOSS_ULPS = 1e6
 #: At most this many halvings of one ray interval (2^depth pieces at the very most).
 MAX_SUBDIVISION_DEPTH = 12
 
+#: Where the Bernstein filter does not cull a ray piece, it is tried again on the halves,
+#: quarters, ... down to 2^-depth of the piece (de Casteljau: solvers/sturm.py,
+#: bernstein_split) before a Sturm sequence is built.
+BERNSTEIN_SPLIT_DEPTH = 3
+
 #: At most this many algebraic surfaces in one scene (each ray's list of candidate surfaces
 #: from the bounding-volume hierarchy lives in a fixed-size scratch array).
 MAX_SURFACES = 4096

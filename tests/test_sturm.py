@@ -206,3 +206,101 @@ def test_bernstein_filter_proves_simple_cases():
     assert certainly_no_root(np.array([-2.0, 1.0]), 1)            # root at 2
     assert not certainly_no_root(np.array([-0.5, 1.0]), 1)        # root at 0.5
     assert not certainly_no_root(np.array([0.25, -1.0, 1.0]), 2)  # double root at 0.5
+
+
+def _split(c, err, depth=3):
+    from raytrace.solvers.sturm import bernstein_row_margin, bernstein_split
+    g = np.ascontiguousarray(c, dtype=float)
+    n = len(g) - 1
+    rows = np.zeros((2 * depth + 1, n + 1))
+    bernstein_row_margin(g, n, rows[0])
+    return bernstein_split(g, n, err, rows, depth)
+
+
+def _exact_in(c, shift, lo, hi):
+    """Exact distinct roots in (lo, hi] of the float polynomial c with shift added to c[0]."""
+    coeffs = [q(v) for v in c]
+    coeffs[0] += q(shift)
+    return exact_real_roots(flint.fmpq_poly(coeffs), lo, hi)
+
+
+@SETTINGS
+@given(root_sets(max_real=4, max_pairs=3),
+       st.sampled_from([0.0, 1e-12, 1e-6]), st.sampled_from([1, 3, 5]),
+       st.floats(-0.3, 0.3))
+def test_bernstein_split_claims_only_what_exact_isolation_confirms(case, rel_err, depth, lift):
+    """A split verdict of no root (1) must hold for every polynomial within ``err`` of g (here
+    checked on g +- err, by exact isolation over Q on [0, 1]), and one of a root (-1) must too:
+    the conversion's and de Casteljau's rounding are covered by the bound. ``lift`` moves g
+    up or down by a fraction of its size, making near misses and shallow dips."""
+    real, pairs, scale = case
+    c = build(real, pairs, scale)
+    size = float(np.abs(c).sum())
+    c = c.copy()
+    c[0] += lift * size
+    err = rel_err * size
+    verdict = _split(c, err, depth)
+    for shift in (-err, err) if err else (0.0,):
+        roots = _exact_in(c, shift, -1e-300, 1.0)  # [0, 1]
+        if verdict == 1:
+            assert roots == [], (c.tolist(), err, roots)
+        elif verdict == -1:
+            assert [r for r in roots if 0.0 < r < 1.0], (c.tolist(), err, roots)
+
+
+@pytest.mark.parametrize("delta", [1e-2, 1e-6, 1e-12])
+def test_bernstein_split_ends_near_misses_and_proves_shallow_dips(delta):
+    """(s - 1/2)^2 + delta misses the axis by delta at s = 1/2: the filter on [0, 1] cannot
+    tell (coefficients 1/4, -1/4, 1/4), its halves can; with - delta it dips below, and a
+    half's end values (1/4 and -delta) prove the root."""
+    assert _split([0.25 + delta, -1.0, 1.0], 0.0) == 1
+    assert _split([0.25 - delta, -1.0, 1.0], 0.0) == -1
+    # an error bound larger than the miss decides nothing
+    assert _split([0.25 + delta, -1.0, 1.0], 4.0 * delta) == 0
+    assert _split([0.25 - delta, -1.0, 1.0], 4.0 * delta) == 0
+
+
+@pytest.mark.parametrize("value", [5e-324, 1e-310, 2.0 ** -1022, 1e-300, 0.75, 1.0, 3.0,
+                                   1e300, 2.0 ** 1021, 2.0 ** 1022, 1.7e308])
+def test_sturm_normalization_is_frexps_power_of_two(value):
+    """The exponent-bit shortcut of _normalize gives libm's 2^-e (frexp) exactly, subnormal and
+    huge norms (where 2^-e would not be normal: those keep frexp and ldexp) included."""
+    import math
+
+    from raytrace.solvers.sturm import _normalize
+    for sign in (1.0, -1.0):
+        row = np.array([0.5 * value, sign * value])
+        scale = _normalize(row, 1)
+        with np.errstate(over="ignore"):  # (2^1073 for the least subnormal: inf, as libm's)
+            expected = float(np.ldexp(1.0, -math.frexp(value)[1]))
+        assert scale == expected
+        if expected < np.inf:
+            assert row[1] == sign * value * scale and 0.5 <= abs(row[1]) < 1.0
+
+
+@SETTINGS
+@given(st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=41),
+       st.sampled_from([1.0, 1e-200, 1e200]))
+def test_bernstein_row_is_within_its_tolerance_of_the_exact_coefficients(coefs, scale):
+    """The filter's Bernstein coefficients (Pascal's rule on g_i / C(n, i)) against the exact
+    rational ones, sum_i C(k, i) / C(n, i) g_i over Q: within 4 (n + 1) eps sum |g_i| (the
+    ``tol`` every verdict of the filter and the split allows for), and the margin is the
+    least |b_k| less tol exactly when all keep one sign beyond tol."""
+    from fractions import Fraction
+    from math import comb
+
+    from raytrace.solvers.sturm import bernstein_row_margin
+    g = np.array(coefs) * scale
+    n = len(g) - 1
+    row = np.zeros(n + 1)
+    margin = bernstein_row_margin(g, n, row)
+    size = float(np.abs(g).sum())
+    tol = 4.0 * (n + 1) * np.finfo(float).eps * size
+    for k in range(n + 1):
+        exact = sum(Fraction(comb(k, i), comb(n, i)) * Fraction(float(g[i]))
+                    for i in range(k + 1))
+        assert abs(Fraction(float(row[k])) - exact) <= Fraction(tol) / 4, (k, row[k], exact)
+    if all(row > tol) or all(row < -tol):
+        assert margin == np.abs(row).min() - tol > 0.0
+    else:
+        assert margin == -1.0

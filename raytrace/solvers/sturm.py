@@ -19,7 +19,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
@@ -77,31 +78,116 @@ def certainly_no_root(g, n):
 
 
 @njit(cache=True, inline="always")
-def bernstein_margin(g, n):
+def bernstein_row_margin(g, n, row):
     """How far every Bernstein coefficient of g on [0, 1] stays from zero beyond its rounding
-    error, when all have one sign: min |b_k| - tol (> 0); else -1.0.
+    error ``tol``, when all have one sign: min |b_k| - tol (> 0); else -1.0. The coefficients
+    are left in row[0..n] for :func:`bernstein_split`.
 
     :func:`certainly_no_root` with the margin kept: the caller compares it with the error
     bound of g's own coefficients (tracer/roots.py: the composition's), so that a polynomial
-    computed with cancellation is culled only where the proof holds for the exact one."""
+    computed with cancellation is culled only where the proof holds for the exact one.
+
+    By n + 1 divisions and n (n + 1) / 2 additions instead of (n + 1) (n + 2) / 2 of each:
+    a_i = g_i / C(n, i), then b_k = sum_i C(k, i) a_i by Pascal's rule (n rounds of
+    b_k += b_(k-1), k from the top). Each b_k is a sum of at most k + 1 terms
+    C(k, i) a_i (|C(k, i) a_i| <= |g_i|) through at most k additions on any term's path, so
+    its rounding error is below (k + 1) eps/2 sum |g_i|, inside the same ``tol``."""
     size = 0.0
     for i in range(n + 1):
         size += abs(g[i])
+        row[i] = g[i] / _BINOMIAL[n, i]
+    for r in range(1, n + 1):
+        for k in range(n, r - 1, -1):
+            row[k] += row[k - 1]
     tol = 4.0 * (n + 1) * _EPS * size
     sign = 0.0
     least = np.inf
+    mixed = False
     for k in range(n + 1):
-        b = 0.0  # b_k = sum_i C(k, i) / C(n, i) g_i
-        for i in range(k + 1):
-            b += _BINOMIAL[k, i] / _BINOMIAL[n, i] * g[i]
+        b = row[k]
         if abs(b) <= tol:
-            return -1.0
-        if sign == 0.0:
+            mixed = True
+        elif sign == 0.0:
             sign = b
         elif (b > 0.0) != (sign > 0.0):
-            return -1.0
+            mixed = True
         least = min(least, abs(b))
-    return least - tol
+    return -1.0 if mixed else least - tol
+
+
+@njit(cache=True, inline="always")
+def _bernstein_verdict(c, n, bound):
+    """1 if the Bernstein coefficients c[0..n] all keep one sign by more than ``bound`` (no
+    root on the piece), -1 if the end ones (the polynomial's values at the piece's ends)
+    have opposite signs by more than it (a root inside), else 0."""
+    if not (c[0] > bound or c[0] < -bound):
+        return 0
+    positive = c[0] > 0.0
+    if (c[n] > bound or c[n] < -bound) and (c[n] > 0.0) != positive:
+        return -1
+    for k in range(1, n + 1):
+        if not ((c[k] > bound) if positive else (c[k] < -bound)):
+            return 0
+    return 1
+
+
+@njit(cache=True)
+def bernstein_split(g, n, err, rows, depth):
+    """Where the Bernstein filter on [0, 1] fails, the same test on the halves, quarters, ...
+    down to 2^-depth, by de Casteljau at each midpoint: 1 if every piece provably has no root
+    (so g has none on [0, 1]), -1 if some piece's end values provably differ in sign (g has
+    a root in (0, 1)), 0 if undecided. Misses that pass near a surface (a torus's hole) fail
+    the filter on the whole ray and end here without a Sturm sequence; shadow rays that
+    cross a surface twice get their proof of a root here.
+
+    ``rows[0, 0..n]``: g's Bernstein coefficients on [0, 1], as :func:`bernstein_row_margin`
+    leaves them. ``err`` bounds the error of every Bernstein coefficient of g against the
+    exact polynomial's (the composition's, tracer/roots.py). To it come the conversion's
+    rounding (``tol`` of :func:`bernstein_row_margin`: 4 (n + 1) eps sum |g_i|) and, per level,
+    the rounding of de Casteljau's averages: a sub-piece's coefficient is n nested averages
+    0.5 (x + y) of its parent's, each rounded by at most eps/2 of max(|x|, |y|) <= sum |g_i|
+    (every Bernstein coefficient is a convex combination of g's scaled ones, and the exact
+    sub-piece coefficients are the same averages of the exact parent's, so the errors carried
+    in do not grow); n eps/2 sum |g_i| a level, taken 4 times over. ``rows``: (2 depth + 1,
+    n + 1) or larger scratch (depth k's two pieces in rows 2k - 1, 2k)."""
+    size = 0.0
+    for i in range(n + 1):
+        size += abs(g[i])
+    if not 1e-280 < size < 1e300:  # (no underflow in the halvings, no overflow in the sums)
+        return 0
+    bound = 4.0 * (n + 1) * _EPS * size + err
+    step = 2.0 * n * _EPS * size
+    # depth-first over the binary tree of pieces: ``path`` bit k - 1 set when the piece at
+    # depth k is its parent's right half
+    k = 0
+    path = 0
+    row = 0
+    while True:
+        verdict = _bernstein_verdict(rows[row], n, bound + k * step)
+        if verdict < 0:
+            return -1
+        if verdict == 0:
+            if k == depth:
+                return 0
+            src, left, right = rows[row], rows[2 * k + 1], rows[2 * k + 2]
+            for i in range(n + 1):
+                right[i] = src[i]
+            for r in range(1, n + 1):  # de Casteljau at 1/2
+                left[r - 1] = right[0]
+                for i in range(n + 1 - r):
+                    right[i] = 0.5 * (right[i] + right[i + 1])
+            left[n] = right[0]
+            k += 1
+            row = 2 * k - 1
+            continue
+        # this piece is clear: on to the next right sibling up the tree
+        while k > 0 and (path >> (k - 1)) & 1:
+            path &= ~(1 << (k - 1))
+            k -= 1
+        if k == 0:
+            return 1
+        path |= 1 << (k - 1)
+        row = 2 * k
 
 
 @njit(cache=True, inline="always")
@@ -137,10 +223,30 @@ def trim_degree(p, n):
     return n
 
 
+@intrinsic
+def _float_bits(typingctx, x):
+    """The IEEE bits of a float64 as an int64 (a bit cast, no conversion)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.int64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _bits_float(typingctx, x):
+    """The float64 whose IEEE bits are the int64 x."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+    return types.float64(types.int64), codegen
+
+
 @njit(cache=True, inline="always")
 def _normalize(row, n):
     """Scale to max-norm in [0.5, 1) by a power of two and return the factor: exact, so every
-    sign is kept and seq[0] vanishes exactly where g does."""
+    sign is kept and seq[0] vanishes exactly where g does.
+
+    The factor is 2^-e for frexp's e, read off the exponent bits where norm is a normal
+    number below 2^1022 (2^-e is then normal too): libm's frexp and ldexp, twice per member
+    of every Sturm sequence, were a sixth of building one."""
     norm = 0.0
     for i in range(n + 1):
         a = abs(row[i])
@@ -148,8 +254,12 @@ def _normalize(row, n):
             norm = a
     if norm == 0.0:
         return 1.0
-    _, e = math.frexp(norm)
-    scale = math.ldexp(1.0, -e)
+    biased = (_float_bits(norm) >> 52) & 0x7FF  # norm = 1.f 2^(biased - 1023)
+    if 1 <= biased <= 2044:
+        scale = _bits_float((2045 - biased) << 52)  # 2^(1022 - biased) = 2^-e
+    else:
+        _, e = math.frexp(norm)
+        scale = math.ldexp(1.0, -e)
     for i in range(n + 1):
         row[i] *= scale
     return scale

@@ -161,6 +161,7 @@ class TraceScratch(NamedTuple):
     abs_d: np.ndarray
     cert_rows: np.ndarray  # the certifier's stack
     cert_info: np.ndarray
+    bernstein: np.ndarray  # Bernstein coefficients of a piece's halves (sturm.bernstein_split)
 
 
 @njit(cache=True)
@@ -179,7 +180,8 @@ def new_trace_scratch():
         np.zeros(leaves, dtype=np.int64), new_power_scratch(),
         np.zeros(config.MAX_SURFACES, dtype=np.int64), np.zeros(config.MAX_SURFACES),
         np.zeros(128, dtype=np.int64), np.zeros(config.MAX_DEGREE + 2), np.zeros(3),
-        np.zeros(3), rows, info)
+        np.zeros(3), rows, info,
+        np.zeros((2 * config.BERNSTEIN_SPLIT_DEPTH + 1, config.MAX_DEGREE + 2)))
 
 
 class PatchScratch(NamedTuple):

@@ -19,7 +19,8 @@ from ..solvers.certify import certify_first_root
 from ..solvers.sturm import (
     _BINOMIAL,
     all_roots,
-    bernstein_margin,
+    bernstein_row_margin,
+    bernstein_split,
     first_root,
     has_root,
 )
@@ -28,6 +29,7 @@ from .records import new_trace_scratch
 _MAX_DEPTH = config.MAX_SUBDIVISION_DEPTH
 _CONDITION = config.SUBDIVIDE_CONDITION
 _LOSS = config.COMPOSE_LOSS_ULPS
+_SPLIT_DEPTH = config.BERNSTEIN_SPLIT_DEPTH
 _EPS = np.finfo(np.float64).eps
 
 
@@ -210,37 +212,43 @@ def _abs_value(exps, abs_coefs, start, end, o2, d2, powers):
 
 
 @njit(cache=True, inline='always')
-def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers):
+def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers, rows):
     """The Bernstein filter with the composition's own error, and its loss of precision.
 
-    Returns (no root, lossy). g was composed in floating point from f: each coefficient is
-    off from the exact one (of the rounded ray and the rounded f) by at most ``steps`` x eps
-    x the same coefficient composed on |c|, |o|, |d| (see _certified); summed, at most
-    err = steps x eps x F(|o2| + |d2|), a bound on |g(s) - G(s)| on [0, 1] and on every
-    Bernstein coefficient's error. So the piece has no root when every Bernstein coefficient
-    keeps one sign by more than err (beyond its conversion's rounding). Dense polynomials
-    with huge coefficients cancel: x^40-type sums of thousands of terms on a long piece leave
-    g's coefficients 1e18 times smaller than err, and the plain filter (rounding of the
-    conversion only) culled pieces with roots. ``lossy``: err is more than COMPOSE_LOSS_ULPS
-    ulps of g's coefficient norm, so g is not accurate enough for a Sturm sequence (the
-    caller halves the piece, where the cancellation is smaller, or doubts it).
+    Returns (no root, lossy, a root for sure). g was composed in floating point from f: each
+    coefficient is off from the exact one (of the rounded ray and the rounded f) by at most
+    ``steps`` x eps x the same coefficient composed on |c|, |o|, |d| (see _certified);
+    summed, at most err = steps x eps x F(|o2| + |d2|), a bound on |g(s) - G(s)| on [0, 1]
+    and on every Bernstein coefficient's error. So the piece has no root when every Bernstein
+    coefficient keeps one sign by more than err (beyond its conversion's rounding). Dense
+    polynomials with huge coefficients cancel: x^40-type sums of thousands of terms on a long
+    piece leave g's coefficients 1e18 times smaller than err, and the plain filter (rounding
+    of the conversion only) culled pieces with roots. ``lossy``: err is more than
+    COMPOSE_LOSS_ULPS ulps of g's coefficient norm, so g is not accurate enough for a Sturm
+    sequence (the caller halves the piece, where the cancellation is smaller, or doubts it).
 
     The O(degree) bound by total degree decides most pieces; F itself (O(terms)) is
-    evaluated only where that bound is not enough."""
-    margin = bernstein_margin(g, n)
+    evaluated only where that bound is not enough. A piece the filter does not cull and g
+    is accurate on is tried again on its halves, quarters, ... (sturm.bernstein_split, with
+    the same err): a miss that passes close to the surface ends there, without a Sturm
+    sequence; and a sign change of g beyond err between two points of the piece proves a
+    root (the third value: shadow rays need no more)."""
+    margin = bernstein_row_margin(g, n, rows[0])
     steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
     err = steps * _abs_sum_bound(abs_degree, n, o2, d2)
     if margin > err:
-        return True, False
+        return True, False, False
     size = 0.0
     for i in range(n + 1):
         size += abs(g[i])
-    if margin <= 0.0 and err <= _LOSS * _EPS * size:
-        return False, False
-    err = steps * _abs_value(exps, abs_coefs, start, end, o2, d2, powers)
-    if margin > err:
-        return True, False
-    return False, err > _LOSS * _EPS * size
+    if not (margin <= 0.0 and err <= _LOSS * _EPS * size):
+        err = steps * _abs_value(exps, abs_coefs, start, end, o2, d2, powers)
+        if margin > err:
+            return True, False, False
+        if err > _LOSS * _EPS * size:
+            return False, True, False
+    verdict = bernstein_split(g, n, err, rows, _SPLIT_DEPTH)
+    return verdict > 0, False, verdict < 0
 
 
 @njit(cache=True)
@@ -380,16 +388,17 @@ def _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, d
            scratch, strict):
     """f on the piece [a, a + span] of the ray, mapped to [0, 1] and composed into scratch.g:
     (its degree, no root there by the filter (_screen), too ill-conditioned or lossy for a
-    Sturm sequence). The first step of :func:`ray_root` and :func:`ray_roots` on each piece."""
+    Sturm sequence, a root there for sure (_screen)). The first step of :func:`ray_root` and
+    :func:`ray_roots` on each piece."""
     g, o2, d2 = scratch.g, scratch.o, scratch.d
     o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
     d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
     n = compose(exps, coefs, start, end, o2, d2, g, scratch.gy, scratch.gz)
-    none, lossy = _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2,
-                          scratch.powers)
+    none, lossy, sure = _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2,
+                                scratch.powers, scratch.bernstein)
     if none:
-        return n, True, False
-    return n, False, lossy or (n > 2 and _ill_conditioned(g, n, strict))
+        return n, True, False, False
+    return n, False, lossy or (n > 2 and _ill_conditioned(g, n, strict)), sure
 
 
 @njit(cache=True, inline='always')
@@ -437,10 +446,12 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx,
-                              dy, dz, a, span, scratch, strict)
+        n, none, ill, sure = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy,
+                                    oz, dx, dy, dz, a, span, scratch, strict)
         if none:
             continue
+        if sure and any_root:  # (a proof beyond the error bound: no conditioning needed)
+            return a, 1, span, False
         split = ill and level < _MAX_DEPTH
         if not split and any_root:
             if has_root(g, n, seq, degs):
@@ -489,8 +500,8 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx,
-                              dy, dz, a, span, scratch, strict)
+        n, none, ill, _ = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz,
+                                 dx, dy, dz, a, span, scratch, strict)
         if none:
             continue
         split = ill and level < _MAX_DEPTH
