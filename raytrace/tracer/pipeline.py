@@ -68,9 +68,14 @@ class FusedBuffers:
 
     @classmethod
     def zeros(cls, rows: int, width: int, first: int = 0) -> FusedBuffers:
-        def plane(*lead: int) -> np.ndarray:
-            return np.zeros((*lead, rows, width), dtype=np.float32)
-        return cls(plane(4), plane(), plane(3), plane(3), plane(), plane(), plane(), first)
+        """The 14 planes as views of one allocation: large enough for numpy to ask the
+        kernel for huge pages, so the kernel's first writes fault on a few 2 MiB pages, not
+        thousands of 4 KiB ones (torus at 640x480: 3,200-3,700 page faults a render, 90-400
+        after; a render whose planes happened to reuse freed memory, 1 fault, took 4% less
+        CPU than its neighbours)."""
+        slab = np.zeros((14, rows, width), dtype=np.float32)
+        return cls(slab[0:4], slab[4], slab[5:8], slab[8:11], slab[11], slab[12], slab[13],
+                   first)
 
     def kernel_args(self) -> tuple:
         """The buffers in the order ``kernels.render_rows`` takes them."""
@@ -116,7 +121,7 @@ def render_arrays(arrays: SceneArrays, threads: int | None = None,
         if doubtful[0].size:
             before = watch.seconds
             exact_load = _compile_exact_path(arrays, geo) - (watch.seconds - before)
-        scratch = new_trace_scratch()
+        scratch = new_trace_scratch() if doubtful[0].size else None
         for j, i in zip(*doubtful):
             render_pixel_exactly(arrays, geo, int(i), int(j), out, work, scratch)
         done = time.perf_counter()
