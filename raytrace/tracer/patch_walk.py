@@ -6,7 +6,9 @@ hit (a fixed offset in the normalized frame, below the boxes' padding, so no box
 with tfar cut to the best surface hit found so far: the walk ends for a ray as soon as no hull
 box starts before its best hit. The whole walk of a ray runs in one compiled function, which
 calls Embree's ``rtcIntersect1`` itself (tracer/embree.py); rays are spread over the threads
-in interleaved chunks, so neighbouring pixels (which cost alike) land on different threads.
+in interleaved chunks of short runs: neighbouring stretches of pixels (which cost alike) land
+on different threads, while the consecutive rays of a run mostly meet the same sub-patches,
+whose nets are then still in cache.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from .borrow import borrowed, keep_alive
 from .records import new_cell_scratch, new_patch_scratch, patch_record
 
 _CHUNKS = 64  # interleaved chunks of rays per query (load balance between threads)
+_RUN = 16  # consecutive rays a chunk takes at a time (memory locality: the same sub-patches)
 _VISITED = 64  # sub-patches remembered per ray (a sub-patch is never searched twice)
 _BOUNDS_PAD = 1e-3  # of the hull scale, around the boxes' bounds (float32 rounding: ~1e-7)
 
@@ -132,7 +135,7 @@ def _report_failure(done: np.ndarray, args: tuple, error: Exception | None) -> N
     what = (f"the patch walk failed on ray {r} of {n}: origin {origins[r].tolist()}, "
             f"direction {directions[r].tolist()}, t in ({tmin[r]!r}, {tmax[r]!r})")
     try:
-        _walk_chunk(np.int64(r), np.int64(n), *args, done)  # (this ray alone)
+        _walk_chunk(np.int64(r), np.int64(n), np.int64(1), *args, done)  # (this ray alone)
     except Exception as again:  # noqa: BLE001
         raise PatchWalkError(f"{what}: {type(again).__name__}: {again}") from again
     raise PatchWalkError(f"{what} ({error!r}; walked alone it did not fail again)") from error
@@ -164,20 +167,22 @@ def walk_rays(origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
               done):
     """The walk of every ray (see the module docstring); results in best_t .. in_band
     (``best_t`` starts as tmax), and done[r] = 1 while ray r is walked, 2 once it is done (a
-    ray left at 1 raised: PatchTracer.query reports it). Each chunk of interleaved rays runs
+    ray left at 1 raised: PatchTracer.query reports it). Each chunk's runs of rays run
     serially."""
     n = origins.shape[0]
-    chunks = min(_CHUNKS, n)
+    chunks = min(_CHUNKS, (n + _RUN - 1) // _RUN)
     for c in prange(chunks):
-        _walk_chunk(np.int64(c), chunks, origins, directions, tmin, tmax, any_hit, intersect,
-                    scene, frame, offset, tol, band, pgeo, best_t, best_sub, best_a, best_b,
-                    undecided, steps, in_band, done)
+        _walk_chunk(np.int64(c), chunks, np.int64(_RUN), origins, directions, tmin, tmax,
+                    any_hit, intersect, scene, frame, offset, tol, band, pgeo, best_t, best_sub,
+                    best_a, best_b, undecided, steps, in_band, done)
 
 
 @njit(cache=True)
-def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
-                offset, tol, band, pgeo, best_t, best_sub, best_a, best_b, undecided, steps,
-                in_band, done):
+def _walk_chunk(c, chunks, run, origins, directions, tmin, tmax, any_hit, intersect, scene,
+                frame, offset, tol, band, pgeo, best_t, best_sub, best_a, best_b, undecided,
+                steps, in_band, done):
+    """The walk of chunk c's rays: the runs of ``run`` consecutive rays that start at
+    (c + k chunks) run, k = 0, 1, ... (chunk r of n runs of 1: ray r alone)."""
     owner = new_patch_scratch()
     scratch = borrowed(owner)
     cell_owner = new_cell_scratch()
@@ -193,7 +198,11 @@ def _walk_chunk(c, chunks, origins, directions, tmin, tmax, any_hit, intersect, 
     address = rh.ctypes.data
     visited = np.empty(_VISITED, dtype=np.int64)
     cx, cy, cz, scale = frame[0], frame[1], frame[2], frame[3]
-    for r in range(c, origins.shape[0], chunks):
+    n = origins.shape[0]
+    for i in range(n):
+        r = (c + (i // run) * chunks) * run + i % run  # this chunk's i-th ray
+        if r >= n:
+            break
         done[r] = 1
         ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
         dx, dy, dz = directions[r, 0], directions[r, 1], directions[r, 2]
