@@ -518,8 +518,14 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
                 else:
                     t = _projected_t(proj, m, n, s, r, basis)
                 # the cell's only crossing: a hit if in range, in the piece and not trimmed
-                t = accept_t(pgeo, sub, a, b, t, tmin, best_t, scratch, ox, oy, oz, dx, dy,
-                             dz)
+                # (the range first, here: accept_t rejects it too, but a call passing the
+                # scene's arrays costs a shadow ray, whose own surface's crossing lies just
+                # behind its start, a quarter of its search)
+                if tmin < t < best_t:
+                    t = accept_t(pgeo, sub, a, b, t, tmin, best_t, scratch, ox, oy, oz, dx,
+                                 dy, dz)
+                else:
+                    t = np.inf
                 if t < best_t:
                     best_t, best_a, best_b = t, a, b
                     if any_hit:
