@@ -18,7 +18,9 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import glob
+import hashlib
 import os
+import threading
 
 import numpy as np
 from llvmlite import ir
@@ -117,6 +119,30 @@ class EmbreeTriangles:
             lib.rtcReleaseScene(self._scene)
             lib.rtcReleaseDevice(self._device)
             self._lib = None
+
+
+_KEPT: list = []  # [(digest of a mesh, its EmbreeTriangles)]: the last mesh built
+_KEPT_LOCK = threading.Lock()
+
+
+def kept_triangles(vertices: np.ndarray, triangles: np.ndarray) -> EmbreeTriangles:
+    """The Embree scene of the mesh, the one built last if it had the same vertices and
+    triangles, else a new one (which is then kept instead): a scene rendered again, by
+    benchmarks, animations that move the camera only, or the viewer, skips the BVH build (on
+    the teapot 0.02 s a render). Keyed by a digest of the vertex and index bytes themselves,
+    not by the arrays' identity, so a changed mesh can never meet a stale scene."""
+    v = np.ascontiguousarray(vertices, dtype=np.float32)
+    t = np.ascontiguousarray(triangles, dtype=np.uint32)
+    digest = hashlib.blake2b(repr((v.shape, t.shape)).encode())
+    digest.update(v.tobytes())
+    digest.update(t.tobytes())
+    key = digest.digest()
+    with _KEPT_LOCK:
+        if _KEPT and _KEPT[0][0] == key:
+            return _KEPT[0][1]
+        scene = EmbreeTriangles(v, t)
+        _KEPT[:] = [(key, scene)]
+        return scene
 
 
 @intrinsic

@@ -61,7 +61,7 @@ class PatchTracer:
         self.frame = np.array([*patches.hull_centre, patches.hull_scale,
                                *(patches.hull_centre + lo - pad),
                                *(patches.hull_centre + hi + pad)], dtype=np.float64)
-        self.embree = embree.EmbreeTriangles(patches.hull_vertices, patches.hull_triangles)
+        self.embree = embree.kept_triangles(patches.hull_vertices, patches.hull_triangles)
         self.threads = max(1, min(threads or 2, numba.config.NUMBA_NUM_THREADS,
                                   os.cpu_count() or 1))
         self.tol = config.PATCH_NEWTON_TOLERANCE * patches.scene_scale
