@@ -517,3 +517,25 @@ def test_a_ray_whose_walk_raises_is_reported_not_a_silent_miss():
     for rays in (np.arange(n), np.array([n // 2])):
         with pytest.raises(PatchWalkError, match="ZeroDivisionError"):
             tracer.query(origins[rays], d[rays], lo[rays], hi[rays], any_hit=True)
+
+
+def test_the_hull_scene_is_kept_for_the_same_mesh_and_rebuilt_for_any_change():
+    """embree.kept_triangles: a render of the same mesh reuses the last Embree scene; equal
+    bytes in new arrays are the same mesh, and one changed vertex or index is not."""
+    from raytrace.tracer import embree
+
+    rng = np.random.default_rng(12)
+    vertices = rng.random((8, 3)).astype(np.float32)
+    triangles = np.array([[0, 1, 2], [2, 3, 0], [4, 5, 6], [6, 7, 4]], dtype=np.int32)
+    first = embree.kept_triangles(vertices, triangles)
+    assert embree.kept_triangles(vertices.copy(), triangles.copy()) is first
+    moved = vertices.copy()
+    moved[5, 1] = np.nextafter(moved[5, 1], np.float32(2.0))  # one ulp
+    second = embree.kept_triangles(moved, triangles)
+    assert second is not first
+    assert np.array_equal(second._vertices[:-1], moved)
+    flipped = triangles[:, ::-1].copy()
+    third = embree.kept_triangles(moved, flipped)
+    assert third is not second
+    assert np.array_equal(third._triangles, flipped)
+    assert embree.kept_triangles(moved, flipped) is third
