@@ -539,3 +539,40 @@ def test_the_hull_scene_is_kept_for_the_same_mesh_and_rebuilt_for_any_change():
     assert third is not second
     assert np.array_equal(third._triangles, flipped)
     assert embree.kept_triangles(moved, flipped) is third
+
+
+def test_a_replaced_hull_scene_is_freed_and_a_tracer_holding_it_still_hits_its_own_mesh(teapot):
+    """The kept scene is one mesh's: rendering another mesh replaces it, the replaced scene
+    lives exactly as long as a tracer still holds it (no leak, no use after free), and that
+    tracer goes on meeting its own mesh, not the newer one (no stale scene)."""
+    import gc
+    import weakref
+
+    from raytrace.tracer import embree
+    from raytrace.tracer.patch_walk import PatchTracer
+
+    arrays, _ = teapot
+    other = scene("bezier_closed")
+    rng = np.random.default_rng(5)
+    o = np.tile([[0.3, -6.0, 0.8]], (400, 1)) + rng.normal(0.0, 0.01, (400, 3))
+    d = unit(np.stack([rng.uniform(-0.2, 0.2, 400), np.ones(400),
+                       rng.uniform(-0.15, 0.05, 400)], axis=1))
+    lo, hi = np.zeros(400), np.full(400, np.inf)
+    teapot_tracer = PatchTracer(arrays.patches)
+    before = teapot_tracer.query(o, d, lo, hi)
+    assert (before.sub >= 0).sum() > 100  # (the rays are aimed at the pot)
+    held = weakref.ref(teapot_tracer.embree)
+    other_tracer = PatchTracer(other.patches)
+    assert other_tracer.embree is not teapot_tracer.embree
+    after = teapot_tracer.query(o, d, lo, hi)
+    assert np.array_equal(after.t, before.t) and np.array_equal(after.sub, before.sub)
+    gc.collect()
+    assert held() is not None  # (the teapot's tracer still holds it)
+    del teapot_tracer
+    gc.collect()
+    assert held() is None  # (replaced and no longer held: freed)
+    freed = weakref.ref(other_tracer.embree)
+    del other_tracer
+    embree.kept_triangles(np.zeros((3, 3), dtype=np.float32), np.array([[0, 1, 2]]))
+    gc.collect()
+    assert freed() is None
