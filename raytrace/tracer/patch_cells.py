@@ -570,10 +570,3 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
     if not best_t < best:  # (found or not: an accepted hit may have a, b a few ulp below 0)
         return np.inf, -1.0, -1.0, 0, in_band
     return best_t, best_a, best_b, 0, in_band
-
-
-#: :func:`hit_subpatch` compiled into its caller (Numba inlines its IR: the same operations in
-#: the same order, so the same bits), for the walk's hottest call, a shadow ray's search of
-#: the boxes it starts in: a call passes the records' arrays as about 300 words of arguments,
-#: a quarter of the search of a sub-patch decided at its root cell.
-hit_subpatch_inlined = njit(cache=True, inline="always")(hit_subpatch.py_func)

@@ -225,11 +225,8 @@ def _walk_chunk(c, chunks, run, origins, directions, tmin, tmax, any_hit, inters
             t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, offset)
             if t_out > last_exit:
                 last, last_exit = sub, t_out
-            # (inlined here only: a shadow ray's start boxes are the most frequent search;
-            # each inlined copy costs about 10 s of CPU in a cold compile)
-            t, a, b, und, nb = pc.hit_subpatch_inlined(pg, sub, ox, oy, oz, dx, dy, dz, lo,
-                                                       best, tol, band, any_hit, scratch,
-                                                       cells, out)
+            t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best, tol,
+                                               band, any_hit, scratch, cells, out)
             undecided[r] += und
             if t < best:
                 best, sub_best, a_best, b_best = t, sub, a, b
