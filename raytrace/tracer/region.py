@@ -93,9 +93,11 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
         fstart[k] = pos
         p = p0 + k
         if pos < events.shape[0]:  # (the builder bounds the total degree: always true)
+            # (strict as a bool, here and below, not the omitted default's literal False:
+            # one compiled roots._ill_conditioned, the nearest-hit search's)
             stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
                                       poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
-                                      dz, t0, t1, scratch, events[pos:])
+                                      dz, t0, t1, scratch, events[pos:], np.bool_(False))
             pos += stored
             doubt_from = min(doubt_from, doubt)
     fstart[nf] = pos
@@ -185,7 +187,7 @@ def cutout_hit(s, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch, shadow):
         p = p0 + nsf + k
         stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
                                   poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy, dz, lo,
-                                  hi, scratch, events[pos:])
+                                  hi, scratch, events[pos:], np.bool_(False))
         pos += stored
         doubt_from = min(doubt_from, doubt)
     fstart[nc] = pos
@@ -209,7 +211,7 @@ def cutout_hit(s, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch, shadow):
             continue
         stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
                                   poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy, dz, a,
-                                  b, scratch, events[pos:])
+                                  b, scratch, events[pos:], np.bool_(False))
         count += stored
         doubt_from = min(doubt_from, doubt)
         for r in range(pos, pos + stored):
