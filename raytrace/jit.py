@@ -160,6 +160,47 @@ def _inlining_copies_scope_once() -> None:
     worker.inline_ir = patched
 
 
+def _slice_shape_errors_without_strings() -> None:
+    """Assigning an array to a slice (``a[i:j] = b``) compiles Numba's error for unequal shapes,
+    whose message is formatted in compiled code (``str`` of each extent, ``join``): that pulls
+    in Numba's unicode implementation, about 2.3 s of CPU the first time (a function with two
+    such assignments compiles in 2.8 s instead of 0.5 s), and the string code is linked into
+    and optimized with every kernel that assigns a slice (the patch kernels). Here the error
+    carries the two shapes as its arguments instead: the same ValueError, raised in the same
+    case, reading ``('cannot assign slice from input of different size (input shape, slice
+    shape):', (3,), (2,))`` instead of ``cannot assign slice of shape (2,) from input of shape
+    (3,)``. Skipped if Numba's slice assignment has changed shape."""
+    try:
+        from numba.core import types as numba_types
+        from numba.core.extending import overload
+        from numba.np import arrayobj
+    except ImportError:
+        return
+    stub = getattr(arrayobj, "raise_with_shape_context", None)
+    setslice = getattr(arrayobj, "fancy_setslice", None)
+    if stub is None or getattr(stub, "_raytrace", False) or setslice is None or not any(
+            "raise_with_shape_context" in getattr(const, "co_names", ())
+            for const in setslice.__code__.co_consts):
+        return
+
+    def raise_with_shape_context(src_shapes, index_shape):
+        raise NotImplementedError
+
+    @overload(raise_with_shape_context)
+    def _shape_error(src_shapes, index_shape):
+        if isinstance(src_shapes, numba_types.UniTuple) and isinstance(
+                index_shape, numba_types.UniTuple):
+            def impl(src_shapes, index_shape):
+                raise ValueError("cannot assign slice from input of different size "
+                                 "(input shape, slice shape):", src_shapes, index_shape)
+            return impl
+        return None
+
+    raise_with_shape_context._raytrace = True
+    raise_with_shape_context.numba = stub
+    arrayobj.raise_with_shape_context = raise_with_shape_context
+
+
 def _no_cfunc_wrappers() -> None:
     """No C-callable wrapper for ``@njit`` functions unless one asks for it (Numba makes one for
     every function, for use as a first-class function value, which the kernels never are; it is
@@ -182,6 +223,7 @@ def _no_cfunc_wrappers() -> None:
 if os.environ.get("RAYTRACE_PLAIN_NUMBA") != "1":  # (=1: Numba as shipped, for A/B tests)
     _callees_skip_module_pipeline()
     _inlining_copies_scope_once()
+    _slice_shape_errors_without_strings()
     _no_cfunc_wrappers()
 
 

@@ -1,7 +1,8 @@
 """raytrace/jit.py's adjustments to Numba (README "Cold start"): a callee's library skips LLVM's
-full module pipeline while the entry's keeps it, @njit functions get no C wrapper, and
-inline='always' still inlines a callee of many blocks correctly. Tiny functions compiled
-without a cache: about a second."""
+full module pipeline while the entry's keeps it, @njit functions get no C wrapper,
+inline='always' still inlines a callee of many blocks correctly, and a slice assigned from an
+array of another shape raises ValueError naming both shapes. Tiny functions compiled without a
+cache: about a second."""
 
 from __future__ import annotations
 
@@ -59,3 +60,32 @@ def test_njit_functions_have_no_c_wrapper():
     names = [f.name for f in library._final_module.functions if not f.is_declaration]
     assert any("_callee" in n for n in names)
     assert not any(n.startswith("cfunc.") for n in names), names
+
+
+@njit
+def _assign_slices(a, b, c, d):
+    a[1:3] = b
+    c[:, 0] = d
+    return a.sum() + c.sum()
+
+
+def test_slice_assignment_raises_numbas_error_with_both_shapes():
+    from numba.np import arrayobj
+
+    assert getattr(arrayobj.raise_with_shape_context, "_raytrace", False)
+    assert _assign_slices(np.zeros(4), np.ones(2), np.zeros((3, 2)), np.ones(3)) == 5.0
+    for args, shapes in (((np.zeros(4), np.ones(3), np.zeros((3, 2)), np.ones(3)), "(3,), (2,)"),
+                         ((np.zeros(4), np.ones(2), np.zeros((3, 2)), np.ones(2)), "(2,), (3,)")):
+        try:
+            _assign_slices(*args)
+        except ValueError as error:
+            assert "cannot assign slice" in str(error) and shapes in str(error), error
+        else:
+            raise AssertionError("no ValueError")
+        # Numba's own (plain Python semantics of NumPy): the same case is an error there too
+        try:
+            _assign_slices.py_func(*args)
+        except ValueError:
+            pass
+        else:
+            raise AssertionError("NumPy accepted it")
