@@ -157,9 +157,12 @@ PATCH_BAND = 1e-12
 #: piece's parameter range, or within the distance the rounding of the ray's plane conditions
 #: can move it (tracer/patch_eval.py: in_piece), but never more than this (of the range): so
 #: that neighbouring pieces overlap to more than rounding and no ray aimed at their shared
-#: edge passes between them, while a hit kept outside an open boundary stays within the
-#: 1e-9 accuracy of hit points for pieces up to the scene's size.
-PATCH_EDGE_CAP = 1e-9
+#: edge passes between them. (1e-9 was too little: on small pieces far from the origin,
+#: e.g. a 0.01-wide fan of triangles 1e3 away, 64 ulp of a coordinate over the sine of a
+#: grazing angle move the crossing further, and 0.5-0.8% of rays aimed at the fan's shared
+#: edges and vertex passed between two triangles, tests/test_patch_exact.py.) Only rays that
+#: rounding cannot tell from ones through the edge are kept this far outside an open boundary.
+PATCH_EDGE_CAP = 1e-6
 
 #: At a pole (S_u x S_v = 0, e.g. the teapot's lid) the normal is taken this far (in the
 #: sub-patch's parameters) towards its centre: the limit normal, to rounding.

@@ -396,3 +396,92 @@ def test_rays_aimed_at_catmull_clark_edges_corners_and_extraordinary_vertices(of
         f"{beyond.sum()} of {k} rays passed their target, e.g. piece {index[beyond][0]} of "
         f"{len(pieces)} at (u, v) = ({u[beyond][0]}, {v[beyond][0]}): o={o[beyond][0].tolist()}"
         f" d={d[beyond][0].tolist()} target at {dist[beyond][0]}, hit at {h.t[beyond][0]}")
+
+
+def _fan_scene(rng, centre_corner):
+    """Six flat triangular patches around a shared vertex (each one's u-corner, or its
+    w-corner: the tensor form's collapsed edge), a planar hexagon, in a random orientation,
+    small (size 3e-3..0.1) and far from the origin (up to 1e3)."""
+    rot = rotation(rng)
+    scale = 10 ** rng.uniform(-2.5, -1)
+    offset = 1000.0 * rng.uniform(-1, 1, 3)
+    k = 6
+    ang = (np.arange(k) + rng.uniform(-0.3, 0.3, k)) * 2 * np.pi / k
+    rim = np.stack([np.cos(ang), np.sin(ang), np.zeros(k)], 1)
+
+    def place(p):
+        return (np.asarray(p) * scale) @ rot.T + offset
+    text = ""
+    for i in range(k):
+        a, b = place(rim[i]).tolist(), place(rim[(i + 1) % k]).tolist()
+        c = place([0.0, 0.0, 0.0]).tolist()
+        rows = [[a, b], [c]] if centre_corner == "w" else [[c, a], [b]]
+        text += f'[[surface]]\ntype = "triangular"\ndegree = 1\ncontrol_points = {rows}\n\n'
+    return raytrace.prepare(parse_scene_text(scene_text(text))), rot, scale, rim, place
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rays_through_a_fan_of_triangles_far_from_the_origin_find_it(seed):
+    """A fan of six flat triangles sharing their u-corners and edges (a watertight hexagon):
+    rays aimed at the shared vertex, at points of the shared edges 1e-15..1e-2 of the size
+    from it and near it, from random directions and grazing ones (0.01 to 10 degrees) from
+    both sides. Each target is an interior point of the hexagon, so every ray must hit. (Found
+    from outside: small fans far from the origin lost up to 1% of these rays, passing between
+    two triangles: 64 ulp of a coordinate, over the sine of a grazing angle, moved the
+    crossing more than the former cap of 1e-9 of the piece's parameters past the shared edge,
+    so that both triangles rejected it.)"""
+    rng = np.random.default_rng(700 + seed)
+    arrays, rot, scale, rim, place = _fan_scene(rng, "u")
+    n = 4000
+    kind = rng.integers(0, 3, n)
+    r = 10 ** rng.uniform(-15, -2, n)
+    phi = rng.uniform(0, 2 * np.pi, n)
+    spoke = rim[rng.integers(0, 6, n)]
+    local = np.where((kind == 0)[:, None], 0.0, r[:, None] * np.where(
+        (kind == 1)[:, None], spoke, np.stack([np.cos(phi), np.sin(phi), 0 * phi], 1)))
+    target = place(local)
+    normal = rot @ np.array([0.0, 0.0, 1.0])
+    tangent = unit(np.cross(normal, rng.normal(size=(n, 3))))
+    grazing = rng.integers(0, 2, n) == 1
+    angle = np.radians(np.where(grazing, 10 ** rng.uniform(-2, 1, n), rng.uniform(10, 90, n)))
+    side = rng.choice([-1.0, 1.0], n)[:, None]
+    d = np.cos(angle)[:, None] * tangent - side * np.sin(angle)[:, None] * normal
+    o = target - scale * rng.uniform(0.3, 3.0, (n, 1)) * d
+    d = target - o
+    dist = np.linalg.norm(d, axis=1)
+    d /= dist[:, None]
+    h = raytrace.intersect(arrays, o, d, 0.0, dist + scale)
+    assert not np.any(h.undecided)
+    lost = ~h.hit
+    assert not lost.any(), (f"{lost.sum()} of {n} rays (scale {scale:.3g}) passed through, "
+                            f"e.g. o={o[lost][0].tolist()} d={d[lost][0].tolist()}")
+
+
+def test_hits_at_a_degenerate_triangle_corner_do_not_raise():
+    """A cubic triangular patch whose w-corner has a neighbouring control point on it (a zero
+    edge derivative at the tensor form's collapsed edge): the hits there have a normal but
+    E G - F^2 rounded to 0, and the curvature of the hit divided by it (ZeroDivisionError out
+    of raytrace.intersect, found from outside: these three rays of a random probe raised).
+    Now each hits, and at that corner."""
+    rows = [[[-53.784067769712436, -34.0945937772531, 30.996484018933383],
+             [-44.658508587223444, -13.268404823909849, 19.170280457310213],
+             [-25.14799381553516, -21.51574181917004, 38.930101806219724],
+             [-14.512181524754677, 18.950126116701117, 45.51037857490721]],
+            [[-7.595398989237738, -23.148591013351776, 28.104626649198654],
+             [-52.42426424592818, -14.968964365879083, 37.616002366797055],
+             [-14.770908020038217, 8.229087736652207, 28.62333361031043]],
+            [[-23.910489099863522, -23.461028442582624, 57.2520508455722],
+             [-18.367201230559406, -25.277786867651713, 46.75510239772126]],
+            [[-18.367201230559406, -25.277786867651713, 46.75510239772126]]]
+    arrays = raytrace.prepare(parse_scene_text(scene_text(
+        f'[[surface]]\ntype = "triangular"\ndegree = 3\ncontrol_points = {rows}\n')))
+    o = np.array([[-58.46029691974219, -50.07583546909223, 193.62148177475265],
+                  [-46.88977724302051, -88.0904163604182, 160.85831972887814],
+                  [23.565816043871504, -64.50407604643313, 95.67857407180605]])
+    d = np.array([[0.25992790218264084, 0.1607684475443155, -0.9521507191307068],
+                  [0.2139149270321991, 0.4710850467634992, -0.85575655574973],
+                  [-0.5558756187000662, 0.5199944860600006, -0.6485430062856389]])
+    h = raytrace.intersect(arrays, o, d, 0.0, 250.0)
+    corner = np.array(rows[3][0])
+    assert h.hit.all()
+    assert np.all(np.linalg.norm(o + h.t[:, None] * d - corner, axis=1) < 1e-6)

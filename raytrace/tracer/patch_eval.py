@@ -212,6 +212,8 @@ def patch_curvature(pgeo, sub, a, b, scratch, out):
     m_ = s[4, 0] * nx + s[4, 1] * ny + s[4, 2] * nz
     n_ = s[5, 0] * nx + s[5, 1] * ny + s[5, 2] * nz
     den = e * g - f * f
+    if not den > 0.0:  # (a degenerate point: the normal's norm rounded, e g - f^2 did not)
+        return np.nan, np.nan
     gauss = (l_ * n_ - m_ * m_) / den
     mean = (e * n_ - 2.0 * f * m_ + g * l_) / (2.0 * den)
     return gauss, mean
