@@ -114,7 +114,8 @@ class PatchArrays:
     sub_deg: np.ndarray  # int64 (S, 2): degree (m, n)
     sub_piece: np.ndarray  # int64 (S,)
     sub_dom: np.ndarray  # float64 (S, 4): (s0, s1, t0, t1) inside the piece's [0, 1]^2
-    piece_kind: np.ndarray  # int64 (P,): 0 affine parameter map, 1 triangle (collapsed edge)
+    piece_kind: np.ndarray  # int64 (P,): 0 affine parameter map, 1 triangle (collapsed
+    # edge), 2 and 3 a triangle with its labels rotated (patches/triangular.py: collapse_corner)
     piece_domain: np.ndarray  # float64 (P, 4): the user's (u0, u1, v0, v1) of the piece
     piece_surface: np.ndarray  # int64 (P,): index among the scene's patch surfaces
     piece_patch: np.ndarray  # int64 (P,): patch number shown in id.patch

@@ -485,3 +485,93 @@ def test_hits_at_a_degenerate_triangle_corner_do_not_raise():
     corner = np.array(rows[3][0])
     assert h.hit.all()
     assert np.all(np.linalg.norm(o + h.t[:, None] * d - corner, axis=1) < 1e-6)
+
+
+_DEGENERATE_W_CORNER = [
+    [[-53.784067769712436, -34.0945937772531, 30.996484018933383],
+     [-44.658508587223444, -13.268404823909849, 19.170280457310213],
+     [-25.14799381553516, -21.51574181917004, 38.930101806219724],
+     [-14.512181524754677, 18.950126116701117, 45.51037857490721]],
+    [[-7.595398989237738, -23.148591013351776, 28.104626649198654],
+     [-52.42426424592818, -14.968964365879083, 37.616002366797055],
+     [-14.770908020038217, 8.229087736652207, 28.62333361031043]],
+    [[-23.910489099863522, -23.461028442582624, 57.2520508455722],
+     [-18.367201230559406, -25.277786867651713, 46.75510239772126]],
+    [[-18.367201230559406, -25.277786867651713, 46.75510239772126]]]
+
+
+def test_rays_near_a_degenerate_collapsed_corner_are_decided():
+    """The triangle above (its w-corner's neighbour b_012 on it), rays of a random probe
+    aimed at points within 1e-2 of that corner, each at the point's distance along it: with
+    the w-corner collapsed by the tensor form, the two partial derivatives there agree to
+    first order in the distance from the pole, the cells along a whole parameter curve were
+    neither culled nor decided by Krawczyk (their independent part is below the rounding of
+    the projected net), and each ray ran into the cell limit (undecided 21-92 cells). The
+    triangle is now traced with a non-degenerate corner collapsed."""
+    arrays = raytrace.prepare(parse_scene_text(scene_text(
+        f'[[surface]]\ntype = "triangular"\ndegree = 3\n'
+        f'control_points = {_DEGENERATE_W_CORNER}\n')))
+    o = np.array([[-4.971488830676561, -31.918753735121875, 27.44595480934187],
+                  [43.343272788745395, -63.73599292782322, 42.870344047572694],
+                  [-138.77975816321327, 9.314742952910194, 117.37671913261003],
+                  [-34.854222619645, -25.455129577625556, 43.79779793197059],
+                  [-134.4387420453864, 25.264898478121363, 52.01795004005738],
+                  [15.531930256030329, -55.756844524351514, 9.814018122450612]])
+    d = np.array([[-0.5485299713428348, 0.27193545930018914, 0.7906743808381703],
+                  [-0.8474741214351189, 0.5281489065754164, 0.05335115725985312],
+                  [0.837264179125377, -0.24053210526725252, -0.4910529510034657],
+                  [0.984235688328725, 0.010587047227927958, 0.1765446806082654],
+                  [0.9160568929331254, -0.3988917234716349, -0.041535067780578055],
+                  [-0.5777429393950952, 0.5194542398298578, 0.6295874750198736]])
+    tmax = np.array([76.34962025491255, 124.74551693330012, 195.74517763949325,
+                     68.67958925223529, 178.63627175142898, 110.60368279715016])
+    dist = tmax - 51.9285040882813  # (the probe's scale: its target points lie at dist)
+    h = raytrace.intersect(arrays, o, d, 0.0, tmax)
+    assert np.all(h.undecided == 0)
+    assert h.hit.all()
+    assert np.all(np.abs(h.t - dist) < 1e-7)
+
+
+def _triangle_point(rows, n, u, v):
+    """The (polynomial) triangle's point at barycentric (u, v), by the Bernstein sum."""
+    from math import factorial
+    w = 1.0 - u - v
+    p = np.zeros(3)
+    for k, row in enumerate(rows):
+        for j, point in enumerate(row):
+            i = n - k - j
+            c = factorial(n) / (factorial(i) * factorial(j) * factorial(k))
+            p += c * u ** i * v ** j * w ** k * np.array(point)
+    return p
+
+
+@pytest.mark.parametrize("rotate", [0, 1, 2])
+def test_uv_of_a_triangle_traced_with_its_labels_rotated(rotate):
+    """The triangle above with its labels rotated (so its degenerate corner is the u-, v- or
+    w-corner of the scene's rows; the tracer collapses a non-degenerate one): rays along the
+    normal at random points report those points' (u, v), by the Bernstein sum."""
+    n = 3
+    b = {(n - k - j, j, k): p for k, row in enumerate(_DEGENERATE_W_CORNER)
+         for j, p in enumerate(row)}
+    perm = [lambda i, j, k: (i, j, k), lambda i, j, k: (k, i, j),
+            lambda i, j, k: (j, k, i)][rotate]
+    rows = [[b[perm(n - k - j, j, k)] for j in range(n - k + 1)] for k in range(n + 1)]
+    arrays = raytrace.prepare(parse_scene_text(scene_text(
+        f'[[surface]]\ntype = "triangular"\ndegree = 3\ncontrol_points = {rows}\n')))
+    rng = np.random.default_rng(12 + rotate)
+    uv = rng.uniform(0.05, 0.9, (40, 2))
+    uv = uv[uv.sum(axis=1) < 0.95]
+    h = 1e-6
+    o, d = [], []
+    for u, v in uv:
+        p = _triangle_point(rows, n, u, v)
+        su = (_triangle_point(rows, n, u + h, v) - _triangle_point(rows, n, u - h, v)) / 2 / h
+        sv = (_triangle_point(rows, n, u, v + h) - _triangle_point(rows, n, u, v - h)) / 2 / h
+        nrm = unit(np.cross(su, sv))
+        o.append(p + 200.0 * nrm)
+        d.append(-nrm)
+    o, d = np.array(o), np.array(d)
+    hits = raytrace.intersect(arrays, o, d, 0.0, 400.0)
+    near = hits.hit & (np.abs(hits.t - 200.0) < 1e-6)
+    assert near.sum() >= 0.8 * len(uv)  # (the surface may fold in front of a few points)
+    assert np.all(np.abs(hits.uv[near] - uv[near]) < 1e-6)

@@ -12,6 +12,9 @@ from ..arrays import PatchArrays
 from .hull import SubPatches, hull_mesh, refine_all
 
 AFFINE, TRIANGLE = 0, 1
+#: a triangle whose labels were rotated before its tensor form was made (patches/triangular.py:
+#: collapse_corner), so that its collapsed corner is not a degenerate one
+TRIANGLE_ROTATED = (TRIANGLE, 2, 3)
 
 
 @dataclass

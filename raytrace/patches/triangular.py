@@ -6,6 +6,8 @@ sum n!/(i! j! k!) u^i v^j w^k b_ijk with w = 1 - u - v. Substituting u = s (1 - 
 vertex w = 1) gives, exactly, a tensor-product patch of degree (n, n): row a of it is the
 degree-a Bezier curve b_{a-j, j, n-a} (j = 0..a) raised to degree n. So the one tensor-product
 intersector serves triangles too; the collapsed edge is a pole handled like the teapot's lid.
+A triangle whose w-corner is degenerate (a neighbouring control point on it) has its labels
+rotated first, so that a non-degenerate corner is collapsed (:func:`collapse_corner`).
 
 Scene order of control points: row k = 0..n lists b_{n-k-j, j, k} for j = 0..n-k (row 0 is the
 edge w = 0 from the u-corner to the v-corner; the last row is the w-corner).
@@ -29,3 +31,50 @@ def to_tensor(rows: list[np.ndarray], n: int) -> np.ndarray:
         curve = np.stack([b[(a - j, j, n - a)] for j in range(a + 1)])
         out[a] = elevate_to(curve, n)
     return out
+
+
+def _corner_gap(b: dict, n: int, corner: tuple[int, int, int]) -> float:
+    """Least distance in space from a corner's control point to its two neighbours."""
+    def point(key):
+        h = b[key]
+        return h[:3] / h[3]
+    p = point(corner)
+    gaps = []
+    for key in b:
+        if sum(abs(x - y) for x, y in zip(key, corner)) == 2:
+            gaps.append(float(np.linalg.norm(point(key) - p)))
+    return min(gaps)
+
+
+def collapse_corner(rows: list[np.ndarray], n: int) -> tuple[list[np.ndarray], int]:
+    """The triangle's scene-ordered homogeneous rows with its labels rotated so that the
+    w-corner, which the tensor form collapses, is not a degenerate corner (a neighbouring
+    control point on it: a zero edge derivative there), and the rotation r: 0 = as given;
+    1 = the rows' (u, v, w) are the user's (v, w, u) (its u-corner collapsed); 2 = they are
+    the user's (w, u, v) (its v-corner collapsed).
+
+    At a degenerate collapsed corner the tensor form's two partial derivatives agree to first
+    order in the distance s from the pole and differ only at s^2: below the rounding of the
+    projected control points, no cell there could be decided (tests/test_patch_exact.py).
+    Rotated, the degenerate corner is an ordinary tensor corner (derivatives differing at
+    order s), and the rotation is undone in the (u, v) the tracer reports
+    (tracer/patch_eval.py: piece_params). Triangles whose w-corner is fine are kept as given.
+    """
+    if n < 2:
+        return rows, 0
+    b = {}
+    for k, row in enumerate(rows):
+        for j, point in enumerate(row):
+            b[(n - k - j, j, k)] = np.asarray(point, dtype=np.float64)
+    pts = np.array([h[:3] / h[3] for h in b.values()])
+    size = float(np.max(np.ptp(pts, axis=0)))
+    gaps = [_corner_gap(b, n, c) for c in [(0, 0, n), (n, 0, 0), (0, n, 0)]]
+    if not gaps[0] <= 1e-6 * size:
+        return rows, 0
+    r = int(np.argmax(gaps))  # the old u-corner (r = 1) or v-corner (r = 2) becomes w
+    if gaps[r] <= gaps[0]:
+        return rows, 0
+    perm = (lambda i, j, k: (k, i, j)) if r == 1 else (lambda i, j, k: (j, k, i))
+    out = [np.array([b[perm(n - k - j, j, k)] for j in range(n - k + 1)])
+           for k in range(n + 1)]
+    return out, r

@@ -19,7 +19,7 @@ from ..patches import subdivision
 from ..patches import sweep as sw
 from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
-from ..patches.pack import TRIANGLE, Piece
+from ..patches.pack import TRIANGLE, TRIANGLE_ROTATED, Piece
 from .model import ParametricSurface, Section
 from .parse_arrays import (
     check_degenerate,
@@ -175,8 +175,9 @@ def read_triangular(ctx: Context, t: Table) -> PatchPieces:
                 raise t.error(("weights", k), "weights must be positive")
         hrows.append(homogeneous(pts, w))
     check_degenerate(t, "control_points", np.concatenate([r[:, :3] for r in hrows]))
-    return PatchPieces([Piece(tri.to_tensor(hrows, n), kind=TRIANGLE)], "exact",
-                       implicit.from_triangle(hrows, n))
+    trows, rotation = tri.collapse_corner(hrows, n)  # (never a degenerate corner collapsed)
+    return PatchPieces([Piece(tri.to_tensor(trows, n), kind=TRIANGLE_ROTATED[rotation])],
+                       "exact", implicit.from_triangle(hrows, n))
 
 
 def read_plane(ctx: Context, t: Table) -> PatchPieces:
@@ -430,7 +431,7 @@ def parse_patch_surface(ctx: Context, t: Table, kind: str, material,
                           "numbers") from None
     pieces, note, parametrization = built.pieces, built.note, built.parametrization
     _check_magnitude(t, pieces)
-    if parametrization is None and len(pieces) == 1 and pieces[0].kind != TRIANGLE and \
+    if parametrization is None and len(pieces) == 1 and pieces[0].kind not in TRIANGLE_ROTATED and \
             tuple(pieces[0].domain) == (0.0, 1.0, 0.0, 1.0):
         parametrization = implicit.from_tensor(pieces[0].cp)  # one Bezier patch
     for shape in {p.cp.shape for p in pieces}:  # (_check_magnitude refused non-finite ones)

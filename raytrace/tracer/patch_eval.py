@@ -23,6 +23,7 @@ _EDGE_ROUND = 64 * 2.0 ** -52  # rounding allowance of f1, f2 at a point, relati
 # patch_hit.points_miss: the dot products of the ray planes with the point's coordinates)
 
 PIECE_AFFINE, PIECE_TRIANGLE = 0, 1
+PIECE_TRIANGLE_R1, PIECE_TRIANGLE_R2 = 2, 3  # labels rotated (patches/triangular.py)
 
 
 @njit(cache=True, inline="always")
@@ -106,8 +107,13 @@ def piece_params(pgeo, sub, a, b):
     d = sub_dom[sub]
     s = d[0] + (d[1] - d[0]) * a
     t = d[2] + (d[3] - d[2]) * b
-    if piece_kind[piece] == PIECE_TRIANGLE:
+    kind = piece_kind[piece]
+    if kind == PIECE_TRIANGLE:
         return s * (1.0 - t), s * t
+    if kind == PIECE_TRIANGLE_R1:  # the tensor form's (u', v', w') are the user's (v, w, u)
+        return 1.0 - s, s * (1.0 - t)
+    if kind == PIECE_TRIANGLE_R2:  # ... the user's (w, u, v)
+        return s * t, 1.0 - s
     pd = piece_domain[piece]
     return pd[0] + (pd[1] - pd[0]) * s, pd[2] + (pd[3] - pd[2]) * t
 
