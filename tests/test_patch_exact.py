@@ -575,3 +575,34 @@ def test_uv_of_a_triangle_traced_with_its_labels_rotated(rotate):
     near = hits.hit & (np.abs(hits.t - 200.0) < 1e-6)
     assert near.sum() >= 0.8 * len(uv)  # (the surface may fold in front of a few points)
     assert np.all(np.abs(hits.uv[near] - uv[near]) < 1e-6)
+
+
+@pytest.mark.parametrize("rotation", [0, 1, 2])
+def test_parameter_jacobian_of_a_triangle_with_its_labels_rotated(rotation):
+    """tracer/isolines.parameter_jacobian (the isolines' widths) is the derivative of the
+    tracer's own map to the user's (u, v), patch_eval.piece_params, for triangles traced as
+    given and with their labels rotated (central differences of the map)."""
+    from types import SimpleNamespace
+
+    from raytrace.tracer.isolines import parameter_jacobian
+    from raytrace.tracer.patch_eval import piece_params
+
+    rng = np.random.default_rng(40 + rotation)
+    k = 50
+    lo = rng.uniform(0, 0.5, (k, 2))
+    dom = np.stack([lo[:, 0], lo[:, 0] + rng.uniform(0.01, 0.5, k),
+                    lo[:, 1], lo[:, 1] + rng.uniform(0.01, 0.5, k)], 1)
+    patches = SimpleNamespace(sub_piece=np.zeros(k, np.int64), sub_dom=dom,
+                              piece_kind=np.array([1 + rotation], np.int64),
+                              piece_domain=np.array([[0.0, 1.0, 0.0, 1.0]]))
+    ab = rng.uniform(0, 1, (k, 2))
+    jac = parameter_jacobian(SimpleNamespace(patches=patches), np.arange(k), ab)
+    h = 1e-6
+    for i in range(k):
+        for col in range(2):
+            step = np.zeros(2)
+            step[col] = h
+            hi = piece_params.py_func(patches, i, *(ab[i] + step))
+            lo_ = piece_params.py_func(patches, i, *(ab[i] - step))
+            assert np.allclose((np.array(hi) - np.array(lo_)) / (2 * h), jac[i, :, col],
+                               atol=1e-8), (i, col)

@@ -23,6 +23,7 @@ from ..layout import (
     C_TAN_HALF,
     C_UP,
 )
+from .patch_eval import PIECE_TRIANGLE, PIECE_TRIANGLE_R1, PIECE_TRIANGLE_R2
 
 
 def _bernstein(x: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray]:
@@ -68,7 +69,7 @@ def surface_derivatives(arrays: SceneArrays, sub: np.ndarray, ab: np.ndarray
 
 def parameter_jacobian(arrays: SceneArrays, sub: np.ndarray, ab: np.ndarray) -> np.ndarray:
     """d(u, v) / d(a, b) (k, 2, 2) of the piece parameter map (tracer/patch_eval.piece_params:
-    affine for rectangles, (s (1 - t), s t) for triangles)."""
+    affine for rectangles, (s (1 - t), s t) for triangles, or that with the labels rotated)."""
     pa = arrays.patches
     piece = pa.sub_piece[sub]
     d = pa.sub_dom[sub]
@@ -79,12 +80,18 @@ def parameter_jacobian(arrays: SceneArrays, sub: np.ndarray, ab: np.ndarray) -> 
     jac = np.zeros((sub.size, 2, 2))
     jac[:, 0, 0] = (pd[:, 1] - pd[:, 0]) * ds
     jac[:, 1, 1] = (pd[:, 3] - pd[:, 2]) * dt
-    tri = pa.piece_kind[piece] == 1
-    if tri.any():
-        jac[tri, 0, 0] = (1.0 - t[tri]) * ds[tri]
-        jac[tri, 0, 1] = -s[tri] * dt[tri]
-        jac[tri, 1, 0] = t[tri] * ds[tri]
-        jac[tri, 1, 1] = s[tri] * dt[tri]
+    kind = pa.piece_kind[piece]
+    # d(u, v)/d(s, t) of each triangle map (kinds 1-3: labels as given, rotated once, twice)
+    for k, (du_ds, du_dt, dv_ds, dv_dt) in (
+            (PIECE_TRIANGLE, (1.0 - t, -s, t, s)),
+            (PIECE_TRIANGLE_R1, (-np.ones_like(s), np.zeros_like(s), 1.0 - t, -s)),
+            (PIECE_TRIANGLE_R2, (t, s, -np.ones_like(s), np.zeros_like(s)))):
+        tri = kind == k
+        if tri.any():
+            jac[tri, 0, 0] = du_ds[tri] * ds[tri]
+            jac[tri, 0, 1] = du_dt[tri] * dt[tri]
+            jac[tri, 1, 0] = dv_ds[tri] * ds[tri]
+            jac[tri, 1, 1] = dv_dt[tri] * dt[tri]
     return jac
 
 
