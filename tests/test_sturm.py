@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import flint
 import numpy as np
 import pytest
@@ -304,3 +306,83 @@ def test_bernstein_row_is_within_its_tolerance_of_the_exact_coefficients(coefs, 
         assert margin == np.abs(row).min() - tol > 0.0
     else:
         assert margin == -1.0
+
+
+def _isolate(c, err, depth=3):
+    from raytrace.solvers.sturm import bernstein_isolate, bernstein_row_margin
+    g = np.ascontiguousarray(c, dtype=float)
+    n = len(g) - 1
+    rows = np.zeros((2 * depth + 1, n + 1))
+    bernstein_row_margin(g, n, rows[0])
+    return bernstein_isolate(g, n, err, rows, depth)
+
+
+@SETTINGS
+@given(root_sets(max_real=4, max_pairs=3),
+       st.sampled_from([0.0, 1e-12, 1e-6]), st.sampled_from([1, 3, 5]),
+       st.floats(-0.3, 0.3))
+def test_bernstein_isolation_counts_what_exact_isolation_finds(case, rel_err, depth, lift):
+    """Descartes' rule on the Bernstein pieces: a verdict of no root (1) holds for every
+    polynomial within ``err`` of g, and one of ``count`` roots (2) gives exactly the distinct
+    roots exact isolation finds in [0, 1] (checked on g +- err), with the interval (a, b]
+    holding the first of them and no other, and its parent dyadic interval (the one
+    bisection looked at before it) holding another (the stop of first_root's bisection)."""
+    real, pairs, scale = case
+    c = build(real, pairs, scale)
+    size = float(np.abs(c).sum())
+    c = c.copy()
+    c[0] += lift * size
+    err = rel_err * size
+    verdict, count, a, b = _isolate(c, err, depth)
+    for shift in (-err, err) if err else (0.0,):
+        roots = _exact_in(c, shift, -1e-300, 1.0)
+        if verdict == 1:
+            assert roots == [], (c.tolist(), err, roots)
+        if verdict == 2:
+            assert len(roots) == count and 0.0 < roots[0] and roots[-1] < 1.0, (
+                c.tolist(), err, roots, count)
+            assert [r for r in roots if a < r <= b] == [roots[0]], (c.tolist(), a, b, roots)
+            width = b - a
+            if width < 1.0:
+                lo = math.floor(a / (2 * width)) * 2 * width
+                assert len([r for r in roots if lo < r <= lo + 2 * width]) >= 2, (
+                    c.tolist(), a, b, roots)
+
+
+@SETTINGS
+@given(root_sets(max_real=4, max_pairs=3), st.floats(-0.3, 0.3))
+def test_isolated_first_root_is_first_roots_own_answer(case, lift):
+    """Where the Bernstein pieces isolate the roots, the first root found from that interval
+    without a Sturm sequence is the exact first root to within what double precision can
+    resolve, and the same float first_root finds with its Sturm sequence (its third value,
+    whether the sequence ended at a constant, is not compared: a multiple complex root, as
+    in (s - 1/4)(s^2 + 1)^2, makes it False, while every root on [0, 1] is simple)."""
+    from raytrace.solvers.sturm import first_root, isolated_first_root, new_scratch
+    real, pairs, scale = case
+    c = build(real, pairs, scale)
+    c = c.copy()
+    c[0] += lift * float(np.abs(c).sum())
+    verdict, count, a, b = _isolate(c, 0.0)
+    if verdict != 2:
+        return
+    g = np.ascontiguousarray(c)
+    root = isolated_first_root(g, len(g) - 1, a, b)
+    if root == -2.0:
+        return
+    exact = exact_roots_of_float_coefficients(c, -1e-300, 1.0)
+    assert abs(root - exact[0]) <= conditioned_tolerance(c, [exact[0]])[0], (c.tolist(), root,
+                                                                           exact)
+    seq, degs = new_scratch()
+    sturm_root, sturm_count, _ = first_root(g.copy(), len(g) - 1, seq, degs)
+    assert (root, count) == (sturm_root, sturm_count), (c.tolist(), root, sturm_root)
+
+
+def test_bernstein_isolation_of_two_and_three_roots():
+    """(s - 0.3)(s - 0.6): the halves hold one root each, so bisection stops at (0, 1/2];
+    (s - 0.1)(s - 0.2)(s - 0.9): the first two share (0, 1/4] and are apart in its halves,
+    so it stops at (0, 1/8]. A double root (s - 1/2)^2 is never isolated (its Bernstein
+    coefficients touch zero on every piece holding it), nor decided as rootless."""
+    assert _isolate(P.polyfromroots([0.3, 0.6]), 0.0) == (2, 2, 0.0, 0.5)
+    assert _isolate(P.polyfromroots([0.1, 0.2, 0.9]), 0.0) == (2, 3, 0.0, 0.125)
+    assert _isolate(P.polyfromroots([0.5, 0.5]), 0.0)[0] == 0
+    assert _isolate([1.0, 0.0, 1.0], 0.0)[0] == 1

@@ -191,6 +191,129 @@ def bernstein_split(g, n, err, rows, depth):
 
 
 @njit(cache=True, inline="always")
+def _sign_changes_beyond(c, n, bound):
+    """Sign changes of c[0..n] when every coefficient is beyond ``bound`` in magnitude, else
+    -1 (some sign is not known)."""
+    if not (c[0] > bound or c[0] < -bound):
+        return -1
+    positive = c[0] > 0.0
+    changes = 0
+    for k in range(1, n + 1):
+        if c[k] > bound:
+            now = True
+        elif c[k] < -bound:
+            now = False
+        else:
+            return -1
+        if now != positive:
+            changes += 1
+            positive = now
+    return changes
+
+
+@njit(cache=True)
+def bernstein_isolate(g, n, err, rows, depth):
+    """The roots of g on [0, 1] counted by Descartes' rule on Bernstein coefficients, on the
+    halves, quarters, ... down to 2^-depth (the pieces and bounds of :func:`bernstein_split`).
+
+    A piece whose Bernstein coefficients all keep their signs beyond the bound and change
+    sign once holds exactly one root of the exact polynomial (Descartes' rule for the
+    Bernstein basis: the roots in (0, 1), with multiplicity, are the sign changes less an
+    even number), and none with no change. Returns (verdict, count, a, b):
+
+    * (1, 0, ...) every piece has no root (:func:`bernstein_split`'s 1: the same pieces and
+      bounds decide it);
+    * (2, count, a, b) every piece is decided, ``count`` simple roots in all, and (a, b] is
+      the interval where the bisection of :func:`first_root` on exact Sturm counts stops:
+      the largest of the dyadic intervals holding the first root that holds no other;
+    * (0, 0, ...) undecided (some piece at depth ``depth`` is not): the caller builds the
+      Sturm sequence.
+
+    ``rows`` as for :func:`bernstein_split` (rows[0]: g's Bernstein coefficients on [0, 1])."""
+    size = 0.0
+    for i in range(n + 1):
+        size += abs(g[i])
+    if not 1e-280 < size < 1e300:
+        return 0, 0, 0.0, 0.0
+    bound = 4.0 * (n + 1) * _EPS * size + err
+    step = 2.0 * n * _EPS * size
+    k = 0
+    path = 0
+    row = 0
+    count = 0
+    first_path = 0
+    first_k = 0
+    shared = -1  # the longest common path prefix of the first root's piece with a later one's
+    while True:
+        changes = _sign_changes_beyond(rows[row], n, bound + k * step)
+        if changes == 1:
+            if count == 0:
+                first_path, first_k = path, k
+            else:
+                c = 0
+                while c < min(k, first_k) and ((path >> c) & 1) == ((first_path >> c) & 1):
+                    c += 1
+                shared = max(shared, c)
+            count += 1
+        elif changes != 0:
+            if k == depth:
+                return 0, 0, 0.0, 0.0
+            src, left, right = rows[row], rows[2 * k + 1], rows[2 * k + 2]
+            for i in range(n + 1):
+                right[i] = src[i]
+            for r in range(1, n + 1):  # de Casteljau at 1/2
+                left[r - 1] = right[0]
+                for i in range(n + 1 - r):
+                    right[i] = 0.5 * (right[i] + right[i + 1])
+            left[n] = right[0]
+            k += 1
+            row = 2 * k - 1
+            continue
+        while k > 0 and (path >> (k - 1)) & 1:
+            path &= ~(1 << (k - 1))
+            k -= 1
+        if k == 0:
+            break
+        path |= 1 << (k - 1)
+        row = 2 * k
+    if count == 0:
+        return 1, 0, 0.0, 0.0
+    a = 0.0
+    w = 1.0
+    for i in range(shared + 1):  # the first root's ancestor at depth shared + 1
+        w *= 0.5
+        if (first_path >> i) & 1:
+            a += w
+    return 2, count, a, a + w
+
+
+@njit(cache=True)
+def isolated_first_root(g, n, a, b):
+    """The smallest root of g on (0, 1] as :func:`first_root` finds it, given the interval
+    (a, b] its bisection stops at (:func:`bernstein_isolate`): the same bisection points
+    and the same bracketed Newton, so the same bits, without the Sturm sequence. -2.0 where
+    that path would not be the one :func:`first_root` takes (a bisection point or an end
+    where g rounds to 0, or no sign change across (a, b]): the caller builds the sequence."""
+    n = trim_degree(g, n)
+    if n <= 0:
+        return -2.0
+    lo, hi = 0.0, 1.0
+    while hi - lo > b - a:  # the bisection points first_root would evaluate its counts at
+        mid = 0.5 * (lo + hi)
+        if _horner(g, n, mid) == 0.0:
+            return -2.0
+        if b <= mid:
+            hi = mid
+        else:
+            lo = mid
+    ga = _horner(g, n, a)
+    gb = _horner(g, n, b)
+    if gb == 0.0 or ga == 0.0 or (ga > 0.0) == (gb > 0.0):
+        return -2.0
+    return _refine_bracketed(g, n, a, b, ga)
+
+
+@njit(cache=True, inline="always")
 def _horner(p, n, s):
     v = p[n]
     for i in range(n - 1, -1, -1):

@@ -19,10 +19,12 @@ from ..solvers.certify import certify_first_root
 from ..solvers.sturm import (
     _BINOMIAL,
     all_roots,
+    bernstein_isolate,
     bernstein_row_margin,
     bernstein_split,
     first_root,
     has_root,
+    isolated_first_root,
 )
 from .records import new_trace_scratch
 
@@ -212,7 +214,7 @@ def _abs_value(exps, abs_coefs, start, end, o2, d2, powers):
 
 
 @njit(cache=True, inline='always')
-def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers, rows):
+def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers, rows, isolate):
     """The Bernstein filter with the composition's own error, and its loss of precision.
 
     Returns (no root, lossy, a root for sure). g was composed in floating point from f: each
@@ -232,23 +234,29 @@ def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers, rows)
     is accurate on is tried again on its halves, quarters, ... (sturm.bernstein_split, with
     the same err): a miss that passes close to the surface ends there, without a Sturm
     sequence; and a sign change of g beyond err between two points of the piece proves a
-    root (the third value: shadow rays need no more)."""
+    root (the third value: shadow rays need no more). With ``isolate`` (camera rays) the
+    same pieces count the roots instead (sturm.bernstein_isolate, Descartes' rule): the last
+    three values are their number (0: not decided) and the interval where first_root's
+    bisection would stop, so that ray_root needs no Sturm sequence for them."""
     margin = bernstein_row_margin(g, n, rows[0])
     steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
     err = steps * _abs_sum_bound(abs_degree, n, o2, d2)
     if margin > err:
-        return True, False, False
+        return True, False, False, 0, 0.0, 0.0
     size = 0.0
     for i in range(n + 1):
         size += abs(g[i])
     if not (margin <= 0.0 and err <= _LOSS * _EPS * size):
         err = steps * _abs_value(exps, abs_coefs, start, end, o2, d2, powers)
         if margin > err:
-            return True, False, False
+            return True, False, False, 0, 0.0, 0.0
         if err > _LOSS * _EPS * size:
-            return False, True, False
+            return False, True, False, 0, 0.0, 0.0
+    if isolate:
+        verdict, count, a, b = bernstein_isolate(g, n, err, rows, _SPLIT_DEPTH)
+        return verdict == 1, False, False, count if verdict == 2 else 0, a, b
     verdict = bernstein_split(g, n, err, rows, _SPLIT_DEPTH)
-    return verdict > 0, False, verdict < 0
+    return verdict > 0, False, verdict < 0, 0, 0.0, 0.0
 
 
 @njit(cache=True)
@@ -385,20 +393,24 @@ def _ill_conditioned(g, n, strict):
 
 @njit(cache=True, inline='always')
 def _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, a, span,
-           scratch, strict):
+           scratch, strict, isolate=False):
     """f on the piece [a, a + span] of the ray, mapped to [0, 1] and composed into scratch.g:
     (its degree, no root there by the filter (_screen), too ill-conditioned or lossy for a
-    Sturm sequence, a root there for sure (_screen)). The first step of :func:`ray_root` and
-    :func:`ray_roots` on each piece."""
+    Sturm sequence, a root there for sure (_screen), and with ``isolate`` the roots counted
+    by the Bernstein coefficients (sturm.bernstein_isolate: their number, 0 if not decided,
+    and the interval the first one's bisection stops at)). The first step of
+    :func:`ray_root` and :func:`ray_roots` on each piece."""
     g, o2, d2 = scratch.g, scratch.o, scratch.d
     o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
     d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
     n = compose(exps, coefs, start, end, o2, d2, g, scratch.gy, scratch.gz)
-    none, lossy, sure = _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2,
-                                scratch.powers, scratch.bernstein)
+    none, lossy, sure, count, ia, ib = _screen(exps, abs_coefs, abs_degree, start, end, g, n,
+                                               o2, d2, scratch.powers, scratch.bernstein,
+                                               isolate)
     if none:
-        return n, True, False, False
-    return n, False, lossy or (n > 2 and _ill_conditioned(g, n, strict)), sure
+        return n, True, False, False, 0, 0.0, 0.0
+    return (n, False, lossy or (n > 2 and _ill_conditioned(g, n, strict)), sure, count, ia,
+            ib)
 
 
 @njit(cache=True, inline='always')
@@ -446,8 +458,9 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill, sure = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy,
-                                    oz, dx, dy, dz, a, span, scratch, strict)
+        n, none, ill, sure, isolated, ia, ib = _piece(exps, coefs, abs_coefs, abs_degree,
+                                                      start, end, ox, oy, oz, dx, dy, dz, a,
+                                                      span, scratch, strict, not any_root)
         if none:
             continue
         if sure and any_root:  # (a proof beyond the error bound: no conditioning needed)
@@ -458,12 +471,18 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
                 return a, 1, span, False
             continue
         if not split:
-            root, c, simple = first_root(g, n, seq, degs)
+            # roots the Bernstein coefficients counted need no Sturm sequence: the first is
+            # found by first_root's own steps (sturm.isolated_first_root), and all are simple
+            root = isolated_first_root(g, n, ia, ib) if isolated > 0 else -2.0
+            if root > -2.0:
+                c, simple, near = isolated, True, False
+            else:
+                root, c, simple = first_root(g, n, seq, degs)
+                near = degs[degs.shape[0] - 1] == 1  # (see sturm.build_sturm)
             # with only simple roots, Sturm's count has the parity of the sign change between
             # the ends; if not, rounding broke the sequence: halve the interval, try again
             odd = _parity_broken(g, n, c, simple)
             split = odd and level < _MAX_DEPTH
-            near = degs[degs.shape[0] - 1] == 1  # (see sturm.build_sturm)
             if (not split and best == np.inf and not doubt
                     and (ill or odd or near or not simple)):
                 doubt = not _certified(exps, abs_coefs, start, end, g, n, root, scratch)
@@ -500,8 +519,8 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill, _ = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz,
-                                 dx, dy, dz, a, span, scratch, strict)
+        n, none, ill, _, _, _, _ = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox,
+                                          oy, oz, dx, dy, dz, a, span, scratch, strict)
         if none:
             continue
         split = ill and level < _MAX_DEPTH
