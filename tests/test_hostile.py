@@ -651,3 +651,29 @@ def test_compare_a_shifted_copy_fails(capsys, tmp_path, images):
     assert out.close()
     code, text, _ = cli(capsys, "compare", a, shifted)
     assert code == 1 and "data windows differ" in text
+
+
+# -- found by the audit of 2026-12-22 ----------------------------------------------------------
+
+@pytest.mark.parametrize("equation, t", [("1e400*x", 2.0), ("-1e400*(x - 1/3)", 7 / 3),
+                                         ("x*" + "*".join(["1.5"] * 2000), 2.0)])
+def test_a_coefficient_beyond_double_range_is_traced(equation, t):
+    """A surface whose content (the gcd of its coefficients) is beyond double range: its
+    sign was taken with float(content) (OverflowError, a traceback on `info` and `render`)."""
+    import raytrace
+    scene = raytrace.Scene.from_toml(f'[[surface]]\nequation = "{equation}"\n')
+    hits = raytrace.intersect(scene, [-2.0, 0.1, 0.0], [1.0, 0.0, 0.0])
+    assert hits.surface[0] == 0 and hits.t[0] == pytest.approx(t, rel=1e-12)
+
+
+def test_a_tiny_up_vector_gets_the_default_light(capsys, tmp_path):
+    """up = [0, 0, 1e-300] is valid (not zero, not parallel to the view); the default light
+    over the camera's shoulder divided by sqrt(sum of squares), which underflowed to 0."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('[camera]\nposition = [0.0, -10.0, 0.0]\nup = [0.0, 0.0, 1e-300]\n'
+                     '[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"\n')  # (no [[light]])
+    code, _, err = cli(capsys, "info", scene)
+    assert code == 0, err
+    from raytrace.scene.parse import load_scene
+    light = load_scene(str(scene)).lights[0]
+    assert light.position == pytest.approx((0.0, -10.0, 5.0))

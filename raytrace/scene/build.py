@@ -191,7 +191,8 @@ def build_scene(scene: Scene, width: int | None = None, height: int | None = Non
         kind_name, params = _clip_row(surface)
         clip_kind.append(CLIP_KINDS[kind_name])
         clip_params.append(params)
-        sign.append(math.copysign(1.0, fz.content))
+        sign.append(-1.0 if fz.content < 0 else 1.0)  # (exact: float() of a content beyond
+        # double range, e.g. 1e400 * x, overflowed)
         materials.append([mat.ambient, mat.diffuse, mat.specular, mat.shininess, front])
 
     light_kind, light_data = [], []
