@@ -208,8 +208,8 @@ def _syntax_error(exc: ValueError, path: str) -> SceneError:
 
 def _over_shoulder(camera: Camera) -> tuple:
     view = [b - a for a, b in zip(camera.position, camera.look_at)]
-    dist = math.sqrt(sum(v * v for v in view))
-    up_len = math.sqrt(sum(u * u for u in camera.up))
+    dist = math.hypot(*view)
+    up_len = math.hypot(*camera.up)  # (sqrt of the sum of squares: 0 for up = [0, 0, 1e-300])
     return tuple(p + 0.5 * dist * u / up_len for p, u in zip(camera.position, camera.up))
 
 
