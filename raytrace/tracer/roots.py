@@ -464,8 +464,11 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
             odd = _parity_broken(g, n, c, simple)
             split = odd and level < _MAX_DEPTH
             near = degs[degs.shape[0] - 1] == 1  # (see sturm.build_sturm)
+            # (root < 0: the screen could not clear the piece, yet the sequence found no
+            # root: a tangent ray's double root, or two sheets closer than rounding resolves,
+            # can be a complex pair in g, and was lost unflagged)
             if (not split and best == np.inf and not doubt
-                    and (ill or odd or near or not simple)):
+                    and (ill or odd or near or not simple or root < 0.0)):
                 doubt = not _certified(exps, abs_coefs, start, end, g, n, root, scratch)
         if split:
             mid = a + 0.5 * span
