@@ -677,3 +677,24 @@ def test_a_tiny_up_vector_gets_the_default_light(capsys, tmp_path):
     from raytrace.scene.parse import load_scene
     light = load_scene(str(scene)).lights[0]
     assert light.position == pytest.approx((0.0, -10.0, 5.0))
+
+
+# Reference t values are the exact roots, by hand (no tracer code): the ray lies in a plane
+# y = y0 on which the extra terms vanish exactly, so f along it is the one-variable factor.
+
+def _first_hit(equation: str, origin, direction):
+    import raytrace
+    scene = raytrace.Scene.from_toml(f'[[surface]]\nequation = "{equation}"\n')
+    return raytrace.intersect(scene, [origin], [direction])
+
+
+def test_a_tangent_ray_is_not_lost_unflagged():
+    """The ray touches the surface at x = 333/25000 (a double root of f along it, which the
+    rounded composition turns into a complex pair): the Sturm sequence found no root on a
+    piece the Bernstein screen could not clear, and the ray was a certain miss. Now such a
+    piece goes to the certifier, which cannot prove it empty, and the ray is re-solved."""
+    hits = _first_hit("(300*x + 3257)*(25000*x - 333)^2*(x^2 + 4820*x + 3058100)^2"
+                      " - 1500000000000*(y + 1/4)*x^4*y^2", [-5.237, -0.25, 0.25], [3.5, 0, 0])
+    assert hits.surface[0] == 0
+    assert hits.t[0] == pytest.approx((333 / 25000 + 5.237) / 3.5, rel=1e-12)
+
