@@ -698,3 +698,18 @@ def test_a_tangent_ray_is_not_lost_unflagged():
     assert hits.surface[0] == 0
     assert hits.t[0] == pytest.approx((333 / 25000 + 5.237) / 3.5, rel=1e-12)
 
+
+def test_the_polish_never_moves_a_hit_behind_the_origin():
+    """f is the tiny one-variable factor (coefficients near 1e-60) plus O(1) terms that vanish
+    on the ray's plane y = 3/2 only: the composition is cancellation noise, a root was found at
+    the start of a doubtful piece and Newton moved it to t = -2e-8, before tmin = 0, which also
+    hid the piece's doubt. The first real root is at x = (6600 - sqrt(2e9)) / 20000."""
+    hits = _first_hit("1/18984375000000000000000000000000000000000000000000000000000000000000000"
+                      "000000000*(75x + 767)*(20x + 121)*(10000x^2 - 6600x - 48911)*(x + 10040)^2"
+                      "*(1125000x^3 - 10057500x^2 + 29971350x - 29896541)^2"
+                      " + (y - 3/2)*(4x^9y^2 + 3x^8z - 2x^2y^2z^7)",
+                      [-4.501, 1.5, 0.375], [0.125, 0.0, 0.5])
+    x = (6600 - 2e9 ** 0.5) / 20000
+    assert hits.t[0] > 0
+    assert hits.t[0] == pytest.approx((x + 4.501) / 0.125, rel=1e-12)
+

@@ -166,10 +166,15 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
         return np.inf, -1, 0, False
     if best_p >= 0 and polys.mult[best_p] > 0:  # full precision for the winning hit (not caps)
         sc = polys.axis_scale[best_p]
-        best_t = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1],
-                             ox * sc[0], oy * sc[1], oz * sc[2], dx * sc[0], dy * sc[1],
-                             dz * sc[2], best_t, 1e-6 * best_piece, scratch.powers)
-    return best_t, best_p, nroots, doubt_from < best_t
+        polished = polish_root(exps, coefs, poly_start[best_p], poly_start[best_p + 1],
+                               ox * sc[0], oy * sc[1], oz * sc[2], dx * sc[0], dy * sc[1],
+                               dz * sc[2], best_t, 1e-6 * best_piece, scratch.powers)
+        # (never out of (tmin, tmax], nor before the doubtful piece: Newton on a composition
+        # lost to cancellation moved a root found at the piece's start to t < 0, a hit behind
+        # the origin, and that hid the piece's doubt)
+        if tmin < polished <= tmax and (polished >= doubt_from) == (best_t >= doubt_from):
+            best_t = polished
+    return best_t, best_p, nroots, doubt_from < np.inf and doubt_from <= best_t
 
 
 @njit(cache=True, inline='always')
