@@ -515,7 +515,11 @@ def _info_between(scene) -> None:
         return
     pieces = [list(scene.surfaces[k].pieces) for k in index]
     size = max(extent(p) for p in pieces)
-    found = continuity.between(pieces, size) if len(index) >= 2 else []
+    try:
+        found = continuity.between(pieces, size) if len(index) >= 2 else []
+    except continuity.CoincidentEdges as exc:
+        print(f"continuity between surfaces: not measured: {exc}")
+        found = []
     if found:
         print("continuity between surfaces: " + _order_counts(jt for _, _, jt in found))
     for a, b, jt in found:

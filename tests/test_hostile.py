@@ -713,3 +713,23 @@ def test_the_polish_never_moves_a_hit_behind_the_origin():
     assert hits.t[0] > 0
     assert hits.t[0] == pytest.approx((x + 4.501) / 0.125, rel=1e-12)
 
+
+def test_info_on_a_thousand_copies_of_one_patch_is_bounded(capsys, tmp_path):
+    """1,000 copies of one bilinear patch (a 10 KB file): `info` paired every copy's edges
+    with every other's, 2 million joints measured in one stack (23 GB, killed by the kernel;
+    200 copies: 2.9 GB and 30 s). Now the shared-edge search is sized first and the
+    continuity line says why it was not measured."""
+    import tracemalloc
+    scene = tmp_path / "s.toml"
+    scene.write_text('[[surface]]\ntype = "bezier_mesh"\nvertices = [[0, 0, 0], [1, 0, 0], '
+                     '[0, 1, 0], [1, 1, 1]]\ndegree = [1, 1]\npatches = ['
+                     + ", ".join(["[0, 1, 2, 3]"] * 1000) + "]\n")
+    tracemalloc.start()
+    try:
+        code, out, err = cli(capsys, "info", scene)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert code == 0, err
+    assert "continuity: not measured" in out and "duplicated patches" in out
+    assert peak < 300 * 2**20

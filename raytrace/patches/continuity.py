@@ -37,6 +37,11 @@ G0_TOLERANCE = 1e-9  # relative to the surface's size
 G1_TOLERANCE_DEGREES = 1e-4
 G2_TOLERANCE = 1e-4  # relative curvature jump
 G3_TOLERANCE = 1e-4  # relative jump of the curvature's derivative
+#: comparisons of edge midpoints the search for shared edges may make (about 3 s of Python;
+#: a surface's edges meet one other edge each, duplicated pieces meet every copy: 1,000
+#: copies of one patch took 23 GB and were killed)
+MAX_EDGE_CHECKS = 1_000_000
+_BATCH = 1024  # pairs measured in one stack
 
 # the four edges of the unit square: (u(t), v(t)) and the inward direction
 _EDGES = {
@@ -45,6 +50,10 @@ _EDGES = {
     "v=0": (lambda t: (t, np.zeros_like(t)), (0.0, 1.0)),
     "v=1": (lambda t: (t, np.ones_like(t)), (0.0, -1.0)),
 }
+
+
+class CoincidentEdges(ValueError):
+    """More edges coincide than continuity is measured for (the message says how many)."""
 
 
 @dataclass
@@ -260,6 +269,12 @@ def _candidate_pairs(midpoints: list, reach: float) -> list[tuple[int, int]]:
         key = tuple(int(np.floor(c / cell)) for c in point)
         keys.append(key)
         grid.setdefault(key, []).append(index)
+    work = sum(len(grid.get((a + da, b + db, c + dc), ()))
+               for a, b, c in keys for da in (-1, 0, 1) for db in (-1, 0, 1) for dc in (-1, 0, 1))
+    if work > MAX_EDGE_CHECKS:  # (many edges at one place: duplicated pieces)
+        raise CoincidentEdges(f"{len(midpoints)} edges would take {work} comparisons (more "
+                              f"than {MAX_EDGE_CHECKS}): many pieces share the same edges "
+                              "(duplicated patches?)")
     pairs = set()
     for x, (a, b, c) in enumerate(keys):
         for da in (-1, 0, 1):
@@ -285,7 +300,12 @@ def joints(pieces, size: float, keep=None) -> list[Joint]:
                 continue  # a pole
             edges.append((i, name, pts))
     pairs = []
-    for x, y in _candidate_pairs([pts[SAMPLES // 2] for _, _, pts in edges], 1e3 * tol):
+    candidates = _candidate_pairs([pts[SAMPLES // 2] for _, _, pts in edges], 1e3 * tol)
+    if len(candidates) > 2 * len(edges) + 1000:  # (two pieces to an edge in a surface)
+        raise CoincidentEdges(f"{len(candidates)} pairs of coinciding edges among "
+                              f"{len(edges)} edges (more than two pieces share an edge: "
+                              "duplicated patches?)")
+    for x, y in candidates:
         i, ni, pi = edges[x]
         j, nj, pj = edges[y]
         if i == j or (keep is not None and not keep(i, j)):
@@ -305,7 +325,9 @@ def joints(pieces, size: float, keep=None) -> list[Joint]:
             if jt is not None:
                 found[k] = jt
     for rows in batches.values():
-        found.update(_measure(pieces, [pairs[k] for k in rows], rows, t, size, tol))
+        for k in range(0, len(rows), _BATCH):  # (the stacks' memory grows with the batch)
+            part = rows[k:k + _BATCH]
+            found.update(_measure(pieces, [pairs[r] for r in part], part, t, size, tol))
     return [found[k] for k in sorted(found)]
 
 
@@ -455,7 +477,11 @@ def report(pieces, size: float) -> list[str]:
     """Lines `raytrace info` prints: one per adjacent pair, then a summary."""
     lines = []
     counts: dict[str, int] = {}
-    for jt in joints(pieces, size):
+    try:
+        found = joints(pieces, size)
+    except CoincidentEdges as exc:
+        return [f"  continuity: not measured: {exc}"]
+    for jt in found:
         counts[jt.order] = counts.get(jt.order, 0) + 1
         lines.append(f"    piece {jt.a} {jt.edge_a} ~ piece {jt.b} {jt.edge_b}: {describe(jt)}")
     summary = ", ".join(f"{n} {k}" for k, n in sorted(counts.items())) or "no shared edges"
