@@ -116,6 +116,8 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     rounding cannot tell from zero) does an unclipped search stop at the camera's far.
     """
     arrays = scene if isinstance(scene, SceneArrays) else prepare(scene)
+    if np.iscomplexobj(origins) or np.iscomplexobj(directions):  # (numpy drops the imaginary
+        raise ValueError("origins and directions must be real")  # part with a warning)
     o = np.ascontiguousarray(origins, dtype=np.float64)
     d = np.ascontiguousarray(directions, dtype=np.float64)
     if o.ndim == 1:
@@ -128,6 +130,11 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     o, d = np.ascontiguousarray(o), np.ascontiguousarray(d)
     if not (np.all(np.isfinite(o)) and np.all(np.isfinite(d))):
         raise ValueError("origins and directions must be finite")
+    if o.size and np.max(np.abs(o)) > config.MAX_COORDINATE:
+        # (as the scene's vectors: from 1e20 a unit sphere is thinner than the spacing of t's
+        # doubles there, and the ray was a certain miss)
+        raise ValueError(f"an origin is beyond {config.MAX_COORDINATE:g} of the scene's origin, "
+                         "more than double precision can trace; rescale the scene")
     if np.any(np.all(d == 0, axis=1)):
         raise ValueError("a direction is the zero vector")
     n = o.shape[0]
@@ -143,6 +150,8 @@ def intersect(scene: Scene | SceneArrays | str | os.PathLike, origins, direction
     d = d / length[:, None]
     lo = np.broadcast_to(np.asarray(tmin, dtype=np.float64), (n,)) * length
     hi = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (n,)) * length
+    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)):  # (a NaN bound was a silent miss)
+        raise ValueError("tmin and tmax must be numbers, not NaN")
     # (an infinite tmax stays infinite: each surface's polynomial bounds its own roots)
     t = np.empty(n)
     poly = np.empty(n, dtype=np.int64)

@@ -733,3 +733,20 @@ def test_info_on_a_thousand_copies_of_one_patch_is_bounded(capsys, tmp_path):
     assert code == 0, err
     assert "continuity: not measured" in out and "duplicated patches" in out
     assert peak < 300 * 2**20
+
+
+def test_intersect_refuses_what_it_would_answer_wrongly():
+    """An origin at 1e20 (a unit sphere is thinner than the spacing of t's doubles there), a
+    NaN tmin or tmax, complex arrays: each was a silent miss or a dropped imaginary part."""
+    import raytrace
+    scene = raytrace.Scene.from_toml('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"\n')
+    hit = raytrace.intersect(scene, [0, -1e12, 0], [0, 1, 0])  # (the scene's own limit)
+    assert hit.t[0] == 1e12 - 1
+    with pytest.raises(ValueError, match="rescale"):
+        raytrace.intersect(scene, [0, -1e20, 0], [0, 1, 0])
+    with pytest.raises(ValueError, match="NaN"):
+        raytrace.intersect(scene, [0, -5, 0], [0, 1, 0], tmin=np.nan)
+    with pytest.raises(ValueError, match="NaN"):
+        raytrace.intersect(scene, [[0, -5, 0]] * 2, [0, 1, 0], tmax=np.array([9.0, np.nan]))
+    with pytest.raises(ValueError, match="real"):
+        raytrace.intersect(scene, np.array([0, -5, 0], dtype=complex), [0, 1, 0])
