@@ -750,3 +750,13 @@ def test_intersect_refuses_what_it_would_answer_wrongly():
         raytrace.intersect(scene, [[0, -5, 0]] * 2, [0, 1, 0], tmax=np.array([9.0, np.nan]))
     with pytest.raises(ValueError, match="real"):
         raytrace.intersect(scene, np.array([0, -5, 0], dtype=complex), [0, 1, 0])
+
+
+def test_a_small_memory_limit_is_printed_in_its_own_unit(capsys, tmp_path):
+    """--max-memory 1k: the refusal read "needs 0.0 MiB of buffers, more than the limit of
+    0.0 MiB" (both sizes rounded away)."""
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"'))
+    code, _, err = cli(capsys, "render", scene, "-o", tmp_path / "o.exr", "--max-memory", "1k")
+    one_line_error(code, err, "1.0 KiB", "--max-memory")
+    assert "0.0 MiB" not in err and sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]

@@ -76,15 +76,23 @@ def check_image_size(width: int, height: int,
         if stream_rows(width, height, max_bytes) >= 1:
             return None
         need = width * config.IMAGE_BYTES_PER_PIXEL
-        return (f"even one row of a {width}-pixel-wide image needs {need / 2**20:.1f} MiB of "
-                f"buffers, more than the limit of {max_bytes / 2**20:.1f} MiB; raise it with "
+        return (f"even one row of a {width}-pixel-wide image needs {_bytes(need)} of "
+                f"buffers, more than the limit of {_bytes(max_bytes)}; raise it with "
                 f"--max-memory")
     need = width * height * config.IMAGE_BYTES_PER_PIXEL
     if need > max_bytes:
-        return (f"a {width}x{height} image needs {need / 2**30:.1f} GiB of buffers, more than "
-                f"the limit of {max_bytes / 2**30:.1f} GiB; render smaller or raise the limit "
+        return (f"a {width}x{height} image needs {_bytes(need)} of buffers, more than "
+                f"the limit of {_bytes(max_bytes)}; render smaller or raise the limit "
                 f"with --max-memory")
     return None
+
+
+def _bytes(n: float) -> str:
+    """A size in the largest binary unit it fills (--max-memory 1k printed "0.0 MiB")."""
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{n:.0f} bytes"
 
 
 def stream_rows(width: int, height: int, max_bytes: int = config.DEFAULT_MAX_IMAGE_BYTES,
