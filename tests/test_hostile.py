@@ -651,3 +651,112 @@ def test_compare_a_shifted_copy_fails(capsys, tmp_path, images):
     assert out.close()
     code, text, _ = cli(capsys, "compare", a, shifted)
     assert code == 1 and "data windows differ" in text
+
+
+# -- found by the audit of 2026-12-22 ----------------------------------------------------------
+
+@pytest.mark.parametrize("equation, t", [("1e400*x", 2.0), ("-1e400*(x - 1/3)", 7 / 3),
+                                         ("x*" + "*".join(["1.5"] * 2000), 2.0)])
+def test_a_coefficient_beyond_double_range_is_traced(equation, t):
+    """A surface whose content (the gcd of its coefficients) is beyond double range: its
+    sign was taken with float(content) (OverflowError, a traceback on `info` and `render`)."""
+    import raytrace
+    scene = raytrace.Scene.from_toml(f'[[surface]]\nequation = "{equation}"\n')
+    hits = raytrace.intersect(scene, [-2.0, 0.1, 0.0], [1.0, 0.0, 0.0])
+    assert hits.surface[0] == 0 and hits.t[0] == pytest.approx(t, rel=1e-12)
+
+
+def test_a_tiny_up_vector_gets_the_default_light(capsys, tmp_path):
+    """up = [0, 0, 1e-300] is valid (not zero, not parallel to the view); the default light
+    over the camera's shoulder divided by sqrt(sum of squares), which underflowed to 0."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('[camera]\nposition = [0.0, -10.0, 0.0]\nup = [0.0, 0.0, 1e-300]\n'
+                     '[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"\n')  # (no [[light]])
+    code, _, err = cli(capsys, "info", scene)
+    assert code == 0, err
+    from raytrace.scene.parse import load_scene
+    light = load_scene(str(scene)).lights[0]
+    assert light.position == pytest.approx((0.0, -10.0, 5.0))
+
+
+# Reference t values are the exact roots, by hand (no tracer code): the ray lies in a plane
+# y = y0 on which the extra terms vanish exactly, so f along it is the one-variable factor.
+
+def _first_hit(equation: str, origin, direction):
+    import raytrace
+    scene = raytrace.Scene.from_toml(f'[[surface]]\nequation = "{equation}"\n')
+    return raytrace.intersect(scene, [origin], [direction])
+
+
+def test_a_tangent_ray_is_not_lost_unflagged():
+    """The ray touches the surface at x = 333/25000 (a double root of f along it, which the
+    rounded composition turns into a complex pair): the Sturm sequence found no root on a
+    piece the Bernstein screen could not clear, and the ray was a certain miss. Now such a
+    piece goes to the certifier, which cannot prove it empty, and the ray is re-solved."""
+    hits = _first_hit("(300*x + 3257)*(25000*x - 333)^2*(x^2 + 4820*x + 3058100)^2"
+                      " - 1500000000000*(y + 1/4)*x^4*y^2", [-5.237, -0.25, 0.25], [3.5, 0, 0])
+    assert hits.surface[0] == 0
+    assert hits.t[0] == pytest.approx((333 / 25000 + 5.237) / 3.5, rel=1e-12)
+
+
+def test_the_polish_never_moves_a_hit_behind_the_origin():
+    """f is the tiny one-variable factor (coefficients near 1e-60) plus O(1) terms that vanish
+    on the ray's plane y = 3/2 only: the composition is cancellation noise, a root was found at
+    the start of a doubtful piece and Newton moved it to t = -2e-8, before tmin = 0, which also
+    hid the piece's doubt. The first real root is at x = (6600 - sqrt(2e9)) / 20000."""
+    hits = _first_hit("1/18984375000000000000000000000000000000000000000000000000000000000000000"
+                      "000000000*(75x + 767)*(20x + 121)*(10000x^2 - 6600x - 48911)*(x + 10040)^2"
+                      "*(1125000x^3 - 10057500x^2 + 29971350x - 29896541)^2"
+                      " + (y - 3/2)*(4x^9y^2 + 3x^8z - 2x^2y^2z^7)",
+                      [-4.501, 1.5, 0.375], [0.125, 0.0, 0.5])
+    x = (6600 - 2e9 ** 0.5) / 20000
+    assert hits.t[0] > 0
+    assert hits.t[0] == pytest.approx((x + 4.501) / 0.125, rel=1e-12)
+
+
+def test_info_on_a_thousand_copies_of_one_patch_is_bounded(capsys, tmp_path):
+    """1,000 copies of one bilinear patch (a 10 KB file): `info` paired every copy's edges
+    with every other's, 2 million joints measured in one stack (23 GB, killed by the kernel;
+    200 copies: 2.9 GB and 30 s). Now the shared-edge search is sized first and the
+    continuity line says why it was not measured."""
+    import tracemalloc
+    scene = tmp_path / "s.toml"
+    scene.write_text('[[surface]]\ntype = "bezier_mesh"\nvertices = [[0, 0, 0], [1, 0, 0], '
+                     '[0, 1, 0], [1, 1, 1]]\ndegree = [1, 1]\npatches = ['
+                     + ", ".join(["[0, 1, 2, 3]"] * 1000) + "]\n")
+    tracemalloc.start()
+    try:
+        code, out, err = cli(capsys, "info", scene)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert code == 0, err
+    assert "continuity: not measured" in out and "duplicated patches" in out
+    assert peak < 300 * 2**20
+
+
+def test_intersect_refuses_what_it_would_answer_wrongly():
+    """An origin at 1e20 (a unit sphere is thinner than the spacing of t's doubles there), a
+    NaN tmin or tmax, complex arrays: each was a silent miss or a dropped imaginary part."""
+    import raytrace
+    scene = raytrace.Scene.from_toml('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"\n')
+    hit = raytrace.intersect(scene, [0, -1e12, 0], [0, 1, 0])  # (the scene's own limit)
+    assert hit.t[0] == 1e12 - 1
+    with pytest.raises(ValueError, match="rescale"):
+        raytrace.intersect(scene, [0, -1e20, 0], [0, 1, 0])
+    with pytest.raises(ValueError, match="NaN"):
+        raytrace.intersect(scene, [0, -5, 0], [0, 1, 0], tmin=np.nan)
+    with pytest.raises(ValueError, match="NaN"):
+        raytrace.intersect(scene, [[0, -5, 0]] * 2, [0, 1, 0], tmax=np.array([9.0, np.nan]))
+    with pytest.raises(ValueError, match="real"):
+        raytrace.intersect(scene, np.array([0, -5, 0], dtype=complex), [0, 1, 0])
+
+
+def test_a_small_memory_limit_is_printed_in_its_own_unit(capsys, tmp_path):
+    """--max-memory 1k: the refusal read "needs 0.0 MiB of buffers, more than the limit of
+    0.0 MiB" (both sizes rounded away)."""
+    scene = tmp_path / "s.toml"
+    scene.write_text(scene_text('[[surface]]\nequation = "x^2 + y^2 + z^2 - 1"'))
+    code, _, err = cli(capsys, "render", scene, "-o", tmp_path / "o.exr", "--max-memory", "1k")
+    one_line_error(code, err, "1.0 KiB", "--max-memory")
+    assert "0.0 MiB" not in err and sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
