@@ -119,15 +119,60 @@ def piece_params(pgeo, sub, a, b):
 
 
 @njit(cache=True)
+def _speed_ratios(cp, start, m, n, point):
+    """How fast the sub-patch moves in space at the point evaluated in ``point`` (rows H,
+    H_a, H_b), along a and along b, relative to the longest control polygon of its net along
+    each (both per unit of the sub-patch's parameter), each at most 1; 1 where undefined.
+    Near a collapsed edge (a pole, a triangle's collapsed corner) the ratio along the edge
+    goes to 0 with the distance from it."""
+    w = point[0, 3]
+    if not w > 0.0:
+        return 1.0, 1.0
+    sa = sb = 0.0
+    for k in range(3):
+        p = point[0, k] / w
+        sa += ((point[1, k] - p * point[1, 3]) / w) ** 2
+        sb += ((point[2, k] - p * point[2, 3]) / w) ** 2
+    stride = n + 1
+    len_a = len_b = 0.0
+    for j in range(n + 1):
+        total = 0.0
+        for i in range(m):
+            p, q = cp[start + i * stride + j], cp[start + (i + 1) * stride + j]
+            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
+                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
+        len_a = max(len_a, total)
+    for i in range(m + 1):
+        total = 0.0
+        for j in range(n):
+            p, q = cp[start + i * stride + j], cp[start + i * stride + j + 1]
+            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
+                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
+        len_b = max(len_b, total)
+    ra = math.sqrt(sa) / len_a if len_a > 0.0 else 1.0
+    rb = math.sqrt(sb) / len_b if len_b > 0.0 else 1.0
+    return (ra if ra < 1.0 else 1.0), (rb if rb < 1.0 else 1.0)
+
+
+@njit(cache=True)
 def in_piece(pgeo, sub, a, b, ray, basis, point):
     """Whether sub-patch parameters (a, b) of a crossing of the ray ``ray`` (its two planes,
     patch_hit.ray_planes) fall inside the piece the sub-patch belongs to, up to what double
     precision can tell: 1e-12 of the piece's range, or, where more, the distance the rounding
     of the plane conditions f1, f2 at the point can move the solved crossing (|J^-1| times
     their rounding allowance, J the Jacobian of (f1, f2) in (a, b): the allowance of the
-    Krawczyk test, tracer/patch_cells.py), at most config.PATCH_EDGE_CAP. On a small piece far
-    from the origin 1e-12 of its range is below the rounding of a coordinate, and a ray aimed
-    at the edge two pieces share passed between them (both rejected their crossing).
+    Krawczyk test, tracer/patch_cells.py), at most config.PATCH_EDGE_CAP of the piece's size
+    in space. On a small piece far from the origin 1e-12 of its range is below the rounding
+    of a coordinate, and a ray aimed at the edge two pieces share passed between them (both
+    rejected their crossing).
+
+    The cap is a distance in space: the overshoot in a parameter, times how fast the surface
+    moves along it there relative to its net (:func:`_speed_ratios`, at most 1). Near a
+    collapsed edge (a pole of a sphere, the collapsed corner of a triangle traced in tensor
+    form) the parameter along the edge moves the point by almost nothing, so rounding moves
+    the solved crossing far in it (10^-5 of the range, 5e-6 of the size from a triangle's
+    corner 600 units out) while it stays 10^-11 of the size from the edge in space: capped in
+    the parameter, a ray through a shared edge there passed between the pieces.
     ``point`` is overwritten (point and derivatives at (a, b))."""
     d = pgeo.sub_dom[sub]
     ws, wt = d[1] - d[0], d[3] - d[2]
@@ -137,10 +182,11 @@ def in_piece(pgeo, sub, a, b, ray, basis, point):
     over_t = max(-t, t - 1.0, 0.0)
     if over_s <= _EDGE and over_t <= _EDGE:
         return True
-    if not (over_s <= _EDGE_CAP and over_t <= _EDGE_CAP):
+    if not (over_s <= 1.0 and over_t <= 1.0):
         return False
     m, n = pgeo.sub_deg[sub, 0], pgeo.sub_deg[sub, 1]
-    evaluate(pgeo.sub_cp, pgeo.sub_start[sub], m, n, a, b, np.int64(1), basis, point)
+    start = pgeo.sub_start[sub]
+    evaluate(pgeo.sub_cp, start, m, n, a, b, np.int64(1), basis, point)
     x, y, z, w = point[0, 0], point[0, 1], point[0, 2], point[0, 3]
     e = _EDGE_ROUND * (abs(x) + abs(y) + abs(z) + (abs(ray[3]) + abs(ray[7])) * abs(w))
     ha, hb = point[1], point[2]  # the Jacobian of (f1, f2) in (a, b)
@@ -153,7 +199,12 @@ def in_piece(pgeo, sub, a, b, ray, basis, point):
         return False
     reach_s = (abs(j22) + abs(j12)) / det * e * abs(ws)  # rows of |J^-1|, in piece units
     reach_t = (abs(j21) + abs(j11)) / det * e * abs(wt)
-    return over_s <= max(_EDGE, reach_s) and over_t <= max(_EDGE, reach_t)
+    if not (over_s <= max(_EDGE, reach_s) and over_t <= max(_EDGE, reach_t)):
+        return False
+    if over_s <= _EDGE_CAP and over_t <= _EDGE_CAP:
+        return True
+    speed_s, speed_t = _speed_ratios(pgeo.sub_cp, start, m, n, point)
+    return over_s * speed_s <= _EDGE_CAP and over_t * speed_t <= _EDGE_CAP
 
 
 @njit(cache=True)
