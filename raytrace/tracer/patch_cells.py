@@ -470,6 +470,18 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
             am, bm = 0.5 * (a0 + a1), 0.5 * (b0 + b1)
             evaluate(sub_cp, start, m, n, am, bm, np.int64(1), basis, out)
             t = _accept(pgeo, sub, am, bm, ox, oy, oz, dx, dy, dz, tmin, best_t, scratch, out)
+            if not t < best_t and lo_a <= 1.0 and hi_a >= 0.0 and lo_b <= 1.0 and hi_b >= 0.0:
+                # a cell across the sub-patch's border whose centre lies outside it (at a
+                # pole: a thin cell along the collapsed edge, half of it past the border of
+                # its piece, and its neighbour's the mirror image: both centres rejected,
+                # and the ray passed between them): every point of the (widened) cell is as
+                # near the ray, so the one nearest the centre inside the sub-patch is taken
+                ca, cb = min(max(am, 0.0), 1.0), min(max(bm, 0.0), 1.0)
+                if ca != am or cb != bm:
+                    am, bm = ca, cb
+                    evaluate(sub_cp, start, m, n, am, bm, np.int64(1), basis, out)
+                    t = _accept(pgeo, sub, am, bm, ox, oy, oz, dx, dy, dz, tmin, best_t,
+                                scratch, out)
             if t < best_t:
                 best_t, best_a, best_b = t, am, bm
                 in_band += 1
