@@ -457,6 +457,120 @@ def test_rays_through_a_fan_of_triangles_far_from_the_origin_find_it(seed):
                             f"e.g. o={o[lost][0].tolist()} d={d[lost][0].tolist()}")
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_rays_through_a_collapsed_corner_shared_by_a_fan_far_from_the_origin_find_it(seed):
+    """The fan of six flat triangles around their w-corners (the corner the tensor form
+    collapses to an edge), 3e-3..0.1 in size, 1e3 from the origin: rays aimed at points of
+    the shared edges 1e-12..1e-3 of the size from the corner, grazing (0.01 to 10 degrees) and
+    at random incidence, from both sides. Every target is an interior point of the hexagon, so
+    every ray must hit. (Lost 2-6 of 2,000 such rays per fan before: at a distance s from the
+    collapsed corner the surface moves s times slower along the angular parameter, so the
+    rounding of the ray's planes moved the solved crossing up to 1e-5 of that parameter past the
+    shared edge, 5e-11 of the size in space, and both triangles rejected it against a cap of
+    1e-6 of the parameter; the cap is now a distance in space.)"""
+    rng = np.random.default_rng(900 + seed)
+    arrays, rot, scale, rim, place = _fan_scene(rng, "w")
+    n = 2000
+    r = 10 ** rng.uniform(-12, -3, n)
+    target = place(r[:, None] * rim[rng.integers(0, 6, n)])
+    normal = rot @ np.array([0.0, 0.0, 1.0])
+    tangent = unit(np.cross(normal, rng.normal(size=(n, 3))))
+    grazing = rng.integers(0, 2, n) == 1
+    angle = np.radians(np.where(grazing, 10 ** rng.uniform(-2, 1, n), rng.uniform(10, 90, n)))
+    side = rng.choice([-1.0, 1.0], n)[:, None]
+    d = np.cos(angle)[:, None] * tangent - side * np.sin(angle)[:, None] * normal
+    o = target - scale * rng.uniform(0.3, 3.0, (n, 1)) * d
+    d = target - o
+    dist = np.linalg.norm(d, axis=1)
+    d /= dist[:, None]
+    h = raytrace.intersect(arrays, o, d, 0.0, dist + scale)
+    assert not np.any(h.undecided)
+    lost = ~h.hit
+    assert not lost.any(), (f"{lost.sum()} of {n} rays (scale {scale:.3g}) passed through, "
+                            f"e.g. o={o[lost][0].tolist()} d={d[lost][0].tolist()}")
+    # outside the band each hit is at its target, to the rounding of the target's position
+    # (1e3 from the origin) along the ray
+    out = ~h.in_band
+    err = np.abs(h.t - dist)[out] / (1e-9 * scale + 1e-12 / np.sin(angle[out]))
+    print(f"fan of scale {scale:.3g}: {n} rays, in the band {h.in_band.sum()}, worst |dt| "
+          f"outside it {err.max():.3g} of the allowance")
+    assert np.all(err < 1.0)
+
+
+def _arb_sphere_root(o, d, centre):
+    """The first crossing of the ray with the unit sphere about ``centre``, in 256-bit ball
+    arithmetic (o - centre exactly), inf if none."""
+    old, ctx.prec = ctx.prec, 256
+    try:
+        ox, oy, oz = (arb(float(x)) - arb(float(c)) for x, c in zip(o, centre))
+        dx, dy, dz = (arb(float(x)) for x in d)
+        a, b = dx * dx + dy * dy + dz * dz, ox * dx + oy * dy + oz * dz
+        disc = b * b - a * (ox * ox + oy * oy + oz * oz - 1)
+        if not disc > 0:
+            return np.inf
+        for root in sorted(float(x.mid()) for x in ((-b - disc.sqrt()) / a,
+                                                      (-b + disc.sqrt()) / a)):
+            if root > 0:
+                return root
+        return np.inf
+    finally:
+        ctx.prec = old
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rays_at_the_poles_of_a_sphere_far_from_the_origin_enter_it(seed):
+    """The exact NURBS sphere in a random orientation 1e3 from the origin: rays aimed at points
+    1e-9..1e-5 from a pole on the meridians where its pieces meet (1e-15..1e-6 radians off
+    them), grazing (0.01 to 10 degrees) and at random incidence. Each enters the sphere
+    there, outside the band at the entry at |t - t_true| < 2e-9 (t_true in ball arithmetic
+    where the formula in doubles is in doubt). (Skipped the entry for 1-5 of 2,000 such rays per
+    sphere before, returning the exit: the angular parameter's rounding near the pole moved
+    the crossing past the cap of 1e-6 of it into the neighbouring piece, which rejected it
+    too; and once, the thin band cells along the pole straddling the two pieces' border had
+    both centres outside their pieces.)"""
+    rng = np.random.default_rng(seed)
+    rot = rotation(rng)
+    centre = 1000 * rng.uniform(-1, 1, 3)
+    rows = [[(rot @ np.array(p, dtype=float) + centre).tolist() for p in
+             ([0, 0, -1], [x, y, -1], [x, y, 0], [x, y, 1], [0, 0, 1])] for x, y in RING]
+    weights = [[a * b for b in (1, W, 1, W, 1)] for a in RING_W]
+    arrays = raytrace.prepare(parse_scene_text(scene_text(
+        '[[surface]]\ntype = "nurbs"\ndegree = [2, 2]\n'
+        'knots_u = [0, 0, 0, 0.25, 0.25, 0.5, 0.5, 0.75, 0.75, 1, 1, 1]\n'
+        f'knots_v = [0, 0, 0, 0.5, 0.5, 1, 1, 1]\ncontrol_points = {rows}\n'
+        f'weights = {weights}\n')))
+    n = 2000
+    pole = rng.choice([-1.0, 1.0], n)
+    eps = 10 ** rng.uniform(-9, -5, n)
+    phi = rng.integers(0, 4, n) * np.pi / 2 + rng.choice([-1, 1], n) * 10 ** rng.uniform(-15, -6, n)
+    local = np.stack([eps * np.cos(phi), eps * np.sin(phi), pole * np.sqrt(1 - eps ** 2)], 1)
+    normal = local @ rot.T
+    tangent = unit(np.cross(normal, unit(rng.normal(size=(n, 3)))))
+    angle = np.radians(np.where(rng.integers(0, 2, n) == 1, 10 ** rng.uniform(-2, 1, n),
+                                rng.uniform(10, 90, n)))
+    d = np.cos(angle)[:, None] * tangent - np.sin(angle)[:, None] * normal
+    o = normal + centre - rng.uniform(0.5, 2.0, n)[:, None] * d
+    h = raytrace.intersect(arrays, o, d, 0.0, 50.0)
+    oc = o - centre
+    b = np.einsum("ij,ij->i", oc, d)
+    t = -b - np.sqrt(np.maximum(b * b - (np.einsum("ij,ij->i", oc, oc) - 1), 0))
+    for i in np.flatnonzero(~h.hit | (np.abs(h.t - t) >= 1e-10)):
+        t[i] = _arb_sphere_root(o[i], d[i], centre)
+    assert np.all(np.isfinite(t))  # (each ray enters the sphere near its target)
+    assert not np.any(h.undecided)
+    wrong = ~h.in_band & ~(h.hit & (np.abs(h.t - t) < 2e-9))
+    print(f"sphere at {centre.round(1).tolist()}: {n} rays at its poles, in the band "
+          f"{h.in_band.sum()}")
+    assert not wrong.any(), (f"{wrong.sum()} of {n} rays missed their entry, e.g. "
+                             f"o={o[wrong][0].tolist()} d={d[wrong][0].tolist()} "
+                             f"t={h.t[wrong][0]!r} true {t[wrong][0]!r}")
+    # in the band the ray passes within config.PATCH_BAND of the scene's size (1e-9 here) of
+    # the surface: the hit's point is that near the sphere (its t, at grazing incidence, not)
+    p = o[h.in_band] + h.t[h.in_band, None] * d[h.in_band] - centre
+    assert np.all(h.hit[h.in_band])
+    assert np.all(np.abs(np.linalg.norm(p, axis=1) - 1) < 1e-8)
+
+
 _DEGENERATE_W_CORNER = [
     [[-53.784067769712436, -34.0945937772531, 30.996484018933383],
      [-44.658508587223444, -13.268404823909849, 19.170280457310213],
