@@ -651,6 +651,35 @@ def _triangle_point(rows, n, u, v):
     return p
 
 
+@pytest.mark.parametrize("delta", [1e-5, 3e-5])
+def test_rays_near_a_nearly_degenerate_collapsed_corner_are_decided(delta):
+    """The degenerate triangle above with its w-corner's neighbour b_012 moved ``delta`` of
+    the size off the corner (so only nearly degenerate there): rays from random directions at
+    points within 1e-9..1e-2 of the corner, and at the corner. Each is decided (no cell left
+    undecided) and hits no later than its target. (With only degenerate corners, a neighbour
+    within 1e-6 of the size, traced with their labels rotated, 1,000 probe rays near such a
+    corner left 155-1,016 cells undecided, and 4-12 of these rays; corners within 1e-2 of the
+    size are now rotated.)"""
+    rng = np.random.default_rng(31)
+    rows = [[list(p) for p in row] for row in _DEGENERATE_W_CORNER]
+    pts = np.array([p for row in rows for p in row])
+    size = float(np.max(np.ptp(pts, axis=0)))
+    rows[2][1] = (np.array(rows[3][0]) + delta * size * unit(rng.normal(size=3))).tolist()
+    arrays = raytrace.prepare(parse_scene_text(scene_text(
+        f'[[surface]]\ntype = "triangular"\ndegree = 3\ncontrol_points = {rows}\n')))
+    n = 1000
+    eps = np.where(rng.integers(0, 8, n) == 0, 0.0, 10 ** rng.uniform(-9, -2, n))
+    a = rng.uniform(0, 1, n)
+    target = np.array([_triangle_point(rows, 3, e * x, e * (1 - x)) for e, x in zip(eps, a)])
+    d = unit(rng.normal(size=(n, 3)))
+    o = target - size * rng.uniform(0.3, 3.0, (n, 1)) * d
+    dist = np.linalg.norm(target - o, axis=1)
+    h = raytrace.intersect(arrays, o, d, 0.0, dist + size)
+    assert not np.any(h.undecided), f"{np.count_nonzero(h.undecided)} rays left cells undecided"
+    assert h.hit.all()
+    assert np.all(h.t <= dist + 1e-9 * size)
+
+
 @pytest.mark.parametrize("rotate", [0, 1, 2])
 def test_uv_of_a_triangle_traced_with_its_labels_rotated(rotate):
     """The triangle above with its labels rotated (so its degenerate corner is the u-, v- or

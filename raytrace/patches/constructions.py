@@ -436,11 +436,17 @@ def _exact(v: float):
 
 
 def bundle_patch(forms) -> np.ndarray:
+    """The rational cubic triangular patch of the parametric cubic forms as a tensor patch
+    (its corners as given: see :func:`bundle_rows` for the triangle's own rows)."""
+    from .triangular import to_tensor
+
+    return to_tensor(bundle_rows(forms), 3)
+
+
+def bundle_rows(forms) -> list[np.ndarray]:
     """The rational cubic triangular patch of the parametric cubic forms: scene-ordered rows of
     homogeneous control points (see ``triangular``), b_ijk = c_ijk / (3! / (i! j! k!))."""
     from math import factorial
-
-    from .triangular import to_tensor
 
     coef = []
     for form in forms:
@@ -462,4 +468,4 @@ def bundle_patch(forms) -> np.ndarray:
         raise ConstructionError("the three bundles' planes become parallel over the triangle "
                                 "s, t, u >= 0 (a weight is not positive): the patch runs to "
                                 "infinity; move the bundles")
-    return to_tensor(rows, 3)
+    return rows

@@ -33,6 +33,13 @@ def to_tensor(rows: list[np.ndarray], n: int) -> np.ndarray:
     return out
 
 
+#: a corner whose nearest neighbouring control point is within this much of the triangle's
+#: size is not collapsed if another corner is farther from its neighbours: near-degenerate
+#: corners (a neighbour 1e-5..1e-4 of the size away) left up to a thousand cells undecided
+#: on 1,000 rays near them, as degenerate ones did (1e-6 was the former limit)
+_NEAR_DEGENERATE = 1e-2
+
+
 def _corner_gap(b: dict, n: int, corner: tuple[int, int, int]) -> float:
     """Least distance in space from a corner's control point to its two neighbours."""
     def point(key):
@@ -49,7 +56,8 @@ def _corner_gap(b: dict, n: int, corner: tuple[int, int, int]) -> float:
 def collapse_corner(rows: list[np.ndarray], n: int) -> tuple[list[np.ndarray], int]:
     """The triangle's scene-ordered homogeneous rows with its labels rotated so that the
     w-corner, which the tensor form collapses, is not a degenerate corner (a neighbouring
-    control point on it: a zero edge derivative there), and the rotation r: 0 = as given;
+    control point on it: a zero edge derivative there) or a nearly degenerate one (a
+    neighbour within _NEAR_DEGENERATE of the size), and the rotation r: 0 = as given;
     1 = the rows' (u, v, w) are the user's (v, w, u) (its u-corner collapsed); 2 = they are
     the user's (w, u, v) (its v-corner collapsed).
 
@@ -69,7 +77,7 @@ def collapse_corner(rows: list[np.ndarray], n: int) -> tuple[list[np.ndarray], i
     pts = np.array([h[:3] / h[3] for h in b.values()])
     size = float(np.max(np.ptp(pts, axis=0)))
     gaps = [_corner_gap(b, n, c) for c in [(0, 0, n), (n, 0, 0), (0, n, 0)]]
-    if not gaps[0] <= 1e-6 * size:
+    if not gaps[0] <= _NEAR_DEGENERATE * size:
         return rows, 0
     r = int(np.argmax(gaps))  # the old u-corner (r = 1) or v-corner (r = 2) becomes w
     if gaps[r] <= gaps[0]:

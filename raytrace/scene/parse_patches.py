@@ -19,7 +19,7 @@ from ..patches import subdivision
 from ..patches import sweep as sw
 from ..patches import triangular as tri
 from ..patches.bezier import homogeneous
-from ..patches.pack import TRIANGLE, TRIANGLE_ROTATED, Piece
+from ..patches.pack import TRIANGLE_ROTATED, Piece
 from .model import ParametricSurface, Section
 from .parse_arrays import (
     check_degenerate,
@@ -390,8 +390,10 @@ def _section_data(t):
 
 def read_bundle_patch(ctx: Context, t: Table) -> PatchPieces:
     _, forms = cons.bundle_forms(parse_bundles(t))
-    return PatchPieces([Piece(cons.bundle_patch(forms), kind=TRIANGLE)], "exact",
-                       implicit.from_forms(forms, 3))
+    # (its collapsed corner never a degenerate one, as for triangles: read_triangular)
+    rows, rotation = tri.collapse_corner(cons.bundle_rows(forms), 3)
+    return PatchPieces([Piece(tri.to_tensor(rows, 3), kind=TRIANGLE_ROTATED[rotation])],
+                       "exact", implicit.from_forms(forms, 3))
 
 
 def _check_magnitude(t: Table, pieces) -> None:
