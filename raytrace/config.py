@@ -155,14 +155,18 @@ PATCH_CELL_WIDEN = 1.0 / 16.0
 #: ... and the band, relative to the scene's size: a cell smaller than this in space that the
 #: control net cannot cull and the Krawczyk test cannot decide holds the ray within this
 #: distance of the surface (a ray through a pole, or touching a silhouette): its centre is the
-#: hit. Far above the rounding of the projected control points (about 1e-14 of the size).
+#: hit (where that lies outside the sub-patch and is rejected, the cell's point nearest it
+#: inside). Far above the rounding of the projected control points (about 1e-14 of the size).
 PATCH_BAND = 1e-12
 
 #: A crossing found just outside its Bezier piece is kept when it is within 1e-12 of the
 #: piece's parameter range, or within the distance the rounding of the ray's plane conditions
-#: can move it (tracer/patch_eval.py: in_piece), but never more than this (of the range): so
-#: that neighbouring pieces overlap to more than rounding and no ray aimed at their shared
-#: edge passes between them. (1e-9 was too little: on small pieces far from the origin,
+#: can move it (tracer/patch_eval.py: in_piece), but never more than this (of the range,
+#: measured in space: the overshoot times how fast the surface moves along that parameter
+#: there, relative to its net, so that near a pole or a triangle's collapsed corner, where
+#: the angular parameter moves the point by almost nothing, the overshoot in it may be far
+#: larger): so that neighbouring pieces overlap to more than rounding and no ray aimed at
+#: their shared edge passes between them. (1e-9 was too little: on small pieces far from the origin,
 #: e.g. a 0.01-wide fan of triangles 1e3 away, 64 ulp of a coordinate over the sine of a
 #: grazing angle move the crossing further, and 0.5-0.8% of rays aimed at the fan's shared
 #: edges and vertex passed between two triangles, tests/test_patch_exact.py.) Only rays that
