@@ -576,3 +576,74 @@ def test_a_replaced_hull_scene_is_freed_and_a_tracer_holding_it_still_hits_its_o
     embree.kept_triangles(np.zeros((3, 3), dtype=np.float32), np.array([[0, 1, 2]]))
     gc.collect()
     assert freed() is None
+
+
+def _paraboloid_arrays():
+    """z = x^2 + y^2 over [-1, 1]^2 as one bicubic patch (exact: degree 2 elevated)."""
+    c = [1.0, -1.0 / 3.0, -1.0 / 3.0, 1.0]  # (2u - 1)^2 in the cubic Bernstein basis
+    rows = [[[-1 + 2 * i / 3, -1 + 2 * j / 3, c[i] + c[j]] for j in range(4)] for i in range(4)]
+    text = f'[[surface]]\ntype = "bezier"\ncontrol_points = {rows}\n'
+    return raytrace.prepare(parse_scene_text(scene_text(text)))
+
+
+def _paraboloid_blocked(o, d, tmax):
+    """Closed form: whether o + t d meets z = x^2 + y^2 with |x|, |y| <= 1 at t in
+    (0, tmax), and whether that is clear (no root, domain edge or double root close by)."""
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1]) - d[:, 2]
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - o[:, 2]
+    disc = b * b - 4 * a * c
+    blocked, clear = np.zeros(len(o), bool), np.abs(disc) > 1e-12
+    root = np.sqrt(np.maximum(disc, 0.0))
+    for t in ((-b - root) / (2 * a), (-b + root) / (2 * a)):
+        x, y = o[:, 0] + t * d[:, 0], o[:, 1] + t * d[:, 1]
+        inside = (np.abs(x) <= 1) & (np.abs(y) <= 1)
+        clear &= (disc < 0) | ((np.abs(t) > 1e-9) & (np.abs(t - tmax) > 1e-9) & (
+            np.abs(np.maximum(np.abs(x), np.abs(y)) - 1) > 1e-9))
+        blocked |= (disc >= 0) & inside & (t > 0) & (t < tmax)
+    return blocked, clear
+
+
+@pytest.mark.parametrize("side", ["convex", "concave"])
+def test_shadow_rays_skip_their_own_sub_patch_only_where_it_is_proved_behind_them(side):
+    """A shadow ray told which sub-patch it leaves skips that sub-patch's search where
+    patch_cells.clear_ahead proves it lies wholly behind the ray (a plane between them). On
+    the paraboloid z = x^2 + y^2, rays leave random points at angles down to 1e-6 radians:
+    below the bowl (convex towards the ray) the proof must hold for most of them; inside it
+    (concave) for none, and rays crossing the bowl's far side must be blocked. Both sides:
+    blocked exactly where the closed form says so, with the hint as without it."""
+    from raytrace.tracer import patch_cells as pc
+    from raytrace.tracer.patch_walk import PatchTracer
+
+    arrays = _paraboloid_arrays()
+    tracer = PatchTracer(arrays.patches)
+    rng = np.random.default_rng(31 if side == "convex" else 32)
+    n = 3000
+    xy = rng.uniform(-0.97, 0.97, (n, 2))
+    sign = -1.0 if side == "convex" else 1.0  # the side the rays leave: below, or inside
+    eye = np.column_stack([xy, np.full(n, 5.0 * sign)])
+    down = np.tile([0.0, 0.0, -sign], (n, 1))
+    first = tracer.query(eye, down, np.zeros(n), np.full(n, 20.0))
+    assert (first.sub >= 0).all()
+    p = eye + first.t[:, None] * down
+    normal = unit(np.column_stack([-2 * p[:, 0], -2 * p[:, 1], np.ones(n)])) * sign
+    o = p + arrays.shadow_offset * normal
+    tangent = unit(np.cross(normal, rng.normal(size=(n, 3))))
+    cos = np.exp(rng.uniform(np.log(1e-6), 0.0, n))  # n . d, down to grazing
+    d = unit(cos[:, None] * normal + np.sqrt(1 - cos ** 2)[:, None] * tangent)
+    tmax = np.full(n, 10.0)
+    ab = np.column_stack([first.a, first.b])
+    basis, out = np.zeros((6, 32)), np.zeros((6, 4))
+    proved = np.array([pc.clear_ahead(tracer.pgeo, first.sub[i], ab[i, 0], ab[i, 1], *o[i],
+                                      *d[i], basis, out) for i in range(n)])
+    with_hint = tracer.query(o, d, np.zeros(n), tmax, any_hit=True, start_sub=first.sub,
+                             start_ab=ab).sub >= 0
+    without = tracer.query(o, d, np.zeros(n), tmax, any_hit=True).sub >= 0
+    blocked, clear = _paraboloid_blocked(o, d, tmax)
+    assert clear.mean() > 0.9
+    assert np.array_equal(with_hint, without)
+    assert np.array_equal(with_hint[clear], blocked[clear])
+    if side == "convex":
+        assert proved.mean() > 0.9 and not blocked.any()
+    else:
+        assert not proved.any() and blocked.sum() > 100

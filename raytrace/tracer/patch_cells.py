@@ -422,6 +422,101 @@ def _shrunk(lo, hi, k0, k1):
 
 
 @njit(cache=True)
+def _third_bound(c, m, n, stride, da, db, nx, ny, nz):
+    """Max |n . D| over the Bernstein coefficients D of the third partial derivative of the
+    polynomial net c taken da times along a and db times along b (da + db = 3): a bound on
+    |n . x_(a^da b^db)| over the net's square (convex hull: nonnegative Bernstein basis)."""
+    if da > m or db > n:
+        return 0.0
+    scale = 1.0
+    for k in range(da):
+        scale *= m - k
+    for k in range(db):
+        scale *= n - k
+    worst = 0.0
+    for i in range(m + 1 - da):
+        for j in range(n + 1 - db):
+            # the finite difference of order (da, db) at (i, j), dotted with n
+            total = 0.0
+            for p in range(da + 1):
+                cp = 1.0 if p == 0 or p == da else 3.0 if da == 3 else 2.0
+                sp = -1.0 if (da - p) % 2 else 1.0
+                for q in range(db + 1):
+                    cq = 1.0 if q == 0 or q == db else 3.0 if db == 3 else 2.0
+                    sq = -1.0 if (db - q) % 2 else 1.0
+                    row = (i + p) * stride + j + q
+                    total += sp * sq * cp * cq * (nx * c[row, 0] + ny * c[row, 1]
+                                                  + nz * c[row, 2])
+            worst = max(worst, abs(total))
+    return scale * worst
+
+
+@njit(cache=True)
+def clear_ahead(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, basis, out):
+    """Whether sub-patch ``sub`` provably has no crossing of the ray o + t d for any t >= 0,
+    by a plane between them: for a shadow ray that leaves the surface where the sub-patch is
+    convex towards the ray's side (o just off the surface at the sub-patch's parameters
+    (a, b), d leaving it). With x_p the point at (a, b) and N its normal turned to o's side,
+    h(x) = N . (x - x_p) is at least e0 = N . (o - x_p) > 0 all along the ray (N . d > 0),
+    while on the sub-patch h <= 0.5 e0: by Taylor's theorem at (a, b) with the Hessian's
+    largest eigenvalue lam < 0 (convex) and the third derivatives bounded over the widened
+    net (the whole square the cell search explores), h <= |grad| r + r^2 (lam / 2 + T r / 6)
+    at parameter distance r. Polynomial nets only (all weights equal); False when in doubt
+    (the cell search then decides)."""
+    m, n = pgeo.sub_deg[sub, 0], pgeo.sub_deg[sub, 1]
+    start = pgeo.sub_start[sub]
+    count = (m + 1) * (n + 1)
+    c = pgeo.sub_wide[start:start + count]
+    w0 = c[0, 3]
+    mag = 0.0
+    for row in range(count):
+        if c[row, 3] != w0:
+            return False
+        mag = max(mag, abs(c[row, 0]), abs(c[row, 1]), abs(c[row, 2]))
+    if not w0 > 0.0:
+        return False
+    wide = 1.0 + 2.0 * _WIDEN
+    aw, bw = (a + _WIDEN) / wide, (b + _WIDEN) / wide  # (a, b) on the widened square
+    if not (0.0 <= aw <= 1.0 and 0.0 <= bw <= 1.0):
+        return False
+    evaluate(c, 0, m, n, aw, bw, np.int64(2), basis, out)
+    k = 1.0 / w0
+    px, py, pz = out[0, 0] * k, out[0, 1] * k, out[0, 2] * k
+    ux, uy, uz = out[1, 0] * k, out[1, 1] * k, out[1, 2] * k
+    vx, vy, vz = out[2, 0] * k, out[2, 1] * k, out[2, 2] * k
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not norm > 0.0:
+        return False
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    e0 = nx * (ox - px) + ny * (oy - py) + nz * (oz - pz)
+    if e0 < 0.0:
+        nx, ny, nz, e0 = -nx, -ny, -nz, -e0
+    if not nx * dx + ny * dy + nz * dz > 1e-12:
+        return False  # (the ray must leave the plane h = e0 upwards)
+    h11 = (nx * out[3, 0] + ny * out[3, 1] + nz * out[3, 2]) * k
+    h12 = (nx * out[4, 0] + ny * out[4, 1] + nz * out[4, 2]) * k
+    h22 = (nx * out[5, 0] + ny * out[5, 1] + nz * out[5, 2]) * k
+    lam = 0.5 * (h11 + h22) + math.sqrt(0.25 * (h11 - h22) ** 2 + h12 * h12)
+    if not lam < 0.0:
+        return False
+    stride = n + 1
+    t3 = (_third_bound(c, m, n, stride, 3, 0, nx, ny, nz)
+          + _third_bound(c, m, n, stride, 0, 3, nx, ny, nz)
+          + 3.0 * 0.385 * (_third_bound(c, m, n, stride, 2, 1, nx, ny, nz)
+                           + _third_bound(c, m, n, stride, 1, 2, nx, ny, nz))) * k
+    # (max of |cos|^3, and of cos^2 |sin|: 2 / 3^1.5 < 0.385)
+    grad = abs(nx * ux + ny * uy + nz * uz) + abs(nx * vx + ny * vy + nz * vz)
+    r = math.sqrt(max(aw, 1.0 - aw) ** 2 + max(bw, 1.0 - bw) ** 2)
+    rise = r * r * (0.5 * lam + t3 * r / 6.0)
+    # rounding: of x_p, of the widened net against the sub-patch, of e0, and of the
+    # derivatives (all far below 1e-12 of the magnitudes involved)
+    slack = 1e-12 * (mag + abs(ox) + abs(oy) + abs(oz)) + 1e-9 * r * r * (
+        abs(h11) + abs(h12) + abs(h22) + t3 * r)
+    return slack + grad * r + max(rise, 0.0) < 0.5 * e0
+
+
+@njit(cache=True)
 def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_hit,
                  scratch, cells, out):
     """Nearest crossing of the ray with sub-patch ``sub`` in (tmin, best), by the certified

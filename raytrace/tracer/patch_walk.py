@@ -69,21 +69,29 @@ class PatchTracer:
         self.offset = config.PATCH_RECAST_OFFSET * patches.hull_scale
 
     def query(self, origins: np.ndarray, directions: np.ndarray, tmin: np.ndarray,
-              tmax: np.ndarray, any_hit: bool = False) -> PatchHits:
+              tmax: np.ndarray, any_hit: bool = False, start_sub: np.ndarray | None = None,
+              start_ab: np.ndarray | None = None) -> PatchHits:
         """Nearest hit in (tmin, tmax) of each ray (unit directions); ``any_hit`` stops at
-        the first hit found (shadow rays)."""
+        the first hit found (shadow rays). ``start_sub`` (-1: none) and ``start_ab``: the
+        sub-patch and its parameters where each ray leaves a surface (shadow rays), which
+        the walk skips where it is proved to lie wholly behind the ray
+        (patch_cells.clear_ahead): a hint for speed, the answers are the same without."""
         n = origins.shape[0]
         origins = np.ascontiguousarray(origins, dtype=np.float64)
         directions = np.ascontiguousarray(directions, dtype=np.float64)
         tmin = np.ascontiguousarray(tmin, dtype=np.float64)
         tmax = np.ascontiguousarray(tmax, dtype=np.float64)
+        if start_sub is None or not any_hit:
+            start_sub, start_ab = np.full(n, -1, dtype=np.int64), np.zeros((n, 2))
+        start_sub = np.ascontiguousarray(start_sub, dtype=np.int64)
+        start_ab = np.ascontiguousarray(start_ab, dtype=np.float64)
         hits = PatchHits(tmax.copy(), np.full(n, -1, dtype=np.int64), np.zeros(n),
                          np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
                          np.zeros(n, dtype=np.int64))
         args = (origins, directions, tmin, tmax, any_hit, self.embree.intersect,
                 self.embree.scene, self.frame, self.offset, self.tol, self.band, self.pgeo,
                 hits.t, hits.sub, hits.a, hits.b, hits.undecided, hits.hull_steps,
-                hits.in_band)
+                hits.in_band, start_sub, start_ab)
         done = np.zeros(n, dtype=np.uint8)
         previous = numba.get_num_threads()
         numba.set_num_threads(self.threads)
@@ -164,7 +172,7 @@ def _misses_bounds(frame, ox, oy, oz, dx, dy, dz, t0, t1):
 @njit(parallel=True, cache=True)
 def walk_rays(origins, directions, tmin, tmax, any_hit, intersect, scene, frame, offset, tol,
               band, pgeo, best_t, best_sub, best_a, best_b, undecided, steps, in_band,
-              done):
+              start_sub, start_ab, done):
     """The walk of every ray (see the module docstring); results in best_t .. in_band
     (``best_t`` starts as tmax), and done[r] = 1 while ray r is walked, 2 once it is done (a
     ray left at 1 raised: PatchTracer.query reports it). Each chunk's runs of rays run
@@ -174,13 +182,13 @@ def walk_rays(origins, directions, tmin, tmax, any_hit, intersect, scene, frame,
     for c in prange(chunks):
         _walk_chunk(np.int64(c), chunks, np.int64(_RUN), origins, directions, tmin, tmax,
                     any_hit, intersect, scene, frame, offset, tol, band, pgeo, best_t, best_sub,
-                    best_a, best_b, undecided, steps, in_band, done)
+                    best_a, best_b, undecided, steps, in_band, start_sub, start_ab, done)
 
 
 @njit(cache=True)
 def _walk_chunk(c, chunks, run, origins, directions, tmin, tmax, any_hit, intersect, scene,
                 frame, offset, tol, band, pgeo, best_t, best_sub, best_a, best_b, undecided,
-                steps, in_band, done):
+                steps, in_band, start_sub, start_ab, done):
     """The walk of chunk c's rays: the runs of ``run`` consecutive rays that start at
     (c + k chunks) run, k = 0, 1, ... (chunk r of n runs of 1: ray r alone)."""
     owner = new_patch_scratch()
@@ -211,6 +219,13 @@ def _walk_chunk(c, chunks, run, origins, directions, tmin, tmax, any_hit, inters
         t_cur = lo
         seen = 0
         count = 0
+        # the sub-patch the ray leaves, if it is proved to lie wholly behind the ray: not
+        # searched (it would find nothing; for a shadow ray leaving a convex stretch of
+        # surface at a low angle, its search is the deep one)
+        skip = start_sub[r]
+        if skip >= 0 and not pc.clear_ahead(pg, skip, start_ab[r, 0], start_ab[r, 1], ox, oy,
+                                            oz, dx, dy, dz, scratch.basis, out):
+            skip = -1
         # the boxes holding the start point: the walk below meets only entry faces of the
         # others, and these boxes' exit faces may lie beyond the best hit
         px, py, pz = ox + lo * dx, oy + lo * dy, oz + lo * dz
@@ -225,6 +240,8 @@ def _walk_chunk(c, chunks, run, origins, directions, tmin, tmax, any_hit, inters
             t_in, t_out = box_interval(frames[sub], ox, oy, oz, dx, dy, dz, offset)
             if t_out > last_exit:
                 last, last_exit = sub, t_out
+            if sub == skip:
+                continue
             t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best, tol,
                                                band, any_hit, scratch, cells, out)
             undecided[r] += und
@@ -253,6 +270,8 @@ def _walk_chunk(c, chunks, run, origins, directions, tmin, tmax, any_hit, inters
                     continue
                 visited[seen % _VISITED] = sub
                 seen += 1
+                if sub == skip:
+                    continue
                 t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best,
                                                    tol, band, any_hit, scratch, cells, out)
                 undecided[r] += und
@@ -306,6 +325,8 @@ def _walk_chunk(c, chunks, run, origins, directions, tmin, tmax, any_hit, inters
                     continue
                 visited[seen % _VISITED] = sub
                 seen += 1
+                if sub == skip:
+                    continue
                 t, a, b, und, nb = pc.hit_subpatch(pg, sub, ox, oy, oz, dx, dy, dz, lo, best,
                                                    tol, band, any_hit, scratch, cells, out)
                 undecided[r] += und

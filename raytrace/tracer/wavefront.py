@@ -106,8 +106,11 @@ def closest_hits(arrays: SceneArrays, tracer: PatchTracer | None, origins, direc
     return out
 
 
-def occluded(arrays: SceneArrays, tracer: PatchTracer | None, origins, directions, tmax):
-    """Whether each shadow ray is blocked before tmax by any surface."""
+def occluded(arrays: SceneArrays, tracer: PatchTracer | None, origins, directions, tmax,
+             start_sub=None, start_ab=None):
+    """Whether each shadow ray is blocked before tmax by any surface; ``start_sub`` and
+    ``start_ab``: the sub-patch (-1: none) and its parameters that each ray leaves (a hint
+    for the patch walk, PatchTracer.query)."""
     n = origins.shape[0]
     blocked = np.zeros(n, dtype=np.bool_)
     if arrays.poly_degree.size:
@@ -117,7 +120,9 @@ def occluded(arrays: SceneArrays, tracer: PatchTracer | None, origins, direction
         rest = np.flatnonzero(~blocked)
         if rest.size:
             hits = tracer.query(origins[rest], directions[rest], np.zeros(rest.size),
-                                tmax[rest], any_hit=True)
+                                tmax[rest], any_hit=True,
+                                start_sub=None if start_sub is None else start_sub[rest],
+                                start_ab=None if start_ab is None else start_ab[rest])
             blocked[rest[hits.sub >= 0]] = True
     return blocked
 
@@ -158,7 +163,8 @@ def shade_hits(arrays: SceneArrays, tracer: PatchTracer | None, h: HitBatch, ori
                                shadow_origin)
             if ld[6] > 0.0 and lit.any():
                 idx = np.flatnonzero(lit)
-                blocked = occluded(arrays, tracer, shadow_origin[idx], lvec[idx], dist[idx])
+                blocked = occluded(arrays, tracer, shadow_origin[idx], lvec[idx], dist[idx],
+                                   h.sub[hit[idx]], h.ab[hit[idx]])
                 lit[idx[blocked]] = False
         shading.add_light(kind, ld, mat, color, ns, d, lvec, ndl, lit, out)
     if np.any((mode != SHADE_PHONG) & (mode != SHADE_SECTION)):
