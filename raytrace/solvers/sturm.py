@@ -131,6 +131,19 @@ def _bernstein_verdict(c, n, bound):
     return 1
 
 
+@njit(cache=True, inline="always")
+def _halve(src, n, left, right):
+    """The Bernstein coefficients src[0..n] on [0, 1] split at 1/2 (de Casteljau): left and
+    right get those of the two halves (src untouched unless it is right)."""
+    for i in range(n + 1):
+        right[i] = src[i]
+    for r in range(1, n + 1):
+        left[r - 1] = right[0]
+        for i in range(n + 1 - r):
+            right[i] = 0.5 * (right[i] + right[i + 1])
+    left[n] = right[0]
+
+
 @njit(cache=True)
 def bernstein_split(g, n, err, rows, depth):
     """Where the Bernstein filter on [0, 1] fails, the same test on the halves, quarters, ...
@@ -169,14 +182,7 @@ def bernstein_split(g, n, err, rows, depth):
         if verdict == 0:
             if k == depth:
                 return 0
-            src, left, right = rows[row], rows[2 * k + 1], rows[2 * k + 2]
-            for i in range(n + 1):
-                right[i] = src[i]
-            for r in range(1, n + 1):  # de Casteljau at 1/2
-                left[r - 1] = right[0]
-                for i in range(n + 1 - r):
-                    right[i] = 0.5 * (right[i] + right[i + 1])
-            left[n] = right[0]
+            _halve(rows[row], n, rows[2 * k + 1], rows[2 * k + 2])
             k += 1
             row = 2 * k - 1
             continue
@@ -258,14 +264,7 @@ def bernstein_isolate(g, n, err, rows, depth):
         elif changes != 0:
             if k == depth:
                 return 0, 0, 0.0, 0.0
-            src, left, right = rows[row], rows[2 * k + 1], rows[2 * k + 2]
-            for i in range(n + 1):
-                right[i] = src[i]
-            for r in range(1, n + 1):  # de Casteljau at 1/2
-                left[r - 1] = right[0]
-                for i in range(n + 1 - r):
-                    right[i] = 0.5 * (right[i] + right[i + 1])
-            left[n] = right[0]
+            _halve(rows[row], n, rows[2 * k + 1], rows[2 * k + 2])
             k += 1
             row = 2 * k - 1
             continue

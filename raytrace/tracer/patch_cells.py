@@ -35,7 +35,7 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from .patch_eval import _MAXD, _basis, evaluate, piece_params
+from .patch_eval import _MAXD, _basis, _net_lengths, evaluate, piece_params
 from .patch_hit import _accept, _hit_t, _segment_line, accept_t, newton, points_miss, ray_planes
 from .patch_trims import box_trimmed_away, edge_may_keep, edge_near_box
 
@@ -130,36 +130,6 @@ def _slab_miss_body(proj, count, err, tmin, best):
         near |= tw < best * w + err
         far |= tw > tmin * w - err
     return not (pos1 and neg1 and pos2 and neg2 and near and far)
-
-
-@njit(cache=True)
-def _net_lengths(c, m, n):
-    """Longest control polygon of the net along a and along b (in space)."""
-    if m == 3 and n == 3:
-        return _net_lengths_body(c, 3, 3)
-    return _net_lengths_body(c, m, n)
-
-
-@njit(cache=True, inline="always")
-def _net_lengths_body(c, m, n):
-    """The body of :func:`_net_lengths` (inlined, so constant degrees unroll its loops)."""
-    stride = n + 1
-    len_a = len_b = 0.0
-    for j in range(n + 1):
-        total = 0.0
-        for i in range(m):
-            p, q = c[i * stride + j], c[(i + 1) * stride + j]
-            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
-                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
-        len_a = max(len_a, total)
-    for i in range(m + 1):
-        total = 0.0
-        for j in range(n):
-            p, q = c[i * stride + j], c[i * stride + j + 1]
-            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
-                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
-        len_b = max(len_b, total)
-    return len_a, len_b
 
 
 @njit(cache=True)

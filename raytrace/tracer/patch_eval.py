@@ -119,6 +119,36 @@ def piece_params(pgeo, sub, a, b):
 
 
 @njit(cache=True)
+def _net_lengths(c, m, n):
+    """Longest control polygon of the net along a and along b (in space)."""
+    if m == 3 and n == 3:
+        return _net_lengths_body(c, 3, 3)
+    return _net_lengths_body(c, m, n)
+
+
+@njit(cache=True, inline="always")
+def _net_lengths_body(c, m, n):
+    """The body of :func:`_net_lengths` (inlined, so constant degrees unroll its loops)."""
+    stride = n + 1
+    len_a = len_b = 0.0
+    for j in range(n + 1):
+        total = 0.0
+        for i in range(m):
+            p, q = c[i * stride + j], c[(i + 1) * stride + j]
+            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
+                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
+        len_a = max(len_a, total)
+    for i in range(m + 1):
+        total = 0.0
+        for j in range(n):
+            p, q = c[i * stride + j], c[i * stride + j + 1]
+            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
+                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
+        len_b = max(len_b, total)
+    return len_a, len_b
+
+
+@njit(cache=True)
 def _speed_ratios(cp, start, m, n, point):
     """How fast the sub-patch moves in space at the point evaluated in ``point`` (rows H,
     H_a, H_b), along a and along b, relative to the longest control polygon of its net along
@@ -133,22 +163,7 @@ def _speed_ratios(cp, start, m, n, point):
         p = point[0, k] / w
         sa += ((point[1, k] - p * point[1, 3]) / w) ** 2
         sb += ((point[2, k] - p * point[2, 3]) / w) ** 2
-    stride = n + 1
-    len_a = len_b = 0.0
-    for j in range(n + 1):
-        total = 0.0
-        for i in range(m):
-            p, q = cp[start + i * stride + j], cp[start + (i + 1) * stride + j]
-            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
-                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
-        len_a = max(len_a, total)
-    for i in range(m + 1):
-        total = 0.0
-        for j in range(n):
-            p, q = cp[start + i * stride + j], cp[start + i * stride + j + 1]
-            total += math.sqrt((p[0] / p[3] - q[0] / q[3]) ** 2 + (p[1] / p[3] - q[1] / q[3]) ** 2
-                               + (p[2] / p[3] - q[2] / q[3]) ** 2)
-        len_b = max(len_b, total)
+    len_a, len_b = _net_lengths(cp[start:start + (m + 1) * (n + 1)], m, n)
     ra = math.sqrt(sa) / len_a if len_a > 0.0 else 1.0
     rb = math.sqrt(sb) / len_b if len_b > 0.0 else 1.0
     return (ra if ra < 1.0 else 1.0), (rb if rb < 1.0 else 1.0)
