@@ -106,6 +106,22 @@ def test_bad_output_path(tmp_path, target):
     assert not list((tmp_path / "folder").iterdir())
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux's /proc")
+def test_output_folder_that_refuses_new_files(tmp_path):
+    # /proc passes every permission check for root, yet makes no files: refused before the
+    # render with a reason (it read "the folder has vanished" after rendering)
+    scene = tmp_path / "s.toml"
+    scene.write_text(GOOD)
+    proc = run("render", str(scene), "-o", "/proc/out.exr", "--width", "8", "--height", "6")
+    # (as root: "cannot create files in the folder /proc: ..."; others fail the access check)
+    check_clean_failure(proc, "/proc/out.exr", "the folder /proc")
+    # the probe file is gone again where files can be made
+    proc = run("render", str(scene), "-o", str(tmp_path / "out.exr"), "--width", "8",
+               "--height", "6", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.exr", "s.toml"]
+
+
 def test_bad_flags(tmp_path):
     scene = tmp_path / "s.toml"
     scene.write_text(GOOD)

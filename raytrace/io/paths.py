@@ -56,6 +56,22 @@ def check_output_path(path: str, suffixes: tuple[str, ...], what: str,
         raise OutputError(f"cannot write to the folder {folder}", path)
     if os.path.exists(path) and not os.access(path, os.W_OK):
         raise OutputError("the existing file is read-only", path)
+    if os.path.isdir(os.path.dirname(os.path.abspath(path))):
+        _probe_folder(folder, path)
+
+
+def _probe_folder(folder: str, path: str) -> None:
+    """Create and remove a file in ``folder``: the permission bits do not say whether a file
+    can be made there (root passes every access check, and /proc or a read-only mount refuse
+    new files anyway), and a render should not run for nothing."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".raytrace-probe.", dir=folder)
+    except OSError as exc:
+        raise OutputError(f"cannot create files in the folder {folder}: "
+                          f"{os_reason(exc, folder)}", path) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.remove(probe)
 
 
 def _existing_ancestor(folder: str, path: str) -> str:
@@ -94,11 +110,17 @@ def remove_empty(folders: list[str]) -> None:
             os.rmdir(folder)
 
 
-def os_reason(exc: OSError) -> str:
-    """A short reason for a failed write, with a hint for the usual causes."""
+def os_reason(exc: OSError, folder: str | None = None) -> str:
+    """A short reason for a failed write, with a hint for the usual causes (``folder``: the
+    folder written to, when known)."""
     if exc.errno in (errno.ENOSPC, errno.EDQUOT):
         return "the disk is full; free some space or write elsewhere"
+    if exc.errno == errno.EROFS:
+        return "the file system is read-only; write elsewhere"
     if exc.errno == errno.ENOENT:
+        if folder is not None and os.path.isdir(folder):
+            return ("this file system does not accept new files (a virtual one such as "
+                    "/proc?); write elsewhere")
         return "the folder has vanished; create it again"
     return exc.strerror or str(exc)
 
@@ -119,7 +141,7 @@ def atomic_target(path: str) -> Iterator[str]:
             fd, tmp = tempfile.mkstemp(prefix=f".{base}.", suffix=f".partial{ext}",
                                        dir=folder)
         except OSError as exc:
-            raise OutputError(f"cannot write: {os_reason(exc)}", path) from None
+            raise OutputError(f"cannot write: {os_reason(exc, folder)}", path) from None
         os.close(fd)
         yield tmp
         try:
