@@ -20,6 +20,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.bvh import FEW, candidates
 from ..geometry.clip import clip_interval
@@ -43,9 +44,18 @@ from ..layout import (
 from .borrow import borrowed, keep_alive
 from .records import Hierarchy, Lights, Polys, Regions, Scene, Surfaces, new_trace_scratch
 from .region import cap_normal, region_hit_if_any
-from .roots import abs_by_degree, axis_scales, bound_settings, ray_bound, ray_root
+from .roots import (
+    abs_by_degree,
+    axis_scales,
+    bound_settings,
+    ray_bound,
+    ray_root,
+    root_pinned,
+)
 from .shading import ambient_term, light_vector, lit_term, seen_side
 from .threads import bands, run_bands
+
+_WINDOW = config.CERTIFY_WINDOW  # (roots.root_pinned: a hit's root pinned to this much)
 
 
 def scene_record(a) -> Scene:
@@ -100,10 +110,13 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
     ``count_all`` every surface is searched over its whole interval (exact root counts for the
     diagnostic channel); otherwise the interval shrinks to the best hit so far. ``doubt``: some
     polynomial's search before the answer was not decidable in double precision (see
-    roots.ray_root); the caller re-solves the ray exactly. With ``shadow`` it answers only
-    whether there is a root (shadow rays): the first found returns at once, unpolished, and
-    t < inf says so (the fused kernel traces camera and shadow rays through one inlined call
-    of this function: the second copy that any_hit inlined cost a third of its compile).
+    roots.ray_root), or the winning hit's root is not pinned down (roots.root_pinned: f does
+    not change sign beyond its error bound within CERTIFY_WINDOW of the ray's interval around
+    t, a multiple or clustered root); the caller re-solves the ray exactly. With ``shadow`` it
+    answers only whether there is a root (shadow rays): the first found returns at once,
+    unpolished, and t < inf says so (the fused kernel traces camera and shadow rays through
+    one inlined call of this function: the second copy that any_hit inlined cost a third of
+    its compile).
     """
     polys, surfaces = geo.polys, geo.surfaces
     poly_start, exps, coefs, surf_poly_start = polys.start, polys.exps, polys.coefs, \
@@ -111,6 +124,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
     best_t = np.inf
     best_p = -1
     best_piece = 0.0
+    best_chord = 0.0
     nroots = 0
     doubt_from = np.inf  # where the earliest doubtful search began
     cand_s, cand_t = scratch.cand_surface, scratch.cand_t
@@ -162,6 +176,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
                 best_t = t
                 best_p = p
                 best_piece = piece
+                best_chord = b - a
     if shadow:
         return np.inf, -1, 0, False
     if best_p >= 0 and polys.mult[best_p] > 0:  # full precision for the winning hit (not caps)
@@ -174,6 +189,14 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
         # the origin, and that hid the piece's doubt)
         if tmin < polished <= tmax and (polished >= doubt_from) == (best_t >= doubt_from):
             best_t = polished
+        # a root double precision cannot pin down (a multiple root rounded into a simple one
+        # or a close pair, a cluster) passed every test of ray_root: f itself must change
+        # sign within CERTIFY_WINDOW of the ray's interval around t, or the ray is re-solved
+        if not root_pinned(exps, coefs, polys.abs_coefs, poly_start[best_p],
+                           poly_start[best_p + 1], ox * sc[0], oy * sc[1], oz * sc[2],
+                           dx * sc[0], dy * sc[1], dz * sc[2], best_t, _WINDOW * best_chord,
+                           scratch.powers):
+            return best_t, best_p, nroots, True
     return best_t, best_p, nroots, doubt_from < np.inf and doubt_from <= best_t
 
 

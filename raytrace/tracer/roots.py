@@ -414,6 +414,67 @@ def _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, d
 
 
 @njit(cache=True, inline='always')
+def _table_sum(exps, coefs, start, end, x, y, z, powers):
+    """sum_t coefs[t] x^i y^j z^k by power tables (``powers``: three rows of MAX_DEGREE + 1)."""
+    top = 0
+    for t in range(start, end):
+        top = max(top, exps[t, 0], exps[t, 1], exps[t, 2])
+    px, py, pz = powers[0], powers[1], powers[2]
+    px[0], py[0], pz[0] = 1.0, 1.0, 1.0
+    for i in range(1, top + 1):
+        px[i] = px[i - 1] * x
+        py[i] = py[i - 1] * y
+        pz[i] = pz[i - 1] * z
+    total = 0.0
+    for t in range(start, end):
+        total += coefs[t] * px[exps[t, 0]] * py[exps[t, 1]] * pz[exps[t, 2]]
+    return total
+
+
+@njit(cache=True, inline='always')
+def _signed_value(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t, powers):
+    """(f(o + t d) evaluated in floating point at the rounded point, a bound on its distance
+    from f at the exact point o + t d). Each coordinate is off by at most
+    delta = 2 eps (|o| + |t d|) (a product and a sum, each rounded), which moves f by at most
+    F(|x| + delta) - F(|x|) (F: f with every coefficient |c|); the evaluation itself is off
+    by at most (2 terms + 5 degree + 24) eps F(|x| + delta), as in the screen's bound."""
+    x, y, z = ox + t * dx, oy + t * dy, oz + t * dz
+    ex = 2.0 * _EPS * (abs(ox) + abs(t * dx))
+    ey = 2.0 * _EPS * (abs(oy) + abs(t * dy))
+    ez = 2.0 * _EPS * (abs(oz) + abs(t * dz))
+    v = _table_sum(exps, coefs, start, end, x, y, z, powers)
+    a0 = _table_sum(exps, abs_coefs, start, end, abs(x), abs(y), abs(z), powers)
+    a1 = _table_sum(exps, abs_coefs, start, end, abs(x) + ex, abs(y) + ey, abs(z) + ez,
+                    powers)
+    n = 0
+    for k in range(start, end):
+        n = max(n, exps[k, 0] + exps[k, 1] + exps[k, 2])
+    steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
+    return v, (a1 - a0) + steps * a1
+
+
+@njit(cache=True)
+def root_pinned(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t, window, powers):
+    """Whether the exact f(o + s d) changes sign between t - window and t + window: f's
+    values there, evaluated directly at the point (not from the composition g, whose
+    coefficients can be 1e6 times its values), have opposite signs beyond their error bound
+    (:func:`_signed_value`), so an odd number of roots lies within ``window`` of t.
+
+    The tracer's own conditioning test of each nearest hit, after the polish (Newton on f at
+    the point): a simple root's uncertainty is about the bound / |df/dt|, a double root's
+    sqrt(bound / |d2f/dt2|), and a multiple root that rounding turned into a simple one, or a
+    cluster that it turned into a close simple pair, fails it where double precision cannot
+    pin the root to ``window``; such rays are re-solved exactly (kernels.closest_hit). Two
+    evaluations of f and four of F: O(terms) a hit."""
+    lo, hi = t - window, t + window
+    vlo, elo = _signed_value(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, lo,
+                             powers)
+    vhi, ehi = _signed_value(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, hi,
+                             powers)
+    return abs(vlo) > elo and abs(vhi) > ehi and (vlo > 0.0) != (vhi > 0.0)
+
+
+@njit(cache=True, inline='always')
 def _parity_broken(g, n, c, simple):
     """With only simple roots, Sturm's count c has the parity of the sign change of g between
     the ends of [0, 1]; True where it has not (rounding broke the sequence: the caller halves
