@@ -125,6 +125,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
     best_p = -1
     best_piece = 0.0
     best_chord = 0.0
+    best_loose = False
     nroots = 0
     doubt_from = np.inf  # where the earliest doubtful search began
     cand_s, cand_t = scratch.cand_surface, scratch.cand_t
@@ -161,7 +162,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
                                      t0, t1, scratch)
             if not a < b:
                 continue
-            t, count, piece, doubt = ray_root(exps, coefs, polys.abs_coefs,
+            t, count, piece, doubt, loose = ray_root(exps, coefs, polys.abs_coefs,
                                               polys.abs_by_degree[p], poly_start[p],
                                               poly_start[p + 1], qx, qy, qz, ex, ey, ez, a, b,
                                               scratch, count_all, shadow, strict)
@@ -177,6 +178,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
                 best_p = p
                 best_piece = piece
                 best_chord = b - a
+                best_loose = loose
     if shadow:
         return np.inf, -1, 0, False
     if best_p >= 0 and polys.mult[best_p] > 0:  # full precision for the winning hit (not caps)
@@ -192,10 +194,10 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
         # a root double precision cannot pin down (a multiple root rounded into a simple one
         # or a close pair, a cluster) passed every test of ray_root: f itself must change
         # sign within CERTIFY_WINDOW of the ray's interval around t, or the ray is re-solved
-        if not root_pinned(exps, coefs, polys.abs_coefs, poly_start[best_p],
-                           poly_start[best_p + 1], ox * sc[0], oy * sc[1], oz * sc[2],
-                           dx * sc[0], dy * sc[1], dz * sc[2], best_t, _WINDOW * best_chord,
-                           scratch.powers):
+        if best_loose and not root_pinned(exps, coefs, polys.abs_coefs, poly_start[best_p],
+                                          poly_start[best_p + 1], ox * sc[0], oy * sc[1],
+                                          oz * sc[2], dx * sc[0], dy * sc[1], dz * sc[2],
+                                          best_t, _WINDOW * best_chord, scratch.cert_rows):
             return best_t, best_p, nroots, True
     return best_t, best_p, nroots, doubt_from < np.inf and doubt_from <= best_t
 

@@ -33,6 +33,7 @@ _CONDITION = config.SUBDIVIDE_CONDITION
 _LOSS = config.COMPOSE_LOSS_ULPS
 _SPLIT_DEPTH = config.BERNSTEIN_SPLIT_DEPTH
 _EPS = np.finfo(np.float64).eps
+_WINDOW = config.CERTIFY_WINDOW
 
 
 @njit(cache=True)
@@ -217,16 +218,16 @@ def _abs_value(exps, abs_coefs, start, end, o2, d2, powers):
 def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers, rows, isolate):
     """The Bernstein filter with the composition's own error, and its loss of precision.
 
-    Returns (no root, lossy, a root for sure). g was composed in floating point from f: each
-    coefficient is off from the exact one (of the rounded ray and the rounded f) by at most
-    ``steps`` x eps x the same coefficient composed on |c|, |o|, |d| (see _certified);
-    summed, at most err = steps x eps x F(|o2| + |d2|), a bound on |g(s) - G(s)| on [0, 1]
-    and on every Bernstein coefficient's error. So the piece has no root when every Bernstein
-    coefficient keeps one sign by more than err (beyond its conversion's rounding). Dense
-    polynomials with huge coefficients cancel: x^40-type sums of thousands of terms on a long
-    piece leave g's coefficients 1e18 times smaller than err, and the plain filter (rounding
-    of the conversion only) culled pieces with roots. ``lossy``: err is more than
-    COMPOSE_LOSS_ULPS ulps of g's coefficient norm, so g is not accurate enough for a Sturm
+    Returns (no root, lossy, a root for sure, the isolation's three values, err). g was composed in
+    floating point from f: each coefficient is off from the exact one (of the rounded ray and
+    the rounded f) by at most ``steps`` x eps x the same coefficient composed on |c|, |o|, |d|
+    (see _certified); summed, at most err = steps x eps x F(|o2| + |d2|), a bound on |g(s) -
+    G(s)| on [0, 1] and on every Bernstein coefficient's error. So the piece has no root when
+    every Bernstein coefficient keeps one sign by more than err (beyond its conversion's
+    rounding). Dense polynomials with huge coefficients cancel: x^40-type sums of thousands of
+    terms on a long piece leave g's coefficients 1e18 times smaller than err, and the plain
+    filter (rounding of the conversion only) culled pieces with roots. ``lossy``: err is more
+    than COMPOSE_LOSS_ULPS ulps of g's coefficient norm, so g is not accurate enough for a Sturm
     sequence (the caller halves the piece, where the cancellation is smaller, or doubts it).
 
     The O(degree) bound by total degree decides most pieces; F itself (O(terms)) is
@@ -242,21 +243,21 @@ def _screen(exps, abs_coefs, abs_degree, start, end, g, n, o2, d2, powers, rows,
     steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
     err = steps * _abs_sum_bound(abs_degree, n, o2, d2)
     if margin > err:
-        return True, False, False, 0, 0.0, 0.0
+        return True, False, False, 0, 0.0, 0.0, err
     size = 0.0
     for i in range(n + 1):
         size += abs(g[i])
     if not (margin <= 0.0 and err <= _LOSS * _EPS * size):
         err = steps * _abs_value(exps, abs_coefs, start, end, o2, d2, powers)
         if margin > err:
-            return True, False, False, 0, 0.0, 0.0
+            return True, False, False, 0, 0.0, 0.0, err
         if err > _LOSS * _EPS * size:
-            return False, True, False, 0, 0.0, 0.0
+            return False, True, False, 0, 0.0, 0.0, err
     if isolate:
         verdict, count, a, b = bernstein_isolate(g, n, err, rows, _SPLIT_DEPTH)
-        return verdict == 1, False, False, count if verdict == 2 else 0, a, b
+        return verdict == 1, False, False, count if verdict == 2 else 0, a, b, err
     verdict = bernstein_split(g, n, err, rows, _SPLIT_DEPTH)
-    return verdict > 0, False, verdict < 0, 0, 0.0, 0.0
+    return verdict > 0, False, verdict < 0, 0, 0.0, 0.0, err
 
 
 @njit(cache=True)
@@ -398,59 +399,67 @@ def _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, d
     (its degree, no root there by the filter (_screen), too ill-conditioned or lossy for a
     Sturm sequence, a root there for sure (_screen), and with ``isolate`` the roots counted
     by the Bernstein coefficients (sturm.bernstein_isolate: their number, 0 if not decided,
-    and the interval the first one's bisection stops at)). The first step of
+    and the interval the first one's bisection stops at), and err, the screen's bound on
+    |g - G| on [0, 1]). The first step of
     :func:`ray_root` and :func:`ray_roots` on each piece."""
     g, o2, d2 = scratch.g, scratch.o, scratch.d
     o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
     d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
     n = compose(exps, coefs, start, end, o2, d2, g, scratch.gy, scratch.gz)
-    none, lossy, sure, count, ia, ib = _screen(exps, abs_coefs, abs_degree, start, end, g, n,
-                                               o2, d2, scratch.powers, scratch.bernstein,
-                                               isolate)
+    none, lossy, sure, count, ia, ib, err = _screen(exps, abs_coefs, abs_degree, start, end,
+                                                    g, n, o2, d2, scratch.powers,
+                                                    scratch.bernstein, isolate)
     if none:
-        return n, True, False, False, 0, 0.0, 0.0
+        return n, True, False, False, 0, 0.0, 0.0, err
     return (n, False, lossy or (n > 2 and _ill_conditioned(g, n, strict)), sure, count, ia,
-            ib)
-
-
-@njit(cache=True, inline='always')
-def _table_sum(exps, coefs, start, end, x, y, z, powers):
-    """sum_t coefs[t] x^i y^j z^k by power tables (``powers``: three rows of MAX_DEGREE + 1)."""
-    top = 0
-    for t in range(start, end):
-        top = max(top, exps[t, 0], exps[t, 1], exps[t, 2])
-    px, py, pz = powers[0], powers[1], powers[2]
-    px[0], py[0], pz[0] = 1.0, 1.0, 1.0
-    for i in range(1, top + 1):
-        px[i] = px[i - 1] * x
-        py[i] = py[i - 1] * y
-        pz[i] = pz[i - 1] * z
-    total = 0.0
-    for t in range(start, end):
-        total += coefs[t] * px[exps[t, 0]] * py[exps[t, 1]] * pz[exps[t, 2]]
-    return total
+            ib, err)
 
 
 @njit(cache=True, inline='always')
 def _signed_value(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t, powers):
-    """(f(o + t d) evaluated in floating point at the rounded point, a bound on its distance
-    from f at the exact point o + t d). Each coordinate is off by at most
+    """(f(o + t d) evaluated in floating point at the rounded point x, a bound on its distance
+    from f at the exact point X = o + t d). Each coordinate is off by at most
     delta = 2 eps (|o| + |t d|) (a product and a sum, each rounded), which moves f by at most
-    F(|x| + delta) - F(|x|) (F: f with every coefficient |c|); the evaluation itself is off
-    by at most (2 terms + 5 degree + 24) eps F(|x| + delta), as in the screen's bound."""
+    sum_a dF/dx_a(|x| + delta) delta_a (F: f with every coefficient |c|; the mean value
+    theorem on the segment from x to X, where |f'| <= F'); the evaluation itself is off by at
+    most (2 terms + 5 degree + 24) eps F(|x| + delta), as in the screen's bound. One pass
+    over the terms, with power tables of x and of |x| + delta (``powers``: six rows of
+    MAX_DEGREE + 1)."""
     x, y, z = ox + t * dx, oy + t * dy, oz + t * dz
     ex = 2.0 * _EPS * (abs(ox) + abs(t * dx))
     ey = 2.0 * _EPS * (abs(oy) + abs(t * dy))
     ez = 2.0 * _EPS * (abs(oz) + abs(t * dz))
-    v = _table_sum(exps, coefs, start, end, x, y, z, powers)
-    a0 = _table_sum(exps, abs_coefs, start, end, abs(x), abs(y), abs(z), powers)
-    a1 = _table_sum(exps, abs_coefs, start, end, abs(x) + ex, abs(y) + ey, abs(z) + ez,
-                    powers)
+    ax, ay, az = abs(x) + ex, abs(y) + ey, abs(z) + ez
+    rx = ex / ax if ex > 0.0 else 0.0  # (delta_a / (|x_a| + delta_a): d/dx_a of a term)
+    ry = ey / ay if ey > 0.0 else 0.0
+    rz = ez / az if ez > 0.0 else 0.0
+    top = 0
+    for k in range(start, end):
+        top = max(top, exps[k, 0], exps[k, 1], exps[k, 2])
+    px, py, pz = powers[0], powers[1], powers[2]
+    qx, qy, qz = powers[3], powers[4], powers[5]
+    px[0], py[0], pz[0] = 1.0, 1.0, 1.0
+    qx[0], qy[0], qz[0] = 1.0, 1.0, 1.0
+    for i in range(1, top + 1):
+        px[i] = px[i - 1] * x
+        py[i] = py[i - 1] * y
+        pz[i] = pz[i - 1] * z
+        qx[i] = qx[i - 1] * ax
+        qy[i] = qy[i - 1] * ay
+        qz[i] = qz[i - 1] * az
+    v = 0.0
+    total = 0.0
+    moved = 0.0
     n = 0
     for k in range(start, end):
-        n = max(n, exps[k, 0] + exps[k, 1] + exps[k, 2])
+        i, j, m = exps[k, 0], exps[k, 1], exps[k, 2]
+        v += coefs[k] * px[i] * py[j] * pz[m]
+        term = abs_coefs[k] * qx[i] * qy[j] * qz[m]
+        total += term
+        moved += term * (i * rx + j * ry + m * rz)
+        n = max(n, i + j + m)
     steps = (2.0 * (end - start) + 5.0 * n + 24.0) * _EPS
-    return v, (a1 - a0) + steps * a1
+    return v, 2.0 * moved + steps * total
 
 
 @njit(cache=True)
@@ -465,12 +474,35 @@ def root_pinned(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t, w
     sqrt(bound / |d2f/dt2|), and a multiple root that rounding turned into a simple one, or a
     cluster that it turned into a close simple pair, fails it where double precision cannot
     pin the root to ``window``; such rays are re-solved exactly (kernels.closest_hit). Two
-    evaluations of f and four of F: O(terms) a hit."""
+    evaluations of f and of F: O(terms), only for hits whose composed g did not pin the root
+    already (ray_root's ``loose``)."""
     lo, hi = t - window, t + window
     vlo, elo = _signed_value(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, lo,
                              powers)
     vhi, ehi = _signed_value(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, hi,
                              powers)
+    return abs(vlo) > elo and abs(vhi) > ehi and (vlo > 0.0) != (vhi > 0.0)
+
+
+@njit(cache=True, inline='always')
+def _pinned(g, n, s, window, err):
+    """Whether every polynomial within ``err`` of g on [0, 1] has a root within ``window``
+    of g's root s: g's values at both ends of the window have opposite signs beyond err and
+    their Horner rounding. O(n): most hits pass here, and only the rest pay for
+    :func:`root_pinned` (O(terms)). A simple root's uncertainty is about err / |g'(s)|;
+    g's err can be 1e-8 of its values (x^20 on a long piece), wider than f's own at the
+    point."""
+    lo = max(s - window, 0.0)
+    hi = min(s + window, 1.0)
+    vlo, vhi = g[n], g[n]
+    alo, ahi = abs(g[n]), abs(g[n])
+    for i in range(n - 1, -1, -1):
+        vlo = vlo * lo + g[i]
+        vhi = vhi * hi + g[i]
+        alo = alo * lo + abs(g[i])
+        ahi = ahi * hi + abs(g[i])
+    elo = err + 2.0 * (2 * n + 2) * _EPS * alo
+    ehi = err + 2.0 * (2 * n + 2) * _EPS * ahi
     return abs(vlo) > elo and abs(vhi) > ehi and (vlo > 0.0) != (vhi > 0.0)
 
 
@@ -499,13 +531,14 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
     high-order terms shrink as span^k and the Sturm sequence is sound again. A count whose
     parity contradicts the signs at the ends also halves the interval.
 
-    Returns (t or inf, distinct roots counted, length of the piece the root was found on,
-    doubt). With ``count_all`` every piece is counted; with ``any_root`` the first root ends
-    it. ``doubt`` says double precision may have decided wrongly on the way to the answer: a
-    piece up to the one holding t had a multiple or clustered root (its Sturm sequence ended at
-    a non-constant gcd), or was still ill-conditioned or parity-inconsistent when it could be
-    halved no more, and the certifier (solvers/certify.py, with ``abs_coefs`` = |coefs|)
-    could not prove the answer anyway. Such rays are re-solved exactly (tracer/exact.py).
+    Returns (t or inf, distinct roots counted, length of the piece the root was found on, doubt,
+    loose: the composed g does not pin t down, see :func:`_pinned`). With ``count_all`` every
+    piece is counted; with ``any_root`` the first root ends it. ``doubt`` says double precision
+    may have decided wrongly on the way to the answer: a piece up to the one holding t had a
+    multiple or clustered root (its Sturm sequence ended at a non-constant gcd), or was still
+    ill-conditioned or parity-inconsistent when it could be halved no more, and the certifier
+    (solvers/certify.py, with ``abs_coefs`` = |coefs|) could not prove the answer anyway. Such
+    rays are re-solved exactly (tracer/exact.py).
     """
     g, seq, degs = scratch.g, scratch.seq, scratch.degs
     stack, depth = scratch.stack, scratch.depth
@@ -515,21 +548,23 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
     piece = t1 - t0
     count = 0
     doubt = False
+    loose = False
     while top > 0:
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill, sure, isolated, ia, ib = _piece(exps, coefs, abs_coefs, abs_degree,
-                                                      start, end, ox, oy, oz, dx, dy, dz, a,
-                                                      span, scratch, strict, not any_root)
+        n, none, ill, sure, isolated, ia, ib, err = _piece(exps, coefs, abs_coefs, abs_degree,
+                                                           start, end, ox, oy, oz, dx, dy, dz,
+                                                           a, span, scratch, strict,
+                                                           not any_root)
         if none:
             continue
         if sure and any_root:  # (a proof beyond the error bound: no conditioning needed)
-            return a, 1, span, False
+            return a, 1, span, False, False
         split = ill and level < _MAX_DEPTH
         if not split and any_root:
             if has_root(g, n, seq, degs):
-                return a, 1, span, False
+                return a, 1, span, False, False
             continue
         if not split:
             # roots the Bernstein coefficients counted need no Sturm sequence: the first is
@@ -560,9 +595,12 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
         if root >= 0.0 and best == np.inf:
             best = a + root * span
             piece = span
+            # (g pins the root to CERTIFY_WINDOW of (t0, t1] for every G within err; where
+            # not, kernels.closest_hit asks f itself after the polish: roots.root_pinned)
+            loose = not _pinned(g, n, root, _WINDOW * (t1 - t0) / span, err)
             if not count_all:
                 break
-    return best, count, piece, doubt
+    return best, count, piece, doubt, loose
 
 
 @njit(cache=True)
@@ -583,7 +621,7 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill, _, _, _, _ = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox,
+        n, none, ill, _, _, _, _, _ = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox,
                                           oy, oz, dx, dy, dz, a, span, scratch, strict)
         if none:
             continue
