@@ -152,7 +152,7 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
             nroots += count
             doubt_from = min(doubt_from, doubt)
             if t < best_t:
-                best_t, best_p, best_piece = t, p, piece
+                best_t, best_p, best_piece, best_loose = t, p, piece, False
             continue
         for p in range(surf_poly_start[s], surf_poly_start[s + 1]):
             sc = polys.axis_scale[p]  # (1, 1, 1) but where roots.axis_scales scaled p
