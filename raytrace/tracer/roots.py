@@ -485,6 +485,20 @@ def root_pinned(exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t, w
 
 
 @njit(cache=True, inline='always')
+def _err_at(abs_degree, n, terms, o2, d2, s):
+    """A bound on |g - G| on [0, s] (the screen's err is one on [0, 1]): steps x eps x
+    F(|o2| + s |d2|), F bounded as in :func:`_abs_sum_bound` (sum_k A_k u^k, u the largest
+    |o2_a| + s |d2_a|). O(degree); a root early in its piece gets a bound smaller by
+    (u(s) / u(1))^degree."""
+    u = max(abs(o2[0]) + s * abs(d2[0]), abs(o2[1]) + s * abs(d2[1]),
+            abs(o2[2]) + s * abs(d2[2]))
+    v = 0.0
+    for k in range(n, -1, -1):
+        v = v * u + abs_degree[k]
+    return (2.0 * terms + 5.0 * n + 24.0) * _EPS * v
+
+
+@njit(cache=True, inline='always')
 def _pinned(g, n, s, window, err):
     """Whether every polynomial within ``err`` of g on [0, 1] has a root within ``window``
     of g's root s: g's values at both ends of the window have opposite signs beyond err and
@@ -597,7 +611,9 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
             piece = span
             # (g pins the root to CERTIFY_WINDOW of (t0, t1] for every G within err; where
             # not, kernels.closest_hit asks f itself after the polish: roots.root_pinned)
-            loose = not _pinned(g, n, root, _WINDOW * (t1 - t0) / span, err)
+            window = _WINDOW * (t1 - t0) / span
+            loose = not _pinned(g, n, root, window, min(err, _err_at(
+                abs_degree, n, end - start, scratch.o, scratch.d, min(root + window, 1.0))))
             if not count_all:
                 break
     return best, count, piece, doubt, loose
