@@ -55,7 +55,8 @@ from .roots import (
 from .shading import ambient_term, light_vector, lit_term, seen_side
 from .threads import bands, run_bands
 
-_WINDOW = config.CERTIFY_WINDOW  # (roots.root_pinned: a hit's root pinned to this much)
+_WINDOW = config.CERTIFY_WINDOW  # (roots.root_pinned: a hit's root pinned to this much of
+_ULPS = 8.0 * np.finfo(np.float64).eps  # the ray's interval, or to 8 ulps of t)
 
 
 def scene_record(a) -> Scene:
@@ -197,7 +198,8 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
         if best_loose and not root_pinned(exps, coefs, polys.abs_coefs, poly_start[best_p],
                                           poly_start[best_p + 1], ox * sc[0], oy * sc[1],
                                           oz * sc[2], dx * sc[0], dy * sc[1], dz * sc[2],
-                                          best_t, _WINDOW * best_chord, scratch.cert_rows):
+                                          best_t, max(_WINDOW * best_chord, _ULPS * abs(best_t)),
+                                          scratch.cert_rows):
             return best_t, best_p, nroots, True
     return best_t, best_p, nroots, doubt_from < np.inf and doubt_from <= best_t
 

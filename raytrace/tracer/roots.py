@@ -611,7 +611,9 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
             piece = span
             # (g pins the root to CERTIFY_WINDOW of (t0, t1] for every G within err; where
             # not, kernels.closest_hit asks f itself after the polish: roots.root_pinned)
-            window = _WINDOW * (t1 - t0) / span
+            # (at least 8 ulps of t: a slab the root bound cut to 1e-5 left 1e-10 of it below
+            # t's rounding, and every hit of (1e-8 x)^10 + (1e5 y)^10 + z^10 = 1 was loose)
+            window = max(_WINDOW * (t1 - t0), 8.0 * _EPS * abs(best)) / span
             loose = not _pinned(g, n, root, window, min(err, _err_at(
                 abs_degree, n, end - start, scratch.o, scratch.d, min(root + window, 1.0))))
             if not count_all:
