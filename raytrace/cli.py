@@ -802,6 +802,10 @@ class _Interrupt:
             self._timer = threading.Timer(0.2, self._again)
             self._timer.daemon = True
             self._timer.start()
+        bands = sys.modules.get("raytrace.tracer.threads")  # (no import in a handler)
+        if bands is not None and bands.cleaning():
+            return  # (bands finishing after an interrupt or error, which is on its way: a
+            # second one raised in there could leave a lock held; the timer resends)
         raise KeyboardInterrupt
 
     def _again(self) -> None:

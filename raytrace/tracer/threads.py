@@ -58,10 +58,30 @@ def run_bands(kernel: Callable[[int, int], object], work: Sequence[tuple[int, in
                 if advance is not None:
                     advance(count)
     finally:
-        # Ctrl-C or an error: bands not started are dropped, running ones finish
-        for future in pending:
-            future.cancel()
-        cf.wait(pending)
+        # Ctrl-C or an error: bands not started are dropped, running ones finish. A second
+        # interrupt must not land in here: raised inside concurrent.futures' acquisition of
+        # the futures' locks, it left one held, a band thread then blocked on it for good, and
+        # the process hung at exit (the CLI's handler resends an unseen interrupt every 0.2 s;
+        # it skips while cleaning() is true, since the first is already on its way)
+        if pending:
+            global _CLEANING
+            _CLEANING += 1
+            try:
+                for future in pending:
+                    future.cancel()
+                cf.wait(pending)
+            finally:
+                _CLEANING -= 1
+
+
+#: run_bands calls in their clean-up (see there)
+_CLEANING = 0
+
+
+def cleaning() -> bool:
+    """Whether a :func:`run_bands` call is waiting for its running bands after an interrupt or
+    an error: a signal handler should not raise then (the first exception is on its way)."""
+    return _CLEANING > 0
 
 
 #: one pool per thread count, kept for the process: starting and joining threads for each
