@@ -6,7 +6,9 @@ A polynomial is stored as rows of a global term table: ``exps[t] = (i, j, k)`` a
 ``compose`` computes g(s) = f(o + s d) *exactly* in the sense of POV-Ray's ``Poly::intersect``:
 no sampling or interpolation, only the binomial expansion of each monomial, organised as a
 nested Horner scheme (f = sum_i X^i sum_j Y^j sum_k c_ijk Z^k with X = ox + dx s, ...), which
-costs O(terms x degree) instead of O(terms x degree^2).
+costs O(terms x degree) instead of O(terms x degree^2). Polynomials of degree 4 or less go
+through :func:`compose_dense4` instead: the same scheme on all 35 monomials, straight-line,
+the same bits.
 """
 
 from __future__ import annotations
@@ -91,6 +93,95 @@ def compose(exps, coefs, start, end, o, d, out, gy, gz):
             deg = gy_deg
         prev_i = i
     deg = _times_linear(out, deg, ox, dx, prev_i)
+    return deg
+
+
+#: the monomials of total degree <= 4 (compose_dense4's table), and the table's last entry,
+#: the polynomial's degree or -1 (not of degree <= 4: compose it with compose)
+DENSE4 = 35
+
+
+def dense4_table(exps: np.ndarray, coefs: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """(polys, DENSE4 + 1): for each polynomial (terms start[p]:start[p + 1]) of total
+    degree <= 4 its coefficients on every monomial x^i y^j z^k with i + j + k <= 4, in
+    :func:`compose`'s order ((i, j, k) descending; absent ones 0), then its degree (that of
+    its highest term, what compose returns); for others the last entry is -1. Built once per
+    scene (tracer/kernels.py: scene_record, from the kernels' coefficients)."""
+    order = {}
+    for i in range(4, -1, -1):
+        for j in range(4 - i, -1, -1):
+            for k in range(4 - i - j, -1, -1):
+                order[(i, j, k)] = len(order)
+    table = np.zeros((max(start.shape[0] - 1, 1), DENSE4 + 1))
+    table[:, DENSE4] = -1.0
+    for p in range(start.shape[0] - 1):
+        lo, hi = int(start[p]), int(start[p + 1])
+        if hi <= lo or int(exps[lo:hi].sum(axis=1).max()) > 4:
+            continue
+        for (i, j, k), c in zip(exps[lo:hi].tolist(), coefs[lo:hi].tolist()):
+            table[p, order[(i, j, k)]] = c
+        table[p, DENSE4] = float(exps[lo:hi].sum(axis=1).max())
+    return table
+
+
+@njit(cache=True, inline="always")
+def _times_linear4(p0, p1, p2, p3, p4, a, b):
+    """(p0 + p1 s + ... + p4 s^4) (a + b s) without its s^5 term (0 here: degree <= 4)."""
+    return a * p0, a * p1 + b * p0, a * p2 + b * p1, a * p3 + b * p2, a * p4 + b * p3
+
+
+@njit(cache=True)
+def compose_dense4(c, o, d, out):
+    """:func:`compose` for a polynomial of degree <= 4 given by its :func:`dense4_table` row
+    ``c`` (finite o and d): the same bits, at less than half the cost (the oblique torus).
+
+    compose's nested Horner scheme skips absent monomials; here every one of the 35 is
+    visited, in compose's order, with coefficient 0 where absent, by straight-line code
+    whose loops all have the same trip counts on every call (compose's data-dependent loops
+    and branches were two thirds of its time). The same bits: each absent monomial adds an
+    exact 0.0 to a level's constant term (x + 0 = x), and each gap that compose bridges by
+    k multiplications by (a + b s) in one call of _times_linear is bridged here by the same k
+    multiplications, one per visited monomial, with the same two products and one sum per
+    coefficient (p_k <- a p_k + b p_(k-1)). The levels are five-wide, their coefficients above
+    a level's degree 0 (compose writes b p_deg into p_(deg+1), here a 0 + b p_deg: the same
+    value), and a level not yet started is 0 times (a + b s), still 0 (a and b finite),
+    where compose starts at its first term. Only the sign of a zero coefficient may differ
+    (compose leaves +0.0 where this may compute -0.0), and no reader of g tells them apart
+    (comparisons, |.|, sums with non-zero terms). Writes out[0..deg] for the row's degree."""
+    ox, oy, oz = o[0], o[1], o[2]
+    dx, dy, dz = d[0], d[1], d[2]
+    r0 = r1 = r2 = r3 = r4 = 0.0
+    pos = 0
+    for i in range(4, -1, -1):
+        y0 = y1 = y2 = y3 = y4 = 0.0
+        for j in range(4 - i, -1, -1):
+            z0 = z1 = z2 = z3 = z4 = 0.0
+            for _ in range(5 - i - j):
+                z0, z1, z2, z3, z4 = _times_linear4(z0, z1, z2, z3, z4, oz, dz)
+                z0 += c[pos]
+                pos += 1
+            y0, y1, y2, y3, y4 = _times_linear4(y0, y1, y2, y3, y4, oy, dy)
+            y0 += z0
+            y1 += z1
+            y2 += z2
+            y3 += z3
+            y4 += z4
+        r0, r1, r2, r3, r4 = _times_linear4(r0, r1, r2, r3, r4, ox, dx)
+        r0 += y0
+        r1 += y1
+        r2 += y2
+        r3 += y3
+        r4 += y4
+    deg = int(c[DENSE4])
+    out[0] = r0
+    if deg >= 1:
+        out[1] = r1
+    if deg >= 2:
+        out[2] = r2
+    if deg >= 3:
+        out[3] = r3
+    if deg >= 4:
+        out[4] = r4
     return deg
 
 

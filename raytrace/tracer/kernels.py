@@ -24,7 +24,7 @@ from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
 from ..geometry.bvh import FEW, candidates
 from ..geometry.clip import clip_interval
-from ..geometry.implicit import evaluate, polish_root, value_and_gradient
+from ..geometry.implicit import dense4_table, evaluate, polish_root, value_and_gradient
 from ..layout import (
     C_ASPECT,
     C_FAR,
@@ -76,7 +76,8 @@ def scene_record(a) -> Scene:
     abs_table = abs_by_degree(a, coefs)
     when, centre, far = bound_settings(a, abs_table, scale)
     polys = Polys(a.poly_start, a.exps, coefs, np.abs(coefs), abs_table, a.poly_degree,
-                  a.poly_mult, a.poly_surface, a.poly_color, when, centre, scale)
+                  a.poly_mult, a.poly_surface, a.poly_color, when, centre, scale,
+                  dense4_table(a.exps, coefs, a.poly_start))
     surfaces = Surfaces(a.surf_poly_start, a.surf_clip_kind, a.surf_clip, a.surf_sign,
                         a.surf_material, a.surf_kind)
     hierarchy = Hierarchy(a.bvh_lo, a.bvh_hi, a.bvh_child, a.bvh_start, a.bvh_count,
@@ -164,7 +165,8 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
             if not a < b:
                 continue
             t, count, piece, doubt, loose = ray_root(exps, coefs, polys.abs_coefs,
-                                              polys.abs_by_degree[p], poly_start[p],
+                                              polys.abs_by_degree[p], polys.dense4[p],
+                                              poly_start[p],
                                               poly_start[p + 1], qx, qy, qz, ex, ey, ez, a, b,
                                               scratch, count_all, shadow, strict)
             if shadow:

@@ -43,6 +43,8 @@ class Polys(NamedTuple):
     bound_centre: np.ndarray  # float64 (NP, 3): the centre the bound is taken from
     axis_scale: np.ndarray  # float64 (NP, 3): powers of two the variables are scaled by
     # (roots.axis_scales: coefs are then F's, F(S x) = f(x), and rays are traced as S o + t S d)
+    dense4: np.ndarray  # float64 (NP, 36): degree <= 4 as all 35 monomials' coefficients and
+    # the degree, else last entry -1 (geometry/implicit.py: dense4_table, compose_dense4)
 
 
 class Surfaces(NamedTuple):

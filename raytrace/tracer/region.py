@@ -96,8 +96,9 @@ def region_hit(s, ox, oy, oz, dx, dy, dz, tmin, t0, t1, geo, scratch, shadow):
             # (strict as a bool, here and below, not the omitted default's literal False:
             # one compiled roots._ill_conditioned, the nearest-hit search's)
             stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
-                                      poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy,
-                                      dz, t0, t1, scratch, events[pos:], np.bool_(False))
+                                      polys.dense4[p], poly_start[p], poly_start[p + 1], ox,
+                                      oy, oz, dx, dy, dz, t0, t1, scratch, events[pos:],
+                                      np.bool_(False))
             pos += stored
             doubt_from = min(doubt_from, doubt)
     fstart[nf] = pos
@@ -186,7 +187,8 @@ def cutout_hit(s, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch, shadow):
         fstart[k] = pos
         p = p0 + nsf + k
         stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
-                                  poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy, dz, lo,
+                                  polys.dense4[p], poly_start[p], poly_start[p + 1], ox, oy, oz,
+                                  dx, dy, dz, lo,
                                   hi, scratch, events[pos:], np.bool_(False))
         pos += stored
         doubt_from = min(doubt_from, doubt)
@@ -210,7 +212,8 @@ def cutout_hit(s, ox, oy, oz, dx, dy, dz, t0, t1, geo, scratch, shadow):
         if not a < b:
             continue
         stored, doubt = ray_roots(exps, coefs, polys.abs_coefs, polys.abs_by_degree[p],
-                                  poly_start[p], poly_start[p + 1], ox, oy, oz, dx, dy, dz, a,
+                                  polys.dense4[p], poly_start[p], poly_start[p + 1], ox, oy, oz,
+                                  dx, dy, dz, a,
                                   b, scratch, events[pos:], np.bool_(False))
         count += stored
         doubt_from = min(doubt_from, doubt)

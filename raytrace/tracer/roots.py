@@ -14,7 +14,7 @@ from numba import njit
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
-from ..geometry.implicit import compose
+from ..geometry.implicit import DENSE4, compose, compose_dense4
 from ..solvers.certify import certify_first_root
 from ..solvers.sturm import (
     _BINOMIAL,
@@ -393,19 +393,24 @@ def _ill_conditioned(g, n, strict):
 
 
 @njit(cache=True, inline='always')
-def _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, a, span,
-           scratch, strict, isolate=False):
+def _piece(exps, coefs, abs_coefs, abs_degree, dense, start, end, ox, oy, oz, dx, dy, dz, a,
+           span, scratch, strict, isolate=False):
     """f on the piece [a, a + span] of the ray, mapped to [0, 1] and composed into scratch.g:
     (its degree, no root there by the filter (_screen), too ill-conditioned or lossy for a
     Sturm sequence, a root there for sure (_screen), and with ``isolate`` the roots counted
     by the Bernstein coefficients (sturm.bernstein_isolate: their number, 0 if not decided,
     and the interval the first one's bisection stops at), and err, the screen's bound on
     |g - G| on [0, 1]). The first step of
-    :func:`ray_root` and :func:`ray_roots` on each piece."""
+    :func:`ray_root` and :func:`ray_roots` on each piece. ``dense``: the polynomial's
+    implicit.dense4_table row (degree <= 4: composed by compose_dense4, the same bits)."""
     g, o2, d2 = scratch.g, scratch.o, scratch.d
     o2[0], o2[1], o2[2] = ox + a * dx, oy + a * dy, oz + a * dz
     d2[0], d2[1], d2[2] = span * dx, span * dy, span * dz
-    n = compose(exps, coefs, start, end, o2, d2, g, scratch.gy, scratch.gz)
+    if dense[DENSE4] >= 0.0 and (abs(o2[0]) + abs(o2[1]) + abs(o2[2]) + abs(d2[0]) + abs(d2[1])
+                                 + abs(d2[2])) < np.inf:
+        n = compose_dense4(dense, o2, d2, g)
+    else:
+        n = compose(exps, coefs, start, end, o2, d2, g, scratch.gy, scratch.gz)
     none, lossy, sure, count, ia, ib, err = _screen(exps, abs_coefs, abs_degree, start, end,
                                                     g, n, o2, d2, scratch.powers,
                                                     scratch.bernstein, isolate)
@@ -533,8 +538,8 @@ def _parity_broken(g, n, c, simple):
 
 
 @njit(cache=True, inline='always')
-def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
-             scratch, count_all, any_root, strict=False):
+def ray_root(exps, coefs, abs_coefs, abs_degree, dense, start, end, ox, oy, oz, dx, dy, dz, t0,
+             t1, scratch, count_all, any_root, strict=False):
     """The first root of one polynomial on the ray in (t0, t1].
 
     The interval is mapped to [0, 1] and f composed exactly on it. If its Bernstein
@@ -568,8 +573,8 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
         n, none, ill, sure, isolated, ia, ib, err = _piece(exps, coefs, abs_coefs, abs_degree,
-                                                           start, end, ox, oy, oz, dx, dy, dz,
-                                                           a, span, scratch, strict,
+                                                           dense, start, end, ox, oy, oz, dx,
+                                                           dy, dz, a, span, scratch, strict,
                                                            not any_root)
         if none:
             continue
@@ -622,8 +627,8 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
 
 
 @njit(cache=True)
-def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
-              scratch, out, strict=False):
+def ray_roots(exps, coefs, abs_coefs, abs_degree, dense, start, end, ox, oy, oz, dx, dy, dz,
+              t0, t1, scratch, out, strict=False):
     """Every distinct root of one polynomial on the ray in (t0, t1], ascending, into ``out``
     (as many as fit); returns (how many were stored, where the first piece double precision
     could not decide begins, or inf: see :func:`ray_root`'s ``doubt``). Solved as
@@ -639,8 +644,9 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill, _, _, _, _, _ = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox,
-                                          oy, oz, dx, dy, dz, a, span, scratch, strict)
+        n, none, ill, _, _, _, _, _ = _piece(exps, coefs, abs_coefs, abs_degree, dense, start,
+                                             end, ox, oy, oz, dx, dy, dz, a, span, scratch,
+                                             strict)
         if none:
             continue
         split = ill and level < _MAX_DEPTH
