@@ -224,10 +224,37 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     arrays it reads: it runs once per hit, and its inlined copy was compile time.)
     """
     polys, surfaces = geo.polys, geo.surfaces
+    s = polys.surface[poly]
+    if (polys.mult[poly] > 0 and surfaces.kind[s] != SURF_REGION
+            and surfaces.poly_start[s + 1] - surfaces.poly_start[s] == 1):
+        # one factor, no region: the common case by a call with five arrays, not sixteen
+        # (passing them was half the normal's cost); the same operations, the same bits
+        nx, ny, nz = _single_factor_normal(polys.exps, polys.coefs, polys.start[poly],
+                                           polys.start[poly + 1], px, py, pz,
+                                           polys.axis_scale[poly], surfaces.sign[s],
+                                           scratch.powers)
+        if nx == nx:  # (NaN: the gradient vanishes, or overflowed)
+            return nx, ny, nz
     return _oriented_normal(px, py, pz, dx, dy, dz, poly, polys.start, polys.exps, polys.coefs,
                             polys.mult, polys.surface, surfaces.poly_start, surfaces.sign,
                             surfaces.clip_kind, surfaces.clip, surfaces.kind, polys.axis_scale,
                             scratch.powers, scratch.point)
+
+
+@njit(cache=True)
+def _single_factor_normal(exps, coefs, start, end, px, py, pz, sc, sign, powers):
+    """:func:`_oriented_normal` of a plain surface's only factor (same operations, same
+    order: the same bits), or NaNs where the gradient's norm is 0 or not finite (the caller
+    then asks _oriented_normal, which falls back to the ray)."""
+    _, gx, gy, gz = value_and_gradient(exps, coefs, start, end, px * sc[0], py * sc[1],
+                                       pz * sc[2], powers)
+    top = max(sc[0], sc[1], sc[2])
+    gx, gy, gz = gx * (sc[0] / top), gy * (sc[1] / top), gz * (sc[2] / top)
+    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if not (norm > 0.0 and norm < np.inf):
+        return np.nan, np.nan, np.nan
+    k = sign / norm
+    return gx * k, gy * k, gz * k
 
 
 @njit(cache=True)
