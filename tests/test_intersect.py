@@ -92,6 +92,22 @@ def test_reducible_cubic_factor_and_normal_sign():
     assert sorted(hits.factor.tolist()) == [0, 1]
 
 
+def test_normal_at_a_vanishing_gradient_faces_the_ray():
+    """A single-factor surface's normal comes from a short call (kernels.oriented_normal);
+    where the gradient vanishes (the cone's apex) it falls back to the general one, whose
+    normal there faces the ray; elsewhere it is the unit gradient."""
+    sc = scene("x^2 + y^2 - z^2", "{ box = [[-2, -2, -2], [2, 2, 2]] }")
+    d = np.array([[1.0, 2.0, 0.5], [0.0, 0.0, 1.0]])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    hits = raytrace.intersect(sc, [-3.0 * d[0], [1.0, 0.0, -2.0]], d)
+    assert hits.t[0] == pytest.approx(3.0, rel=1e-12)
+    assert np.allclose(hits.normal[0], -d[0], rtol=0, atol=1e-12)
+    p = np.array([1.0, 0.0, -1.0])  # the second ray meets the cone at z = -1
+    assert hits.t[1] == pytest.approx(1.0, rel=1e-12)
+    grad = np.array([2 * p[0], 2 * p[1], -2 * p[2]])
+    assert np.allclose(hits.normal[1], grad / np.linalg.norm(grad), rtol=0, atol=1e-12)
+
+
 def test_clip_sphere_limits_the_surface():
     sc = scene("z", "{ sphere = { center = [0, 0, 0], radius = 1 } }")
     hits = raytrace.intersect(sc, [[0.5, 0.0, 2.0], [1.5, 0.0, 2.0]], [[0.0, 0.0, -1.0]] * 2,
