@@ -227,14 +227,16 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     s = polys.surface[poly]
     if (polys.mult[poly] > 0 and surfaces.kind[s] != SURF_REGION
             and surfaces.poly_start[s + 1] - surfaces.poly_start[s] == 1):
-        # one factor, no region: the common case by a call with five arrays, not sixteen
-        # (passing them was half the normal's cost); the same operations, the same bits
-        nx, ny, nz = _single_factor_normal(polys.exps, polys.coefs, polys.start[poly],
-                                           polys.start[poly + 1], px, py, pz,
-                                           polys.axis_scale[poly], surfaces.sign[s],
-                                           scratch.powers)
-        if nx == nx:  # (NaN: the gradient vanishes, or overflowed)
-            return nx, ny, nz
+        # one factor, no region: the common case by a call with four arrays, not sixteen
+        # (passing them was half the normal's cost); _oriented_normal's operations, the
+        # same bits
+        gx, gy, gz = _gradient(polys.exps, polys.coefs, polys.start[poly],
+                               polys.start[poly + 1], px, py, pz, polys.axis_scale[poly],
+                               scratch.powers)
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if norm > 0.0 and norm < np.inf:  # (else the general call falls back to the ray)
+            k = surfaces.sign[s] / norm
+            return gx * k, gy * k, gz * k
     return _oriented_normal(px, py, pz, dx, dy, dz, poly, polys.start, polys.exps, polys.coefs,
                             polys.mult, polys.surface, surfaces.poly_start, surfaces.sign,
                             surfaces.clip_kind, surfaces.clip, surfaces.kind, polys.axis_scale,
@@ -242,37 +244,27 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
 
 
 @njit(cache=True)
-def _single_factor_normal(exps, coefs, start, end, px, py, pz, sc, sign, powers):
-    """:func:`_oriented_normal` of a plain surface's only factor (same operations, same
-    order: the same bits), or NaNs where the gradient's norm is 0 or not finite (the caller
-    then asks _oriented_normal, which falls back to the ray)."""
+def _gradient(exps, coefs, start, end, px, py, pz, sc, powers):
+    """The gradient of f at (px, py, pz), f traced with its variables scaled by ``sc``
+    (roots.axis_scales: F(S x) = f(x)): S grad F(S x), taken as (S / max S) grad F: powers
+    of two, exact, and nothing overflows. The normals' one copy of value_and_gradient."""
     _, gx, gy, gz = value_and_gradient(exps, coefs, start, end, px * sc[0], py * sc[1],
                                        pz * sc[2], powers)
     top = max(sc[0], sc[1], sc[2])
-    gx, gy, gz = gx * (sc[0] / top), gy * (sc[1] / top), gz * (sc[2] / top)
-    norm = math.sqrt(gx * gx + gy * gy + gz * gz)
-    if not (norm > 0.0 and norm < np.inf):
-        return np.nan, np.nan, np.nan
-    k = sign / norm
-    return gx * k, gy * k, gz * k
+    return gx * (sc[0] / top), gy * (sc[1] / top), gz * (sc[2] / top)
 
 
 @njit(cache=True)
 def _oriented_normal(px, py, pz, dx, dy, dz, poly, poly_start, exps, coefs, poly_mult,
                      poly_surface, surf_poly_start, surf_sign, clip_kind, clip, surf_kind,
                      axis_scale, powers, p):
-    """:func:`oriented_normal` on the arrays it reads. A polynomial traced with scaled
-    variables (F(S x) = f(x), roots.axis_scales) has gradient S grad F(S x), taken here as
-    (S / max S) grad F: powers of two, exact, and nothing overflows."""
+    """:func:`oriented_normal` on the arrays it reads (the gradient: :func:`_gradient`)."""
     s = poly_surface[poly]
     if poly_mult[poly] == 0:
         gx, gy, gz = cap_normal(clip_kind[s], clip[s], px, py, pz)
     else:
-        sc = axis_scale[poly]
-        _, gx, gy, gz = value_and_gradient(exps, coefs, poly_start[poly], poly_start[poly + 1],
-                                           px * sc[0], py * sc[1], pz * sc[2], powers)
-        top = max(sc[0], sc[1], sc[2])
-        gx, gy, gz = gx * (sc[0] / top), gy * (sc[1] / top), gz * (sc[2] / top)
+        gx, gy, gz = _gradient(exps, coefs, poly_start[poly], poly_start[poly + 1], px, py,
+                               pz, axis_scale[poly], powers)
     norm = math.sqrt(gx * gx + gy * gy + gz * gz)
     if not (norm > 0.0 and norm < np.inf):  # the gradient vanishes only at a singular point
         gx, gy, gz = -dx, -dy, -dz
