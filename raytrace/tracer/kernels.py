@@ -220,8 +220,8 @@ def oriented_normal(px, py, pz, dx, dy, dz, poly, geo, scratch):
     The gradient of the factor that was hit (never of the product, which vanishes on a
     factor of multiplicity > 1), times the sign of the other factors there. On a region (a
     solid) the normal points out of the solid: towards the ray's origin, where it came from;
-    on a region's cap it is the clip volume's normal. (A call, not inlined, with only the
-    arrays it reads: it runs once per hit, and its inlined copy was compile time.)
+    on a region's cap it is the clip volume's normal. (Calls, not inlined, with only the
+    arrays they read: they run once per hit, and their inlined copies were compile time.)
     """
     polys, surfaces = geo.polys, geo.surfaces
     s = polys.surface[poly]
