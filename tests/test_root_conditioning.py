@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import random
 from fractions import Fraction as F
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -42,8 +43,22 @@ def _scene(equation: str, size: F):
     return parse_scene_text(scene_text(f'[[surface]]\nequation = "{equation}"\nclip = {clip}'))
 
 
-def _case(seed):
-    """(equation, size, origin, direction, exact first root t, description)."""
+class Case(NamedTuple):
+    """One seeded surface and ray: along o + t d, f = scale * P(t) with
+    P(t) = prod over ``roots`` of nd (t - r), times positive factors (the complex pairs)."""
+
+    equation: str
+    size: F
+    origin: list
+    direction: list
+    first_root: F
+    kinds: str
+    roots: list
+    nd: F
+
+
+def _case(seed) -> Case:
+    """A seeded surface and ray with known roots (see :class:`Case`)."""
     rng = random.Random(seed)
     size = F(2) ** rng.choice([-6, 0, 6])
     while True:  # a unit direction the tracer's own normalization leaves as it is (it
@@ -109,7 +124,7 @@ def _case(seed):
         g.append(f"{_lit(c)}*x^{i}*y^{j}*z^{k}")
     scale = F(2) ** rng.choice([-100, -40, 0, 40, 100])
     equation = f"{_lit(scale)}*({'*'.join(factors)} + ({plane})*({' + '.join(g)}))"
-    return equation, size, o, d, min(roots), "+".join(kinds)
+    return Case(equation, size, o, d, min(roots), "+".join(kinds), roots, nd)
 
 
 REPRODUCTIONS = [
@@ -149,7 +164,7 @@ def test_multiple_and_clustered_roots(block):
     rays whose root double precision cannot pin down)."""
     wrong, resolved, kinds = [], 0, set()
     for seed in range(block * SEEDS // 4, (block + 1) * SEEDS // 4):
-        equation, size, o, d, t_true, kind = _case(seed)
+        equation, size, o, d, t_true, kind, _, _ = _case(seed)
         kinds.update(kind.split("+"))
         scene = _scene(equation, size)
         of = np.array([[float(c) for c in o]])

@@ -622,6 +622,33 @@ def ray_root(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy,
 
 
 @njit(cache=True)
+def _roots_pinned(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, a,
+                  span, chord, n, found, err, scratch):
+    """Whether double precision decided the piece [a, a + span] of a region's sweep: with no
+    root found, the certifier proves there is none for every polynomial within the
+    composition's error bound (a tangent ray's double root, or a close pair, that rounding
+    made a complex pair: a thin slab of the solid was lost); and f changes sign beyond its
+    error bound across every root found (:func:`_pinned` on g, else :func:`root_pinned` on f
+    at the point: a double root rounded into a close pair, read as a slab where f never
+    changes sign, fails it). The sweep reads f's sign between its roots, so each one
+    matters, not only the first as in :func:`ray_root`."""
+    g = scratch.g
+    if found == 0:
+        return _certified(exps, abs_coefs, start, end, g, n, -1.0, scratch)
+    for k in range(found):
+        s = scratch.piece_roots[k]
+        t = a + s * span
+        window = max(_WINDOW * chord, 8.0 * _EPS * abs(t)) / span
+        bound = min(err, _err_at(abs_degree, n, end - start, scratch.o, scratch.d,
+                                 min(s + window, 1.0)))
+        if not _pinned(g, n, s, window, bound) and not root_pinned(
+                exps, coefs, abs_coefs, start, end, ox, oy, oz, dx, dy, dz, t,
+                window * span, scratch.cert_rows):
+            return False
+    return True
+
+
+@njit(cache=True)
 def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy, dz, t0, t1,
               scratch, out, strict=False):
     """Every distinct root of one polynomial on the ray in (t0, t1], ascending, into ``out``
@@ -639,8 +666,8 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
         top -= 1
         a, b, level = stack[top, 0], stack[top, 1], depth[top]
         span = b - a
-        n, none, ill, _, _, _, _, _ = _piece(exps, coefs, abs_coefs, abs_degree, start, end, ox,
-                                          oy, oz, dx, dy, dz, a, span, scratch, strict)
+        n, none, ill, _, _, _, _, err = _piece(exps, coefs, abs_coefs, abs_degree, start, end,
+                                            ox, oy, oz, dx, dy, dz, a, span, scratch, strict)
         if none:
             continue
         split = ill and level < _MAX_DEPTH
@@ -649,7 +676,11 @@ def ray_roots(exps, coefs, abs_coefs, abs_degree, start, end, ox, oy, oz, dx, dy
             odd = _parity_broken(g, n, c, simple)
             split = odd and level < _MAX_DEPTH
             near = degs[degs.shape[0] - 1] == 1
-            if not split and (ill or odd or near or not simple) and a < doubt_from:
+            if not split and a < doubt_from and (
+                    ill or odd or near or not simple
+                    or not _roots_pinned(exps, coefs, abs_coefs, abs_degree, start, end, ox,
+                                         oy, oz, dx, dy, dz, a, span, t1 - t0, n, found, err,
+                                         scratch)):
                 doubt_from = a
         if split:
             mid = a + 0.5 * span
