@@ -64,21 +64,42 @@ def test_region_entries_with_multiple_and_clustered_roots(block):
         h = float(case.size)
         text = scene_text(f'[[surface]]\ntype = "region"\ncondition = "{case.equation} < 0"\n'
                           f'clip = {{ box = [[-{h!r}, -{h!r}, -{h!r}], [{h!r}, {h!r}, {h!r}]] }}')
-        scene = parse_scene_text(text)
-        of = np.array([[float(c) for c in case.origin]])
-        df = np.array([[float(c) for c in case.direction]])
-        hit = raytrace.intersect(scene, of, df)
-        resolved += int(hit.resolved[0])
         truth = _exact_entry(case)
         entries += truth is not None
-        if truth is None:
-            ok = not hit.hit[0]
-        else:
-            ok = bool(hit.hit[0]) and abs(F(float(hit.t[0])) - truth) <= F(1e-9) * case.size
-        if not ok:
-            wrong.append((seed, case.kinds, float(hit.t[0]) if hit.hit[0] else None,
-                          None if truth is None else float(truth), bool(hit.resolved[0])))
+        resolved += _check(text, case, truth, wrong)
     print(f"block {block}: {SEEDS // 2} rays, {entries} entries, {resolved} re-solved "
           f"exactly, {len(wrong)} wrong")
     assert entries > SEEDS // 8  # (both hits and misses are exercised)
     assert not wrong, wrong[:5]
+
+
+def test_cutout_hits_with_multiple_and_clustered_roots():
+    """The same surfaces cut by a condition that holds in the whole box (so the surface's own
+    roots go through the same sweep): every hit at the exact first root."""
+    wrong, resolved = [], 0
+    for seed in range(SEEDS // 2):
+        case = _case(seed)
+        h = float(case.size)
+        text = scene_text(f'[[surface]]\nequation = "{case.equation}"\n'
+                          f'clip = {{ box = [[-{h!r}, -{h!r}, -{h!r}], [{h!r}, {h!r}, {h!r}]], '
+                          f'condition = "x < {2 * h!r}" }}')
+        resolved += _check(text, case, case.first_root, wrong)
+    print(f"{SEEDS // 2} rays, {resolved} re-solved exactly, {len(wrong)} wrong")
+    assert not wrong, wrong[:5]
+
+
+def _check(text, case, truth, wrong) -> int:
+    """Traces the case's ray in the scene; appends to ``wrong`` unless it hits within 1e-9 of
+    the size of ``truth`` (or misses where ``truth`` is None). Returns 1 if it was re-solved."""
+    scene = parse_scene_text(text)
+    of = np.array([[float(c) for c in case.origin]])
+    df = np.array([[float(c) for c in case.direction]])
+    hit = raytrace.intersect(scene, of, df)
+    if truth is None:
+        ok = not hit.hit[0]
+    else:
+        ok = bool(hit.hit[0]) and abs(F(float(hit.t[0])) - truth) <= F(1e-9) * case.size
+    if not ok:
+        wrong.append((case.kinds, float(hit.t[0]) if hit.hit[0] else None,
+                      None if truth is None else float(truth), bool(hit.resolved[0])))
+    return int(hit.resolved[0])
