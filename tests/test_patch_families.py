@@ -466,6 +466,22 @@ def test_catmull_clark_pieces_meet_along_every_edge_to_rounding(mesh, levels):
     assert gaps.max() <= 16 * 2.0 ** -52 * largest, gaps.max()
 
 
+def test_catmull_clark_builds_meshes_with_coincident_vertices():
+    """Coincident vertices make degenerate (collapsed) patches, not invalid input: a cube
+    whose top face is collapsed to a point, and a mesh collapsed to one point, build, and
+    the fill error (measured by Gauss-Newton on each fill patch, whose normal equations are
+    singular where it collapses) stays a finite number (it raised LinAlgError, reported as
+    an overflow)."""
+    from raytrace.patches import subdivision as sd
+
+    top = np.array(CUBE_V, dtype=float)
+    top[4:] = [0.0, 0.0, 1.0]
+    for verts in (top, np.zeros((8, 3))):
+        pieces, err = sd.catmull_clark(verts, CUBE_F, 2)
+        assert pieces and np.isfinite(err)
+    assert err == 0.0  # (every point of the collapsed mesh is the same point)
+
+
 def test_open_mesh_is_refused():
     from raytrace.patches import subdivision as sd
 

@@ -375,7 +375,16 @@ def _fill_error(local: QuadMesh, wanted: list[int], fills: list[np.ndarray]) -> 
             jac = np.stack([su, sv], axis=2)  # (k, 3, 2)
             normal = np.einsum("kia,kib->kab", jac, jac)
             rhs = np.einsum("kia,ki->ka", jac, r)
-            du = np.linalg.solve(normal, rhs[..., None])[..., 0]
+            # (2 x 2 solves by hand: where a patch is degenerate, e.g. a mesh whose vertices
+            # coincide, the normal matrix is singular and that point keeps its (u, v); the
+            # distance found is still an upper bound of the nearest one)
+            a, b, c = normal[:, 0, 0], normal[:, 0, 1], normal[:, 1, 1]
+            det = a * c - b * b
+            solvable = det > 1e-24 * (a + c) ** 2
+            det = np.where(solvable, det, 1.0)
+            du = np.where(solvable[:, None], np.stack(
+                [(c * rhs[:, 0] - b * rhs[:, 1]) / det, (a * rhs[:, 1] - b * rhs[:, 0]) / det],
+                axis=1), 0.0)
             u, v = np.clip(u + du[:, 0], 0.0, 1.0), np.clip(v + du[:, 1], 0.0, 1.0)
         dist = np.linalg.norm(targets - patch_point(net, u, v), axis=1)
         error = max(error, float(dist.max()))
