@@ -112,6 +112,30 @@ def test_spheres_of_known_surfaces():
         assert size < ball.radius < 1.3 * size, (equation, ball)
 
 
+@pytest.mark.parametrize("seed", range(40))
+def test_ellipsoids_get_their_circumscribed_sphere(seed):
+    """Quadrics take a closed-form path (enclosure._quadric_sphere): turned, shifted and
+    scaled ellipsoids with known semi-axes a_i get a sphere about their centre that holds
+    them (radius >= max a_i) and is tight (within 0.2% of it), from exact rotations."""
+    rng = random.Random(1000 + seed)
+    x, y, z = gens()
+    scale = Fraction(rng.choice([1, 3, 1000]), rng.choice([1, 7, 1000]))
+    axes = [Fraction(rng.randint(1, 40), rng.randint(1, 9)) * scale for _ in range(3)]
+    shift = [Fraction(rng.randint(-90, 90), rng.randint(1, 9)) * scale for _ in range(3)]
+    m = _rotation(rng)
+    p = [v - constant(s) for v, s in zip((x, y, z), shift)]
+    turned = [sum((constant(m[r][c]) * p[c] for c in range(3)), constant(0)) for r in range(3)]
+    sign = rng.choice([1, -1])
+    poly = constant(sign) * (sum((q * q * constant(1 / (a * a)) for q, a in zip(turned, axes)),
+                                 constant(0)) - constant(1))
+    ball = bounding_sphere(poly)
+    assert ball is not None, str(poly)
+    offset = float(np.linalg.norm(np.array(ball.centre) - np.array([float(v) for v in shift])))
+    top = float(max(axes))
+    assert offset <= 1e-12 * (top + float(max(abs(v) for v in shift)))
+    assert top + offset <= ball.radius <= 1.002 * top + offset, (ball, top)
+
+
 @pytest.mark.parametrize("equation", [
     "x^2 + y^2 - z^2 - 1",  # hyperboloid
     "x^2 + y^2 - 1",  # cylinder

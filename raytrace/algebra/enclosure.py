@@ -88,6 +88,10 @@ def _bounding_sphere(poly: Polynomial) -> Enclosure | None:
     if d < 2 or d % 2 or d > MAX_DEGREE or len(poly.coeffs()) > MAX_TERMS:
         return None
     try:
+        if d == 2:
+            quadric = _quadric_sphere(poly)
+            if quadric is not None:
+                return quadric
         centre = _centre(poly, d)
         x, y, z = gens()
         shifted = poly.compose(*(v + constant(c) for v, c in zip((x, y, z), centre)))
@@ -98,6 +102,81 @@ def _bounding_sphere(poly: Polynomial) -> Enclosure | None:
         return None
     return Enclosure(centre=tuple(float(c) for c in centre),
                      radius=float(radius) * (1.0 + RADIUS_MARGIN))
+
+
+def _quadric_sphere(poly: Polynomial) -> Enclosure | None:
+    """The sphere of a quadric with a definite quadratic form, in closed form (the cell
+    bound costs about 9 ms a surface, and scenes of thousands of spheres are common), or
+    None to leave it to the cells (an indefinite or nearly singular form, no real points).
+
+    f(x) = x^T A x + b . x + c; with x0 (doubles) near -A^-1 b / 2 and g(x) = f(x0 + x) =
+    x^T A x + b' . x + c' (b' = 2 A x0 + b, c' = f(x0), exact), every mu with A - mu I
+    positive definite (proved by its leading minors, in exact rationals) gives
+    g(x) >= mu |x|^2 - beta |x| + c' for beta >= |b'|: a real zero has |x| <= R, the larger
+    root (beta + sqrt(beta^2 - 4 mu c')) / (2 mu), every square root rounded up."""
+    a = [[Fraction(0)] * 3 for _ in range(3)]
+    b = [Fraction(0)] * 3
+    c = Fraction(0)
+    for m, value in zip(poly.monoms(), poly.coeffs()):
+        m, value = tuple(int(e) for e in m), coefficient_fraction(value)
+        if sum(m) == 0:
+            c = value
+        elif sum(m) == 1:
+            b[m.index(1)] = value
+        elif 2 in m:
+            a[m.index(2)][m.index(2)] = value
+        else:
+            i, j = (k for k in range(3) if m[k] == 1)
+            a[i][j] = a[j][i] = value / 2
+    if a[0][0] < 0:  # f ~ -|x|^2: bound -f instead
+        a = [[-v for v in row] for row in a]
+        b, c = [-v for v in b], -c
+    fa = np.array([[float(v) for v in row] for row in a])
+    eig = np.linalg.eigvalsh(fa)
+    if not np.all(np.isfinite(eig)) or not eig[0] > 1e-12 * eig[2]:
+        return None
+    mu = Fraction(float(eig[0]) * (1.0 - 1e-6))
+    m = [[a[i][j] - (mu if i == j else 0) for j in range(3)] for i in range(3)]
+    minor2 = m[0][0] * m[1][1] - m[0][1] * m[1][0]
+    minor3 = (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+              - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+              + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+    if not (m[0][0] > 0 and minor2 > 0 and minor3 > 0):
+        return None
+    x0 = np.linalg.solve(fa, -0.5 * np.array([float(v) for v in b]))
+    if not np.all(np.isfinite(x0)):
+        return None
+    x0 = [Fraction(float(v)) for v in x0]
+    b1 = [2 * sum(a[i][j] * x0[j] for j in range(3)) + b[i] for i in range(3)]
+    c1 = sum(a[i][j] * x0[i] * x0[j] for i in range(3) for j in range(3)) \
+        + sum(b[i] * x0[i] for i in range(3)) + c
+    beta = _sqrt_up(sum(v * v for v in b1))
+    disc = beta * beta - 4 * mu * c1
+    if disc <= 0:
+        return None  # (no real point, or one: the cells decide)
+    radius = _float_up((beta + _sqrt_up(disc)) / (2 * mu))
+    if not math.isfinite(radius):
+        return None
+    return Enclosure(centre=tuple(float(v) for v in x0), radius=radius * (1.0 + RADIUS_MARGIN))
+
+
+def _sqrt_up(q: Fraction) -> Fraction:
+    """A double >= sqrt(q), as a Fraction."""
+    r = math.sqrt(_float_up(q))
+    while Fraction(r) * Fraction(r) < q:
+        r = math.nextafter(r, math.inf)
+    return Fraction(r)
+
+
+def _float_up(q: Fraction) -> float:
+    """The least double >= q (inf beyond double range)."""
+    try:
+        r = float(q)
+    except OverflowError:
+        return math.inf
+    while math.isfinite(r) and Fraction(r) < q:
+        r = math.nextafter(r, math.inf)
+    return r
 
 
 def _forms(poly: Polynomial) -> dict[int, list[tuple[tuple[int, int, int], Fraction]]]:
