@@ -17,13 +17,17 @@ import os
 import sys
 import threading
 import time
+from collections import defaultdict
 
 from numba.core import codegen as numba_codegen
 from numba.core import config as numba_config
 from numba.core import cpu as numba_cpu
+from numba.core import errors as numba_errors
 from numba.core import event as numba_event
 from numba.core import inline_closurecall as numba_inline
 from numba.core import ir as numba_ir
+from numba.core import ssa as numba_ssa
+from numba.core import targetconfig as numba_targetconfig
 
 _PACKAGE = os.path.dirname(os.path.abspath(__file__))
 #: Modules whose constants are compiled into kernels without defining any themselves.
@@ -160,6 +164,133 @@ def _inlining_copies_scope_once() -> None:
     worker.inline_ir = patched
 
 
+def _ssa_rewrites_only_blocks_that_name_the_variable() -> None:
+    """Numba's SSA reconstruction fixes one variable at a time, and for each one it walks
+    every statement of every block twice (fresh names for its definitions, then its uses):
+    quadratic in the size of a function, and the big inlined kernels have thousands of blocks
+    and hundreds of such variables (render_rows: about 1 s of figure_1's CPU). Here each pass
+    visits only the blocks that define or use the variable; the others are copied as they are,
+    which is what the handlers do to a statement that does not name it. The same statements,
+    names and phi nodes come out (tests/test_jit.py compares the IR). Skipped if Numba's SSA
+    module has changed shape."""
+    ssa = numba_ssa
+    needed = ("_run_ssa", "_make_states", "_run_ssa_block_pass", "_compute_phi_locations",
+              "_iterated_domfronts", "_find_defs_violators", "_run_block_analysis",
+              "_GatherDefsHandler", "_FreshVarHandler", "_FixSSAVars", "_CacheListVars",
+              "compute_cfg_from_blocks")
+    if not all(hasattr(ssa, name) for name in needed) or getattr(ssa._run_ssa, "_raytrace",
+                                                                 False):
+        return
+
+    def rewrite(blocks, states, handler, labels):
+        new = {}
+        for label, block in blocks.items():
+            copied = numba_ir.Block(scope=block.scope, loc=block.loc)
+            if label in labels:
+                states["label"] = label
+                states["block"] = block
+                copied.body = list(ssa._run_ssa_block_pass(states, block, handler))
+            else:
+                copied.body = list(block.body)
+            new[label] = copied
+        return new
+
+    def run_ssa(blocks):
+        if not blocks:
+            return {}
+        cfg = ssa.compute_cfg_from_blocks(blocks)
+        df_plus = ssa._iterated_domfronts(cfg)
+        violators = ssa._find_defs_violators(blocks, cfg)
+        defs, uses = {}, {}
+        ssa._run_block_analysis(blocks, {"defs": defs, "uses": uses},
+                                _GatherDefsOnce(defs, uses))
+        cache_list_vars = ssa._CacheListVars()
+        for name in violators:
+            labels = uses.get(name, set()) | {label for _, label in defs.get(name, ())}
+            states = ssa._make_states(blocks)
+            states["varname"] = name
+            states["defmap"] = defmap = defaultdict(list)
+            blocks = rewrite(blocks, states, ssa._FreshVarHandler(), labels)
+            states = ssa._make_states(blocks)
+            states["varname"] = name
+            states["defmap"] = defmap
+            states["phimap"] = phimap = defaultdict(list)
+            states["cfg"] = cfg
+            states["phi_locations"] = ssa._compute_phi_locations(df_plus, defmap)
+            blocks = rewrite(blocks, states, ssa._FixSSAVars(cache_list_vars), labels)
+            for label, phis in phimap.items():
+                blocks[label].body = phis + blocks[label].body
+        if ssa.compute_cfg_from_blocks(blocks) != cfg:
+            raise numba_errors.CompilerError("CFG mutated in SSA pass")
+        return blocks
+
+    class _GatherDefsOnce(ssa._GatherDefsHandler):
+        """Numba's own gathering of definitions and uses, into plain dicts."""
+
+        def __init__(self, defs, uses):
+            self._defs, self._uses = defs, uses
+
+        def on_assign(self, states, assign):
+            self._defs.setdefault(assign.target.name, []).append((assign, states["label"]))
+            for var in assign.list_vars():
+                if var.name != assign.target.name:
+                    self._uses.setdefault(var.name, set()).add(states["label"])
+
+        def on_other(self, states, stmt):
+            for var in stmt.list_vars():
+                self._uses.setdefault(var.name, set()).add(states["label"])
+
+    run_ssa._raytrace = True
+    run_ssa.numba = ssa._run_ssa  # (Numba's own, for the test that compares them)
+    ssa._run_ssa = run_ssa
+
+
+def _flags_hash_and_values_without_properties() -> None:
+    """Numba hashes the compile flags at every overload lookup during type inference (the key
+    of each template's implementation cache), by building a dict of all ~40 options through
+    their property getters: about 3% of figure_1's cold compile. ``values()`` now reads the
+    options' stored values directly (what each getter does), and the hash, which is that of the
+    sorted option *names* (``sorted`` of a dict), is computed once per class: the same values
+    and the same hashes. Since every Flags hashes alike, each cache lookup also compares two
+    Flags (``__eq__``: both ``values()`` dicts, 68,000 times for figure_1); two of one class
+    with the same stored options are equal without building them. Skipped if Numba's
+    TargetConfig has changed shape."""
+    config_class = getattr(numba_targetconfig, "TargetConfig", None)
+    values = getattr(config_class, "values", None)
+    if values is None or getattr(values, "_raytrace", False) or "_values" not in getattr(
+            config_class, "__slots__", ()):
+        return
+    hashes = {}
+
+    def fast_values(self):
+        stored = self._values
+        return {name: stored.get(name, option.default) for name, option in self.options.items()}
+
+    def fast_hash(self):
+        cls = type(self)
+        value = hashes.get(cls)
+        if value is None:
+            value = hashes[cls] = hash(tuple(sorted(self.options)))
+        return value
+
+    equal = config_class.__eq__
+
+    def fast_equal(self, other):
+        # the same class with the same stored values has the same values(); anything else is
+        # compared as Numba does (an option stored at its default equals it unset)
+        if type(other) is type(self) and self._values == other._values:
+            return True
+        return equal(self, other)
+
+    fast_values._raytrace = True
+    fast_values.numba = values  # (Numba's own, for the test that compares them)
+    fast_hash.numba = config_class.__hash__
+    fast_equal.numba = equal
+    config_class.values = fast_values
+    config_class.__hash__ = fast_hash
+    config_class.__eq__ = fast_equal
+
+
 def _slice_shape_errors_without_strings() -> None:
     """Assigning an array to a slice (``a[i:j] = b``) compiles Numba's error for unequal shapes,
     whose message is formatted in compiled code (``str`` of each extent, ``join``): that pulls
@@ -223,6 +354,8 @@ def _no_cfunc_wrappers() -> None:
 if os.environ.get("RAYTRACE_PLAIN_NUMBA") != "1":  # (=1: Numba as shipped, for A/B tests)
     _callees_skip_module_pipeline()
     _inlining_copies_scope_once()
+    _ssa_rewrites_only_blocks_that_name_the_variable()
+    _flags_hash_and_values_without_properties()
     _slice_shape_errors_without_strings()
     _no_cfunc_wrappers()
 

@@ -1,8 +1,9 @@
 """raytrace/jit.py's adjustments to Numba (README "Cold start"): a callee's library skips LLVM's
 full module pipeline while the entry's keeps it, @njit functions get no C wrapper,
-inline='always' still inlines a callee of many blocks correctly, and a slice assigned from an
-array of another shape raises ValueError naming both shapes. Tiny functions compiled without a
-cache: about a second."""
+inline='always' still inlines a callee of many blocks correctly, the SSA reconstruction (which
+visits only the blocks naming each variable) gives Numba's own IR, the compile flags hash and
+compare as Numba's own do, and a slice assigned from an array of another shape raises
+ValueError naming both shapes. Tiny functions compiled without a cache: about a second."""
 
 from __future__ import annotations
 
@@ -60,6 +61,56 @@ def test_njit_functions_have_no_c_wrapper():
     names = [f.name for f in library._final_module.functions if not f.is_declaration]
     assert any("_callee" in n for n in names)
     assert not any(n.startswith("cfunc.") for n in names), names
+
+
+def _ir_text(blocks) -> str:
+    return "\n".join(f"{label}:\n" + "\n".join(str(stmt) for stmt in block.body)
+                     for label, block in sorted(blocks.items()))
+
+
+def test_ssa_reconstruction_gives_numbas_ir():
+    import copy
+
+    from numba.core import ssa
+    from numba.core.compiler import run_frontend
+
+    from raytrace.geometry.implicit import compose
+    from raytrace.solvers.sturm import build_sturm
+
+    assert getattr(ssa._run_ssa, "_raytrace", False)
+    for function in (compose, build_sturm, _clamped_sum):  # loops, branches, reassignments
+        blocks = run_frontend(function.py_func).blocks
+        ours = ssa._run_ssa(copy.deepcopy(blocks))
+        numbas = ssa._run_ssa.numba(copy.deepcopy(blocks))
+        assert "phi(" in _ir_text(numbas)
+        assert _ir_text(ours) == _ir_text(numbas)
+
+
+def test_flags_hash_and_values_are_numbas():
+    from numba.core.compiler import Flags
+    from numba.core.targetconfig import TargetConfig
+
+    assert getattr(TargetConfig.values, "_raytrace", False)
+    plain, tuned = Flags(), Flags()
+    tuned.nrt = True
+    tuned.error_model = "numpy"
+    tuned.no_cfunc_wrapper = True
+    for flags in (plain, tuned):
+        assert flags.values() == TargetConfig.values.numba(flags)
+        assert hash(flags) == TargetConfig.__hash__.numba(flags)
+    assert plain != tuned and plain == Flags() and tuned.values()["error_model"] == "numpy"
+    assert len({plain: 1, tuned: 2, Flags(tuned): 3}) == 2
+    explicit = Flags()  # an option stored at its default: equal to it unset, as in Numba
+    explicit.nrt = Flags().nrt
+    other = Flags(tuned)
+    other.error_model = "python"
+    pairs = [(a, b) for a in (plain, tuned, explicit, other, Flags(tuned))
+             for b in (plain, tuned, explicit, other)]
+    for a, b in pairs:
+        assert (a == b) == TargetConfig.__eq__.numba(a, b), (a, b)
+    assert explicit == plain and tuned != other and Flags(tuned) == tuned
+    assert (plain == 1) is False
+
 
 
 @njit
