@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import inspect
 import os
 import sys
 import threading
 import time
 from collections import defaultdict
 
+import llvmlite.binding as numba_binding
 from numba.core import codegen as numba_codegen
 from numba.core import config as numba_config
 from numba.core import cpu as numba_cpu
@@ -26,6 +28,7 @@ from numba.core import errors as numba_errors
 from numba.core import event as numba_event
 from numba.core import inline_closurecall as numba_inline
 from numba.core import ir as numba_ir
+from numba.core import lowering as numba_lowering
 from numba.core import ssa as numba_ssa
 from numba.core import targetconfig as numba_targetconfig
 
@@ -102,7 +105,9 @@ def _callees_skip_module_pipeline() -> None:
 
     def optimize_final_module(self) -> None:
         if _CompileDepth.depth <= 1:
-            return full(self)
+            full(self)
+            _no_code_for_llvm_inlined(self._final_module)
+            return
         # Numba's own first step (numba/core/codegen.py: _optimize_final_module), alone
         codegen = self._codegen
         cheap, builder = codegen._module_pass_manager(
@@ -113,6 +118,15 @@ def _callees_skip_module_pipeline() -> None:
             cheap.run(self._final_module, builder)
         if not numba_config.LLVM_REFPRUNE_PASS:
             self._final_module = numba_codegen.remove_redundant_nrt_refct(self._final_module)
+        if any(func.name in _LLVM_INLINED_NAMES for func in self._final_module.functions):
+            # (the dead loads of dispatcher constants that Numba's lowering leaves must go
+            # with their "dynamic globals" - process addresses, which make a library
+            # uncachable - before the definition becomes available_externally)
+            cleanup = numba_binding.create_new_module_pass_manager()
+            cleanup.add_dead_code_elimination_pass()
+            cleanup.add_global_dead_code_eliminate_pass()
+            cleanup.run(self._final_module, builder)
+        _no_code_for_llvm_inlined(self._final_module)
 
     optimize_final_module._raytrace = True
     numba_event.register("numba:compile", _CompileDepth())
@@ -124,12 +138,24 @@ def _inlining_copies_scope_once() -> None:
     every block's copy copied the function's whole variable scope again (quadratic in the
     callee's size: 2.7 million deepcopy calls for figure_1's kernel). Here the scope is
     copied once per copy of the IR and shared by its blocks, as one deepcopy of all of them
-    would share it. Skipped if Numba's inliner has changed shape."""
+    would share it.
+
+    It then copies that copy again (``callee_ir_original``, "an unmutated copy of the
+    callee_ir to return"), which both of its callers in Numba (InlineInlinables and
+    InlineOverloads: ``_, _, _, new_blocks = ...``) throw away: that second copy now shares
+    the first copy's blocks instead (what it returns is the IR after inlining, not before).
+    Skipped if Numba's inliner has changed shape."""
     worker = getattr(numba_inline, "InlineWorker", None)
     inline_ir = getattr(worker, "inline_ir", None)
     if inline_ir is None or getattr(inline_ir, "_raytrace", False) or getattr(
             numba_inline, "copy", None) is not copy:
         return
+    try:
+        source = inspect.getsource(inline_ir)
+    except (OSError, TypeError):
+        source = ""
+    # (the second copy is shared only where Numba makes and returns it as in 0.68)
+    share_second = "callee_ir_original = copy_ir(callee_ir)" in source
     state = threading.local()
 
     class Copier:
@@ -144,20 +170,25 @@ def _inlining_copies_scope_once() -> None:
             scopes = getattr(state, "scopes", None)
             if scopes is None or memo is not None or not isinstance(item, numba_ir.Block):
                 return copy.deepcopy(item, memo)
+            if share_second and id(item) in state.made:
+                return item  # (the copy of a copy: callee_ir_original, thrown away)
             seeded = scopes.get(id(item.scope))
             if seeded is None:  # the first block of this IR: copy its scope (and its vars)
                 seeded = {}
                 copy.deepcopy(item.scope, seeded)
                 scopes[id(item.scope)] = seeded
-            return copy.deepcopy(item, dict(seeded))
+            copied = copy.deepcopy(item, dict(seeded))
+            state.made.add(id(copied))
+            return copied
 
     def patched(self, *args, **kwargs):
-        outer = getattr(state, "scopes", None)
+        outer = getattr(state, "scopes", None), getattr(state, "made", None)
         state.scopes = {}  # (inline_ir copies the callee twice: each copy has its own scope)
+        state.made = set()
         try:
             return inline_ir(self, *args, **kwargs)
         finally:
-            state.scopes = outer
+            state.scopes, state.made = outer
 
     patched._raytrace = True
     numba_inline.copy = Copier()
@@ -351,6 +382,59 @@ def _no_cfunc_wrappers() -> None:
     options.finalize = patched
 
 
+#: (module, qualname) of the functions :func:`inlined_by_llvm` marks, and the LLVM names of
+#: their compiled specializations
+_LLVM_INLINED: set[tuple[str, str]] = set()
+_LLVM_INLINED_NAMES: set[str] = set()
+
+
+def inlined_by_llvm(dispatcher):
+    """Marks an ``@njit`` function to be inlined into its callers by LLVM (its definition gets
+    LLVM's ``alwaysinline``), not by Numba (``inline='always'`` copies the callee's Numba IR
+    into each caller, where it is typed, lowered and optimized again as part of the caller).
+
+    The function then compiles once per signature as a function of its own - cached on its
+    own, a separate unit that another process could compile, its body not typed again for
+    each caller - and the machine code has no call: LLVM's inliner puts the optimized body
+    into the caller before the caller's own optimization. Numba's ``forceinline=True`` does
+    the same for the function itself, but every callee compiled while it compiles inherits
+    the flag (and keeps it in its cached overload for every other caller)."""
+    func = dispatcher.py_func
+    _LLVM_INLINED.add((func.__module__, func.__qualname__))
+    return dispatcher
+
+
+def _no_code_for_llvm_inlined(module) -> None:
+    """The definitions of LLVM-inlined functions (:func:`inlined_by_llvm`) in their own
+    library become ``available_externally``: kept in the IR that callers link (and inline),
+    but given no machine code of their own, which nothing would call (they have no Python
+    wrapper: ``no_cpython_wrapper=True``). A caller that did not inline one would fail to link
+    (a missing symbol), not run other code."""
+    for func in module.functions:
+        if func.name in _LLVM_INLINED_NAMES and not func.is_declaration:
+            func.linkage = "available_externally"
+
+
+def _llvm_inlining_hook() -> None:
+    lower = getattr(numba_lowering, "Lower", None)
+    pre_lower = getattr(lower, "pre_lower", None)
+    if pre_lower is None or getattr(pre_lower, "_raytrace", False):
+        return
+
+    def patched(self):
+        pre_lower(self)
+        desc = self.fndesc
+        if (desc.modname, desc.qualname) in _LLVM_INLINED:
+            attributes = self.builder.function.attributes
+            attributes.add("alwaysinline")
+            attributes.discard("noinline")
+            _LLVM_INLINED_NAMES.add(desc.mangled_name)
+
+    patched._raytrace = True
+    lower.pre_lower = patched
+
+
+_llvm_inlining_hook()
 if os.environ.get("RAYTRACE_PLAIN_NUMBA") != "1":  # (=1: Numba as shipped, for A/B tests)
     _callees_skip_module_pipeline()
     _inlining_copies_scope_once()

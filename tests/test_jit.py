@@ -2,8 +2,10 @@
 full module pipeline while the entry's keeps it, @njit functions get no C wrapper,
 inline='always' still inlines a callee of many blocks correctly, the SSA reconstruction (which
 visits only the blocks naming each variable) gives Numba's own IR, the compile flags hash and
-compare as Numba's own do, and a slice assigned from an array of another shape raises
-ValueError naming both shapes. Tiny functions compiled without a cache: about a second."""
+compare as Numba's own do, a slice assigned from an array of another shape raises
+ValueError naming both shapes, and a function marked inlined_by_llvm is inlined into its
+caller by LLVM and gets no machine code of its own. Tiny functions compiled without a cache:
+about a second."""
 
 from __future__ import annotations
 
@@ -11,7 +13,7 @@ import numpy as np
 from numba import njit
 from numba.core import config as numba_config
 
-from raytrace import jit  # noqa: F401  (applies the adjustments)
+from raytrace import jit  # (applies the adjustments)
 
 FULL = "Module passes (full optimization)"
 CHEAP = "Module passes (cheap optimization for refprune)"
@@ -52,6 +54,38 @@ def test_the_entry_alone_runs_the_full_module_pipeline(monkeypatch):
     entry, callee = _pass_names(_entry), _pass_names(_callee)
     assert FULL in entry and CHEAP in entry
     assert CHEAP in callee and FULL not in callee
+
+
+@jit.inlined_by_llvm
+@njit(no_cpython_wrapper=True)
+def _llvm_inlined(values, k):
+    total = 0.0
+    for v in values:
+        total += v * k if v > 0.0 else -v
+    return total
+
+
+@njit
+def _calls_llvm_inlined(values):
+    return _llvm_inlined(values, 2.0) + _llvm_inlined(values, 3.0)
+
+
+def test_an_llvm_inlined_function_is_inlined_and_has_no_code_of_its_own():
+    values = np.array([-2.0, 0.5, 3.0])
+    assert _calls_llvm_inlined(values) == (2.0 + 1.0 + 6.0) + (2.0 + 1.5 + 9.0)
+    (sig,) = _llvm_inlined.signatures
+    own = _llvm_inlined.overloads[sig].library
+    (name,) = [f.name for f in own._final_module.functions if "_llvm_inlined" in f.name
+               and not f.is_declaration]
+    assert name in jit._LLVM_INLINED_NAMES
+    definition = own._final_module.get_function(name)
+    assert definition.linkage.name == "available_externally"  # (no machine code there)
+    assert "alwaysinline" in str(definition).split("{")[0]
+    (entry_sig,) = _calls_llvm_inlined.signatures
+    caller = _calls_llvm_inlined.overloads[entry_sig].library.get_llvm_str()
+    calls = [line for line in caller.splitlines() if name in line and "call " in line]
+    assert not calls, calls
+    assert "fmul" in caller  # (the callee's arithmetic, now in the caller)
 
 
 def test_njit_functions_have_no_c_wrapper():

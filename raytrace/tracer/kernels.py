@@ -7,9 +7,12 @@ the image is the same bytes whatever the thread count or block size.
 
 ``geo`` is the :class:`records.Scene` made by :func:`scene_record` from a SceneArrays.
 
-Speed (README, "Kernel structure"): the per-ray functions are inlined (``inline='always'``)
-into the serial band kernels (render_rows, intersect_band, occluded_band), which release the
-GIL and run side by side on threads (tracer/threads.py), on borrowed views (tracer/borrow.py).
+Speed (README, "Kernel structure"): the per-ray functions are inlined into the serial band
+kernels (render_rows, intersect_band, occluded_band), which release the GIL and run side by
+side on threads (tracer/threads.py), on borrowed views (tracer/borrow.py). The nearest-hit
+search, :func:`closest_hit`, is compiled as a function of its own and inlined by LLVM
+(jit.inlined_by_llvm): one compilation, cached on its own, for every kernel that calls it, and
+no call in the machine code; the rest is inlined by Numba (``inline='always'``).
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from .. import config
-from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
+from .. import jit as _jit  # (first: it chooses the Numba cache folder)
 from ..geometry.bvh import FEW, candidates
 from ..geometry.clip import clip_interval
 from ..geometry.implicit import evaluate, polish_root, value_and_gradient
@@ -103,7 +106,8 @@ def _surface_interval(kind, params, ox, oy, oz, dx, dy, dz, tmin, tmax, o, d):
     return clip_interval(kind, params, o, d, tmin, tmax)
 
 
-@njit(cache=True, inline='always')
+@_jit.inlined_by_llvm
+@njit(cache=True, no_cpython_wrapper=True)
 def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, shadow=False):
     """Nearest root of any surface on the ray in (tmin, tmax].
 
@@ -116,8 +120,13 @@ def closest_hit(ox, oy, oz, dx, dy, dz, tmin, tmax, geo, scratch, count_all, sha
     t, a multiple or clustered root); the caller re-solves the ray exactly. With ``shadow`` it
     answers only whether there is a root (shadow rays): the first found returns at once,
     unpolished, and t < inf says so (the fused kernel traces camera and shadow rays through
-    one inlined call of this function: the second copy that any_hit inlined cost a third of
-    its compile).
+    one call of this function: the second copy that any_hit inlined cost a third of its
+    compile).
+
+    Compiled on its own (no Python wrapper: call it from compiled code only; to compile it
+    ahead, ``closest_hit.compile(signature)``) and inlined into its callers by LLVM, not by
+    Numba (jit.inlined_by_llvm): render_rows' own compile step is then the pixel loop and
+    the shading, and this one compiles apart from it (README "Cold start").
     """
     polys, surfaces = geo.polys, geo.surfaces
     poly_start, exps, coefs, surf_poly_start = polys.start, polys.exps, polys.coefs, \
@@ -396,9 +405,9 @@ def render_rows(row0, nrows, first, width, height, samples, cam, background, geo
     ``prange``).
 
     Every ray of a pixel - its centre ray (k = -1), its samples, and the shadow ray of each
-    light that needs one - goes through ONE call site of closest_hit, which is inlined here
-    (Numba IR): a second inlined copy (shadow rays through any_hit, inside shade) made a third
-    of this function's compile time. So the pixel is a small loop over rays: ``li < 0`` means
+    light that needs one - goes through ONE call site of closest_hit, which LLVM inlines here:
+    a second inlined copy (shadow rays through any_hit, inside shade) made a third of this
+    function's compile time. So the pixel is a small loop over rays: ``li < 0`` means
     the next ray is sample k's camera ray, ``li >= 0`` the shadow ray of light li of the hit
     being shaded (the terms and their order are :func:`shade`'s, which the exact path uses)."""
     near = cam[C_NEAR]
