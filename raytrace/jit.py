@@ -462,7 +462,7 @@ class CompileNotice:
     def _say(self) -> None:
         self.said = True
         print("raytrace: compiling the render kernels for this machine (once per install or "
-              "upgrade: about 30 s of CPU; 50 s for the first scene with solid "
+              "upgrade: about 28 s of CPU; 42 s for the first scene with solid "
               f"regions, 2 minutes for the first with patches; cached in {cache_dir()})",
               file=sys.stderr, flush=True)
 
