@@ -13,17 +13,24 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import inspect
 import os
 import sys
 import threading
 import time
+from collections import defaultdict
 
+import llvmlite.binding as numba_binding
 from numba.core import codegen as numba_codegen
 from numba.core import config as numba_config
 from numba.core import cpu as numba_cpu
+from numba.core import errors as numba_errors
 from numba.core import event as numba_event
 from numba.core import inline_closurecall as numba_inline
 from numba.core import ir as numba_ir
+from numba.core import lowering as numba_lowering
+from numba.core import ssa as numba_ssa
+from numba.core import targetconfig as numba_targetconfig
 
 _PACKAGE = os.path.dirname(os.path.abspath(__file__))
 #: Modules whose constants are compiled into kernels without defining any themselves.
@@ -98,7 +105,9 @@ def _callees_skip_module_pipeline() -> None:
 
     def optimize_final_module(self) -> None:
         if _CompileDepth.depth <= 1:
-            return full(self)
+            full(self)
+            _no_code_for_llvm_inlined(self._final_module)
+            return
         # Numba's own first step (numba/core/codegen.py: _optimize_final_module), alone
         codegen = self._codegen
         cheap, builder = codegen._module_pass_manager(
@@ -109,6 +118,15 @@ def _callees_skip_module_pipeline() -> None:
             cheap.run(self._final_module, builder)
         if not numba_config.LLVM_REFPRUNE_PASS:
             self._final_module = numba_codegen.remove_redundant_nrt_refct(self._final_module)
+        if any(func.name in _LLVM_INLINED_NAMES for func in self._final_module.functions):
+            # (the dead loads of dispatcher constants that Numba's lowering leaves must go
+            # with their "dynamic globals" - process addresses, which make a library
+            # uncachable - before the definition becomes available_externally)
+            cleanup = numba_binding.create_new_module_pass_manager()
+            cleanup.add_dead_code_elimination_pass()
+            cleanup.add_global_dead_code_eliminate_pass()
+            cleanup.run(self._final_module, builder)
+        _no_code_for_llvm_inlined(self._final_module)
 
     optimize_final_module._raytrace = True
     numba_event.register("numba:compile", _CompileDepth())
@@ -120,12 +138,24 @@ def _inlining_copies_scope_once() -> None:
     every block's copy copied the function's whole variable scope again (quadratic in the
     callee's size: 2.7 million deepcopy calls for figure_1's kernel). Here the scope is
     copied once per copy of the IR and shared by its blocks, as one deepcopy of all of them
-    would share it. Skipped if Numba's inliner has changed shape."""
+    would share it.
+
+    It then copies that copy again (``callee_ir_original``, "an unmutated copy of the
+    callee_ir to return"), which both of its callers in Numba (InlineInlinables and
+    InlineOverloads: ``_, _, _, new_blocks = ...``) throw away: that second copy now shares
+    the first copy's blocks instead (what it returns is the IR after inlining, not before).
+    Skipped if Numba's inliner has changed shape."""
     worker = getattr(numba_inline, "InlineWorker", None)
     inline_ir = getattr(worker, "inline_ir", None)
     if inline_ir is None or getattr(inline_ir, "_raytrace", False) or getattr(
             numba_inline, "copy", None) is not copy:
         return
+    try:
+        source = inspect.getsource(inline_ir)
+    except (OSError, TypeError):
+        source = ""
+    # (the second copy is shared only where Numba makes and returns it as in 0.68)
+    share_second = "callee_ir_original = copy_ir(callee_ir)" in source
     state = threading.local()
 
     class Copier:
@@ -140,24 +170,156 @@ def _inlining_copies_scope_once() -> None:
             scopes = getattr(state, "scopes", None)
             if scopes is None or memo is not None or not isinstance(item, numba_ir.Block):
                 return copy.deepcopy(item, memo)
+            if share_second and id(item) in state.made:
+                return item  # (the copy of a copy: callee_ir_original, thrown away)
             seeded = scopes.get(id(item.scope))
             if seeded is None:  # the first block of this IR: copy its scope (and its vars)
                 seeded = {}
                 copy.deepcopy(item.scope, seeded)
                 scopes[id(item.scope)] = seeded
-            return copy.deepcopy(item, dict(seeded))
+            copied = copy.deepcopy(item, dict(seeded))
+            state.made.add(id(copied))
+            return copied
 
     def patched(self, *args, **kwargs):
-        outer = getattr(state, "scopes", None)
+        outer = getattr(state, "scopes", None), getattr(state, "made", None)
         state.scopes = {}  # (inline_ir copies the callee twice: each copy has its own scope)
+        state.made = set()
         try:
             return inline_ir(self, *args, **kwargs)
         finally:
-            state.scopes = outer
+            state.scopes, state.made = outer
 
     patched._raytrace = True
     numba_inline.copy = Copier()
     worker.inline_ir = patched
+
+
+def _ssa_rewrites_only_blocks_that_name_the_variable() -> None:
+    """Numba's SSA reconstruction fixes one variable at a time, and for each one it walks
+    every statement of every block twice (fresh names for its definitions, then its uses):
+    quadratic in the size of a function, and the big inlined kernels have thousands of blocks
+    and hundreds of such variables (render_rows: about 1 s of figure_1's CPU). Here each pass
+    visits only the blocks that define or use the variable; the others are copied as they are,
+    which is what the handlers do to a statement that does not name it. The same statements,
+    names and phi nodes come out (tests/test_jit.py compares the IR). Skipped if Numba's SSA
+    module has changed shape."""
+    ssa = numba_ssa
+    needed = ("_run_ssa", "_make_states", "_run_ssa_block_pass", "_compute_phi_locations",
+              "_iterated_domfronts", "_find_defs_violators", "_run_block_analysis",
+              "_GatherDefsHandler", "_FreshVarHandler", "_FixSSAVars", "_CacheListVars",
+              "compute_cfg_from_blocks")
+    if not all(hasattr(ssa, name) for name in needed) or getattr(ssa._run_ssa, "_raytrace",
+                                                                 False):
+        return
+
+    def rewrite(blocks, states, handler, labels):
+        new = {}
+        for label, block in blocks.items():
+            copied = numba_ir.Block(scope=block.scope, loc=block.loc)
+            if label in labels:
+                states["label"] = label
+                states["block"] = block
+                copied.body = list(ssa._run_ssa_block_pass(states, block, handler))
+            else:
+                copied.body = list(block.body)
+            new[label] = copied
+        return new
+
+    def run_ssa(blocks):
+        if not blocks:
+            return {}
+        cfg = ssa.compute_cfg_from_blocks(blocks)
+        df_plus = ssa._iterated_domfronts(cfg)
+        violators = ssa._find_defs_violators(blocks, cfg)
+        defs, uses = {}, {}
+        ssa._run_block_analysis(blocks, {"defs": defs, "uses": uses},
+                                _GatherDefsOnce(defs, uses))
+        cache_list_vars = ssa._CacheListVars()
+        for name in violators:
+            labels = uses.get(name, set()) | {label for _, label in defs.get(name, ())}
+            states = ssa._make_states(blocks)
+            states["varname"] = name
+            states["defmap"] = defmap = defaultdict(list)
+            blocks = rewrite(blocks, states, ssa._FreshVarHandler(), labels)
+            states = ssa._make_states(blocks)
+            states["varname"] = name
+            states["defmap"] = defmap
+            states["phimap"] = phimap = defaultdict(list)
+            states["cfg"] = cfg
+            states["phi_locations"] = ssa._compute_phi_locations(df_plus, defmap)
+            blocks = rewrite(blocks, states, ssa._FixSSAVars(cache_list_vars), labels)
+            for label, phis in phimap.items():
+                blocks[label].body = phis + blocks[label].body
+        if ssa.compute_cfg_from_blocks(blocks) != cfg:
+            raise numba_errors.CompilerError("CFG mutated in SSA pass")
+        return blocks
+
+    class _GatherDefsOnce(ssa._GatherDefsHandler):
+        """Numba's own gathering of definitions and uses, into plain dicts."""
+
+        def __init__(self, defs, uses):
+            self._defs, self._uses = defs, uses
+
+        def on_assign(self, states, assign):
+            self._defs.setdefault(assign.target.name, []).append((assign, states["label"]))
+            for var in assign.list_vars():
+                if var.name != assign.target.name:
+                    self._uses.setdefault(var.name, set()).add(states["label"])
+
+        def on_other(self, states, stmt):
+            for var in stmt.list_vars():
+                self._uses.setdefault(var.name, set()).add(states["label"])
+
+    run_ssa._raytrace = True
+    run_ssa.numba = ssa._run_ssa  # (Numba's own, for the test that compares them)
+    ssa._run_ssa = run_ssa
+
+
+def _flags_hash_and_values_without_properties() -> None:
+    """Numba hashes the compile flags at every overload lookup during type inference (the key
+    of each template's implementation cache), by building a dict of all ~40 options through
+    their property getters: about 3% of figure_1's cold compile. ``values()`` now reads the
+    options' stored values directly (what each getter does), and the hash, which is that of the
+    sorted option *names* (``sorted`` of a dict), is computed once per class: the same values
+    and the same hashes. Since every Flags hashes alike, each cache lookup also compares two
+    Flags (``__eq__``: both ``values()`` dicts, 68,000 times for figure_1); two of one class
+    with the same stored options are equal without building them. Skipped if Numba's
+    TargetConfig has changed shape."""
+    config_class = getattr(numba_targetconfig, "TargetConfig", None)
+    values = getattr(config_class, "values", None)
+    if values is None or getattr(values, "_raytrace", False) or "_values" not in getattr(
+            config_class, "__slots__", ()):
+        return
+    hashes = {}
+
+    def fast_values(self):
+        stored = self._values
+        return {name: stored.get(name, option.default) for name, option in self.options.items()}
+
+    def fast_hash(self):
+        cls = type(self)
+        value = hashes.get(cls)
+        if value is None:
+            value = hashes[cls] = hash(tuple(sorted(self.options)))
+        return value
+
+    equal = config_class.__eq__
+
+    def fast_equal(self, other):
+        # the same class with the same stored values has the same values(); anything else is
+        # compared as Numba does (an option stored at its default equals it unset)
+        if type(other) is type(self) and self._values == other._values:
+            return True
+        return equal(self, other)
+
+    fast_values._raytrace = True
+    fast_values.numba = values  # (Numba's own, for the test that compares them)
+    fast_hash.numba = config_class.__hash__
+    fast_equal.numba = equal
+    config_class.values = fast_values
+    config_class.__hash__ = fast_hash
+    config_class.__eq__ = fast_equal
 
 
 def _slice_shape_errors_without_strings() -> None:
@@ -220,9 +382,64 @@ def _no_cfunc_wrappers() -> None:
     options.finalize = patched
 
 
+#: (module, qualname) of the functions :func:`inlined_by_llvm` marks, and the LLVM names of
+#: their compiled specializations
+_LLVM_INLINED: set[tuple[str, str]] = set()
+_LLVM_INLINED_NAMES: set[str] = set()
+
+
+def inlined_by_llvm(dispatcher):
+    """Marks an ``@njit`` function to be inlined into its callers by LLVM (its definition gets
+    LLVM's ``alwaysinline``), not by Numba (``inline='always'`` copies the callee's Numba IR
+    into each caller, where it is typed, lowered and optimized again as part of the caller).
+
+    The function then compiles once per signature as a function of its own - cached on its
+    own, a separate unit that another process could compile, its body not typed again for
+    each caller - and the machine code has no call: LLVM's inliner puts the optimized body
+    into the caller before the caller's own optimization. Numba's ``forceinline=True`` does
+    the same for the function itself, but every callee compiled while it compiles inherits
+    the flag (and keeps it in its cached overload for every other caller)."""
+    func = dispatcher.py_func
+    _LLVM_INLINED.add((func.__module__, func.__qualname__))
+    return dispatcher
+
+
+def _no_code_for_llvm_inlined(module) -> None:
+    """The definitions of LLVM-inlined functions (:func:`inlined_by_llvm`) in their own
+    library become ``available_externally``: kept in the IR that callers link (and inline),
+    but given no machine code of their own, which nothing would call (they have no Python
+    wrapper: ``no_cpython_wrapper=True``). A caller that did not inline one would fail to link
+    (a missing symbol), not run other code."""
+    for func in module.functions:
+        if func.name in _LLVM_INLINED_NAMES and not func.is_declaration:
+            func.linkage = "available_externally"
+
+
+def _llvm_inlining_hook() -> None:
+    lower = getattr(numba_lowering, "Lower", None)
+    pre_lower = getattr(lower, "pre_lower", None)
+    if pre_lower is None or getattr(pre_lower, "_raytrace", False):
+        return
+
+    def patched(self):
+        pre_lower(self)
+        desc = self.fndesc
+        if (desc.modname, desc.qualname) in _LLVM_INLINED:
+            attributes = self.builder.function.attributes
+            attributes.add("alwaysinline")
+            attributes.discard("noinline")
+            _LLVM_INLINED_NAMES.add(desc.mangled_name)
+
+    patched._raytrace = True
+    lower.pre_lower = patched
+
+
+_llvm_inlining_hook()
 if os.environ.get("RAYTRACE_PLAIN_NUMBA") != "1":  # (=1: Numba as shipped, for A/B tests)
     _callees_skip_module_pipeline()
     _inlining_copies_scope_once()
+    _ssa_rewrites_only_blocks_that_name_the_variable()
+    _flags_hash_and_values_without_properties()
     _slice_shape_errors_without_strings()
     _no_cfunc_wrappers()
 
@@ -245,7 +462,7 @@ class CompileNotice:
     def _say(self) -> None:
         self.said = True
         print("raytrace: compiling the render kernels for this machine (once per install or "
-              "upgrade: about 30 s of CPU; 50 s for the first scene with solid "
+              "upgrade: about 28 s of CPU; 42 s for the first scene with solid "
               f"regions, 2 minutes for the first with patches; cached in {cache_dir()})",
               file=sys.stderr, flush=True)
 
