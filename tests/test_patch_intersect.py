@@ -578,46 +578,64 @@ def test_a_replaced_hull_scene_is_freed_and_a_tracer_holding_it_still_hits_its_o
     assert freed() is None
 
 
-def _paraboloid_arrays():
-    """z = x^2 + y^2 over [-1, 1]^2 as one bicubic patch (exact: degree 2 elevated)."""
+def _paraboloid_arrays(saddle: bool = False):
+    """z = x^2 + y^2 (or the saddle z = x^2 - y^2) over [-1, 1]^2 as one bicubic patch (exact:
+    degree 2 elevated)."""
     c = [1.0, -1.0 / 3.0, -1.0 / 3.0, 1.0]  # (2u - 1)^2 in the cubic Bernstein basis
-    rows = [[[-1 + 2 * i / 3, -1 + 2 * j / 3, c[i] + c[j]] for j in range(4)] for i in range(4)]
+    sy = -1.0 if saddle else 1.0
+    rows = [[[-1 + 2 * i / 3, -1 + 2 * j / 3, c[i] + sy * c[j]] for j in range(4)]
+            for i in range(4)]
     text = f'[[surface]]\ntype = "bezier"\ncontrol_points = {rows}\n'
     return raytrace.prepare(parse_scene_text(scene_text(text)))
 
 
-def _paraboloid_blocked(o, d, tmax):
-    """Closed form: whether o + t d meets z = x^2 + y^2 with |x|, |y| <= 1 at t in
-    (0, tmax), and whether that is clear (no root, domain edge or double root close by)."""
-    a = d[:, 0] ** 2 + d[:, 1] ** 2
-    b = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1]) - d[:, 2]
-    c = o[:, 0] ** 2 + o[:, 1] ** 2 - o[:, 2]
+def _paraboloid_crossings(o, d, saddle: bool = False):
+    """Closed form: the two roots t (nan where none) of o + t d on z = x^2 + y^2 (or
+    x^2 - y^2), and the discriminant."""
+    sy = -1.0 if saddle else 1.0
+    a = d[:, 0] ** 2 + sy * d[:, 1] ** 2
+    b = 2 * (o[:, 0] * d[:, 0] + sy * o[:, 1] * d[:, 1]) - d[:, 2]
+    c = o[:, 0] ** 2 + sy * o[:, 1] ** 2 - o[:, 2]
     disc = b * b - 4 * a * c
+    root = np.sqrt(np.where(disc >= 0, disc, np.nan))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # (the form without cancellation; a = 0 leaves the one root -c / b)
+        q = -0.5 * (b + np.copysign(root, b))
+        roots = (q / a, c / q)
+    return roots, disc
+
+
+def _paraboloid_blocked(o, d, tmax, saddle: bool = False):
+    """Closed form: whether o + t d meets z = x^2 + y^2 (or x^2 - y^2) with |x|, |y| <= 1 at t
+    in (0, tmax), and whether that is clear (no root, domain edge or double root close by)."""
+    roots, disc = _paraboloid_crossings(o, d, saddle)
     blocked, clear = np.zeros(len(o), bool), np.abs(disc) > 1e-12
-    root = np.sqrt(np.maximum(disc, 0.0))
-    for t in ((-b - root) / (2 * a), (-b + root) / (2 * a)):
+    for t in roots:
         x, y = o[:, 0] + t * d[:, 0], o[:, 1] + t * d[:, 1]
         inside = (np.abs(x) <= 1) & (np.abs(y) <= 1)
-        clear &= (disc < 0) | ((np.abs(t) > 1e-9) & (np.abs(t - tmax) > 1e-9) & (
+        clear &= np.isnan(t) | ((np.abs(t) > 1e-9) & (np.abs(t - tmax) > 1e-9) & (
             np.abs(np.maximum(np.abs(x), np.abs(y)) - 1) > 1e-9))
-        blocked |= (disc >= 0) & inside & (t > 0) & (t < tmax)
+        blocked |= inside & (t > 0) & (t < tmax)
     return blocked, clear
 
 
-@pytest.mark.parametrize("side", ["convex", "concave"])
+@pytest.mark.parametrize("side", ["convex", "concave", "saddle"])
 def test_shadow_rays_skip_their_own_sub_patch_only_where_it_is_proved_behind_them(side):
     """A shadow ray told which sub-patch it leaves skips that sub-patch's search where
-    patch_cells.clear_ahead proves it lies wholly behind the ray (a plane between them). On
-    the paraboloid z = x^2 + y^2, rays leave random points at angles down to 1e-6 radians:
-    below the bowl (convex towards the ray) the proof must hold for most of them; inside it
-    (concave) for none, and rays crossing the bowl's far side must be blocked. Both sides:
-    blocked exactly where the closed form says so, with the hint as without it."""
+    patch_cells.clear_ahead proves the ray never meets it (a plane, or a cone around the ray,
+    between them). On the paraboloid z = x^2 + y^2, rays leave random points at angles down to
+    1e-6 radians: below the bowl (convex towards the ray) the proof must hold for most of
+    them; inside it (concave), and on the saddle z = x^2 - y^2, for the steeper rays (the
+    cone), and never for a ray that meets the sub-patch's (widened) square, by the closed
+    form; rays crossing the bowl's far side must be blocked. Every side: blocked exactly where
+    the closed form says so, with the hint as without it."""
     from raytrace.tracer import patch_cells as pc
     from raytrace.tracer.patch_walk import PatchTracer
 
-    arrays = _paraboloid_arrays()
+    saddle = side == "saddle"
+    arrays = _paraboloid_arrays(saddle)
     tracer = PatchTracer(arrays.patches)
-    rng = np.random.default_rng(31 if side == "convex" else 32)
+    rng = np.random.default_rng({"convex": 31, "concave": 32, "saddle": 33}[side])
     n = 3000
     xy = rng.uniform(-0.97, 0.97, (n, 2))
     sign = -1.0 if side == "convex" else 1.0  # the side the rays leave: below, or inside
@@ -626,7 +644,8 @@ def test_shadow_rays_skip_their_own_sub_patch_only_where_it_is_proved_behind_the
     first = tracer.query(eye, down, np.zeros(n), np.full(n, 20.0))
     assert (first.sub >= 0).all()
     p = eye + first.t[:, None] * down
-    normal = unit(np.column_stack([-2 * p[:, 0], -2 * p[:, 1], np.ones(n)])) * sign
+    sy = -1.0 if saddle else 1.0
+    normal = unit(np.column_stack([-2 * p[:, 0], -2 * sy * p[:, 1], np.ones(n)])) * sign
     o = p + arrays.shadow_offset * normal
     tangent = unit(np.cross(normal, rng.normal(size=(n, 3))))
     cos = np.exp(rng.uniform(np.log(1e-6), 0.0, n))  # n . d, down to grazing
@@ -639,11 +658,26 @@ def test_shadow_rays_skip_their_own_sub_patch_only_where_it_is_proved_behind_the
     with_hint = tracer.query(o, d, np.zeros(n), tmax, any_hit=True, start_sub=first.sub,
                              start_ab=ab).sub >= 0
     without = tracer.query(o, d, np.zeros(n), tmax, any_hit=True).sub >= 0
-    blocked, clear = _paraboloid_blocked(o, d, tmax)
+    blocked, clear = _paraboloid_blocked(o, d, tmax, saddle)
     assert clear.mean() > 0.9
     assert np.array_equal(with_hint, without)
     assert np.array_equal(with_hint[clear], blocked[clear])
+    # the square each ray's sub-patch covers in (x, y) (x and y are linear in the parameters,
+    # so its control points span it), widened by a sixteenth each side as the search is
+    pg = tracer.pgeo
+    roots, _ = _paraboloid_crossings(o, d, saddle)
+    for i in np.flatnonzero(proved):
+        s = first.sub[i]
+        net = pg.sub_cp[pg.sub_start[s]:pg.sub_start[s] + 16]
+        x, y = net[:, 0] / net[:, 3], net[:, 1] / net[:, 3]
+        wx, wy = (x.max() - x.min()) / 16, (y.max() - y.min()) / 16
+        for t in (roots[0][i], roots[1][i]):
+            px, py = o[i, 0] + t * d[i, 0], o[i, 1] + t * d[i, 1]
+            assert not (t > 0 and x.min() - wx <= px <= x.max() + wx
+                        and y.min() - wy <= py <= y.max() + wy), (i, t)
     if side == "convex":
         assert proved.mean() > 0.9 and not blocked.any()
     else:
-        assert not proved.any() and blocked.sum() > 100
+        assert proved.mean() > 0.1  # (the steeper rays: none before the cone)
+    if side == "concave":
+        assert blocked.sum() > 100

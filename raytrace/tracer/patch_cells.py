@@ -422,17 +422,61 @@ def _third_bound(c, m, n, stride, da, db, nx, ny, nz):
 
 
 @njit(cache=True)
+def _third_norm(c, m, n, stride, da, db):
+    """Max Euclidean norm of the Bernstein coefficients of the third partial derivative of
+    the polynomial net c taken da times along a and db times along b (da + db = 3): a bound on
+    |x_(a^da b^db)| over the net's square (the convex hull of the coefficients lies in the
+    ball of that radius)."""
+    if da > m or db > n:
+        return 0.0
+    scale = 1.0
+    for k in range(da):
+        scale *= m - k
+    for k in range(db):
+        scale *= n - k
+    worst = 0.0
+    for i in range(m + 1 - da):
+        for j in range(n + 1 - db):
+            tx = ty = tz = 0.0
+            for p in range(da + 1):
+                cp = 1.0 if p == 0 or p == da else 3.0 if da == 3 else 2.0
+                sp = -1.0 if (da - p) % 2 else 1.0
+                for q in range(db + 1):
+                    cq = 1.0 if q == 0 or q == db else 3.0 if db == 3 else 2.0
+                    sq = -1.0 if (db - q) % 2 else 1.0
+                    row = (i + p) * stride + j + q
+                    f = sp * sq * cp * cq
+                    tx += f * c[row, 0]
+                    ty += f * c[row, 1]
+                    tz += f * c[row, 2]
+            worst = max(worst, math.sqrt(tx * tx + ty * ty + tz * tz))
+    return scale * worst
+
+
+@njit(cache=True)
 def clear_ahead(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, basis, out):
-    """Whether sub-patch ``sub`` provably has no crossing of the ray o + t d for any t >= 0,
-    by a plane between them: for a shadow ray that leaves the surface where the sub-patch is
-    convex towards the ray's side (o just off the surface at the sub-patch's parameters
-    (a, b), d leaving it). With x_p the point at (a, b) and N its normal turned to o's side,
-    h(x) = N . (x - x_p) is at least e0 = N . (o - x_p) > 0 all along the ray (N . d > 0),
-    while on the sub-patch h <= 0.5 e0: by Taylor's theorem at (a, b) with the Hessian's
-    largest eigenvalue lam < 0 (convex) and the third derivatives bounded over the widened
-    net (the whole square the cell search explores), h <= |grad| r + r^2 (lam / 2 + T r / 6)
-    at parameter distance r. Polynomial nets only (all weights equal); False when in doubt
-    (the cell search then decides)."""
+    """Whether sub-patch ``sub`` provably has no crossing of the ray o + t d for any t >= 0:
+    for a shadow ray that leaves the surface at the sub-patch's parameters (a, b) (o just off
+    the surface, d leaving it). With x_p the point at (a, b), N its normal turned to o's side,
+    h(x) = N . (x - x_p) the height over the tangent plane and lat(x) the rest of x - x_p, both
+    bounded by Taylor's theorem at (a, b) over the widened net (the whole square the cell
+    search explores: the derivatives at (a, b), the third derivatives from the net's
+    coefficients), at parameter distance r:
+
+    * the plane: h is at least e0 = N . (o - x_p) > 0 all along the ray (N . d > 0), while on
+      the sub-patch h <= |grad| r + r^2 (lam / 2 + T r / 6) < 0.5 e0 (lam, the Hessian of h's
+      largest eigenvalue, < 0: convex towards the ray);
+    * else the cone: the ray lies in the cone h >= e0' + kappa |lat| (kappa = N . d / |d - (N .
+      d) N|, the slope of its climb; e0' = e0 - kappa |lat(o)|), and on the sub-patch
+      h - kappa |lat| <= r (|grad| - kappa s + r ((lam + kappa M) / 2 + r (T + kappa T') / 6))
+      with s the Jacobian's least singular value (|lat| >= s r - M r^2 / 2 - T' r^3 / 6, M and
+      T' bounds of the second and third derivatives' lengths): the bracket is convex in r,
+      so negative on all of [0, r_max] when it is at both ends. This covers the saddles and
+      concave stretches the plane cannot (two in three of those on the teapot) wherever the
+      ray climbs faster than the surface bends up over the sub-patch.
+
+    Polynomial nets only (all weights equal); False when in doubt (the cell search then
+    decides)."""
     m, n = pgeo.sub_deg[sub, 0], pgeo.sub_deg[sub, 1]
     start = pgeo.sub_start[sub]
     count = (m + 1) * (n + 1)
@@ -459,17 +503,17 @@ def clear_ahead(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, basis, out):
     if not norm > 0.0:
         return False
     nx, ny, nz = nx / norm, ny / norm, nz / norm
-    e0 = nx * (ox - px) + ny * (oy - py) + nz * (oz - pz)
+    rx, ry, rz = ox - px, oy - py, oz - pz
+    e0 = nx * rx + ny * ry + nz * rz
     if e0 < 0.0:
         nx, ny, nz, e0 = -nx, -ny, -nz, -e0
-    if not nx * dx + ny * dy + nz * dz > 1e-12:
+    nd = nx * dx + ny * dy + nz * dz
+    if not nd > 1e-12:
         return False  # (the ray must leave the plane h = e0 upwards)
     h11 = (nx * out[3, 0] + ny * out[3, 1] + nz * out[3, 2]) * k
     h12 = (nx * out[4, 0] + ny * out[4, 1] + nz * out[4, 2]) * k
     h22 = (nx * out[5, 0] + ny * out[5, 1] + nz * out[5, 2]) * k
     lam = 0.5 * (h11 + h22) + math.sqrt(0.25 * (h11 - h22) ** 2 + h12 * h12)
-    if not lam < 0.0:
-        return False
     stride = n + 1
     t3 = (_third_bound(c, m, n, stride, 3, 0, nx, ny, nz)
           + _third_bound(c, m, n, stride, 0, 3, nx, ny, nz)
@@ -478,12 +522,46 @@ def clear_ahead(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, basis, out):
     # (max of |cos|^3, and of cos^2 |sin|: 2 / 3^1.5 < 0.385)
     grad = abs(nx * ux + ny * uy + nz * uz) + abs(nx * vx + ny * vy + nz * vz)
     r = math.sqrt(max(aw, 1.0 - aw) ** 2 + max(bw, 1.0 - bw) ** 2)
-    rise = r * r * (0.5 * lam + t3 * r / 6.0)
     # rounding: of x_p, of the widened net against the sub-patch, of e0, and of the
     # derivatives (all far below 1e-12 of the magnitudes involved)
-    slack = 1e-12 * (mag + abs(ox) + abs(oy) + abs(oz)) + 1e-9 * r * r * (
-        abs(h11) + abs(h12) + abs(h22) + t3 * r)
-    return slack + grad * r + max(rise, 0.0) < 0.5 * e0
+    slack = 1e-12 * (mag + abs(ox) + abs(oy) + abs(oz))
+    if lam < 0.0:
+        rise = r * r * (0.5 * lam + t3 * r / 6.0)
+        if slack + 1e-9 * r * r * (abs(h11) + abs(h12) + abs(h22) + t3 * r) + grad * r + max(
+                rise, 0.0) < 0.5 * e0:
+            return True
+    # the cone: the ray's climb per unit of sideways travel, and its start's sideways offset
+    dd = dx * dx + dy * dy + dz * dz
+    side = dd - nd * nd
+    if not side > 1e-24 * dd:
+        return False  # (a ray along the normal: the cone degenerates)
+    kappa = nd / math.sqrt(side) * (1.0 - 1e-9)
+    lx, ly, lz = rx - e0 * nx, ry - e0 * ny, rz - e0 * nz
+    if not slack + kappa * math.sqrt(lx * lx + ly * ly + lz * lz) < e0:
+        return False
+    # least singular value of the Jacobian (E G - F^2 over the larger eigenvalue of the first
+    # fundamental form, with its cancellation allowed for)
+    ee = ux * ux + uy * uy + uz * uz
+    gg = vx * vx + vy * vy + vz * vz
+    ff = ux * vx + uy * vy + uz * vz
+    det = ee * gg - ff * ff - 1e-12 * ee * gg
+    if not det > 0.0:
+        return False
+    sigma = math.sqrt(det / (0.5 * (ee + gg) + math.sqrt(0.25 * (ee - gg) ** 2 + ff * ff))) * (
+        1.0 - 1e-9)
+    # |x_aa da^2 + 2 x_ab da db + x_bb db^2| <= (max(|x_aa|, |x_bb|) + |x_ab|) r^2
+    m2 = (max(math.sqrt(out[3, 0] ** 2 + out[3, 1] ** 2 + out[3, 2] ** 2),
+              math.sqrt(out[5, 0] ** 2 + out[5, 1] ** 2 + out[5, 2] ** 2))
+          + math.sqrt(out[4, 0] ** 2 + out[4, 1] ** 2 + out[4, 2] ** 2)) * k
+    t3v = (_third_norm(c, m, n, stride, 3, 0) + _third_norm(c, m, n, stride, 0, 3)
+           + 3.0 * 0.385 * (_third_norm(c, m, n, stride, 2, 1)
+                            + _third_norm(c, m, n, stride, 1, 2))) * k
+    lin = grad - kappa * sigma
+    quad = 0.5 * (lam + kappa * m2)
+    cubic = (t3 + kappa * t3v) / 6.0
+    margin = 1e-9 * (grad + kappa * sigma + r * (abs(lam) + kappa * m2)
+                     + r * r * (t3 + kappa * t3v))
+    return lin + margin < 0.0 and lin + r * (quad + r * cubic) + margin < 0.0
 
 
 @njit(cache=True)
