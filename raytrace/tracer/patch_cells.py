@@ -31,7 +31,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
@@ -377,6 +378,23 @@ def _cell_trimmed_away(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, ce
                             cells.trim_pieces)
 
 
+def _cell_trims_cull(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, cells):
+    """:func:`_cell_trimmed_away`, compiled to ``False`` for records without trims."""
+    raise NotImplementedError("only callable from Numba code")
+
+
+@overload(_cell_trims_cull, jit_options={"cache": True})
+def _cell_trims_cull_impl(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, cells):
+    if isinstance(pgeo.types[pgeo.fields.index("trims")], types.NoneType):
+        def untrimmed(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, cells):
+            return False
+        return untrimmed
+
+    def trimmed(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, cells):
+        return _cell_trimmed_away(pgeo, sub, surface, a0, a1, b0, b1, c, count, scratch, cells)
+    return trimmed
+
+
 @njit(cache=True)
 def _shrunk(lo, hi, k0, k1):
     """The part [k0, k1] (local, in [0, 1]) of the cell side [lo, hi], and whether it had to be
@@ -449,7 +467,7 @@ def clear_ahead(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, basis, out):
     aw, bw = (a + _WIDEN) / wide, (b + _WIDEN) / wide  # (a, b) on the widened square
     if not (0.0 <= aw <= 1.0 and 0.0 <= bw <= 1.0):
         return False
-    evaluate(c, 0, m, n, aw, bw, np.int64(2), basis, out)
+    evaluate(c, np.int64(0), m, n, aw, bw, np.int64(2), basis, out)  # (evaluate's one signature)
     k = 1.0 / w0
     px, py, pz = out[0, 0] * k, out[0, 1] * k, out[0, 2] * k
     ux, uy, uz = out[1, 0] * k, out[1, 1] * k, out[1, 2] * k
@@ -471,10 +489,11 @@ def clear_ahead(pgeo, sub, a, b, ox, oy, oz, dx, dy, dz, basis, out):
     if not lam < 0.0:
         return False
     stride = n + 1
-    t3 = (_third_bound(c, m, n, stride, 3, 0, nx, ny, nz)
-          + _third_bound(c, m, n, stride, 0, 3, nx, ny, nz)
-          + 3.0 * 0.385 * (_third_bound(c, m, n, stride, 2, 1, nx, ny, nz)
-                           + _third_bound(c, m, n, stride, 1, 2, nx, ny, nz))) * k
+    i0, i1, i2, i3 = np.int64(0), np.int64(1), np.int64(2), np.int64(3)  # (one compile,
+    t3 = (_third_bound(c, m, n, stride, i3, i0, nx, ny, nz)  # not one per literal order)
+          + _third_bound(c, m, n, stride, i0, i3, nx, ny, nz)
+          + 3.0 * 0.385 * (_third_bound(c, m, n, stride, i2, i1, nx, ny, nz)
+                           + _third_bound(c, m, n, stride, i1, i2, nx, ny, nz))) * k
     # (max of |cos|^3, and of cos^2 |sin|: 2 / 3^1.5 < 0.385)
     grad = abs(nx * ux + ny * uy + nz * uz) + abs(nx * vx + ny * vy + nz * vz)
     r = math.sqrt(max(aw, 1.0 - aw) ** 2 + max(bw, 1.0 - bw) ** 2)
@@ -557,8 +576,8 @@ def hit_subpatch(pgeo, sub, ox, oy, oz, dx, dy, dz, tmin, best, tol, band, any_h
         if verdict < 0:
             continue
         if verdict == 0 and depth >= _TRIM_DEPTH and trimmed and \
-                _cell_trimmed_away(pgeo, sub, surface, lo_a, hi_a, lo_b, hi_b, c, count,
-                                   scratch, cells):
+                _cell_trims_cull(pgeo, sub, surface, lo_a, hi_a, lo_b, hi_b, c, count,
+                                 scratch, cells):
             continue  # no point of the (widened) cell is kept by the trims: nothing to find
         if verdict == 0 and depth < _DEPTH and top < stack.shape[0]:
             # interval Newton: every zero of the cell lies in K, so where K cuts the cell

@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from .. import config
 from .. import jit as _jit  # noqa: F401  (chooses the Numba cache folder first)
@@ -111,19 +112,40 @@ def accept_t(pgeo, sub, a, b, t, tmin, best, scratch, ox, oy, oz, dx, dy, dz):
         return np.inf
     if not in_piece(pgeo, sub, a, b, scratch.ray, scratch.basis, scratch.point):
         return np.inf
-    surface = pgeo.piece_surface[pgeo.sub_piece[sub]]
-    if pgeo.surf_loop_start[surface] != pgeo.surf_loop_start[surface + 1]:
-        keep = -1
-        if pgeo.edge_band.shape[0] > 0:
-            keep = edge_keeps(pgeo, surface, sub, a, b, ox + t * dx, oy + t * dy, oz + t * dz,
-                              scratch.ray, scratch)
-        if keep == 0:
-            return np.inf
-        if keep < 0:
-            u, v = piece_params(pgeo, sub, a, b)
-            if trimmed_away(pgeo, surface, u, v, scratch.trim):
-                return np.inf
+    if not trims_keep(pgeo, sub, a, b, t, ox, oy, oz, dx, dy, dz, scratch):
+        return np.inf
     return t
+
+
+def trims_keep(pgeo, sub, a, b, t, ox, oy, oz, dx, dy, dz, scratch):
+    """Whether the trims of the crossing's surface keep it (the shared edge near one, else
+    the trim loops); compiled to ``True`` for records without trims (``pgeo.trims`` None),
+    whose kernels then hold no trim code."""
+    raise NotImplementedError("only callable from Numba code")
+
+
+@overload(trims_keep, jit_options={"cache": True})
+def _trims_keep(pgeo, sub, a, b, t, ox, oy, oz, dx, dy, dz, scratch):
+    if isinstance(pgeo.types[pgeo.fields.index("trims")], types.NoneType):
+        def untrimmed(pgeo, sub, a, b, t, ox, oy, oz, dx, dy, dz, scratch):
+            return True
+        return untrimmed
+
+    def trimmed(pgeo, sub, a, b, t, ox, oy, oz, dx, dy, dz, scratch):
+        surface = pgeo.piece_surface[pgeo.sub_piece[sub]]
+        if pgeo.surf_loop_start[surface] != pgeo.surf_loop_start[surface + 1]:
+            keep = -1
+            if pgeo.edge_band.shape[0] > 0:
+                keep = edge_keeps(pgeo, surface, sub, a, b, ox + t * dx, oy + t * dy,
+                                  oz + t * dz, scratch.ray, scratch)
+            if keep == 0:
+                return False
+            if keep < 0:
+                u, v = piece_params(pgeo, sub, a, b)
+                if trimmed_away(pgeo, surface, u, v, scratch.trim):
+                    return False
+        return True
+    return trimmed
 
 
 @njit(cache=True, inline="always")

@@ -126,11 +126,14 @@ class Patches(NamedTuple):
     grid: np.ndarray
     grid_keys: np.ndarray
     grid_boxes: np.ndarray
+    trims: np.ndarray | None  # surf_loop_start, or None where no surface has a trim loop:
+    # the kernels then compile without the trim code (patch_hit.trims_keep, patch_cells)
 
 
 def patch_record(p) -> Patches:
     """The :class:`Patches` record of an arrays.PatchArrays."""
-    return Patches(*(getattr(p, name) for name in Patches._fields))
+    trims = p.surf_loop_start if p.surf_loop_start[-1] > 0 else None
+    return Patches(*(getattr(p, name) for name in Patches._fields[:-1]), trims)
 
 
 class TraceScratch(NamedTuple):
