@@ -11,6 +11,7 @@ Every module that defines ``@njit(cache=True)`` functions imports this module fi
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import os
@@ -80,6 +81,17 @@ class _CompileDepth(numba_event.Listener):
         _CompileDepth.depth -= 1
 
 
+def _parfor_part(name: str) -> bool:
+    """Whether a library is one of those Numba builds while lowering a ``prange`` loop of an
+    entry (its body as a function, and two wrappers of it that the thread pool calls): each
+    links the whole body, callees included, and the entry's library links them all again, so
+    with the full pipeline the kernel tree of a parallel entry was optimized four times over
+    (``walk_rays``: about 5 s of its 14). The code a later process loads from the cache is the
+    entry's library, which still gets the full pipeline over everything linked into it."""
+    return name.startswith("__numba_parfor_gufunc") or name == "parallelgufuncwrapper" or (
+        name.startswith("<numba.np.ufunc.wrappers._GufuncWrapper"))
+
+
 def _callees_skip_module_pipeline() -> None:
     """A callee's library gets the per-function optimization and Numba's cheap module pass,
     not LLVM's full module pipeline: its IR is linked into its caller's library, whose full
@@ -97,7 +109,7 @@ def _callees_skip_module_pipeline() -> None:
         return
 
     def optimize_final_module(self) -> None:
-        if _CompileDepth.depth <= 1:
+        if _CompileDepth.depth <= 1 and not _parfor_part(self.name):
             return full(self)
         # Numba's own first step (numba/core/codegen.py: _optimize_final_module), alone
         codegen = self._codegen
@@ -113,6 +125,20 @@ def _callees_skip_module_pipeline() -> None:
     optimize_final_module._raytrace = True
     numba_event.register("numba:compile", _CompileDepth())
     library._optimize_final_module = optimize_final_module
+
+
+@contextlib.contextmanager
+def as_callee(callee: bool = True):
+    """Compiles from Python inside this block are treated as callees (Numba's cheap module
+    pass, not LLVM's full pipeline): for kernels compiled ahead of the entry that will call
+    them (raytrace/compile_share.py), whose IR is then optimized with the entry's."""
+    if callee:
+        _CompileDepth.depth += 1
+    try:
+        yield
+    finally:
+        if callee:
+            _CompileDepth.depth -= 1
 
 
 def _inlining_copies_scope_once() -> None:
