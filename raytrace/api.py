@@ -10,13 +10,13 @@ from fractions import Fraction
 
 import numpy as np
 
-from . import config
+from . import compile_share, config
 from .arrays import SceneArrays
 from .errors import RaytraceError
 from .layout import C_FAR
 from .notebook import RenderImage
 from .scene.build import build_scene
-from .scene.model import Scene
+from .scene.model import ParametricSurface, Scene
 from .scene.parse import check_image_size
 from .scene.parse import load_scene as _load_scene
 from .tracer import kernels
@@ -58,6 +58,9 @@ def prepare(scene: Scene | str | os.PathLike, width: int | None = None,
         scene = load_scene(scene)
     _check_override("width", width, 1 << 20)
     _check_override("height", height, 1 << 20)
+    patches = [s for s in scene.surfaces if isinstance(s, ParametricSurface)]
+    if patches:  # (a cold cache: a helper process compiles half of the patch kernels)
+        compile_share.start("patches", {"trims": any(s.loops for s in patches)})
     _check_override("samples", samples, config.MAX_SAMPLES)
     w = width or scene.image.width
     h = height or scene.image.height

@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 
+from .. import compile_share
 from ..arrays import SceneArrays
 from ..jit import CompileWatch
 from ..layout import (
@@ -297,6 +298,9 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     # (no patches: the algebraic surfaces alone, as the fused kernel draws them; tests)
     tracer = PatchTracer(arrays.patches, threads=threads) if arrays.patches else None
     watch = CompileWatch(progress)  # (real compiles, in whichever block they happen)
+    if tracer is not None:
+        with watch:  # (a cold cache, while a helper compiles the walk's search: raytrace/
+            compile_share.ahead(compile_share.patch_ahead(tracer.pgeo))  # compile_share.py)
     names = CHANNELS + PATCH_CHANNELS
     planes = {name: np.zeros((count_rows, w), dtype=np.float32) for name in names}
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
