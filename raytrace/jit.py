@@ -82,14 +82,16 @@ class _CompileDepth(numba_event.Listener):
 
 
 def _parfor_part(name: str) -> bool:
-    """Whether a library is one of those Numba builds while lowering a ``prange`` loop of an
-    entry (its body as a function, and two wrappers of it that the thread pool calls): each
-    links the whole body, callees included, and the entry's library links them all again, so
-    with the full pipeline the kernel tree of a parallel entry was optimized four times over
-    (``walk_rays``: about 5 s of its 14). The code a later process loads from the cache is the
-    entry's library, which still gets the full pipeline over everything linked into it."""
-    return name.startswith("__numba_parfor_gufunc") or name == "parallelgufuncwrapper" or (
-        name.startswith("<numba.np.ufunc.wrappers._GufuncWrapper"))
+    """Whether a library is one of the two wrappers Numba builds around the body of a
+    ``prange`` loop (the thread pool calls them): each links the whole body, callees included,
+    and the entry's library links them all again, so with the full pipeline the kernel tree of
+    a parallel entry was optimized four times over (``walk_rays``: about 3.5 s of its 14 in
+    the wrappers). The body's own library keeps the full pipeline: the process that compiles
+    runs its code (the first definition loaded), and with the cheap pass there its first
+    renders were slower. A later process loads the entry's library from the cache, which gets
+    the full pipeline over everything linked into it."""
+    return name == "parallelgufuncwrapper" or name.startswith(
+        "<numba.np.ufunc.wrappers._GufuncWrapper")
 
 
 def _callees_skip_module_pipeline() -> None:
