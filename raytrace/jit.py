@@ -81,19 +81,6 @@ class _CompileDepth(numba_event.Listener):
         _CompileDepth.depth -= 1
 
 
-def _parfor_part(name: str) -> bool:
-    """Whether a library is one of the two wrappers Numba builds around the body of a
-    ``prange`` loop (the thread pool calls them): each links the whole body, callees included,
-    and the entry's library links them all again, so with the full pipeline the kernel tree of
-    a parallel entry was optimized four times over (``walk_rays``: about 3.5 s of its 14 in
-    the wrappers). The body's own library keeps the full pipeline: the process that compiles
-    runs its code (the first definition loaded), and with the cheap pass there its first
-    renders were slower. A later process loads the entry's library from the cache, which gets
-    the full pipeline over everything linked into it."""
-    return name == "parallelgufuncwrapper" or name.startswith(
-        "<numba.np.ufunc.wrappers._GufuncWrapper")
-
-
 def _callees_skip_module_pipeline() -> None:
     """A callee's library gets the per-function optimization and Numba's cheap module pass,
     not LLVM's full module pipeline: its IR is linked into its caller's library, whose full
@@ -111,7 +98,7 @@ def _callees_skip_module_pipeline() -> None:
         return
 
     def optimize_final_module(self) -> None:
-        if _CompileDepth.depth <= 1 and not _parfor_part(self.name):
+        if _CompileDepth.depth <= 1:
             return full(self)
         # Numba's own first step (numba/core/codegen.py: _optimize_final_module), alone
         codegen = self._codegen
