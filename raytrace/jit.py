@@ -261,7 +261,7 @@ class CompileNotice:
         self.said = True
         print("raytrace: compiling the render kernels for this machine (once per install or "
               "upgrade: about 30 s of CPU; 50 s for the first scene with solid "
-              "regions, 70 s for the first with patches, over two processes; cached in "
+              "regions, 75 s for the first with patches, over two processes; cached in "
               f"{cache_dir()})",
               file=sys.stderr, flush=True)
 
