@@ -5,6 +5,7 @@ and the helper's lifetime (it never outlives its parent, never blocks it)."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -106,7 +107,7 @@ _PARENT = '''
 import os, sys, time
 from raytrace import compile_share
 assert compile_share.start(sys.argv[1], {"sleep": 60})
-print(compile_share._helper.process.pid, flush=True)
+print(compile_share._helper.process.pid, compile_share._helper.folder, flush=True)
 time.sleep(60)
 '''
 
@@ -115,8 +116,10 @@ time.sleep(60)
 def test_the_helper_does_not_outlive_its_parent(toy, how):
     parent = subprocess.Popen([sys.executable, "-c", _PARENT, toy[1]], stdout=subprocess.PIPE,
                               text=True)
+    folder = ""
     try:
-        pid = int(parent.stdout.readline())
+        pid, folder = parent.stdout.readline().split()
+        pid = int(pid)
         os.kill(parent.pid, how)
         parent.wait(timeout=10)
         gone = time.perf_counter() + 1.5
@@ -126,6 +129,8 @@ def test_the_helper_does_not_outlive_its_parent(toy, how):
     finally:
         parent.kill()
         parent.wait()
+        if folder:  # (a parent killed outright leaves its board)
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def _running(pid: int) -> bool:
