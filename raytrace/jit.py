@@ -11,6 +11,7 @@ Every module that defines ``@njit(cache=True)`` functions imports this module fi
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import inspect
@@ -131,6 +132,20 @@ def _callees_skip_module_pipeline() -> None:
     optimize_final_module._raytrace = True
     numba_event.register("numba:compile", _CompileDepth())
     library._optimize_final_module = optimize_final_module
+
+
+@contextlib.contextmanager
+def as_callee(callee: bool = True):
+    """Compiles from Python inside this block are treated as callees (Numba's cheap module
+    pass, not LLVM's full pipeline): for kernels compiled ahead of the entry that will call
+    them (raytrace/compile_share.py), whose IR is then optimized with the entry's."""
+    if callee:
+        _CompileDepth.depth += 1
+    try:
+        yield
+    finally:
+        if callee:
+            _CompileDepth.depth -= 1
 
 
 def _inlining_copies_scope_once() -> None:
@@ -463,7 +478,8 @@ class CompileNotice:
         self.said = True
         print("raytrace: compiling the render kernels for this machine (once per install or "
               "upgrade: about 28 s of CPU; 42 s for the first scene with solid "
-              f"regions, 2 minutes for the first with patches; cached in {cache_dir()})",
+              "regions, 75 s for the first with patches, over two processes; cached in "
+              f"{cache_dir()})",
               file=sys.stderr, flush=True)
 
     def start(self) -> None:
