@@ -155,54 +155,6 @@ def _install(board: _Board) -> None:
 
 # ---- plans: what a helper compiles, as (dispatcher, argument types, entry) in order -------
 
-def _patch_plan(spec: dict) -> list:
-    """The patch walk's search of one sub-patch (``patch_cells.hit_subpatch``, about half of
-    the patch kernels' compile time), with the argument types ``patch_walk._walk_chunk``
-    calls it with. The parent meanwhile compiles the scene's build kernels, the walk's other
-    callees and the shading kernels."""
-    from numba import typeof, types
-
-    from .tracer import patch_cells
-    from .tracer.records import new_cell_scratch, new_patch_scratch
-
-    pgeo = typeof(patch_record_type_sample(spec.get("trims", True)))
-    scratch = typeof(new_patch_scratch.py_func())
-    cells = typeof(new_cell_scratch.py_func())
-    f8 = types.float64
-    args = (pgeo, types.int64, f8, f8, f8, f8, f8, f8, f8, f8, f8, f8, types.boolean, scratch,
-            cells, scratch.types[scratch.fields.index("point")])
-    return [(patch_cells.hit_subpatch, args, False)]
-
-
-def patch_record_type_sample(trims: bool):
-    """A :class:`records.Patches` of empty arrays, of the dtypes and dimensions
-    ``records.patch_record`` gives (tests/test_compile_share.py checks them against a
-    scene's)."""
-    import numpy as np
-
-    from .tracer.records import Patches
-
-    f8, i8 = np.float64, np.int64
-    shapes = {"sub_cp": (f8, 2), "sub_deg": (i8, 2), "sub_dom": (f8, 2), "piece_domain": (f8, 2),
-              "seg_cp": (f8, 2), "seg_sense": (f8, 1), "edge_cp": (f8, 2), "edge_box": (f8, 2),
-              "edge_band": (f8, 1), "box_frame": (f8, 2), "sub_wide": (f8, 2), "grid": (f8, 1)}
-    arrays = [np.zeros((0,) * shapes.get(name, (i8, 1))[1], dtype=shapes.get(name, (i8, 1))[0])
-              for name in Patches._fields[:-1]]
-    return Patches(*arrays, np.zeros(1, dtype=i8) if trims else None)
-
-
-def patch_ahead(pgeo) -> list:
-    """What this process compiles first while a patch helper runs (:func:`ahead`): the hit
-    details (normals, curvature), which it would otherwise compile after the walk, where the
-    helper's part is done; before the walk, they fill the time it would wait for it."""
-    from numba import typeof, types
-
-    from .tracer import patch_eval
-
-    i8, f8, f8_2 = types.int64[::1], types.float64[::1], types.float64[:, ::1]
-    return [(patch_eval.hit_details, (i8, i8, f8, f8, typeof(pgeo), f8_2, f8_2, i8, f8_2), True)]
-
-
 def ahead(tasks: list) -> None:
     """Compile ``tasks`` now if a helper is running (this process's share of the work, moved
     before what it will wait for); nothing otherwise, or once they are compiled."""
@@ -214,14 +166,15 @@ def ahead(tasks: list) -> None:
             dispatcher.compile(tuple(args))
 
 
-#: name -> function(spec) -> tasks; a spec is JSON (what the plan needs to know of the scene).
-#: Another plan is named "package.module:function" (imported in the helper).
-PLANS = {"patches": _patch_plan}
+#: name -> "package.module:function", function(spec) -> tasks; a spec is JSON (what the plan
+#: needs to know of the scene). A plan may also be named by its "package.module:function"
+#: directly. (Named, not imported: the plans live beside the kernels they compile, which use
+#: this module, so this module imports none of them.)
+PLANS = {"patches": "raytrace.tracer.compile_plans:patch_plan"}
 
 
 def _plan(name: str, spec: dict) -> list:
-    if name in PLANS:
-        return PLANS[name](spec)
+    name = PLANS.get(name, name)
     import importlib
     module, _, function = name.partition(":")
     return getattr(importlib.import_module(module), function)(spec)

@@ -18,6 +18,7 @@ import pytest
 from numba import typeof
 
 from raytrace import compile_share
+from raytrace.tracer import compile_plans
 
 _TOY = '''
 import os
@@ -171,6 +172,6 @@ def test_the_plan_types_are_the_render_types(scene):
     trims = any(s.loops for s in parsed.surfaces if isinstance(s, api.ParametricSurface))
     arrays = api.prepare(parsed, 8, 6)
     real = typeof(patch_record(arrays.patches))
-    assert typeof(compile_share.patch_record_type_sample(trims)) == real
+    assert typeof(compile_plans.patch_record_type_sample(trims)) == real
     assert (real.types[-1] != typeof(None)) == trims
     assert np.asarray(arrays.patches.surf_loop_start)[-1] > 0 or not trims

@@ -32,6 +32,7 @@ from ..layout import (
 )
 from . import kernels, shading
 from .channels import CHANNELS, PATCH_CHANNELS
+from .compile_plans import patch_ahead
 from .exact import resolve_batch
 from .intersections import curve_coverage, poly_value_grad
 from .isolines import isoline_coverage
@@ -300,7 +301,7 @@ def render_wavefront(arrays: SceneArrays, progress: bool = False, rows_per_block
     watch = CompileWatch(progress)  # (real compiles, in whichever block they happen)
     if tracer is not None:
         with watch:  # (a cold cache, while a helper compiles the walk's search: raytrace/
-            compile_share.ahead(compile_share.patch_ahead(tracer.pgeo))  # compile_share.py)
+            compile_share.ahead(patch_ahead(tracer.pgeo))  # compile_share.py)
     names = CHANNELS + PATCH_CHANNELS
     planes = {name: np.zeros((count_rows, w), dtype=np.float32) for name in names}
     near, far = arrays.camera[C_NEAR], arrays.camera[C_FAR]
