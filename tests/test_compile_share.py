@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from numba import typeof
 
+from conftest import ROOT
 from raytrace import compile_share
 from raytrace.tracer import compile_plans
 
@@ -164,10 +165,7 @@ def test_the_plan_types_are_the_render_types(scene):
     the render passes (else it compiles a signature nobody calls)."""
     from raytrace import api
     from raytrace.tracer.records import patch_record
-    root = os.path.dirname(os.path.dirname(os.path.abspath(compile_share.__file__)))
-    path = os.path.join(root, scene)
-    if not os.path.exists(path):
-        pytest.skip(f"{scene} is not in this tree")
+    path = os.path.join(ROOT, scene)  # (the tests' checkout: the package may be installed)
     parsed = api.load_scene(path)
     trims = any(s.loops for s in parsed.surfaces if isinstance(s, api.ParametricSurface))
     arrays = api.prepare(parsed, 8, 6)

@@ -48,8 +48,14 @@ def test_scene_without_regions_has_none_there():
 def test_patch_record_fields_hold_the_arrays_they_name():
     arrays = raytrace.prepare(os.path.join(SCENES, "trimmed_nurbs.toml"))
     record = records.patch_record(arrays.patches)
-    for field in records.Patches._fields:
+    for field in records.Patches._fields[:-1]:
         assert getattr(record, field) is getattr(arrays.patches, field), field
+    # the last field says whether the kernels compile the trim code: the loops' start
+    # offsets where some surface has a loop (this scene has two holes), None where none has
+    assert records.Patches._fields[-1] == "trims"
+    assert record.trims is arrays.patches.surf_loop_start
+    untrimmed = raytrace.prepare(os.path.join(SCENES, "catmull_clark.toml"))
+    assert records.patch_record(untrimmed.patches).trims is None
 
 
 def test_records_module_is_in_the_kernel_hash():
